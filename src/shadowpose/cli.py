@@ -1,0 +1,166 @@
+"""The ``shadowpose`` command line: a thin layer over the Python API.
+
+User errors (bad files, missing models) are printed as one line, ``shadowpose: error:
+…``, with exit status 2 and no traceback; set ``SHADOWPOSE_DEBUG=1`` to see tracebacks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from . import __version__
+from .errors import ShadowposeError
+
+
+def _resolution(text: str) -> tuple[int, int]:
+    from .pose.openpose import parse_resolution
+
+    try:
+        return parse_resolution(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _add_backend_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=("openpose", "mediapipe"), default="openpose",
+                   help="pose estimator (default: openpose, the model the paper used)")
+    p.add_argument("--net-resolution", type=_resolution, default="432x368", metavar="WxH",
+                   help="openpose: box the network input is fitted into, keeping the aspect "
+                        "ratio; -1 for one side (default: 432x368, as the paper's code)")
+    p.add_argument("--multi-person", action="store_true",
+                   help="mediapipe: run BlazePose on each person box found by openpose "
+                        "(BlazePose alone finds one person per image)")
+    p.add_argument("--threads", type=int, default=None, help="CPU threads for inference")
+
+
+def _make_estimator(args: argparse.Namespace):
+    from .pose import create_estimator
+
+    if args.threads is not None:
+        import cv2
+        import torch
+
+        cv2.setNumThreads(args.threads)
+        torch.set_num_threads(args.threads)
+    if args.backend == "openpose":
+        return create_estimator("openpose", net_resolution=args.net_resolution)
+    detector = create_estimator("openpose", net_resolution=args.net_resolution) if args.multi_person else None
+    return create_estimator("mediapipe", person_detector=detector)
+
+
+def cmd_pose(args: argparse.Namespace) -> int:
+    from .io import iter_image_paths
+    from .pose.batch import estimate_files, image_id_map_path
+    from .pose.formats import CocoGroundTruth
+
+    paths = iter_image_paths(args.inputs)
+    gt = CocoGroundTruth(args.gt) if args.gt else None
+    estimator = _make_estimator(args)
+    res = estimate_files(paths, estimator, args.out, fmt=args.format, gt=gt, draw_dir=args.draw,
+                         keep_going=args.keep_going, progress=not args.quiet)
+    where = args.out if args.format == "openpose" else f"{args.out}"
+    print(f"{res.n_images} images, {res.n_people} people → {where}"
+          + (f" (image ids in {image_id_map_path(Path(args.out))})" if args.format == "coco" and gt is None else "")
+          + (f"; drawings in {args.draw}" if args.draw else ""))
+    if res.failed:
+        print(f"shadowpose: error: {len(res.failed)} of {len(paths)} images could not be read", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from .demo import run_demo
+
+    run_demo(Path(args.out), backend_args=args)
+    return 0
+
+
+def cmd_models(args: argparse.Namespace) -> int:
+    from .assets import ASSETS, fetch_model, find_model
+
+    if args.action == "list":
+        for a in ASSETS.values():
+            try:
+                p = find_model(a)
+                state = f"ready: {p}" if p else f"not fetched (would go to {a.cache_path})"
+            except ShadowposeError as exc:
+                state = f"invalid: {exc}"
+            print(f"{a.name}  [{a.licence}, {a.size / 1e6:.1f} MB from {a.requirement}]  {state}")
+        return 0
+    names = args.names or list(ASSETS)
+    for name in names:
+        if name not in ASSETS:
+            raise ShadowposeError(f"unknown model {name!r} (known: {', '.join(ASSETS)})")
+        asset = ASSETS[name]
+        if args.source is None and not args.force:
+            try:
+                existing = find_model(asset)
+            except ShadowposeError:
+                existing = None  # a corrupt copy is replaced below
+            if existing is not None:
+                print(f"{name}: ready ({existing})")
+                continue
+        path = fetch_model(asset, args.source)
+        print(f"{name}: fetched and verified ({path})")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="shadowpose",
+        description="Privacy-preserving pose estimation through a camera covered by translucent film.",
+    )
+    parser.add_argument("--version", action="version", version=f"shadowpose {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("pose", help="estimate body keypoints on images",
+                       description="Estimate COCO-18 body keypoints on image files or folders.")
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files or folders of images")
+    p.add_argument("--out", required=True, metavar="PATH",
+                   help="--format openpose: folder for <stem>_keypoints.json; --format coco: results file")
+    p.add_argument("--format", choices=("openpose", "coco"), default="openpose",
+                   help="OpenPose per-image JSON (default) or one COCO results file")
+    p.add_argument("--gt", metavar="COCO_JSON", help="COCO annotations to take image ids from (by file name)")
+    p.add_argument("--draw", metavar="DIR", help="also write each image with its skeletons drawn (<stem>.png)")
+    p.add_argument("--keep-going", action="store_true", help="skip unreadable images instead of stopping")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    _add_backend_args(p)
+    p.set_defaults(func=cmd_pose)
+
+    p = sub.add_parser("demo", help="run the main job on a packaged photo",
+                       description="Run pose estimation on a packaged photo (scikit-image's astronaut) "
+                                   "and write the annotated picture and keypoints JSON.")
+    p.add_argument("--out", default="demo_output", metavar="DIR", help="output folder (default: demo_output)")
+    _add_backend_args(p)
+    p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("models", help="fetch or list the downloadable models",
+                       description="Fetch models into the user cache (verified by SHA-256) or list them.")
+    p.add_argument("action", choices=("fetch", "list"))
+    p.add_argument("names", nargs="*", help="models to fetch (default: all)")
+    p.add_argument("--from", dest="source", metavar="PATH",
+                   help="install from a local copy of the source archive or of the model file (offline)")
+    p.add_argument("--force", action="store_true", help="fetch again even if a verified copy exists")
+    p.set_defaults(func=cmd_models)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ShadowposeError as exc:
+        if os.environ.get("SHADOWPOSE_DEBUG"):
+            raise
+        print(f"shadowpose: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("shadowpose: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

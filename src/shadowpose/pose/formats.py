@@ -1,0 +1,161 @@
+"""Keypoint file formats: OpenPose's per-image JSON, COCO results, COCO ground truth.
+
+- OpenPose JSON (``<image stem>_keypoints.json``): ``{"version": 1.3, "people":
+  [{"pose_keypoints_2d": [x, y, c, ...]}]}`` with 18 × 3 numbers per person (COCO-18
+  order, c = 0 for a missing part), as OpenPose writes with ``--model_pose COCO``, so
+  existing OpenPose tooling reads it. The reader also accepts OpenPose's BODY_25 files.
+- COCO results: a list of ``{"image_id", "category_id": 1, "keypoints": [x, y, v] × 17,
+  "score"}``, the input of pycocotools' COCOeval.
+- COCO ground truth (``person_keypoints_*.json``): read into COCO-18 people by image.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from ..io import read_json, write_json
+from .keypoints import NUM_COCO18, Person, coco17_to_coco18, coco18_to_coco17
+
+OPENPOSE_JSON_VERSION = 1.3
+#: BODY_25 → COCO-18: BODY_25 is COCO-18 with MidHip inserted at 8 and six foot points after.
+BODY25_TO_COCO18_INDEX = (0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18)
+
+
+def openpose_json_name(image_path: str | os.PathLike) -> str:
+    """OpenPose's file name for an image's keypoints: ``<stem>_keypoints.json``."""
+    return f"{Path(image_path).stem}_keypoints.json"
+
+
+def to_openpose_dict(people: Iterable[Person]) -> dict[str, Any]:
+    """People → an OpenPose JSON document (COCO-18 layout)."""
+    return {
+        "version": OPENPOSE_JSON_VERSION,
+        "people": [
+            {"person_id": [-1], "pose_keypoints_2d": [round(float(v), 3) for v in p.keypoints.reshape(-1)]}
+            for p in people
+        ],
+    }
+
+
+def write_openpose_json(path: str | os.PathLike, people: Iterable[Person]) -> Path:
+    """Write one image's people as an OpenPose JSON file (atomically)."""
+    return write_json(path, to_openpose_dict(people))
+
+
+def from_openpose_dict(doc: Mapping[str, Any], source: str = "<dict>") -> list[Person]:
+    """An OpenPose JSON document (COCO-18 or BODY_25 layout) → people."""
+    if not isinstance(doc, Mapping) or not isinstance(doc.get("people"), list):
+        raise InputError(f"{source}: not an OpenPose keypoints file (no 'people' list)")
+    people = []
+    for n, entry in enumerate(doc["people"]):
+        flat = np.asarray(entry.get("pose_keypoints_2d", []) if isinstance(entry, Mapping) else [], np.float32)
+        if flat.size == NUM_COCO18 * 3:
+            kp = flat.reshape(NUM_COCO18, 3)
+        elif flat.size == 25 * 3:
+            kp = flat.reshape(25, 3)[list(BODY25_TO_COCO18_INDEX)]
+        else:
+            raise InputError(
+                f"{source}: person {n} has {flat.size} pose_keypoints_2d numbers "
+                f"(expected 54 for COCO-18 or 75 for BODY_25)"
+            )
+        kp = kp.copy()
+        kp[kp[:, 2] <= 0] = 0.0
+        present = kp[:, 2] > 0
+        score = float(kp[present, 2].mean()) if present.any() else 0.0
+        people.append(Person(kp, score))
+    return people
+
+
+def read_openpose_json(path: str | os.PathLike) -> list[Person]:
+    """Read an OpenPose JSON keypoints file."""
+    return from_openpose_dict(read_json(path), str(path))
+
+
+def to_coco_results(items: Iterable[tuple[int, Iterable[Person]]]) -> list[dict[str, Any]]:
+    """(image_id, people) pairs → COCO keypoint results (17 keypoints, v = 1 if present)."""
+    out = []
+    for image_id, people in items:
+        for p in people:
+            kp17 = coco18_to_coco17(p.keypoints)
+            flat = []
+            for x, y, c in kp17:
+                flat += [round(float(x), 2), round(float(y), 2), 1 if c > 0 else 0]
+            out.append({"image_id": int(image_id), "category_id": 1, "keypoints": flat,
+                        "score": round(float(p.score), 5)})
+    return out
+
+
+def write_coco_results(path: str | os.PathLike, items: Iterable[tuple[int, Iterable[Person]]]) -> Path:
+    """Write COCO keypoint results to one JSON file (atomically)."""
+    return write_json(path, to_coco_results(items))
+
+
+def read_coco_results(path: str | os.PathLike) -> dict[int, list[Person]]:
+    """Read COCO keypoint results into people by image id.
+
+    The results' visibility flags become confidences 0/1 (COCO results carry none).
+    """
+    doc = read_json(path)
+    if not isinstance(doc, list):
+        raise InputError(f"{path}: not a COCO results file (expected a JSON list)")
+    by_image: dict[int, list[Person]] = {}
+    for n, r in enumerate(doc):
+        try:
+            kp17 = np.asarray(r["keypoints"], np.float32).reshape(17, 3)
+            image_id = int(r["image_id"])
+        except (KeyError, TypeError, ValueError):
+            raise InputError(f"{path}: entry {n} is not a COCO keypoint result") from None
+        kp17[:, 2] = (kp17[:, 2] > 0).astype(np.float32)
+        by_image.setdefault(image_id, []).append(Person(coco17_to_coco18(kp17), float(r.get("score", 0.0))))
+    return by_image
+
+
+class CocoGroundTruth:
+    """COCO person-keypoint ground truth, indexed by image id and file name.
+
+    Attributes:
+        path: the annotation file.
+        data: the parsed JSON document.
+        image_id_by_name: file name (basename) → image id.
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = Path(path)
+        doc = read_json(self.path)
+        if not isinstance(doc, Mapping) or not isinstance(doc.get("images"), list) \
+                or not isinstance(doc.get("annotations"), list):
+            raise InputError(f"{self.path}: not a COCO annotation file (needs 'images' and 'annotations')")
+        self.data = doc
+        self.image_id_by_name = {Path(im["file_name"]).name: int(im["id"]) for im in doc["images"]}
+        self.images = {int(im["id"]): im for im in doc["images"]}
+        self._anns: dict[int, list[dict]] = {}
+        for a in doc["annotations"]:
+            if a.get("category_id", 1) == 1 and "keypoints" in a:
+                self._anns.setdefault(int(a["image_id"]), []).append(a)
+
+    def image_id(self, image_path: str | os.PathLike) -> int:
+        name = Path(image_path).name
+        try:
+            return self.image_id_by_name[name]
+        except KeyError:
+            raise InputError(f"{image_path}: no image named {name} in {self.path}") from None
+
+    def annotations(self, image_id: int) -> list[dict]:
+        """The person annotations of an image (COCO dicts, crowd regions included)."""
+        return self._anns.get(int(image_id), [])
+
+    def people(self, image_id: int, include_crowd: bool = False) -> list[Person]:
+        """The labelled people of an image as COCO-18 :class:`Person` (confidence 1 = labelled)."""
+        out = []
+        for a in self.annotations(image_id):
+            if a.get("iscrowd", 0) and not include_crowd:
+                continue
+            kp = coco17_to_coco18(np.asarray(a["keypoints"], np.float32).reshape(17, 3))
+            out.append(Person(kp, 1.0, extra={"bbox": a.get("bbox"), "area": a.get("area"), "id": a.get("id")}))
+        return out

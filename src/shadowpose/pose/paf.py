@@ -1,0 +1,239 @@
+"""Multi-person grouping from part heatmaps and part-affinity fields (PAFs).
+
+A pure-numpy implementation of the bottom-up parsing of Cao et al., "OpenPose: Realtime
+Multi-Person 2D Pose Estimation using Part Affinity Fields", TPAMI 43(1), 2019, §3:
+
+1. part candidates: local maxima of the (smoothed) heatmaps above a threshold (§3.1);
+2. limb candidates: every pair of candidates of a limb's two parts, scored by the line
+   integral of the limb's PAF along the segment between them (§3.3, eq. 10), sampled at
+   ``num_samples`` points, with a penalty for limbs longer than half the map's height;
+3. for each limb, a greedy maximum-weight bipartite matching (§3.4, eq. 13–14);
+4. assembly of people by chaining matched limbs that share a part (§3.4), then
+   discarding people with too few parts or a low mean score.
+
+Everything here works in the coordinates of the maps it is given (pixels of the heatmap),
+so it can be tested with synthetic maps and no network.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .keypoints import LIMB_PAF_CHANNELS, LIMBS, NUM_COCO18
+
+
+@dataclass(frozen=True)
+class PafConfig:
+    """Thresholds of the grouping (defaults follow OpenPose and tf-pose-estimation).
+
+    Attributes:
+        peak_threshold: minimum heatmap value of a part candidate.
+        peak_sigma: Gaussian smoothing of the heatmaps before peak finding, in map pixels
+            (0 disables it).
+        paf_sample_threshold: a PAF sample supports a limb when its projection on the
+            limb's direction exceeds this.
+        paf_min_support: fraction of the samples that must support a limb.
+        num_samples: points sampled along each candidate limb.
+        min_parts: a person needs at least this many parts.
+        min_mean_score: and at least this mean score per part (peak and limb scores).
+    """
+
+    peak_threshold: float = 0.1
+    peak_sigma: float = 1.0
+    paf_sample_threshold: float = 0.05
+    paf_min_support: float = 0.8
+    num_samples: int = 10
+    min_parts: int = 4
+    min_mean_score: float = 0.4
+
+
+def find_peaks(heatmaps: np.ndarray, threshold: float = 0.1, sigma: float = 1.0) -> list[np.ndarray]:
+    """Find part candidates as local maxima of each heatmap.
+
+    Args:
+        heatmaps: float array (P, H, W), one map per part, values about [0, 1].
+        threshold: minimum (unsmoothed) heatmap value of a peak.
+        sigma: Gaussian smoothing (map pixels) applied before non-maximum suppression.
+
+    Returns:
+        P arrays of shape (n_p, 3): x, y (map pixels, with sub-pixel refinement by a
+        quadratic fit through the 3x3 neighbourhood) and the heatmap value at the peak.
+    """
+    peaks: list[np.ndarray] = []
+    for hm in np.asarray(heatmaps, np.float32):
+        sm = cv2.GaussianBlur(hm, (0, 0), sigma) if sigma > 0 else hm
+        # A pixel is a peak when it equals the max of its 3x3 neighbourhood (ties: keep all,
+        # nearby duplicates then lose the greedy limb matching to the best one).
+        dil = cv2.dilate(sm, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=-1.0)
+        mask = (sm >= dil) & (hm > threshold)
+        ys, xs = np.nonzero(mask)
+        if len(xs) == 0:
+            peaks.append(np.zeros((0, 3), np.float32))
+            continue
+        h, w = sm.shape
+        xm, xp = np.clip(xs - 1, 0, w - 1), np.clip(xs + 1, 0, w - 1)
+        ym, yp = np.clip(ys - 1, 0, h - 1), np.clip(ys + 1, 0, h - 1)
+        c = sm[ys, xs]
+        dx = _quadratic_offset(sm[ys, xm], c, sm[ys, xp])
+        dy = _quadratic_offset(sm[ym, xs], c, sm[yp, xs])
+        peaks.append(np.stack([xs + dx, ys + dy, hm[ys, xs]], axis=1).astype(np.float32))
+    return peaks
+
+
+def _quadratic_offset(left: np.ndarray, centre: np.ndarray, right: np.ndarray) -> np.ndarray:
+    denom = left - 2 * centre + right
+    with np.errstate(divide="ignore", invalid="ignore"):
+        off = np.where(denom < 0, 0.5 * (left - right) / denom, 0.0)
+    return np.clip(np.nan_to_num(off), -0.5, 0.5)
+
+
+def score_limb_candidates(
+    cand_a: np.ndarray,
+    cand_b: np.ndarray,
+    paf_x: np.ndarray,
+    paf_y: np.ndarray,
+    cfg: PafConfig = PafConfig(),
+) -> np.ndarray:
+    """Score every (a, b) pair of candidates as a limb by the PAF line integral.
+
+    Args:
+        cand_a: (na, >=2) candidates of the limb's first part (x, y in map pixels).
+        cand_b: (nb, >=2) candidates of its second part.
+        paf_x, paf_y: (H, W) the limb's PAF components.
+
+    Returns:
+        (na, nb) float array: the mean PAF projection along the segment plus the length
+        penalty min(0.5·H/|ab| − 1, 0); pairs that fail the support criterion, or have
+        zero length, are −inf.
+    """
+    na, nb = len(cand_a), len(cand_b)
+    if na == 0 or nb == 0:
+        return np.full((na, nb), -np.inf, np.float32)
+    h, w = paf_x.shape
+    a = cand_a[:, None, :2].astype(np.float32)
+    b = cand_b[None, :, :2].astype(np.float32)
+    d = b - a                                           # (na, nb, 2)
+    norm = np.linalg.norm(d, axis=2)                    # (na, nb)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        unit = d / norm[..., None]
+    t = np.linspace(0.0, 1.0, cfg.num_samples, dtype=np.float32)
+    pts = a[:, :, None, :] + t[None, None, :, None] * d[:, :, None, :]   # (na, nb, S, 2)
+    xi = np.clip(np.rint(pts[..., 0]).astype(np.int64), 0, w - 1)
+    yi = np.clip(np.rint(pts[..., 1]).astype(np.int64), 0, h - 1)
+    proj = paf_x[yi, xi] * unit[..., None, 0] + paf_y[yi, xi] * unit[..., None, 1]  # (na, nb, S)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        penalty = np.minimum(0.5 * h / norm - 1.0, 0.0)
+    score = proj.mean(axis=2) + penalty
+    support = (proj > cfg.paf_sample_threshold).mean(axis=2)
+    ok = (norm > 1e-6) & (support >= cfg.paf_min_support) & (score > 0)
+    return np.where(ok, score, -np.inf).astype(np.float32)
+
+
+def match_limbs(scores: np.ndarray) -> list[tuple[int, int, float]]:
+    """Greedy bipartite matching: take pairs by decreasing score, each candidate once.
+
+    Args:
+        scores: (na, nb) from :func:`score_limb_candidates` (−inf = impossible).
+
+    Returns:
+        list of (index in a, index in b, score).
+    """
+    if scores.size == 0:
+        return []
+    flat = np.argsort(-scores, axis=None, kind="stable")
+    used_a: set[int] = set()
+    used_b: set[int] = set()
+    out: list[tuple[int, int, float]] = []
+    limit = min(scores.shape)
+    for idx in flat:
+        i, j = divmod(int(idx), scores.shape[1])
+        s = float(scores[i, j])
+        if not np.isfinite(s):
+            break
+        if i in used_a or j in used_b:
+            continue
+        used_a.add(i)
+        used_b.add(j)
+        out.append((i, j, s))
+        if len(out) == limit:
+            break
+    return out
+
+
+def group_people(
+    heatmaps: np.ndarray, pafs: np.ndarray, cfg: PafConfig = PafConfig()
+) -> list[tuple[np.ndarray, float]]:
+    """Assemble people from COCO-18 part heatmaps and PAFs.
+
+    Args:
+        heatmaps: (18, H, W) part heatmaps in COCO-18 order (no background channel).
+        pafs: (38, H, W) PAFs, channel pairs as in ``keypoints.LIMB_PAF_CHANNELS``.
+
+    Returns:
+        list of (keypoints (18, 3) in map pixels with the peak value as confidence,
+        person score = mean over its parts of the peak and limb scores), ordered by
+        decreasing score.
+    """
+    if heatmaps.shape[0] != NUM_COCO18 or pafs.shape[0] != 2 * len(LIMBS):
+        raise ValueError(f"expected 18 heatmaps and 38 PAFs, got {heatmaps.shape[0]} and {pafs.shape[0]}")
+    peaks = find_peaks(heatmaps, cfg.peak_threshold, cfg.peak_sigma)
+
+    # Each person: part -> candidate index (-1 missing), plus the running score sum.
+    people_parts: list[np.ndarray] = []
+    people_score: list[float] = []
+
+    for k, ((pa, pb), (cx, cy)) in enumerate(zip(LIMBS, LIMB_PAF_CHANNELS)):
+        scores = score_limb_candidates(peaks[pa], peaks[pb], pafs[cx], pafs[cy], cfg)
+        for i, j, s in match_limbs(scores):
+            owners = [n for n, parts in enumerate(people_parts) if parts[pa] == i or parts[pb] == j]
+            if len(owners) == 1:
+                n = owners[0]
+                parts = people_parts[n]
+                if parts[pb] != j:
+                    if parts[pb] == -1:
+                        parts[pb] = j
+                        people_score[n] += float(peaks[pb][j, 2]) + s
+                    # else: the person already has another pb (a redundant limb disagrees).
+                if parts[pa] == -1:
+                    parts[pa] = i
+                    people_score[n] += float(peaks[pa][i, 2]) + s
+            elif len(owners) == 2:
+                n1, n2 = owners
+                p1, p2 = people_parts[n1], people_parts[n2]
+                if not np.any((p1 >= 0) & (p2 >= 0)):
+                    # Disjoint fragments of one person joined by this limb: merge them.
+                    merged = np.where(p1 >= 0, p1, p2)
+                    people_parts[n1] = merged
+                    people_score[n1] += people_score[n2] + s
+                    del people_parts[n2], people_score[n2]
+                else:
+                    # Overlapping: attach the limb's free end to whichever owns the other end.
+                    for n in owners:
+                        parts = people_parts[n]
+                        if parts[pa] == i and parts[pb] == -1:
+                            parts[pb] = j
+                            people_score[n] += float(peaks[pb][j, 2]) + s
+                        elif parts[pb] == j and parts[pa] == -1:
+                            parts[pa] = i
+                            people_score[n] += float(peaks[pa][i, 2]) + s
+            elif not owners and k < 17:
+                # The two shoulder-ear links (k = 17, 18) only join existing people.
+                parts = np.full(NUM_COCO18, -1, np.int64)
+                parts[pa], parts[pb] = i, j
+                people_parts.append(parts)
+                people_score.append(float(peaks[pa][i, 2] + peaks[pb][j, 2]) + s)
+
+    people: list[tuple[np.ndarray, float]] = []
+    for parts, total in zip(people_parts, people_score):
+        count = int((parts >= 0).sum())
+        if count < cfg.min_parts or total / count < cfg.min_mean_score:
+            continue
+        kp = np.zeros((NUM_COCO18, 3), np.float32)
+        for p in np.nonzero(parts >= 0)[0]:
+            kp[p] = peaks[p][parts[p]]
+        people.append((kp, total / count))
+    people.sort(key=lambda t: -t[1])
+    return people
