@@ -92,7 +92,7 @@ def load_image(path: str | os.PathLike) -> np.ndarray:
         raise InputError(f"{p}: cannot read file ({exc.strerror or exc})") from None
     if not data:
         raise InputError(f"{p}: file is empty")
-    decoded = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    decoded = _quiet_imdecode(data)
     if decoded is None or decoded.size == 0:
         raise InputError(f"{p}: cannot decode image (corrupt file or not a {p.suffix} image)")
     if decoded.ndim == 3 and decoded.shape[2] == 3:
@@ -103,6 +103,16 @@ def load_image(path: str | os.PathLike) -> np.ndarray:
         return to_rgb_uint8(decoded)
     except ValueError as exc:
         raise InputError(f"{p}: {exc}") from None
+
+
+def _quiet_imdecode(data: bytes) -> np.ndarray | None:
+    # OpenCV logs decoder warnings for corrupt files on stderr; we report them as one error.
+    level = cv2.getLogLevel()
+    cv2.setLogLevel(2)  # 2 = LOG_LEVEL_ERROR: hide warnings
+    try:
+        return cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    finally:
+        cv2.setLogLevel(level)
 
 
 def iter_image_paths(inputs: Iterable[str | os.PathLike]) -> list[Path]:
