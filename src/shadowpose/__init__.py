@@ -1,3 +1,16 @@
-"""shadowpose: privacy-preserving pose estimation through a film-covered camera."""
+"""shadowpose: privacy-preserving pose estimation through a film-covered camera.
+
+>>> from shadowpose import create_estimator, load_image
+>>> people = create_estimator("openpose").predict(load_image("photo.jpg"))  # doctest: +SKIP
+"""
+
+from .errors import InputError, ModelError, ShadowposeError
+from .io import load_image
+from .pose import BACKENDS, Person, PoseEstimator, create_estimator
 
 __version__ = "0.1.0"
+
+__all__ = [
+    "BACKENDS", "InputError", "ModelError", "Person", "PoseEstimator", "ShadowposeError",
+    "__version__", "create_estimator", "load_image",
+]

@@ -17,17 +17,35 @@ complexities would try to download a model and are refused here.
 from __future__ import annotations
 
 import os
+import sys
 import threading
+from contextlib import contextmanager
 
+import cv2
 import numpy as np
 
 from .keypoints import NUM_BLAZEPOSE, Person, blazepose_to_coco18
 
 
-def _quiet_mediapipe() -> None:
-    # MediaPipe's C++ logging (glog/absl) prints start-up banners on stderr.
-    os.environ.setdefault("GLOG_minloglevel", "2")
-    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
+@contextmanager
+def _stderr_silenced():
+    """Silence file descriptor 2 (MediaPipe's C++ start-up banners bypass Python's sys.stderr).
+
+    Set SHADOWPOSE_DEBUG=1 to see them.
+    """
+    if os.environ.get("SHADOWPOSE_DEBUG"):
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
 
 
 class MediaPipeEstimator:
@@ -50,19 +68,25 @@ class MediaPipeEstimator:
         person_detector=None,
         crop_margin: float = 0.25,
     ) -> None:
-        _quiet_mediapipe()
-        import mediapipe as mp  # heavy import, only when this backend is used
+        with _stderr_silenced():
+            import mediapipe as mp  # heavy import, only when this backend is used
 
         self.min_visibility = float(min_visibility)
         self.person_detector = person_detector
         self.crop_margin = float(crop_margin)
-        self._pose = mp.solutions.pose.Pose(
-            static_image_mode=True,
-            model_complexity=1,
-            enable_segmentation=False,
-            min_detection_confidence=min_detection_confidence,
-        )
         self._lock = threading.Lock()
+        with _stderr_silenced():
+            self._pose = mp.solutions.pose.Pose(
+                static_image_mode=True,
+                model_complexity=1,
+                enable_segmentation=False,
+                min_detection_confidence=min_detection_confidence,
+            )
+            # Warm up on a photo of a person: the detector and landmark graphs initialise
+            # (and log) on first use, and the first real call is then not slow.
+            from ..demo import demo_image
+
+            self._pose.process(cv2.resize(demo_image(), (256, 256), interpolation=cv2.INTER_AREA))
 
     def close(self) -> None:
         self._pose.close()

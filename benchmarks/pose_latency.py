@@ -1,0 +1,73 @@
+"""Latency of the pose backends per image on this machine's CPU.
+
+Usage:
+    .venv/bin/python benchmarks/pose_latency.py [--threads 2] [--repeats 30]
+
+For input images of 256x256 and 640x480 (scikit-image's astronaut, resized), times
+``predict`` end to end (resize, network, upsampling, peak finding and grouping) and, for
+openpose, the network alone. Prints a Markdown table of medians (and 90th percentiles).
+Stop other work on the machine first: a background job on the same cores skews the numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import sys
+import time
+
+import cv2
+import numpy as np
+
+from shadowpose.demo import demo_image
+from shadowpose.pose import create_estimator
+
+
+def timeit(fn, repeats: int, warmup: int = 3) -> tuple[float, float]:
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    times.sort()
+    return statistics.median(times) * 1e3, times[int(0.9 * (len(times) - 1))] * 1e3
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=30)
+    args = ap.parse_args()
+    cv2.setNumThreads(args.threads)
+
+    photo = demo_image()
+    images = {"256x256": cv2.resize(photo, (256, 256), interpolation=cv2.INTER_AREA),
+              "640x480": cv2.resize(photo, (640, 480), interpolation=cv2.INTER_LINEAR)}
+    rows = []
+    for size, rgb in images.items():
+        h, w = rgb.shape[:2]
+        for res in (f"{w}x{h}", "432x368"):
+            est = create_estimator("openpose", net_resolution=res)
+            net_ms = timeit(lambda: est.infer_maps(rgb), args.repeats)
+            all_ms = timeit(lambda: est.predict(rgb), args.repeats)
+            nw, nh = est.infer_maps(rgb)[2]
+            rows.append((size, f"openpose, net {res} (input {nw}x{nh})", net_ms, all_ms, len(est.predict(rgb))))
+        mp_est = create_estimator("mediapipe")
+        ms = timeit(lambda: mp_est.predict(rgb), args.repeats)
+        rows.append((size, "mediapipe (BlazePose full, 1 person)", None, ms, len(mp_est.predict(rgb))))
+        mp_est.close()
+    print(f"\n{platform.processor() or platform.machine()}, {args.threads} threads "
+          f"(cv2.setNumThreads), median / p90 of {args.repeats} runs\n")
+    print("| image | backend | network only (ms) | predict end to end (ms) | people |")
+    print("|---|---|---|---|---|")
+    for size, name, net, full, n in rows:
+        net_s = f"{net[0]:.1f} / {net[1]:.1f}" if net else "—"
+        print(f"| {size} | {name} | {net_s} | {full[0]:.1f} / {full[1]:.1f} | {n} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
