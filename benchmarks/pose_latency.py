@@ -5,7 +5,8 @@ Usage:
 
 For input images of 256x256 and 640x480 (scikit-image's astronaut, resized), times
 ``predict`` end to end (resize, network, upsampling, peak finding and grouping) and, for
-openpose, the network alone. Prints a Markdown table of medians (and 90th percentiles).
+openpose, the network alone. Prints a Markdown table of medians and minima: on a shared
+(virtual) machine the median moves by ±30 % between runs, the minimum much less.
 Stop other work on the machine first: a background job on the same cores skews the numbers.
 """
 
@@ -33,7 +34,7 @@ def timeit(fn, repeats: int, warmup: int = 3) -> tuple[float, float]:
         fn()
         times.append(time.perf_counter() - t0)
     times.sort()
-    return statistics.median(times) * 1e3, times[int(0.9 * (len(times) - 1))] * 1e3
+    return statistics.median(times) * 1e3, times[0] * 1e3
 
 
 def main() -> int:
@@ -60,7 +61,7 @@ def main() -> int:
         rows.append((size, "mediapipe (BlazePose full, 1 person)", None, ms, len(mp_est.predict(rgb))))
         mp_est.close()
     print(f"\n{platform.processor() or platform.machine()}, {args.threads} threads "
-          f"(cv2.setNumThreads), median / p90 of {args.repeats} runs\n")
+          f"(cv2.setNumThreads), median / minimum of {args.repeats} runs\n")
     print("| image | backend | network only (ms) | predict end to end (ms) | people |")
     print("|---|---|---|---|---|")
     for size, name, net, full, n in rows:
