@@ -33,22 +33,18 @@ def _add_backend_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--multi-person", action="store_true",
                    help="mediapipe: run BlazePose on each person box found by openpose "
                         "(BlazePose alone finds one person per image)")
-    p.add_argument("--threads", type=int, default=None, help="CPU threads for inference")
+    p.add_argument("--threads", type=int, default=None, help="CPU threads for the openpose network (default: OpenCV's choice)")
 
 
 def _make_estimator(args: argparse.Namespace):
     from .pose import create_estimator
 
-    if args.threads is not None:
-        import cv2
-        import torch
+    def openpose():
+        return create_estimator("openpose", net_resolution=args.net_resolution, threads=args.threads)
 
-        cv2.setNumThreads(args.threads)
-        torch.set_num_threads(args.threads)
     if args.backend == "openpose":
-        return create_estimator("openpose", net_resolution=args.net_resolution)
-    detector = create_estimator("openpose", net_resolution=args.net_resolution) if args.multi_person else None
-    return create_estimator("mediapipe", person_detector=detector)
+        return openpose()
+    return create_estimator("mediapipe", person_detector=openpose() if args.multi_person else None)
 
 
 def cmd_pose(args: argparse.Namespace) -> int:
@@ -61,8 +57,7 @@ def cmd_pose(args: argparse.Namespace) -> int:
     estimator = _make_estimator(args)
     res = estimate_files(paths, estimator, args.out, fmt=args.format, gt=gt, draw_dir=args.draw,
                          keep_going=args.keep_going, progress=not args.quiet)
-    where = args.out if args.format == "openpose" else f"{args.out}"
-    print(f"{res.n_images} images, {res.n_people} people → {where}"
+    print(f"{res.n_images} images, {res.n_people} people → {args.out}"
           + (f" (image ids in {image_id_map_path(Path(args.out))})" if args.format == "coco" and gt is None else "")
           + (f"; drawings in {args.draw}" if args.draw else ""))
     if res.failed:
