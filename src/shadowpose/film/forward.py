@@ -120,26 +120,37 @@ def blur(img: np.ndarray, sigma: float) -> np.ndarray:
     return cv2.sepFilter2D(img, -1, kx, ky, borderType=cv2.BORDER_REFLECT_101)
 
 
-def scatter_lobe(lin: np.ndarray, sigma_near: float, sigma_far: float, near_weight: float) -> np.ndarray:
-    """The scattered light S ∗ L: a mixture of two Gaussians, computed at reduced resolution.
+def area_downsample(img: np.ndarray, d: int) -> np.ndarray:
+    """d x d box average of an (H, W, C) float32 image, padded by reflection to multiples of d.
+
+    Returns an array of shape (ceil(H/d), ceil(W/d), C) (torch: reflect pad + avg_pool2d).
+    """
+    if d == 1:
+        return img
+    h, w = img.shape[:2]
+    ph, pw = -h % d, -w % d
+    padded = cv2.copyMakeBorder(img, 0, ph, 0, pw, cv2.BORDER_REFLECT_101) if (ph or pw) else img
+    # INTER_AREA with an integer factor is the exact box average.
+    return cv2.resize(padded, ((w + pw) // d, (h + ph) // d), interpolation=cv2.INTER_AREA)
+
+
+def upsample(small: np.ndarray, d: int, height: int, width: int) -> np.ndarray:
+    """Inverse of :func:`area_downsample`'s grid: bilinear to (ceil(H/d)·d, …), cropped to H x W."""
+    if d == 1:
+        return small[:height, :width]
+    hs, ws = small.shape[:2]
+    return cv2.resize(small, (ws * d, hs * d), interpolation=cv2.INTER_LINEAR)[:height, :width]
+
+
+def scatter_lobe(small: np.ndarray, sigma_near: float, sigma_far: float, near_weight: float) -> np.ndarray:
+    """The scattering lobe S ∗ L on a low-resolution image: a mixture of two Gaussians.
 
     Args:
-        lin: (H, W, 3) float32 linear image.
-        sigma_near, sigma_far: σ of the lobe's parts in full-resolution pixels.
+        small: (h, w, 3) float32 linear image on the low-resolution grid.
+        sigma_near, sigma_far: σ of the lobe's parts in pixels of that grid.
         near_weight: weight of the near part.
     """
-    h, w = lin.shape[:2]
-    d = lobe_downsample_factor(sigma_near)
-    ph, pw = -h % d, -w % d
-    padded = cv2.copyMakeBorder(lin, 0, ph, 0, pw, cv2.BORDER_REFLECT_101) if (ph or pw) else lin
-    hp, wp = padded.shape[:2]
-    # INTER_AREA with an integer factor is the exact d x d box average (torch: avg_pool2d).
-    small = cv2.resize(padded, (wp // d, hp // d), interpolation=cv2.INTER_AREA) if d > 1 else padded
-    near = blur(small, sigma_near / d)
-    far = blur(small, sigma_far / d)
-    mix = cv2.addWeighted(near, near_weight, far, 1.0 - near_weight, 0.0)
-    up = cv2.resize(mix, (wp, hp), interpolation=cv2.INTER_LINEAR) if d > 1 else mix
-    return up[:h, :w]
+    return cv2.addWeighted(blur(small, sigma_near), near_weight, blur(small, sigma_far), 1.0 - near_weight, 0.0)
 
 
 def layer_weights(layer: LayerParams, wrinkles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -149,22 +160,10 @@ def layer_weights(layer: LayerParams, wrinkles: np.ndarray) -> tuple[np.ndarray,
     return (t * (1.0 - h)).astype(np.float32), (t * h).astype(np.float32)
 
 
-def apply_layer(lin: np.ndarray, layer: LayerParams, wrinkles: np.ndarray, focal_px: float) -> np.ndarray:
-    """Light through one layer (before its veil is added).
-
-    Args:
-        lin: (H, W, 3) float32 linear light arriving at the layer.
-        wrinkles: (H, W) float32 wrinkle field of this layer (zero mean, unit std).
-        focal_px: the camera's focal length in pixels.
-    """
-    sb = angle_to_pixels(layer.roughness_deg, focal_px)
-    ballistic = blur(lin, sb) if sb >= MIN_BLUR_SIGMA else lin
-    scattered = scatter_lobe(lin, angle_to_pixels(layer.near_lobe_deg, focal_px),
-                             angle_to_pixels(layer.far_lobe_deg, focal_px), layer.near_weight)
-    a, b = layer_weights(layer, wrinkles)
-    # B·a + S·b; cv2 with 3-channel weights is much faster than numpy broadcasting over
-    # a trailing axis of 3.
-    return cv2.add(cv2.multiply(ballistic, cv2.merge([a, a, a])), cv2.multiply(scattered, cv2.merge([b, b, b])))
+def grid_factor(params: FilmParams, width: int) -> int:
+    """Downsampling factor of the grid on which the smooth light (lobes, veils) is computed."""
+    focal = focal_pixels(width, params.hfov_deg)
+    return lobe_downsample_factor(min(angle_to_pixels(l.near_lobe_deg, focal) for l in params.layers))
 
 
 def veil_image(params: FilmParams, height: int, width: int, ambient: float) -> np.ndarray:
@@ -174,18 +173,41 @@ def veil_image(params: FilmParams, height: int, width: int, ambient: float) -> n
 
 
 def transmit(lin: np.ndarray, params: FilmParams, fields: NoiseFields) -> np.ndarray:
-    """All layers with their veils: the linear light reaching the sensor, (H, W, 3) float32."""
+    """All layers with their veils: the linear light reaching the sensor, (H, W, 3) float32.
+
+    The light after k layers is kept as A_k · (B ∗ L) + R_k: the sharp, unscattered image
+    (B: the layers' roughness blurs combined, σ² = Σ σ_i²) times the product A_k of the
+    layers' ballistic weights, plus the smooth light R_k (scattered light and veils). A_k
+    and R_k are smooth, so they are computed on a grid d times coarser than the image,
+    where every lobe is at least 3 grid pixels wide; only the final sharp image is
+    computed at full resolution. (Exact but for commuting the sub-pixel roughness blur
+    with the smooth weights.)
+    """
     h, w = lin.shape[:2]
     if fields.shape != (h, w):
         raise ValueError(f"noise fields are {fields.shape}, image is {(h, w)}")
     if not params.layers:
         return lin
     focal = focal_pixels(w, params.hfov_deg)
-    veil = veil_image(params, h, w, mean_luminance(lin))
+    d = grid_factor(params, w)
+    small0 = area_downsample(lin, d)
+    hs, ws = small0.shape[:2]
+    veil = veil_image(params, hs, ws, mean_luminance(lin))
+    ballistic = np.ones((hs, ws), np.float32)           # A_k on the grid
+    smooth = np.zeros((hs, ws, 3), np.float32)          # R_k on the grid
+    var_blur = 0.0
     for k, layer in enumerate(params.layers):
-        lin = apply_layer(lin, layer, fields.wrinkle(k, h, w), focal)
-        lin = cv2.scaleAdd(veil, layer.veil, lin)
-    return lin
+        a, b = layer_weights(layer, fields.wrinkle(k, hs, ws))
+        arriving = cv2.add(cv2.multiply(small0, cv2.merge([ballistic] * 3)), smooth)
+        scattered = scatter_lobe(arriving, angle_to_pixels(layer.near_lobe_deg, focal) / d,
+                                 angle_to_pixels(layer.far_lobe_deg, focal) / d, layer.near_weight)
+        smooth = cv2.add(cv2.multiply(smooth, cv2.merge([a] * 3)), cv2.multiply(scattered, cv2.merge([b] * 3)))
+        smooth = cv2.scaleAdd(veil, layer.veil, smooth)
+        ballistic = cv2.multiply(ballistic, a)
+        var_blur += angle_to_pixels(layer.roughness_deg, focal) ** 2
+    sharp = blur(lin, math.sqrt(var_blur)) if var_blur >= MIN_BLUR_SIGMA**2 else lin
+    weight = upsample(ballistic, d, h, w)
+    return cv2.add(cv2.multiply(sharp, cv2.merge([weight] * 3)), upsample(smooth, d, h, w))
 
 
 def expose(lin: np.ndarray, clear_luminance: float, params: FilmParams, fields: NoiseFields) -> np.ndarray:

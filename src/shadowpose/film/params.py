@@ -248,8 +248,8 @@ def sample_fields(rng: np.random.Generator, params: FilmParams, height: int, wid
 
     Wrinkles: white noise on a coarse grid (cells of ``wrinkle_scale`` × the longer side),
     upsampled bicubically, normalised to zero mean and unit standard deviation. Sensor
-    noise: a crop of :func:`noise_bank` at a random offset, randomly flipped, with the
-    channels permuted (fresh noise when the image is larger than the bank).
+    noise: a crop of :func:`noise_bank` at a random offset, randomly flipped (fresh noise
+    when the image is larger than the bank).
     """
     cells = max(2, int(round(1.0 / params.wrinkle_scale)))
     long_side = max(height, width)
@@ -270,7 +270,7 @@ def sample_fields(rng: np.random.Generator, params: FilmParams, height: int, wid
             crop = crop[::-1]
         if rng.uniform() < 0.5:
             crop = crop[:, ::-1]
-        sensor = np.ascontiguousarray(crop[:, :, rng.permutation(3)])
+        sensor = np.ascontiguousarray(crop)
     else:
         sensor = rng.standard_normal((height, width, 3), dtype=np.float32)
     return NoiseFields(wrinkles=wr, sensor=sensor)
