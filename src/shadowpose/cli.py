@@ -66,6 +66,24 @@ def cmd_pose(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from .film.dataset import film_figure, simulate_folder
+    from .io import iter_image_paths, load_image
+    from .pose.formats import CocoGroundTruth
+
+    paths = iter_image_paths(args.inputs)
+    gt = CocoGroundTruth(args.gt) if args.gt else None
+    res = simulate_folder(paths, args.out, layers=args.layers, seed=args.seed, gt=gt, split=args.split,
+                          progress=not args.quiet)
+    print(f"{res.n_images} images × layers {' '.join(map(str, sorted(set(args.layers))))} → {res.out}/ "
+          f"({res.n_rendered} rendered, {res.n_skipped_existing} already there)")
+    if args.figure:
+        chosen = sorted(p for p in (Path(res.out) / "clear").glob("*.png"))[: args.figure_rows]
+        fig = film_figure([load_image(p) for p in chosen], args.figure, seed=args.seed, names=[p.name for p in chosen])
+        print(f"figure: {fig}")
+    return 0
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
@@ -124,6 +142,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     _add_backend_args(p)
     p.set_defaults(func=cmd_pose)
+
+    p = sub.add_parser("simulate", help="make clear / film image pairs with the film simulator",
+                       description="Write a pair folder: OUT/clear/<stem>.png, OUT/shadow_L<n>/<stem>.png, "
+                                   "OUT/meta.csv (sampled film parameters) and, with --gt, OUT/annotations.json.")
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files or folders of images")
+    p.add_argument("--layers", type=int, nargs="+", default=[1, 2, 3], help="film layers to simulate (default: 1 2 3)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same films)")
+    p.add_argument("--gt", metavar="COCO_JSON", help="COCO annotations: re-keyed to the new names in OUT/annotations.json")
+    p.add_argument("--split", choices=("all", "test", "train"), default="all",
+                   help="COCO split by image id (test: id divisible by 5); default all")
+    p.add_argument("--out", required=True, metavar="OUT_DIR", help="the pair folder to write")
+    p.add_argument("--figure", metavar="PNG", help="also draw clear / 1 / 2 / 3 layers for the first images")
+    p.add_argument("--figure-rows", type=int, default=3, help="images in the figure (default 3)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("demo", help="run the main job on a packaged photo",
                        description="Run pose estimation on a packaged photo (scikit-image's astronaut) "
