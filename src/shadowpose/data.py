@@ -151,7 +151,7 @@ class PairFolder:
         out = {}
         for n, r in enumerate(rows):
             try:
-                out[(r["name"], int(r["layers"]))] = r
+                out[(Path(r["name"]).stem, int(r["layers"]))] = r
             except (KeyError, ValueError):
                 raise InputError(f"{path}: row {n + 2} lacks a name or an integer layers column") from None
         return out
