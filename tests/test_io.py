@@ -85,3 +85,13 @@ def test_write_image_round_trip(tmp_path):
     rgb = np.random.default_rng(1).integers(0, 255, (9, 7, 3), dtype=np.uint8)
     write_image(tmp_path / "x.png", rgb)
     assert (load_image(tmp_path / "x.png") == rgb).all()
+
+
+def test_written_files_get_the_usual_permissions(tmp_path):
+    import os
+    import stat
+
+    mask = os.umask(0o022)
+    os.umask(mask)
+    p = write_image(tmp_path / "x.png", np.zeros((4, 4, 3), np.uint8))
+    assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~mask

@@ -143,7 +143,8 @@ def _write_meta(path: Path, rows: list[dict]) -> None:
         tmp.write_text(buf.getvalue(), encoding="utf-8")
 
 
-def film_figure(images: Sequence[np.ndarray], out: str | os.PathLike, seed: int = 0, names: Sequence[str] | None = None) -> Path:
+def film_figure(images: Sequence[np.ndarray], out: str | os.PathLike, seed: int = 0,
+                names: Sequence[str] | None = None, dpi: int = 110) -> Path:
     """A grid figure: one row per image, columns clear / 1 / 2 / 3 layers (PNG).
 
     Each image's film is drawn as in :func:`simulate_folder` (same seed and stem → same
@@ -156,7 +157,8 @@ def film_figure(images: Sequence[np.ndarray], out: str | os.PathLike, seed: int 
 
     names = list(names) if names is not None else [f"image{i}" for i in range(len(images))]
     rows = len(images)
-    fig, axes = plt.subplots(rows, 4, figsize=(12, 2.6 * rows + 0.4), squeeze=False)
+    aspect = float(np.mean([im.shape[0] / im.shape[1] for im in images])) if images else 0.75
+    fig, axes = plt.subplots(rows, 4, figsize=(12, rows * (3.0 * aspect + 0.45) + 0.5), squeeze=False)
     for r, (img, name) in enumerate(zip(images, names)):
         g = image_rng(seed, Path(name).stem)
         film = sample_params(g, MAX_LAYERS)
@@ -177,6 +179,6 @@ def film_figure(images: Sequence[np.ndarray], out: str | os.PathLike, seed: int 
     fig.tight_layout()
     out = Path(out)
     with atomic_path(out) as tmp:
-        fig.savefig(tmp, dpi=110)
+        fig.savefig(tmp, dpi=dpi)
     plt.close(fig)
     return out

@@ -52,7 +52,7 @@ def linear_to_srgb(v: np.ndarray) -> np.ndarray:
 DECODE_LUT = srgb_to_linear(np.arange(256) / 255.0).astype(np.float32)
 
 
-@lru_cache(maxsize=64)
+@lru_cache(maxsize=128)
 def encode_lut(gamma: float) -> np.ndarray:
     """uint16-quantised linear value → uint8 code of ``srgb(v) ** gamma``."""
     v = np.arange(ENCODE_LEVELS + 1) / ENCODE_LEVELS

@@ -197,7 +197,9 @@ def sample_params(rng: np.random.Generator, layers: int = MAX_LAYERS, ranges: Fi
         exposure=_u(rng, ranges.exposure),
         shot_noise=_u(rng, ranges.shot_noise),
         read_noise=_u(rng, ranges.read_noise),
-        gamma=_u(rng, ranges.gamma),
+        # In steps of 0.005 (finer than any camera difference), so the encoding table of
+        # each value is computed once per process.
+        gamma=round(_u(rng, ranges.gamma) / 0.005) * 0.005,
         jpeg_quality=quality if compress else 0,
     )
 
