@@ -1,0 +1,63 @@
+"""Image-quality metrics: SSEQ and BRISQUE (no reference), PSNR and SSIM (full reference).
+
+- SSEQ: :mod:`shadowpose.metrics.sseq` (Liu et al. 2014; the paper's privacy metric).
+- BRISQUE: Mittal, Moorthy & Bovik, "No-reference image quality assessment in the
+  spatial domain", IEEE TIP 21(12), 2012 — by the ``brisque`` package and the LIVE-trained
+  model it ships (the paper's released code used BRISQUE). Lower is better for both.
+- PSNR and SSIM (Wang et al., IEEE TIP 13(4), 2004) by scikit-image, on uint8 RGB
+  (``data_range=255``; SSIM with the 7x7 uniform window, channel-averaged).
+"""
+
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+
+import numpy as np
+
+from .sseq import sseq
+
+NO_REFERENCE = ("sseq", "brisque")
+
+
+@lru_cache(maxsize=1)
+def _brisque_model():
+    from brisque import BRISQUE
+
+    return BRISQUE(url=False)
+
+
+def brisque(image: np.ndarray) -> float:
+    """BRISQUE score of an HxWx3 uint8 RGB image (lower is better; roughly 0–100)."""
+    img = np.ascontiguousarray(image)
+    if img.ndim == 2:
+        img = np.repeat(img[:, :, None], 3, axis=2)
+    return float(_brisque_model().score(img))
+
+
+def psnr(reference: np.ndarray, test: np.ndarray) -> float:
+    """PSNR in dB of ``test`` against ``reference`` (uint8 images of one size)."""
+    from skimage.metrics import peak_signal_noise_ratio
+
+    return float(peak_signal_noise_ratio(reference, test, data_range=255))
+
+
+def ssim(reference: np.ndarray, test: np.ndarray) -> float:
+    """SSIM of ``test`` against ``reference`` (uint8 RGB of one size), channel-averaged."""
+    from skimage.metrics import structural_similarity
+
+    return float(structural_similarity(reference, test, data_range=255, channel_axis=-1))
+
+
+def no_reference_score(image: np.ndarray, metric: str, sseq_model: str | os.PathLike | None = None) -> float:
+    """``metric`` ("sseq" or "brisque") of an image."""
+    if metric == "sseq":
+        return sseq(image, sseq_model)
+    if metric == "brisque":
+        return brisque(image)
+    raise ValueError(f"unknown quality metric {metric!r} (choose from {', '.join(NO_REFERENCE)})")
+
+
+def shadow_ratio(sseq_shadow_mean: float, sseq_clear_mean: float) -> float:
+    """The paper's Shadow Ratio SR = (mean SSEQ_shadow − mean SSEQ_clear) / mean SSEQ_clear."""
+    return (sseq_shadow_mean - sseq_clear_mean) / sseq_clear_mean
