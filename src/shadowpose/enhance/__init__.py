@@ -1,0 +1,92 @@
+"""Enhancers: turn a film ("shadow") image into one on which pose estimation works again.
+
+One registry, one spec everywhere: ``NAME[:WEIGHTS]`` (CLI: ``--enhancer NAME[:WEIGHTS]``),
+e.g. ``none``, ``clahe``, ``dcp``. Every enhancer maps an HxWx3 uint8 RGB image to an
+HxWx3 uint8 RGB image of the same size (``enhance(rgb)``).
+
+>>> from shadowpose.enhance import create_enhancer
+>>> create_enhancer("clahe").name
+'clahe'
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from ..errors import InputError
+
+
+@runtime_checkable
+class Enhancer(Protocol):
+    name: str
+
+    def enhance(self, rgb: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass
+class Identity:
+    """``none``: the image as the camera gave it (the shadow baseline)."""
+
+    name: str = "none"
+
+    def enhance(self, rgb: np.ndarray) -> np.ndarray:
+        return rgb
+
+
+@dataclass(frozen=True)
+class EnhancerEntry:
+    name: str
+    factory: Callable[[str | None], Enhancer]
+    description: str
+    takes_weights: bool = False
+
+
+REGISTRY: dict[str, EnhancerEntry] = {}
+
+
+def register_enhancer(name: str, factory: Callable[[str | None], Enhancer], description: str,
+                      takes_weights: bool = False) -> None:
+    """Add an enhancer to the registry (``factory(weights_or_None) -> Enhancer``)."""
+    REGISTRY[name] = EnhancerEntry(name, factory, description, takes_weights)
+
+
+def parse_spec(spec: str) -> tuple[str, str | None]:
+    """``"NAME[:WEIGHTS]"`` → (name, weights or None)."""
+    name, sep, weights = str(spec).partition(":")
+    return name.strip(), (weights if sep else None)
+
+
+def create_enhancer(spec: str) -> Enhancer:
+    """Build an enhancer from its spec, e.g. ``"dcp"`` or ``"minires-ref:200_.h5"``.
+
+    Raises:
+        InputError: an unknown name, or weights given to an enhancer that takes none.
+    """
+    name, weights = parse_spec(spec)
+    entry = REGISTRY.get(name)
+    if entry is None:
+        raise InputError(f"unknown enhancer {name!r} (available: {', '.join(sorted(REGISTRY))})")
+    if weights is not None and not entry.takes_weights:
+        raise InputError(f"enhancer {name!r} takes no weights (got {spec!r})")
+    return entry.factory(weights)
+
+
+def _classical(cls):
+    def factory(weights):
+        return cls()
+
+    return factory
+
+
+from .classical import Clahe, DarkChannelPrior  # noqa: E402
+
+register_enhancer("none", lambda w: Identity(), "no enhancement: the film image itself")
+register_enhancer("clahe", _classical(Clahe), "CLAHE on the CIELAB lightness (classical)")
+register_enhancer("dcp", _classical(DarkChannelPrior), "dark-channel-prior dehazing, He et al. 2009 (classical)")
+
+__all__ = ["Clahe", "DarkChannelPrior", "Enhancer", "Identity", "REGISTRY", "create_enhancer", "parse_spec",
+           "register_enhancer"]
