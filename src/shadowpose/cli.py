@@ -84,6 +84,44 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from .evaluate import EvalConfig, evaluate_pairs
+
+    cfg = EvalConfig(
+        enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
+        threshold_relative=None if args.threshold_px is not None else args.threshold_rel,
+        threshold_px=args.threshold_px, sseq=args.sseq, brisque=args.brisque, layers=args.layers,
+        group_by=args.group_by or [],
+    )
+    estimator = _make_estimator(args) if args.multi_person or args.threads is not None else None
+    m = evaluate_pairs(args.pair_dir, args.out, cfg, gt=args.gt, sseq_model=args.sseq_model,
+                       progress=not args.quiet, estimator=estimator)
+    for n, g in sorted(m["by_layers"].items(), key=lambda kv: int(kv[0])):
+        extra = f"  SSEQ {g['sseq_test']:.2f} (clear {g['sseq_clear']:.2f}, SR {g['sr']:.3f})" if "sr" in g else ""
+        fmt = lambda v: "—" if v is None else f"{v:.3f}"  # noqa: E731
+        print(f"{n} layer(s): KR {fmt(g['kr'])}  DR {fmt(g['dr'])}  SmAP {fmt(g['smap'])}{extra}")
+    print(f"report: {Path(args.out) / 'report.md'}")
+    return 0
+
+
+def cmd_quality(args: argparse.Namespace) -> int:
+    import json
+
+    from .io import iter_image_paths, load_image
+    from .metrics.quality import no_reference_score
+    from .metrics.sseq import resolve_model_path
+
+    paths = iter_image_paths(args.images)
+    model = resolve_model_path(args.sseq_model) if args.metric == "sseq" else None
+    scores = {str(p): no_reference_score(load_image(p), args.metric, model) for p in paths}
+    if args.json:
+        print(json.dumps(scores, indent=1))
+    else:
+        for p, v in scores.items():
+            print(f"{v:8.3f}  {p}")
+    return 0
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
@@ -157,6 +195,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--figure-rows", type=int, default=3, help="images in the figure (default 3)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("evaluate", help="pose and image-quality metrics of an enhancer on a pair folder",
+                       description="Enhance the film images of a pair folder, estimate poses on them and on the "
+                                   "clear images, and write OUT_DIR/metrics.json, report.md, per_image.csv and "
+                                   "metrics_by_layers.png. Resumable: per-image results are cached in OUT_DIR/cache.")
+    p.add_argument("pair_dir", metavar="PAIR_DIR", help="a pair folder written by `shadowpose simulate`")
+    p.add_argument("--enhancer", default="none", metavar="SPEC", help="NAME[:WEIGHTS]: none (default), clahe, dcp")
+    p.add_argument("--gt", metavar="COCO_JSON", help="ground truth for OKS AP (default: PAIR_DIR/annotations.json)")
+    p.add_argument("--group-by", nargs="+", metavar="COLUMN", help="also group by these meta.csv columns")
+    p.add_argument("--layers", type=int, nargs="+", help="only these shadow_L<n> folders")
+    p.add_argument("--sseq", action="store_true", help="also SSEQ of clear and enhanced images, and the Shadow Ratio")
+    p.add_argument("--sseq-model", metavar="PATH", help=f"SSEQ model.mat (default: ${'SHADOWPOSE_SSEQ_MODEL'})")
+    p.add_argument("--brisque", action="store_true", help="also BRISQUE of clear and enhanced images")
+    p.add_argument("--threshold-rel", type=float, default=10 / 256,
+                   help="keypoint match threshold as a share of the image's longer side (default 10/256)")
+    p.add_argument("--threshold-px", type=float, help="an absolute threshold in pixels instead")
+    p.add_argument("--out", required=True, metavar="OUT_DIR")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    _add_backend_args(p)
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("quality", help="no-reference image quality (SSEQ or BRISQUE) of images",
+                       description="Score images with SSEQ (Liu et al. 2014) or BRISQUE (Mittal et al. 2012); "
+                                   "lower is better quality.")
+    p.add_argument("images", nargs="+", metavar="IMAGE", help="image files or folders")
+    p.add_argument("--metric", choices=("sseq", "brisque"), default="sseq")
+    p.add_argument("--sseq-model", metavar="PATH", help="SSEQ model.mat (default: $SHADOWPOSE_SSEQ_MODEL)")
+    p.add_argument("--json", action="store_true", help="print one JSON object: path → score")
+    p.set_defaults(func=cmd_quality)
 
     p = sub.add_parser("demo", help="run the main job on a packaged photo",
                        description="Run pose estimation on a packaged photo (scikit-image's astronaut) "
