@@ -108,6 +108,11 @@ def _people_from_json(doc: list) -> list[Person]:
     return [Person(np.asarray(d["k"], np.float32), d["s"]) for d in doc]
 
 
+def _finite(v: float) -> float | None:
+    """JSON has no infinity: PSNR of identical images is stored as None."""
+    return float(v) if np.isfinite(v) else None
+
+
 def _quality(image: np.ndarray, cfg: EvalConfig, sseq_model) -> dict:
     from .metrics.quality import brisque, sseq
 
@@ -171,7 +176,7 @@ def evaluate_pairs(
             cache.put(f"twin/{pair.layers}/{pair.name}", {
                 "people": _people_to_json(estimator.predict(enhanced)),
                 **_quality(enhanced, cfg, sseq_model),
-                "psnr": psnr(clear, enhanced), "ssim": ssim(clear, enhanced),
+                "psnr": _finite(psnr(clear, enhanced)), "ssim": ssim(clear, enhanced),
             })
             bar.update(1)
         bar.close()
@@ -236,9 +241,9 @@ def aggregate(rows: list[dict], gt: CocoGroundTruth | None = None, per_layer_ap:
             out[f"{m}_test"] = float(np.mean([r[f"{m}_test"] for r in rows]))
             if m == "sseq":
                 out["sr"] = (out["sseq_test"] - out["sseq_clear"]) / out["sseq_clear"]
-    if rows:
-        out["psnr"] = float(np.mean([r["psnr"] for r in rows]))
-        out["ssim"] = float(np.mean([r["ssim"] for r in rows]))
+    finite_psnr = [r["psnr"] for r in rows if r["psnr"] is not None]
+    out["psnr"] = float(np.mean(finite_psnr)) if finite_psnr else None
+    out["ssim"] = float(np.mean([r["ssim"] for r in rows])) if rows else None
     names = [r["name"] for r in rows]
     if gt is not None and per_layer_ap and rows and len(set(names)) == len(names):
         from .metrics.groundtruth import coco_oks_ap

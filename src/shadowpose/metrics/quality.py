@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 from functools import lru_cache
 
 import numpy as np
@@ -32,14 +33,15 @@ def brisque(image: np.ndarray) -> float:
     img = np.ascontiguousarray(image)
     if img.ndim == 2:
         img = np.repeat(img[:, :, None], 3, axis=2)
-    return float(_brisque_model().score(img))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # the package's own numpy idioms
+        return float(_brisque_model().score(img))
 
 
 def psnr(reference: np.ndarray, test: np.ndarray) -> float:
-    """PSNR in dB of ``test`` against ``reference`` (uint8 images of one size)."""
-    from skimage.metrics import peak_signal_noise_ratio
-
-    return float(peak_signal_noise_ratio(reference, test, data_range=255))
+    """PSNR in dB of ``test`` against ``reference`` (uint8 images of one size); inf if equal."""
+    mse = float(np.mean((reference.astype(np.float64) - test.astype(np.float64)) ** 2))
+    return float("inf") if mse == 0 else float(10 * np.log10(255.0**2 / mse))
 
 
 def ssim(reference: np.ndarray, test: np.ndarray) -> float:
