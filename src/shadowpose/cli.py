@@ -122,6 +122,21 @@ def cmd_quality(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train(args: argparse.Namespace) -> int:
+    from .enhance.train import TrainConfig, train
+
+    cfg = TrainConfig.from_toml(args.config)
+    if args.enhancer:
+        cfg.arch = args.enhancer
+    final = train(cfg if args.enhancer else args.config, args.out, resume=args.resume, progress=not args.quiet)
+    if args.enhancer and not (Path(args.out) / "config.toml").exists():
+        import shutil
+
+        shutil.copyfile(args.config, Path(args.out) / "config.toml")
+    print(f"weights: {final}")
+    return 0
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
@@ -215,6 +230,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     _add_backend_args(p)
     p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("train", help="train an enhancement network on simulated film",
+                       description="Train an enhancer on clear photos through freshly simulated film "
+                                   "(see configs/ and docs/ENHANCE.md). Checkpoints often; --resume continues "
+                                   "a killed run exactly. Several processes: torchrun --nproc-per-node N -m "
+                                   "shadowpose.cli train ...")
+    p.add_argument("--config", required=True, metavar="FILE", help="a TOML configuration (configs/fast.toml)")
+    p.add_argument("--enhancer", metavar="ARCH", help="override the config's architecture (fast, minires, minires-ref)")
+    p.add_argument("--out", required=True, metavar="RUN_DIR")
+    p.add_argument("--resume", action="store_true", help="continue the run in RUN_DIR from its last checkpoint")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("quality", help="no-reference image quality (SSEQ or BRISQUE) of images",
                        description="Score images with SSEQ (Liu et al. 2014) or BRISQUE (Mittal et al. 2012); "

@@ -1,0 +1,263 @@
+"""``shadowpose train``: train an enhancement network on clear photos through simulated film.
+
+A run is a folder:
+
+    RUN_DIR/
+      config.toml            the configuration it was started with (a copy)
+      metrics.csv            step, epoch, loss and its parts, images/s, elapsed time
+      ckpt/step_<n>.*        the latest checkpoint: weights (safetensors), optimiser state,
+                             progress; ``ckpt/latest.json`` names it (written atomically)
+      model.safetensors      the final weights, self-describing (see weights.py)
+
+``--resume`` continues a killed run exactly: the data of every step is a function of
+(seed, epoch, index) only, and the checkpoint holds the weights, the optimiser state and
+the position in the epoch. Runs on the CPU, one GPU (``device = "cuda"``), or several
+processes with torchrun (gloo on CPUs: ``torchrun --nproc-per-node 2 -m shadowpose.cli train
+…``): each process takes its share of every epoch and gradients are averaged.
+
+The configuration (TOML; paths relative to the working directory)::
+
+    [model]
+    arch = "fast"                 # fast (= default), minires, minires-ref
+    kwargs = {}                   # passed to the network's constructor
+    [data]
+    clear_dirs = ["../shared/data/coco_person/images", "../shared/data/coco_extra"]
+    exclude_test_split = ["../shared/data/coco_person/images"]   # drop COCO ids % 5 == 0 here
+    long_side = 480               # photos are kept at most this large
+    crop = 256
+    layers = [1, 2, 3]
+    [train]
+    batch_size = 8
+    lr = 1e-4                     # Adam
+    max_steps = 20000
+    max_minutes = 0               # wall-clock budget of the whole run (0: none)
+    checkpoint_every = 200
+    log_every = 10
+    seed = 0
+    num_workers = 1
+    threads = 2
+    device = "cpu"
+    [loss]
+    structural = 1.0
+    perceptual = 1.0
+    edge = 1.0
+    feature_net = "efficientnet-lite0"   # or "resnet50:PATH" (torchvision state dict)
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import sys
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+from tqdm import tqdm
+
+from .. import __version__
+from ..errors import InputError
+from ..film import FILM_VERSION
+from ..io import atomic_path, write_json
+from .losses import LossWeights, PaperLoss
+from .nets import create_model
+from .trainset import EpochBatchSampler, FilmPairs, training_images
+from .weights import save_weights
+
+CSV_FIELDS = ["step", "epoch", "loss", "structural", "perceptual", "edge", "images_per_s", "elapsed_s"]
+
+
+@dataclass
+class TrainConfig:
+    arch: str = "fast"
+    kwargs: dict = field(default_factory=dict)
+    clear_dirs: list[str] = field(default_factory=list)
+    exclude_test_split: list[str] = field(default_factory=list)
+    long_side: int = 480
+    crop: int = 256
+    layers: list[int] = field(default_factory=lambda: [1, 2, 3])
+    batch_size: int = 8
+    lr: float = 1e-4
+    max_steps: int = 20000
+    max_minutes: float = 0.0
+    checkpoint_every: int = 200
+    log_every: int = 10
+    seed: int = 0
+    num_workers: int = 1
+    threads: int = 2
+    device: str = "cpu"
+    structural: float = 1.0
+    perceptual: float = 1.0
+    edge: float = 1.0
+    feature_net: str = "efficientnet-lite0"
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike) -> "TrainConfig":
+        p = Path(path)
+        if not p.is_file():
+            raise InputError(f"{p}: no such config file")
+        try:
+            doc = tomllib.loads(p.read_text(encoding="utf-8"))
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError(f"{p}: not valid TOML ({exc})") from None
+        flat: dict = {}
+        for section in ("model", "data", "train", "loss"):
+            flat.update(doc.get(section, {}))
+        unknown = set(flat) - set(cls.__dataclass_fields__)
+        if unknown:
+            raise InputError(f"{p}: unknown setting(s) {', '.join(sorted(unknown))}")
+        return cls(**flat)
+
+
+def _dist() -> tuple[int, int]:
+    """(rank, world size); initialises torch.distributed (gloo) under torchrun."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1 and not torch.distributed.is_initialized():
+        torch.distributed.init_process_group("gloo")
+    rank = torch.distributed.get_rank() if world > 1 else 0
+    return rank, world
+
+
+class Checkpoints:
+    """step_<n>.safetensors / step_<n>.optim.pt / latest.json in RUN_DIR/ckpt."""
+
+    def __init__(self, run_dir: Path) -> None:
+        self.dir = run_dir / "ckpt"
+
+    def latest(self) -> dict | None:
+        p = self.dir / "latest.json"
+        return json.loads(p.read_text()) if p.is_file() else None
+
+    def save(self, model, optimizer, cfg: TrainConfig, state: dict) -> None:
+        self.dir.mkdir(parents=True, exist_ok=True)
+        step = state["step"]
+        save_weights(self.dir / f"step_{step}.safetensors", model, cfg.arch, cfg.kwargs)
+        with atomic_path(self.dir / f"step_{step}.optim.pt") as tmp:
+            torch.save(optimizer.state_dict(), tmp)
+        old = self.latest()
+        write_json(self.dir / "latest.json", state)  # the switch to the new checkpoint
+        if old and old["step"] != step:
+            for suffix in (".safetensors", ".optim.pt"):
+                (self.dir / f"step_{old['step']}{suffix}").unlink(missing_ok=True)
+
+    def load(self, model, optimizer) -> dict:
+        from safetensors.torch import load_file
+
+        state = self.latest()
+        model.load_state_dict(load_file(str(self.dir / f"step_{state['step']}.safetensors")))
+        optimizer.load_state_dict(torch.load(self.dir / f"step_{state['step']}.optim.pt", weights_only=True))
+        return state
+
+
+def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, resume: bool = False,
+          progress: bool = True) -> Path:
+    """Train (or resume) a run; returns the final weights' path. See the module docstring."""
+    cfg = config if isinstance(config, TrainConfig) else TrainConfig.from_toml(config)
+    run = Path(run_dir)
+    ckpts = Checkpoints(run)
+    rank, world = _dist()
+    if ckpts.latest() is not None and not resume:
+        raise InputError(f"{run}: already holds a run; pass --resume to continue it or choose another --out")
+    if resume and ckpts.latest() is None:
+        raise InputError(f"{run}: no checkpoint to resume from")
+    if rank == 0:
+        run.mkdir(parents=True, exist_ok=True)
+        if not isinstance(config, TrainConfig) and not (run / "config.toml").exists():
+            shutil.copyfile(config, run / "config.toml")
+    torch.set_num_threads(max(1, cfg.threads))
+    torch.manual_seed(cfg.seed)
+    device = torch.device(cfg.device)
+
+    paths = training_images(cfg.clear_dirs, cfg.exclude_test_split)
+    data = FilmPairs(paths, cfg.long_side, cfg.crop, cfg.layers, cfg.seed, progress=progress and rank == 0)
+    model = create_model(cfg.arch, **cfg.kwargs).to(device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    state = {"step": 0, "epoch": 0, "batch": 0, "elapsed_s": 0.0}
+    if resume:
+        state = ckpts.load(model, optimizer)
+    net = model
+    if world > 1:
+        net = torch.nn.parallel.DistributedDataParallel(model)
+    criterion = PaperLoss(LossWeights(cfg.structural, cfg.perceptual, cfg.edge), cfg.feature_net).to(device)
+    sampler = EpochBatchSampler(len(data), cfg.batch_size, cfg.seed, rank, world, (state["epoch"], state["batch"]))
+    if sampler.batches_per_epoch() == 0:
+        raise InputError(f"{len(data)} training images are fewer than one batch of {cfg.batch_size} per process")
+    loader = torch.utils.data.DataLoader(data, batch_sampler=sampler, num_workers=cfg.num_workers,
+                                         persistent_workers=cfg.num_workers > 0)
+
+    log_path = run / "metrics.csv"
+    if rank == 0:
+        _truncate_log(log_path, state["step"])
+    bar = tqdm(total=cfg.max_steps, initial=state["step"], desc=f"train {cfg.arch}", unit="step",
+               disable=not progress or rank != 0 or None, file=sys.stderr)
+    t_start, seen = time.perf_counter(), 0
+    elapsed0 = state["elapsed_s"]
+    bpe = sampler.batches_per_epoch()
+    model.train()
+    for shadow, clear in loader:
+        if state["step"] >= cfg.max_steps:
+            break
+        shadow, clear = shadow.to(device), clear.to(device)
+        # three-module networks return every module's output, each with its own loss
+        outputs = net(shadow, all_outputs=True) if hasattr(model, "forward_all") else net(shadow)
+        loss, parts = criterion(outputs, clear)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        seen += len(shadow)
+        state["batch"] += 1
+        if state["batch"] >= bpe:
+            state["epoch"], state["batch"] = state["epoch"] + 1, 0
+        state["step"] += 1
+        state["elapsed_s"] = elapsed0 + time.perf_counter() - t_start
+        bar.update(1)
+        if rank == 0 and state["step"] % cfg.log_every == 0:
+            _log(log_path, {"step": state["step"], "epoch": state["epoch"], "loss": float(loss.detach()), **parts,
+                            "images_per_s": seen * world / max(1e-9, time.perf_counter() - t_start),
+                            "elapsed_s": state["elapsed_s"]})
+            bar.set_postfix(loss=f"{float(loss.detach()):.4f}")
+        out_of_time = cfg.max_minutes and state["elapsed_s"] >= cfg.max_minutes * 60
+        if state["step"] % cfg.checkpoint_every == 0 or out_of_time or state["step"] >= cfg.max_steps:
+            if world > 1:
+                torch.distributed.barrier()
+            if rank == 0:
+                ckpts.save(model, optimizer, cfg, dict(state))
+        if out_of_time:
+            break
+    bar.close()
+    final = run / "model.safetensors"
+    if rank == 0:
+        if ckpts.latest() is None or ckpts.latest()["step"] != state["step"]:
+            ckpts.save(model, optimizer, cfg, dict(state))
+        save_weights(final, model, cfg.arch, cfg.kwargs, film_version=FILM_VERSION, steps=state["step"],
+                     train_minutes=round(state["elapsed_s"] / 60, 2), batch_size=cfg.batch_size * world,
+                     crop=cfg.crop, shadowpose_version=__version__, seed=cfg.seed)
+    if world > 1:
+        torch.distributed.barrier()
+    return final
+
+
+def _truncate_log(path: Path, step: int) -> None:
+    """Drop log rows past ``step`` (written after the checkpoint a resumed run starts from)."""
+    if not path.exists():
+        return
+    with open(path, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if int(r["step"]) <= step]
+    with atomic_path(path) as tmp:
+        with open(tmp, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=CSV_FIELDS, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(rows)
+
+
+def _log(path: Path, row: dict) -> None:
+    new = not path.exists()
+    with open(path, "a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=CSV_FIELDS, extrasaction="ignore")
+        if new:
+            w.writeheader()
+        w.writerow({k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()})

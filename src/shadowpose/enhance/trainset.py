@@ -1,0 +1,119 @@
+"""Training pairs made on the fly: clear photos through freshly sampled film.
+
+Every item is drawn from a generator seeded by (seed, epoch, index), so the data of a
+step does not depend on worker processes, on where a run was resumed, or on how many
+processes share the work — the basis of exact resumption.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from ..data import coco_id_from_name, in_split
+from ..errors import InputError
+from ..film import DEFAULT_RANGES, FilmRanges, simulate
+from ..io import iter_image_paths, load_image
+
+
+def training_images(dirs: Sequence[str | Path], exclude_test_split_of: Sequence[str | Path] = ()) -> list[Path]:
+    """Image files of ``dirs``; photos of the COCO test split (id % 5 == 0) are dropped from
+    the folders listed in ``exclude_test_split_of``."""
+    paths = iter_image_paths(dirs)
+    guarded = {Path(d).resolve() for d in exclude_test_split_of}
+    out = []
+    for p in paths:
+        if p.parent.resolve() in guarded:
+            image_id = coco_id_from_name(p)
+            if image_id is None or not in_split(image_id, "train"):
+                continue
+        out.append(p)
+    if not out:
+        raise InputError("no training images left after removing the test split")
+    return out
+
+
+def _fit(img: np.ndarray, long_side: int) -> np.ndarray:
+    h, w = img.shape[:2]
+    s = long_side / max(h, w)
+    if s >= 1:
+        return img
+    return cv2.resize(img, (round(w * s), round(h * s)), interpolation=cv2.INTER_AREA)
+
+
+class FilmPairs(torch.utils.data.Dataset):
+    """(shadow, clear) crops: float tensors (3, crop, crop) in [0, 1].
+
+    Images are kept in memory at ``long_side`` at most. An item: a random scale (so the
+    shorter side still covers the crop), a random flip, a film of a random number of
+    ``layers`` sampled within ``ranges`` on the whole scaled image (the film acts on the
+    camera's full frame), then the same random crop of both.
+
+    Index with ``(epoch, i)`` (see :class:`EpochBatchSampler`).
+    """
+
+    def __init__(self, paths: Sequence[Path], long_side: int = 480, crop: int = 256,
+                 layers: Sequence[int] = (1, 2, 3), seed: int = 0, ranges: FilmRanges = DEFAULT_RANGES,
+                 progress: bool = False) -> None:
+        self.crop, self.layers, self.seed, self.ranges = int(crop), tuple(layers), int(seed), ranges
+        self.images = []
+        for p in tqdm(paths, desc="loading images", disable=not progress or None, file=sys.stderr):
+            img = _fit(load_image(p), long_side)
+            if min(img.shape[:2]) < crop:  # small photos: enlarge so the crop fits
+                s = crop / min(img.shape[:2])
+                img = cv2.resize(img, (int(np.ceil(img.shape[1] * s)), int(np.ceil(img.shape[0] * s))),
+                                 interpolation=cv2.INTER_CUBIC)
+            self.images.append(img)
+
+    def __len__(self) -> int:
+        return len(self.images)
+
+    def __getitem__(self, key: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+        epoch, i = key
+        rng = np.random.default_rng([self.seed, int(epoch), int(i)])
+        img = self.images[i]
+        h, w = img.shape[:2]
+        s = rng.uniform(self.crop / min(h, w), 1.0)
+        if s < 1.0:
+            img = cv2.resize(img, (max(self.crop, round(w * s)), max(self.crop, round(h * s))), interpolation=cv2.INTER_AREA)
+        if rng.uniform() < 0.5:
+            img = img[:, ::-1]
+        img = np.ascontiguousarray(img)
+        shadow = simulate(img, int(rng.choice(self.layers)), rng, ranges=self.ranges)
+        h, w = img.shape[:2]
+        y0 = int(rng.integers(0, h - self.crop + 1))
+        x0 = int(rng.integers(0, w - self.crop + 1))
+        sl = np.s_[y0:y0 + self.crop, x0:x0 + self.crop]
+        to_t = lambda a: torch.from_numpy(np.ascontiguousarray(a.transpose(2, 0, 1))).float() / 255.0  # noqa: E731
+        return to_t(shadow[sl]), to_t(img[sl])
+
+
+class EpochBatchSampler(torch.utils.data.Sampler):
+    """Batches of ``(epoch, index)`` keys: a fresh permutation per epoch (seeded by
+    (seed, epoch)), this rank's share of it, from ``start`` = (epoch, batch) on."""
+
+    def __init__(self, n: int, batch_size: int, seed: int = 0, rank: int = 0, world: int = 1,
+                 start: tuple[int, int] = (0, 0)) -> None:
+        self.n, self.batch_size, self.seed, self.rank, self.world = n, batch_size, seed, rank, world
+        self.start = start
+
+    def batches_per_epoch(self) -> int:
+        return (self.n // self.world) // self.batch_size
+
+    def __iter__(self) -> Iterator[list[tuple[int, int]]]:
+        epoch, first = self.start
+        while True:
+            perm = np.random.default_rng([self.seed, 7919, epoch]).permutation(self.n)
+            mine = perm[self.rank::self.world][: (self.n // self.world)]
+            for b in range(first, self.batches_per_epoch()):
+                yield [(epoch, int(i)) for i in mine[b * self.batch_size:(b + 1) * self.batch_size]]
+            epoch, first = epoch + 1, 0
+
+    def __len__(self) -> int:  # endless; DataLoader only needs this for its progress
+        return 2**31
