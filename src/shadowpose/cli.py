@@ -122,6 +122,29 @@ def cmd_quality(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_enhance(args: argparse.Namespace) -> int:
+    from .enhance.batch import enhance_files
+    from .io import iter_image_paths
+
+    paths = iter_image_paths(args.inputs)
+    n = enhance_files(paths, args.out, args.enhancer, batch_size=args.batch_size, threads=args.threads,
+                      onnx=not args.no_onnx, progress=not args.quiet)
+    print(f"{n} images enhanced with {args.enhancer} → {args.out}/")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from .enhance import create_enhancer
+    from .enhance.inference import NetworkEnhancer, export_onnx
+    from .errors import InputError
+
+    enh = create_enhancer(args.enhancer)
+    if not isinstance(enh, NetworkEnhancer):
+        raise InputError(f"enhancer {args.enhancer!r} is not a trained network that can be exported")
+    print(f"exported {export_onnx(enh.model, args.onnx)}")
+    return 0
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from .enhance.train import TrainConfig, train
 
@@ -230,6 +253,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     _add_backend_args(p)
     p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("enhance", help="enhance film images with an enhancer",
+                       description="Enhance images (files or folders); outputs keep the inputs' stems and "
+                                   "pixel sizes (PNG). Networks run with ONNX Runtime when installed, else PyTorch.")
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files or folders")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--enhancer", default="default", metavar="SPEC", help="NAME[:WEIGHTS] (default: default)")
+    p.add_argument("--batch-size", type=int, default=8, help="images of one size enhanced together (default 8)")
+    p.add_argument("--threads", type=int, default=None, help="CPU threads")
+    p.add_argument("--no-onnx", action="store_true", help="use PyTorch even if ONNX Runtime is installed")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_enhance)
+
+    p = sub.add_parser("export", help="export a trained enhancer to ONNX")
+    p.add_argument("--enhancer", default="default", metavar="SPEC")
+    p.add_argument("--onnx", required=True, metavar="PATH")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("train", help="train an enhancement network on simulated film",
                        description="Train an enhancer on clear photos through freshly simulated film "

@@ -84,9 +84,42 @@ def _classical(cls):
 
 from .classical import Clahe, DarkChannelPrior  # noqa: E402
 
+
+def _network(arch: str, needs_weights: bool):
+    def factory(weights):
+        from ..errors import ModelError
+        from .inference import PACKAGED_DEFAULT, NetworkEnhancer, OnnxEnhancer
+        from .weights import load_model
+
+        if weights is None:
+            if needs_weights or not PACKAGED_DEFAULT.is_file():
+                raise ModelError(f"enhancer {arch!r} needs weights: --enhancer {arch}:PATH"
+                                 + ("" if needs_weights else " (no default model is installed)"))
+            weights = str(PACKAGED_DEFAULT)
+        if str(weights).endswith(".onnx"):
+            return OnnxEnhancer(weights, name=arch)
+        model, meta = load_model(weights, expected_arch=arch)
+        return NetworkEnhancer(model, arch, meta=meta)
+
+    return factory
+
+
+def _reference(weights):
+    from ..errors import ModelError
+    from .reference import ReferenceEnhancer
+
+    if weights is None:
+        raise ModelError("enhancer 'minires-ref' needs the authors' weights: --enhancer minires-ref:PATH/200_.h5")
+    return ReferenceEnhancer(weights)
+
+
 register_enhancer("none", lambda w: Identity(), "no enhancement: the film image itself")
 register_enhancer("clahe", _classical(Clahe), "CLAHE on the CIELAB lightness (classical)")
 register_enhancer("dcp", _classical(DarkChannelPrior), "dark-channel-prior dehazing, He et al. 2009 (classical)")
+register_enhancer("fast", _network("fast", False), "our real-time network (low-resolution affine transform + detail)", True)
+register_enhancer("default", _network("default", False), "the shipped default model (= fast)", True)
+register_enhancer("minires", _network("minires", True), "the paper's MiniRes, as described (trained weights)", True)
+register_enhancer("minires-ref", _reference, "the authors' released MiniRes with their Keras weights (.h5)", True)
 
 __all__ = ["Clahe", "DarkChannelPrior", "Enhancer", "Identity", "REGISTRY", "create_enhancer", "parse_spec",
            "register_enhancer"]

@@ -167,9 +167,8 @@ class FastEnhancer(nn.Module):
 
     def coefficients(self, x: torch.Tensor) -> torch.Tensor:
         """(B, 12, h, w) transform on the coarse grid: 3x3 matrix (row-major) and offset."""
-        h, w = x.shape[-2:]
-        gh, gw = max(1, -(-h // self.stride)), max(1, -(-w // self.stride))
-        small = F.adaptive_avg_pool2d(x, (gh, gw))
+        # ceil(H/s) x ceil(W/s) box averages (partial boxes at the border average what they hold)
+        small = F.avg_pool2d(x, self.stride, ceil_mode=True)
         e0 = F.relu(self.e0(small))
         e1 = F.relu(self.e1(e0))
         e2 = F.relu(self.e2(e1))

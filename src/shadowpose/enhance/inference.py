@@ -1,0 +1,105 @@
+"""Running trained enhancement networks: PyTorch, or ONNX Runtime when a model is exported.
+
+``NetworkEnhancer`` runs a network at the image's own resolution (all of ours are fully
+convolutional), so people keep their native-resolution detail. ``export_onnx`` writes a
+model with dynamic batch, height and width; ``OnnxEnhancer`` runs such a file.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..errors import ModelError
+from ..io import atomic_path
+
+#: The default model shipped with shadowpose (``--enhancer default`` / ``fast``).
+PACKAGED_DEFAULT = Path(__file__).resolve().parent / "models" / "fast.safetensors"
+
+
+def _to_tensor(batch: Sequence[np.ndarray]) -> torch.Tensor:
+    arr = np.stack([np.ascontiguousarray(b) for b in batch]).astype(np.float32) / 255.0
+    return torch.from_numpy(arr).permute(0, 3, 1, 2).contiguous()
+
+
+def _to_uint8(t: np.ndarray) -> np.ndarray:
+    return np.clip(t.transpose(0, 2, 3, 1) * 255.0 + 0.5, 0, 255).astype(np.uint8)
+
+
+class NetworkEnhancer:
+    """A trained network as an enhancer: HxWx3 uint8 RGB in, same size out.
+
+    Args:
+        model: a network mapping (B, 3, H, W) [0, 1] → (B, 3, H, W).
+        name: the registry name, for reports.
+        threads: torch threads (None: leave torch's setting).
+    """
+
+    def __init__(self, model: torch.nn.Module, name: str, threads: int | None = None, meta: dict | None = None) -> None:
+        self.model = model.eval()
+        self.name = name
+        self.meta = meta or {}
+        if threads:
+            torch.set_num_threads(threads)
+
+    def enhance_batch(self, images: Sequence[np.ndarray]) -> list[np.ndarray]:
+        """Enhance images of one size together."""
+        with torch.inference_mode():
+            out = self.model(_to_tensor(images)).numpy()
+        return list(_to_uint8(out))
+
+    def enhance(self, rgb: np.ndarray) -> np.ndarray:
+        return self.enhance_batch([rgb])[0]
+
+
+def export_onnx(model: torch.nn.Module, path: str | os.PathLike, opset: int = 17) -> Path:
+    """Export ``model`` to ONNX with dynamic batch, height and width (atomically)."""
+    model = model.eval()
+    with atomic_path(path) as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation and tracer notes
+        torch.onnx.export(model, torch.rand(1, 3, 240, 320), str(tmp), input_names=["image"],
+                          output_names=["enhanced"], opset_version=opset, dynamo=False,
+                          dynamic_axes={"image": {0: "batch", 2: "height", 3: "width"},
+                                        "enhanced": {0: "batch", 2: "height", 3: "width"}})
+    return Path(path)
+
+
+class OnnxEnhancer:
+    """An exported network run by ONNX Runtime (CPU)."""
+
+    def __init__(self, path: str | os.PathLike, name: str = "onnx", threads: int | None = None) -> None:
+        try:
+            import onnxruntime as ort
+        except ImportError:
+            raise ModelError("onnxruntime is not installed (pip install onnxruntime)") from None
+        p = Path(path)
+        if not p.is_file():
+            raise ModelError(f"{p}: no such ONNX file")
+        opts = ort.SessionOptions()
+        if threads:
+            opts.intra_op_num_threads = threads
+        try:
+            self.session = ort.InferenceSession(str(p), opts, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # onnxruntime raises its own exception types
+            raise ModelError(f"{p}: cannot load ONNX model ({str(exc).splitlines()[0]})") from None
+        self.name = name
+
+    def enhance_batch(self, images: Sequence[np.ndarray]) -> list[np.ndarray]:
+        out = self.session.run(None, {"image": _to_tensor(images).numpy()})[0]
+        return list(_to_uint8(out))
+
+    def enhance(self, rgb: np.ndarray) -> np.ndarray:
+        return self.enhance_batch([rgb])[0]
+
+
+def onnx_available() -> bool:
+    try:
+        import onnxruntime  # noqa: F401
+    except ImportError:
+        return False
+    return True
