@@ -1,0 +1,112 @@
+"""The trainer: loss goes down, resume equals an uninterrupted run, 2 processes on gloo,
+and shadowpose enhance keeps stems and sizes."""
+
+import os
+import subprocess
+import sys
+from dataclasses import replace
+
+import cv2
+import numpy as np
+import pytest
+import torch
+from safetensors.torch import load_file
+
+from shadowpose.cli import main
+from shadowpose.enhance.train import TrainConfig, train
+from shadowpose.errors import InputError
+
+
+@pytest.fixture(scope="module")
+def photos(tmp_path_factory, astronaut):
+    d = tmp_path_factory.mktemp("clear")
+    rng = np.random.default_rng(0)
+    for i in range(8):
+        y, x = rng.integers(0, 256, 2)
+        cv2.imwrite(str(d / f"p{i}.png"), cv2.resize(astronaut[y:y + 256, x:x + 256], (96, 80))[:, :, ::-1])
+    return d
+
+
+def tiny(photos, **kw):
+    base = TrainConfig(arch="fast", clear_dirs=[str(photos)], long_side=96, crop=64, batch_size=2, lr=1e-3,
+                       max_steps=6, checkpoint_every=3, log_every=1, num_workers=0, threads=1, seed=3)
+    return replace(base, **kw)
+
+
+def test_a_few_steps_lower_the_loss(photos, tmp_path):
+    cfg = tiny(photos, max_steps=40, checkpoint_every=40, perceptual=0.0)
+    train(cfg, tmp_path / "run", progress=False)
+    rows = (tmp_path / "run" / "metrics.csv").read_text().splitlines()[1:]
+    losses = [float(r.split(",")[2]) for r in rows]
+    assert np.mean(losses[-8:]) < 0.8 * np.mean(losses[:8])
+
+
+def test_resume_reproduces_an_uninterrupted_run(photos, tmp_path):
+    train(tiny(photos), tmp_path / "straight", progress=False)
+    train(tiny(photos, max_steps=3), tmp_path / "split", progress=False)       # "killed" after 3 steps
+    train(tiny(photos), tmp_path / "split", resume=True, progress=False)
+    a = load_file(str(tmp_path / "straight" / "model.safetensors"))
+    b = load_file(str(tmp_path / "split" / "model.safetensors"))
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    log = (tmp_path / "split" / "metrics.csv").read_text().splitlines()
+    assert [r.split(",")[0] for r in log[1:]] == ["1", "2", "3", "4", "5", "6"]
+
+
+def test_refuses_to_overwrite_or_resume_nothing(photos, tmp_path):
+    train(tiny(photos, max_steps=2), tmp_path / "r", progress=False)
+    with pytest.raises(InputError, match="already holds a run"):
+        train(tiny(photos), tmp_path / "r", progress=False)
+    with pytest.raises(InputError, match="no checkpoint"):
+        train(tiny(photos), tmp_path / "empty", resume=True, progress=False)
+
+
+def test_two_processes_on_gloo(photos, tmp_path):
+    cfg = tmp_path / "cfg.toml"
+    cfg.write_text(f"""
+[model]
+arch = "fast"
+[data]
+clear_dirs = ["{photos}"]
+long_side = 96
+crop = 64
+[train]
+batch_size = 2
+max_steps = 4
+checkpoint_every = 2
+num_workers = 0
+threads = 1
+""")
+    env = {k: v for k, v in os.environ.items() if k not in ("WORLD_SIZE", "RANK", "LOCAL_RANK")}
+    proc = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2",
+                           "--master-port", "29617", "-m", "shadowpose.cli", "train", "--config", str(cfg),
+                           "--out", str(tmp_path / "ddp"), "-q"], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    from shadowpose.enhance.weights import read_metadata
+
+    meta = read_metadata(tmp_path / "ddp" / "model.safetensors")
+    assert meta["steps"] == 4 and meta["batch_size"] == 4     # 2 processes x 2 images
+
+
+def test_enhance_keeps_stems_and_sizes(tmp_path, astronaut):
+    from shadowpose.enhance.nets import FastEnhancer
+    from shadowpose.enhance.weights import save_weights
+    from shadowpose.io import load_image
+
+    net = FastEnhancer()
+    with torch.no_grad():
+        for p in net.parameters():
+            p.add_(torch.randn_like(p) * 0.02)
+    w = save_weights(tmp_path / "w.safetensors", net, "fast", {})
+    src = tmp_path / "in"
+    src.mkdir()
+    sizes = {"a": (64, 48), "b": (64, 48), "c": (33, 71)}
+    for stem, (wd, ht) in sizes.items():
+        cv2.imwrite(str(src / f"{stem}.jpg"), cv2.resize(astronaut, (wd, ht))[:, :, ::-1])
+    for flag, out in (([], "onnx"), (["--no-onnx"], "torch")):
+        assert main(["enhance", str(src), "--out", str(tmp_path / out), "--enhancer", f"fast:{w}", "-q", *flag]) == 0
+        for stem, (wd, ht) in sizes.items():
+            assert load_image(tmp_path / out / f"{stem}.png").shape == (ht, wd, 3)
+    for stem in sizes:
+        a = load_image(tmp_path / "onnx" / f"{stem}.png").astype(int)
+        b = load_image(tmp_path / "torch" / f"{stem}.png").astype(int)
+        assert np.abs(a - b).max() <= 1
