@@ -112,8 +112,9 @@ def test_bad_gt_and_bad_resolution(photos, tmp_path):
 def test_demo(tmp_path, openpose_model_path):
     proc = run_cli("demo", "--out", tmp_path / "demo")
     assert proc.returncode == 0, proc.stderr
-    assert sorted(p.name for p in (tmp_path / "demo").iterdir()) == ["astronaut_keypoints.json", "astronaut_pose.png"]
-    assert "1 person" in proc.stdout
+    assert sorted(p.name for p in (tmp_path / "demo").iterdir()) == [
+        "astronaut_pose.png", "clear_keypoints.json", "demo.png", "enhanced_keypoints.json", "film_keypoints.json"]
+    assert "KR" in proc.stdout and "enhanced" in proc.stdout
 
 
 def test_models_list():
