@@ -25,8 +25,7 @@ from shadowpose.enhance.nets import count_macs, count_parameters, create_model
 
 
 def bench(fn, repeats):
-    fn()
-    fn()
+    fn()  # warm-up
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -50,7 +49,7 @@ def main() -> int:
         cells = []
         for h, w in sizes:
             x = torch.rand(1, 3, h, w)
-            reps = 30 if arch == "fast" else 3
+            reps = 30 if arch == "fast" else 2
             with torch.inference_mode():
                 med, best = bench(lambda: net(x), reps)
             cells.append(f"{med:.1f} / {best:.1f} ({1000 / med:.0f} fps)")
