@@ -1,6 +1,7 @@
 """KR, DR and SmAP by layers of every enhancer on the test split (openpose backend).
 
 Usage:
+    SHADOWPOSE_SSEQ_MODEL=../shared/models/sseq/model.mat \
     .venv/bin/python benchmarks/evaluate_networks.py [--out bench_out/eval]
         [--ref ../shared/models/reference_minires/200_.h5] [--default WEIGHTS]
 
@@ -39,7 +40,9 @@ def main() -> int:
              "default": f"default:{args.default}" if args.default else "default"}
     results = {}
     for label, spec in specs.items():
-        results[label] = evaluate_pairs(pairs, out / f"{label}-openpose", EvalConfig(enhancer=spec))
+        classical = label in ("none", "clahe", "dcp")  # same settings as evaluate_baselines.py: cached
+        cfg = EvalConfig(enhancer=spec, sseq=classical, brisque=classical)
+        results[label] = evaluate_pairs(pairs, out / f"{label}-openpose", cfg)
     base = results["none"]["by_layers"]
     print("\n| enhancer | layers | KR | KR gain over film | DR | SmAP | OKS AP enhanced |")
     print("|---|---|---|---|---|---|---|")
