@@ -104,3 +104,21 @@ def test_dcp_removes_synthetic_haze(astronaut):
     hazy = clear * 0.5 + 0.9 * 0.5
     out = create_enhancer("dcp").enhance((hazy * 255).astype(np.uint8)).astype(np.float32) / 255
     assert np.abs(out - clear).mean() < 0.5 * np.abs(hazy - clear).mean()
+
+
+def test_cache_knows_the_weights(tmp_path, pairs):
+    """Re-evaluating with other weights under the same spec text must not reuse old results."""
+    import torch
+
+    from shadowpose.enhance.nets import FastEnhancer
+    from shadowpose.enhance.weights import save_weights
+
+    w = tmp_path / "w.safetensors"
+    save_weights(w, FastEnhancer(), "fast", {})
+    evaluate_pairs(pairs, tmp_path / "e", EvalConfig(enhancer=f"fast:{w}", layers=[1]), progress=False)
+    net = FastEnhancer()
+    with torch.no_grad():
+        net.coef.bias.add_(0.1)
+    save_weights(w, net, "fast", {})
+    with pytest.raises(InputError, match="other settings"):
+        evaluate_pairs(pairs, tmp_path / "e", EvalConfig(enhancer=f"fast:{w}", layers=[1]), progress=False)

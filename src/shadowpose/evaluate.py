@@ -50,9 +50,24 @@ class EvalConfig:
     group_by: list[str] = field(default_factory=list)
 
     def cache_key(self) -> dict:
-        """The settings that change cached per-image results."""
-        return {"enhancer": self.enhancer, "backend": self.backend, "net_resolution": self.net_resolution,
+        """The settings that change cached per-image results (weights by their checksum)."""
+        return {"enhancer": self.enhancer, "weights_sha256": weights_fingerprint(self.enhancer),
+                "backend": self.backend, "net_resolution": self.net_resolution,
                 "sseq": self.sseq, "brisque": self.brisque}
+
+
+def weights_fingerprint(spec: str) -> str | None:
+    """SHA-256 of the weights file an enhancer spec uses (None for weightless enhancers)."""
+    from .assets import sha256_of
+    from .enhance import parse_spec
+    from .enhance.inference import PACKAGED_DEFAULT
+
+    name, weights = parse_spec(spec)
+    if weights is None and name in ("default", "fast") and PACKAGED_DEFAULT.is_file():
+        weights = str(PACKAGED_DEFAULT)
+    if weights is None or not Path(weights).is_file():
+        return None
+    return sha256_of(Path(weights))
 
 
 class ResultCache:
