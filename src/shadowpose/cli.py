@@ -239,12 +239,13 @@ def build_parser() -> argparse.ArgumentParser:
                                    "clear images, and write OUT_DIR/metrics.json, report.md, per_image.csv and "
                                    "metrics_by_layers.png. Resumable: per-image results are cached in OUT_DIR/cache.")
     p.add_argument("pair_dir", metavar="PAIR_DIR", help="a pair folder written by `shadowpose simulate`")
-    p.add_argument("--enhancer", default="none", metavar="SPEC", help="NAME[:WEIGHTS]: none (default), clahe, dcp")
+    p.add_argument("--enhancer", default="none", metavar="SPEC",
+                   help="NAME[:WEIGHTS]: none (default), clahe, dcp, default, fast, minires, minires-ref")
     p.add_argument("--gt", metavar="COCO_JSON", help="ground truth for OKS AP (default: PAIR_DIR/annotations.json)")
     p.add_argument("--group-by", nargs="+", metavar="COLUMN", help="also group by these meta.csv columns")
     p.add_argument("--layers", type=int, nargs="+", help="only these shadow_L<n> folders")
     p.add_argument("--sseq", action="store_true", help="also SSEQ of clear and enhanced images, and the Shadow Ratio")
-    p.add_argument("--sseq-model", metavar="PATH", help=f"SSEQ model.mat (default: ${'SHADOWPOSE_SSEQ_MODEL'})")
+    p.add_argument("--sseq-model", metavar="PATH", help="SSEQ model.mat (default: $SHADOWPOSE_SSEQ_MODEL)")
     p.add_argument("--brisque", action="store_true", help="also BRISQUE of clear and enhanced images")
     p.add_argument("--threshold-rel", type=float, default=10 / 256,
                    help="keypoint match threshold as a share of the image's longer side (default 10/256)")
