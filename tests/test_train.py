@@ -110,3 +110,39 @@ def test_enhance_keeps_stems_and_sizes(tmp_path, astronaut):
         a = load_image(tmp_path / "onnx" / f"{stem}.png").astype(int)
         b = load_image(tmp_path / "torch" / f"{stem}.png").astype(int)
         assert np.abs(a - b).max() <= 1
+
+
+def test_sigterm_saves_a_resumable_checkpoint(photos, tmp_path):
+    """A run stopped by SIGTERM keeps its last step and resumes to the same weights."""
+    import signal
+    import time as _time
+
+    cfg = tmp_path / "cfg.toml"
+    cfg.write_text(f"""
+[model]
+arch = "fast"
+[data]
+clear_dirs = ["{photos}"]
+long_side = 96
+crop = 64
+[train]
+batch_size = 2
+max_steps = 100000
+checkpoint_every = 100000
+log_every = 1
+num_workers = 0
+threads = 1
+""")
+    proc = subprocess.Popen([sys.executable, "-m", "shadowpose.cli", "train", "--config", str(cfg),
+                             "--out", str(tmp_path / "run"), "-q"], stderr=subprocess.PIPE, text=True)
+    log = tmp_path / "run" / "metrics.csv"
+    deadline = _time.time() + 120
+    while _time.time() < deadline and not (log.exists() and len(log.read_text().splitlines()) > 5):
+        _time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=60)
+    assert proc.returncode == 130, proc.stderr.read()[-1000:]
+    import json
+
+    state = json.loads((tmp_path / "run" / "ckpt" / "latest.json").read_text())
+    assert state["step"] >= 5

@@ -50,6 +50,7 @@ import csv
 import json
 import os
 import shutil
+import signal
 import sys
 import time
 import tomllib
@@ -198,36 +199,52 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
     elapsed0 = state["elapsed_s"]
     bpe = sampler.batches_per_epoch()
     model.train()
-    for shadow, clear in loader:
-        if state["step"] >= cfg.max_steps:
-            break
-        shadow, clear = shadow.to(device), clear.to(device)
-        # three-module networks return every module's output, each with its own loss
-        outputs = net(shadow, all_outputs=True) if hasattr(model, "forward_all") else net(shadow)
-        loss, parts = criterion(outputs, clear)
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
-        seen += len(shadow)
-        state["batch"] += 1
-        if state["batch"] >= bpe:
-            state["epoch"], state["batch"] = state["epoch"] + 1, 0
-        state["step"] += 1
-        state["elapsed_s"] = elapsed0 + time.perf_counter() - t_start
-        bar.update(1)
-        if rank == 0 and state["step"] % cfg.log_every == 0:
-            _log(log_path, {"step": state["step"], "epoch": state["epoch"], "loss": float(loss.detach()), **parts,
-                            "images_per_s": seen * world / max(1e-9, time.perf_counter() - t_start),
-                            "elapsed_s": state["elapsed_s"]})
-            bar.set_postfix(loss=f"{float(loss.detach()):.4f}")
-        out_of_time = cfg.max_minutes and state["elapsed_s"] >= cfg.max_minutes * 60
-        if state["step"] % cfg.checkpoint_every == 0 or out_of_time or state["step"] >= cfg.max_steps:
-            if world > 1:
-                torch.distributed.barrier()
-            if rank == 0:
-                ckpts.save(model, optimizer, cfg, dict(state))
-        if out_of_time:
-            break
+    interrupted = updating = False
+    previous_sigterm = signal.signal(signal.SIGTERM, _raise_interrupt) if rank == 0 else None
+    try:
+        for shadow, clear in loader:
+            if state["step"] >= cfg.max_steps:
+                break
+            shadow, clear = shadow.to(device), clear.to(device)
+            # three-module networks return every module's output, each with its own loss
+            outputs = net(shadow, all_outputs=True) if hasattr(model, "forward_all") else net(shadow)
+            loss, parts = criterion(outputs, clear)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            updating = True   # weights and step counter disagree until the counter moves on
+            optimizer.step()
+            seen += len(shadow)
+            state["batch"] += 1
+            if state["batch"] >= bpe:
+                state["epoch"], state["batch"] = state["epoch"] + 1, 0
+            state["step"] += 1
+            state["elapsed_s"] = elapsed0 + time.perf_counter() - t_start
+            updating = False
+            bar.update(1)
+            if rank == 0 and state["step"] % cfg.log_every == 0:
+                _log(log_path, {"step": state["step"], "epoch": state["epoch"], "loss": float(loss.detach()), **parts,
+                                "images_per_s": seen * world / max(1e-9, time.perf_counter() - t_start),
+                                "elapsed_s": state["elapsed_s"]})
+                bar.set_postfix(loss=f"{float(loss.detach()):.4f}")
+            out_of_time = cfg.max_minutes and state["elapsed_s"] >= cfg.max_minutes * 60
+            if state["step"] % cfg.checkpoint_every == 0 or out_of_time or state["step"] >= cfg.max_steps:
+                if world > 1:
+                    torch.distributed.barrier()
+                if rank == 0:
+                    ckpts.save(model, optimizer, cfg, dict(state))
+            if out_of_time:
+                break
+    except KeyboardInterrupt:
+        # Ctrl-C or SIGTERM: keep what was learnt since the last checkpoint, then stop.
+        interrupted = True
+        if rank == 0 and world == 1 and not updating:
+            ckpts.save(model, optimizer, cfg, dict(state))
+    finally:
+        if previous_sigterm is not None:
+            signal.signal(signal.SIGTERM, previous_sigterm)
+    if interrupted:
+        bar.close()
+        raise KeyboardInterrupt
     bar.close()
     final = run / "model.safetensors"
     if rank == 0:
@@ -239,6 +256,10 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
     if world > 1:
         torch.distributed.barrier()
     return final
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def _truncate_log(path: Path, step: int) -> None:
