@@ -50,7 +50,8 @@ def test_simulate_writes_the_pair_layout(inputs, tmp_path):
     out = tmp_path / "pairs"
     assert main(["simulate", str(inputs), "--layers", "1", "3", "--seed", "4", "--out", str(out),
                  "--gt", str(_gt(tmp_path)), "-q"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["annotations.json", "clear", "meta.csv", "shadow_L1", "shadow_L3"]
+    assert sorted(p.name for p in out.iterdir()) == ["annotations.json", "clear", "meta.csv", "shadow_L1", "shadow_L3",
+                                                     "simulate.json"]
     for sub in ("clear", "shadow_L1", "shadow_L3"):
         names = sorted(p.name for p in (out / sub).iterdir())
         assert names == ["000000000010.png", "000000000011.png", "000000000015.png"]
@@ -88,6 +89,16 @@ def test_simulate_is_reproducible_and_resumes(inputs, tmp_path):
     c = tmp_path / "c"
     assert main(["simulate", str(inputs / "000000000015.png"), "--layers", "2", "--seed", "1", "--out", str(c), "-q"]) == 0
     assert (c / "shadow_L2" / "000000000015.png").read_bytes() == (a / "shadow_L2" / "000000000015.png").read_bytes()
+
+
+def test_simulate_refuses_to_mix_seeds_and_keeps_earlier_layers(inputs, tmp_path, capsys):
+    out = tmp_path / "p"
+    assert main(["simulate", str(inputs), "--layers", "2", "--seed", "1", "--out", str(out), "-q"]) == 0
+    assert main(["simulate", str(inputs), "--layers", "2", "--seed", "2", "--out", str(out), "-q"]) == 2
+    assert "seed 1" in capsys.readouterr().err
+    assert main(["simulate", str(inputs), "--layers", "1", "--seed", "1", "--out", str(out), "-q"]) == 0
+    rows = list(csv.DictReader(open(out / "meta.csv")))
+    assert {r["layers"] for r in rows} == {"1", "2"}     # the earlier shadow_L2 keeps its rows
 
 
 def test_simulate_split(inputs, tmp_path):

@@ -122,3 +122,39 @@ def test_cache_knows_the_weights(tmp_path, pairs):
     save_weights(w, net, "fast", {})
     with pytest.raises(InputError, match="other settings"):
         evaluate_pairs(pairs, tmp_path / "e", EvalConfig(enhancer=f"fast:{w}", layers=[1]), progress=False)
+
+
+def test_group_by_a_reserved_column_keeps_the_layer_tables(tmp_path, pairs):
+    m = evaluate_pairs(pairs, tmp_path / "g", EvalConfig(group_by=["layers"]), progress=False)
+    assert m["by_layers"]["1"]["n_images"] == 3 and m["by_layers"]["3"]["n_images"] == 3
+    assert len(m["groups"]) == 2
+
+
+def test_a_cut_cache_line_is_dropped_before_appending(tmp_path, pairs):
+    from shadowpose.evaluate import ResultCache
+
+    folder = tmp_path / "c"
+    cache = ResultCache(folder, {"k": 1})
+    cache.put("a", {"v": 1})
+    cache.close()
+    with open(folder / "results.jsonl", "a") as f:
+        f.write('{"key": "b", "v"')                       # killed mid-write
+    cache = ResultCache(folder, {"k": 1})
+    cache.put("c", {"v": 3})
+    cache.close()
+    again = ResultCache(folder, {"k": 1})
+    assert set(again.items) == {"a", "c"}
+    again.close()
+
+
+def test_oks_ap_with_the_original_coco_file_names(tmp_path, coco_person, openpose_model_path):
+    """--gt with COCO's own names (000000000036.jpg) matches the pair folder's <stem>.png."""
+    from shadowpose.pose.formats import CocoGroundTruth
+
+    gt_path = coco_person / "person_keypoints.json"
+    gt = CocoGroundTruth(gt_path)
+    name = gt.images[sorted(gt.images)[0]]["file_name"]
+    out = tmp_path / "p"
+    assert main(["simulate", str(coco_person / "images" / name), "--layers", "1", "--out", str(out), "-q"]) == 0
+    m = evaluate_pairs(out, tmp_path / "e", EvalConfig(), gt=gt_path, progress=False)
+    assert "oks_ap_clear" in m["by_layers"]["1"] and "oks_ap_test" in m["by_layers"]["1"]

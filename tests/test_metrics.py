@@ -72,6 +72,23 @@ def test_one_twin_person_cannot_serve_two_clear_people():
     assert c.n_te == 18 and c.kr == 0.5
 
 
+def test_a_stray_detection_does_not_spoil_the_matching():
+    """The solver must pair min(n_c, n_t) people; pairs sharing no part must not cost it hits."""
+    a = person(10, 10)
+    legs_only = person(400, 300, missing=range(0, 8))
+    stray_nose = person(600, 20, missing=range(1, 18))
+    c = twin_counts([a, legs_only], [a, stray_nose], 10.0)
+    assert c.n_te == 18
+
+
+def test_many_ties_never_outweigh_a_hit():
+    clear = [person(40 * i, 0) for i in range(40)]
+    twin = [shifted(p, 9.9) for p in clear]              # every part just inside the threshold
+    assert twin_counts(clear, twin, 10.0).n_te == 40 * 18
+    with pytest.raises(ValueError, match="positive"):
+        keypoint_threshold((10, 10), pixels=0)
+
+
 def test_empty_detections():
     a = person(10, 10)
     none_found = twin_counts([a], [], 10.0)
@@ -116,7 +133,7 @@ def test_sseq_reference_image(sseq_model):
 
     img = load_image(sseq_model.parent / "img.bmp")
     score = sseq(img, sseq_model)
-    assert score == pytest.approx(52.41, abs=0.01)     # recorded value of this port
+    assert score == pytest.approx(52.39, abs=0.01)     # recorded value of this port
     assert abs(score - 52.29) < 0.5                    # an independent port of the release
 
 
@@ -153,4 +170,4 @@ def test_quality_cli_json(sseq_model, capsys):
     img = sseq_model.parent / "img.bmp"
     assert main(["quality", str(img), "--sseq-model", str(sseq_model), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert list(doc) == [str(img)] and doc[str(img)] == pytest.approx(52.41, abs=0.01)
+    assert list(doc) == [str(img)] and doc[str(img)] == pytest.approx(52.39, abs=0.01)

@@ -60,6 +60,13 @@ def test_refuses_to_overwrite_or_resume_nothing(photos, tmp_path):
         train(tiny(photos), tmp_path / "empty", resume=True, progress=False)
 
 
+def test_resume_refuses_other_settings(photos, tmp_path):
+    train(tiny(photos, max_steps=2), tmp_path / "r", progress=False)
+    with pytest.raises(InputError, match="other settings.*lr"):
+        train(tiny(photos, max_steps=4, lr=1e-2), tmp_path / "r", resume=True, progress=False)
+    train(tiny(photos, max_steps=4, threads=2), tmp_path / "r", resume=True, progress=False)  # allowed
+
+
 def test_two_processes_on_gloo(photos, tmp_path):
     cfg = tmp_path / "cfg.toml"
     cfg.write_text(f"""

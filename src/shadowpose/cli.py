@@ -91,7 +91,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
         threshold_relative=None if args.threshold_px is not None else args.threshold_rel,
         threshold_px=args.threshold_px, sseq=args.sseq, brisque=args.brisque, layers=args.layers,
-        group_by=args.group_by or [],
+        group_by=args.group_by or [], multi_person=args.multi_person,
     )
     estimator = _make_estimator(args) if args.multi_person or args.threads is not None else None
     m = evaluate_pairs(args.pair_dir, args.out, cfg, gt=args.gt, sseq_model=args.sseq_model,
@@ -146,16 +146,9 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from .enhance.train import TrainConfig, train
+    from .enhance.train import train
 
-    cfg = TrainConfig.from_toml(args.config)
-    if args.enhancer:
-        cfg.arch = args.enhancer
-    final = train(cfg if args.enhancer else args.config, args.out, resume=args.resume, progress=not args.quiet)
-    if args.enhancer and not (Path(args.out) / "config.toml").exists():
-        import shutil
-
-        shutil.copyfile(args.config, Path(args.out) / "config.toml")
+    final = train(args.config, args.out, resume=args.resume, progress=not args.quiet, arch=args.enhancer)
     print(f"weights: {final}")
     return 0
 

@@ -48,11 +48,12 @@ class EvalConfig:
     brisque: bool = False
     layers: list[int] | None = None
     group_by: list[str] = field(default_factory=list)
+    multi_person: bool = False
 
     def cache_key(self) -> dict:
         """The settings that change cached per-image results (weights by their checksum)."""
         return {"enhancer": self.enhancer, "weights_sha256": weights_fingerprint(self.enhancer),
-                "backend": self.backend, "net_resolution": self.net_resolution,
+                "backend": self.backend, "net_resolution": self.net_resolution, "multi_person": self.multi_person,
                 "sseq": self.sseq, "brisque": self.brisque}
 
 
@@ -92,7 +93,13 @@ class ResultCache:
         self.items: dict[str, dict] = {}
         self.path = folder / "results.jsonl"
         if self.path.exists():
-            for line in self.path.read_text(encoding="utf-8").splitlines():
+            raw = self.path.read_bytes()
+            if raw and not raw.endswith(b"\n"):
+                # a kill in the middle of a line: drop the fragment, or the next record
+                # would be appended to it and lost too
+                raw = raw[: raw.rfind(b"\n") + 1]
+                self.path.write_bytes(raw)
+            for line in raw.decode("utf-8").splitlines():
                 try:
                     rec = json.loads(line)
                 except json.JSONDecodeError:
@@ -113,6 +120,12 @@ class ResultCache:
 
     def close(self) -> None:
         self._fh.close()
+
+
+def _file_sha(path: Path) -> str | None:
+    from .assets import sha256_of
+
+    return sha256_of(path) if path.is_file() else None
 
 
 def _people_to_json(people: Sequence[Person]) -> list:
@@ -167,11 +180,13 @@ def evaluate_pairs(
     gt_path = gt or folder.annotations
     ground_truth = CocoGroundTruth(gt_path) if gt_path else None
     out = Path(out_dir)
-    cache = ResultCache(out / "cache", cfg.cache_key())
     enhancer = create_enhancer(cfg.enhancer)
     if estimator is None:
         estimator = create_estimator(cfg.backend, **({"net_resolution": cfg.net_resolution}
                                                       if cfg.backend == "openpose" else {}))
+    key = {**cfg.cache_key(), "estimator": type(estimator).__name__, "pairs": str(folder.root.resolve()),
+           "pairs_meta_sha256": _file_sha(folder.root / "meta.csv")}
+    cache = ResultCache(out / "cache", key)
 
     pairs = list(folder)
     todo = [p for p in pairs if cache.get(f"twin/{p.layers}/{p.name}") is None]
@@ -211,8 +226,7 @@ def evaluate_pairs(
         for m in ("sseq", "brisque"):
             if m in crec:
                 row[f"{m}_clear"], row[f"{m}_test"] = crec[m], trec[m]
-        for col in cfg.group_by:
-            row[col] = pair.meta.get(col, "")
+        row["_group"] = tuple(pair.meta.get(col, "") for col in cfg.group_by)
         row["_clear_people"], row["_twin_people"] = clear_people, twin_people
         rows.append(row)
 
@@ -229,7 +243,7 @@ def evaluate_pairs(
     if cfg.group_by:
         groups = defaultdict(list)
         for r in rows:
-            groups[tuple([r["layers"]] + [r[c] for c in cfg.group_by])].append(r)
+            groups[(r["layers"], *r["_group"])].append(r)
         metrics["groups"] = [{"layers": k[0], **dict(zip(cfg.group_by, k[1:])), **aggregate(v, ground_truth)}
                              for k, v in sorted(groups.items(), key=lambda kv: tuple(map(str, kv[0])))]
     if ground_truth is not None:
@@ -263,11 +277,12 @@ def aggregate(rows: list[dict], gt: CocoGroundTruth | None = None, per_layer_ap:
     if gt is not None and per_layer_ap and rows and len(set(names)) == len(names):
         from .metrics.groundtruth import coco_oks_ap
 
-        try:
-            ids = [gt.image_id(f"{n}.png") for n in names]
-        except InputError:
-            ids = None
-        if ids is not None:
+        by_stem = {Path(name).stem: i for name, i in gt.image_id_by_name.items()}
+        missing = [n for n in names if n not in by_stem]
+        if missing:
+            raise InputError(f"{gt.path}: has no image with the stem {missing[0]!r} (for OKS AP)")
+        ids = [by_stem[n] for n in names]
+        if ids:
             out["oks_ap_clear"] = coco_oks_ap(gt, {i: r["_clear_people"] for i, r in zip(ids, rows)})["ap"]
             out["oks_ap_test"] = coco_oks_ap(gt, {i: r["_twin_people"] for i, r in zip(ids, rows)})["ap"]
     return out

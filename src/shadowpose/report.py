@@ -78,7 +78,8 @@ def write_evaluation_report(out: Path, metrics: dict, rows: list[dict]) -> Path:
     write_csv(out / "per_image.csv", rows)
     ref = paper_pose_numbers(cfg["enhancer"])
     title = f"enhancer {cfg['enhancer']}, {cfg['backend']} backend"
-    bar_chart(out / "metrics_by_layers.png", metrics["by_layers"], title, ref)
+    if metrics["by_layers"]:
+        bar_chart(out / "metrics_by_layers.png", metrics["by_layers"], title, ref)
 
     thr = (f"{cfg['threshold_px']} px" if cfg["threshold_px"] is not None
            else f"{cfg['threshold_relative'] * 256:.0f}/256 of the image's longer side")

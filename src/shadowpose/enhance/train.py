@@ -54,7 +54,7 @@ import signal
 import sys
 import time
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import torch
@@ -154,10 +154,20 @@ class Checkpoints:
         return state
 
 
+#: Settings a resumed run may change (they do not change what is learnt at each step).
+RESUMABLE_CHANGES = {"max_steps", "max_minutes", "checkpoint_every", "log_every", "num_workers", "threads", "device"}
+
+
 def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, resume: bool = False,
-          progress: bool = True) -> Path:
-    """Train (or resume) a run; returns the final weights' path. See the module docstring."""
+          progress: bool = True, arch: str | None = None) -> Path:
+    """Train (or resume) a run; returns the final weights' path. See the module docstring.
+
+    Args:
+        arch: overrides the configuration's architecture.
+    """
     cfg = config if isinstance(config, TrainConfig) else TrainConfig.from_toml(config)
+    if arch:
+        cfg = replace(cfg, arch=arch)
     run = Path(run_dir)
     ckpts = Checkpoints(run)
     rank, world = _dist()
@@ -165,13 +175,25 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
         raise InputError(f"{run}: already holds a run; pass --resume to continue it or choose another --out")
     if resume and ckpts.latest() is None:
         raise InputError(f"{run}: no checkpoint to resume from")
+    effective = {**asdict(cfg), "world_size": world}
+    if resume:
+        saved = json.loads((run / "config.json").read_text()) if (run / "config.json").exists() else None
+        if saved is not None:
+            changed = sorted(k for k in set(saved) | set(effective)
+                             if k not in RESUMABLE_CHANGES and saved.get(k) != effective.get(k))
+            if changed:
+                raise InputError(f"{run}: was started with other settings ({', '.join(changed)}); "
+                                 f"resume with the same ones (see {run / 'config.json'})")
     if rank == 0:
         run.mkdir(parents=True, exist_ok=True)
         if not isinstance(config, TrainConfig) and not (run / "config.toml").exists():
             shutil.copyfile(config, run / "config.toml")
+        write_json(run / "config.json", effective, indent=1)
     torch.set_num_threads(max(1, cfg.threads))
     torch.manual_seed(cfg.seed)
     device = torch.device(cfg.device)
+    if device.type == "cuda" and world > 1:
+        device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
 
     paths = training_images(cfg.clear_dirs, cfg.exclude_test_split)
     data = FilmPairs(paths, cfg.long_side, cfg.crop, cfg.layers, cfg.seed, progress=progress and rank == 0)
@@ -226,7 +248,11 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
                                 "images_per_s": seen * world / max(1e-9, time.perf_counter() - t_start),
                                 "elapsed_s": state["elapsed_s"]})
                 bar.set_postfix(loss=f"{float(loss.detach()):.4f}")
-            out_of_time = cfg.max_minutes and state["elapsed_s"] >= cfg.max_minutes * 60
+            out_of_time = bool(cfg.max_minutes) and state["elapsed_s"] >= cfg.max_minutes * 60
+            if world > 1:  # every process must stop at the same step, or one waits forever
+                flag = torch.tensor([1 if out_of_time else 0])
+                torch.distributed.all_reduce(flag, op=torch.distributed.ReduceOp.MAX)
+                out_of_time = bool(flag.item())
             if state["step"] % cfg.checkpoint_every == 0 or out_of_time or state["step"] >= cfg.max_steps:
                 if world > 1:
                     torch.distributed.barrier()

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import os
 import sys
 import zlib
@@ -97,6 +98,7 @@ def simulate_folder(
             gt.image_id(p)  # fail before any work if an image is not in the ground truth
     paths = _select(paths, gt, split)
     out = Path(out)
+    layers = _check_manifest(out, seed, ranges, layers)
     dirs = {0: out / "clear", **{n: out / f"shadow_L{n}" for n in layers}}
     for d in dirs.values():
         d.mkdir(parents=True, exist_ok=True)
@@ -129,6 +131,31 @@ def simulate_folder(
     if gt is not None:
         write_json(out / "annotations.json", rekey_annotations(gt, paths))
     return SimulateResult(len(paths), rendered, skipped, out)
+
+
+MANIFEST = "simulate.json"
+
+
+def _check_manifest(out: Path, seed: int, ranges: FilmRanges, layers: list[int]) -> list[int]:
+    """Refuse to add to a pair folder made with another seed, film version or ranges; returns
+    the layer counts the folder will hold (those made before and those asked for now)."""
+    from dataclasses import asdict
+
+    path = out / MANIFEST
+    want = {"film_version": FILM_VERSION, "seed": int(seed), "ranges": asdict(ranges)}
+    if path.exists():
+        try:
+            have = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            raise InputError(f"{path}: is not valid JSON; delete the folder or choose another --out") from None
+        have_ranges = {k: tuple(v) if isinstance(v, list) else v for k, v in have.get("ranges", {}).items()}
+        if have.get("film_version") != want["film_version"] or have.get("seed") != want["seed"] \
+                or have_ranges != want["ranges"]:
+            raise InputError(f"{out}: was made with film {have.get('film_version')}, seed {have.get('seed')} "
+                             f"(and its ranges); use the same settings to add to it, or another --out")
+        layers = sorted(set(layers) | set(have.get("layers", [])))
+    write_json(path, {**want, "layers": layers}, indent=1)
+    return layers
 
 
 def _write_meta(path: Path, rows: list[dict]) -> None:

@@ -48,10 +48,14 @@ def keypoint_threshold(image_shape: tuple[int, ...], relative: float | None = PA
         pixels: an absolute threshold instead (takes precedence).
     """
     if pixels is not None:
-        return float(pixels)
-    if relative is None:
+        thr = float(pixels)
+    elif relative is None:
         raise ValueError("give a relative or an absolute threshold")
-    return float(relative) * max(image_shape[0], image_shape[1])
+    else:
+        thr = float(relative) * max(image_shape[0], image_shape[1])
+    if not thr > 0:
+        raise ValueError(f"the keypoint threshold must be positive, got {thr}")
+    return thr
 
 
 @dataclass
@@ -109,9 +113,13 @@ def match_people(clear: Sequence[Person], twin: Sequence[Person], threshold: flo
     hits = within.sum(axis=2)
     shared = both.sum(axis=2)
     mean_dist = np.where(shared > 0, (dist * both).sum(axis=2) / np.maximum(shared, 1), np.inf)
-    # Maximise hits; among equal hits prefer the closer pair (the tie-breaker is < 1).
-    cost = -hits + np.minimum(mean_dist / (threshold * 1e3), 0.5)
-    cost[shared == 0] = 1e6
+    # Maximise the hits; among equal totals prefer closer pairs. The tie-breakers of all
+    # pairs together stay below one hit: each is < 1 / (number of pairs + 1).
+    n_pairs = min(len(clear), len(twin))
+    tie = np.minimum(mean_dist / threshold, 1e3) / (1e3 * (n_pairs + 1))
+    # Pairs sharing no part cost 0 (not a penalty: the solver must pair min(nc, nt) people
+    # and would otherwise trade real hits to avoid them); they are dropped below.
+    cost = np.where(shared > 0, -hits + tie, 0.0)
     rows, cols = linear_sum_assignment(cost)
     return [(int(i), int(j), int(hits[i, j])) for i, j in zip(rows, cols) if shared[i, j] > 0]
 

@@ -49,7 +49,8 @@ def rgb2gray_uint8(rgb: np.ndarray) -> np.ndarray:
     if rgb.ndim == 2:
         return rgb.astype(np.uint8)
     w = np.array([0.298936021293775, 0.587043074451121, 0.114020904255103])
-    return np.clip(np.rint(rgb[..., :3].astype(np.float64) @ w), 0, 255).astype(np.uint8)
+    # MATLAB rounds halves away from zero (numpy's rint rounds them to even)
+    return np.clip(np.floor(rgb[..., :3].astype(np.float64) @ w + 0.5), 0, 255).astype(np.uint8)
 
 
 def _cubic(x: np.ndarray) -> np.ndarray:
@@ -89,7 +90,7 @@ def imresize_half_uint8(img: np.ndarray) -> np.ndarray:
         w, idx = _contributions(in_len, out_len, 0.5)
         a = np.moveaxis(out.astype(np.float64), axis, 0)
         res = np.einsum("ok,ok...->o...", w, a[idx])
-        out = np.moveaxis(np.clip(np.rint(res), 0, 255).astype(np.uint8), 0, axis)
+        out = np.moveaxis(np.clip(np.floor(res + 0.5), 0, 255).astype(np.uint8), 0, axis)
     return out
 
 

@@ -210,13 +210,14 @@ def group_people(
                     people_score[n1] += people_score[n2] + s
                     del people_parts[n2], people_score[n2]
                 else:
-                    # Overlapping: attach the limb's free end to whichever owns the other end.
-                    for n in owners:
-                        parts = people_parts[n]
-                        if parts[pa] == i and parts[pb] == -1:
+                    # Overlapping: attach the limb's free end to the owner of the other end,
+                    # unless that keypoint already belongs to the other person.
+                    for n, other in ((n1, n2), (n2, n1)):
+                        parts, taken = people_parts[n], people_parts[other]
+                        if parts[pa] == i and parts[pb] == -1 and taken[pb] != j:
                             parts[pb] = j
                             people_score[n] += float(peaks[pb][j, 2]) + s
-                        elif parts[pb] == j and parts[pa] == -1:
+                        elif parts[pb] == j and parts[pa] == -1 and taken[pa] != i:
                             parts[pa] = i
                             people_score[n] += float(peaks[pa][i, 2]) + s
             elif not owners and k < 17:
