@@ -33,6 +33,21 @@ def tiny(photos, **kw):
     return replace(base, **kw)
 
 
+def write_config(path, photos, **train_settings):
+    """A TOML config for the tiny data set; ``train_settings`` go into [train]."""
+    settings = {"batch_size": 2, "num_workers": 0, "threads": 1, **train_settings}
+    path.write_text(f"""
+[model]
+arch = "fast"
+[data]
+clear_dirs = ["{photos}"]
+long_side = 96
+crop = 64
+[train]
+""" + "".join(f"{k} = {v}\n" for k, v in settings.items()))
+    return path
+
+
 def test_a_few_steps_lower_the_loss(photos, tmp_path):
     cfg = tiny(photos, max_steps=40, checkpoint_every=40, perceptual=0.0)
     train(cfg, tmp_path / "run", progress=False)
@@ -68,21 +83,7 @@ def test_resume_refuses_other_settings(photos, tmp_path):
 
 
 def test_two_processes_on_gloo(photos, tmp_path):
-    cfg = tmp_path / "cfg.toml"
-    cfg.write_text(f"""
-[model]
-arch = "fast"
-[data]
-clear_dirs = ["{photos}"]
-long_side = 96
-crop = 64
-[train]
-batch_size = 2
-max_steps = 4
-checkpoint_every = 2
-num_workers = 0
-threads = 1
-""")
+    cfg = write_config(tmp_path / "cfg.toml", photos, max_steps=4, checkpoint_every=2)
     env = {k: v for k, v in os.environ.items() if k not in ("WORLD_SIZE", "RANK", "LOCAL_RANK")}
     proc = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2",
                            "--master-port", "29617", "-m", "shadowpose.cli", "train", "--config", str(cfg),
@@ -124,22 +125,7 @@ def test_sigterm_saves_a_resumable_checkpoint(photos, tmp_path):
     import signal
     import time as _time
 
-    cfg = tmp_path / "cfg.toml"
-    cfg.write_text(f"""
-[model]
-arch = "fast"
-[data]
-clear_dirs = ["{photos}"]
-long_side = 96
-crop = 64
-[train]
-batch_size = 2
-max_steps = 100000
-checkpoint_every = 100000
-log_every = 1
-num_workers = 0
-threads = 1
-""")
+    cfg = write_config(tmp_path / "cfg.toml", photos, max_steps=100000, checkpoint_every=100000, log_every=1)
     proc = subprocess.Popen([sys.executable, "-m", "shadowpose.cli", "train", "--config", str(cfg),
                              "--out", str(tmp_path / "run"), "-q"], stderr=subprocess.PIPE, text=True)
     log = tmp_path / "run" / "metrics.csv"
