@@ -23,8 +23,8 @@ import numpy as np
 from tqdm import tqdm
 
 from shadowpose.data import in_split
-from shadowpose.film import FILM_VERSION, MAX_LAYERS, render, sample_fields, sample_params
-from shadowpose.film.dataset import image_rng
+from shadowpose.film import FILM_VERSION, MAX_LAYERS, render, sample_fields
+from shadowpose.film.dataset import image_film
 from shadowpose.io import load_image
 from shadowpose.pose import create_estimator
 from shadowpose.pose.formats import CocoGroundTruth
@@ -52,8 +52,7 @@ def main() -> int:
         for i in tqdm(ids, desc=f"seed {seed}", file=sys.stderr):
             name = gt.images[i]["file_name"]
             clear = load_image(data / "images" / name)
-            g = image_rng(seed, Path(name).stem)
-            film = sample_params(g, MAX_LAYERS)
+            film, g = image_film(seed, Path(name).stem)
             fields = sample_fields(g, film, *clear.shape[:2])
             c0, d0 = stats(clear)
             for n in range(MAX_LAYERS + 1):

@@ -32,6 +32,11 @@ def is_image_path(path: Path) -> bool:
     return path.suffix.lower() in IMAGE_SUFFIXES
 
 
+def _unsupported_format(p: Path) -> str:
+    return (f"{p}: unsupported image format '{p.suffix or '(no suffix)'}' "
+            f"(supported: {', '.join(sorted(IMAGE_SUFFIXES))})")
+
+
 def to_rgb_uint8(image: np.ndarray) -> np.ndarray:
     """Convert any decoded image to HxWx3 uint8 RGB.
 
@@ -82,10 +87,7 @@ def load_image(path: str | os.PathLike) -> np.ndarray:
     if p.is_dir():
         raise InputError(f"{p}: is a folder, not an image file")
     if not is_image_path(p):
-        raise InputError(
-            f"{p}: unsupported image format '{p.suffix or '(no suffix)'}' "
-            f"(supported: {', '.join(sorted(IMAGE_SUFFIXES))})"
-        )
+        raise InputError(_unsupported_format(p))
     try:
         data = p.read_bytes()
     except OSError as exc:
@@ -138,10 +140,7 @@ def iter_image_paths(inputs: Iterable[str | os.PathLike]) -> list[Path]:
                 )
         else:
             if not is_image_path(p):
-                raise InputError(
-                    f"{p}: unsupported image format '{p.suffix or '(no suffix)'}' "
-                    f"(supported: {', '.join(sorted(IMAGE_SUFFIXES))})"
-                )
+                raise InputError(_unsupported_format(p))
             found = [p]
         for q in found:
             key = q.resolve()

@@ -37,6 +37,12 @@ def image_rng(seed: int, stem: str) -> np.random.Generator:
     return np.random.default_rng([int(seed), zlib.crc32(stem.encode("utf-8"))])
 
 
+def image_film(seed: int, stem: str, ranges: FilmRanges = DEFAULT_RANGES):
+    """The film of one image (all MAX_LAYERS layers) and the generator to draw its noise fields from."""
+    g = image_rng(seed, stem)
+    return sample_params(g, MAX_LAYERS, ranges), g
+
+
 @dataclass
 class SimulateResult:
     n_images: int
@@ -108,8 +114,7 @@ def simulate_folder(
     for path in tqdm(paths, desc="simulate", unit="img", disable=not progress or None, file=sys.stderr):
         stem = path.stem
         targets = {n: d / f"{stem}.png" for n, d in dirs.items()}
-        g = image_rng(seed, stem)
-        film = sample_params(g, MAX_LAYERS, ranges)
+        film, g = image_film(seed, stem, ranges)
         todo = [n for n, t in targets.items() if not t.exists()]
         if todo:
             clear = load_image(path)
@@ -187,8 +192,7 @@ def film_figure(images: Sequence[np.ndarray], out: str | os.PathLike, seed: int 
     aspect = float(np.mean([im.shape[0] / im.shape[1] for im in images])) if images else 0.75
     fig, axes = plt.subplots(rows, 4, figsize=(12, rows * (3.0 * aspect + 0.45) + 0.5), squeeze=False)
     for r, (img, name) in enumerate(zip(images, names)):
-        g = image_rng(seed, Path(name).stem)
-        film = sample_params(g, MAX_LAYERS)
+        film, g = image_film(seed, Path(name).stem)
         fields = sample_fields(g, film, img.shape[0], img.shape[1])
         for c in range(4):
             ax = axes[r, c]
