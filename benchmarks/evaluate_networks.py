@@ -4,6 +4,11 @@ Usage:
     SHADOWPOSE_SSEQ_MODEL=../shared/models/sseq/model.mat \
     .venv/bin/python benchmarks/evaluate_networks.py [--out bench_out/eval]
         [--ref ../shared/models/reference_minires/200_.h5] [--default WEIGHTS]
+        [--backend openpose|mediapipe] [--model LABEL=SPEC ...]
+
+``--model`` adds enhancers to the table, e.g.
+``--model minires-20min=minires:training/minires-20min/model.safetensors``.
+``--backend mediapipe`` judges with BlazePose (a pose network none of the losses sees).
 
 Reuses the pair folder and the cached results of benchmarks/evaluate_baselines.py (run it
 first, or this makes the pair folder itself), then evaluates the authors' released MiniRes
@@ -29,6 +34,9 @@ def main() -> int:
     ap.add_argument("--out", default="bench_out/eval")
     ap.add_argument("--ref", default="../shared/models/reference_minires/200_.h5")
     ap.add_argument("--default", default=None, help="weights of the default model (default: the shipped one)")
+    ap.add_argument("--backend", default="openpose", choices=("openpose", "mediapipe"))
+    ap.add_argument("--model", action="append", default=[], metavar="LABEL=SPEC", help="another enhancer to evaluate")
+    ap.add_argument("--only-models", action="store_true", help="skip the standard rows (film, clahe, dcp, ...)")
     args = ap.parse_args()
     out = Path(args.out)
     pairs = out / "pairs_test"
@@ -38,12 +46,21 @@ def main() -> int:
                         gt=CocoGroundTruth(data / "person_keypoints.json"), split="test")
     specs = {"none": "none", "clahe": "clahe", "dcp": "dcp", "minires-ref": f"minires-ref:{args.ref}",
              "default": f"default:{args.default}" if args.default else "default"}
+    if args.only_models:
+        specs = {"none": "none"}
+    for item in args.model:
+        label, sep, spec = item.partition("=")
+        if not sep:
+            ap.error(f"--model wants LABEL=SPEC, got {item!r}")
+        specs[label] = spec
     results = {}
     for label, spec in specs.items():
-        classical = label in ("none", "clahe", "dcp")  # same settings as evaluate_baselines.py: cached
-        cfg = EvalConfig(enhancer=spec, sseq=classical, brisque=classical)
-        results[label] = evaluate_pairs(pairs, out / f"{label}-openpose", cfg)
+        # same settings as evaluate_baselines.py for the classical rows, so they are cached
+        classical = label in ("none", "clahe", "dcp") and args.backend == "openpose"
+        cfg = EvalConfig(enhancer=spec, backend=args.backend, sseq=classical, brisque=classical)
+        results[label] = evaluate_pairs(pairs, out / f"{label}-{args.backend}", cfg)
     base = results["none"]["by_layers"]
+    print(f"\nbackend: {args.backend}")
     print("\n| enhancer | layers | KR | KR gain over film | DR | SmAP | OKS AP enhanced |")
     print("|---|---|---|---|---|---|---|")
     for label, m in results.items():

@@ -6,7 +6,8 @@ import torch
 
 from conftest import SHARED
 from shadowpose.enhance.losses import edge_loss, sobel, ssim_loss
-from shadowpose.enhance.nets import FastEnhancer, MiniRes, MiniResRef, count_macs, count_parameters, create_model
+from shadowpose.enhance.nets import (MBLLEN, AODNet, FastEnhancer, MiniRes, MiniResRef, count_macs, count_parameters,
+                                    create_model)
 
 REF_WEIGHTS = SHARED / "models" / "reference_minires" / "200_.h5"
 
@@ -14,18 +15,32 @@ REF_WEIGHTS = SHARED / "models" / "reference_minires" / "200_.h5"
 def test_parameter_counts_and_macs():
     assert count_parameters(MiniResRef()) == 508_233
     assert count_parameters(MiniRes()) == 173_481
+    assert count_parameters(AODNet()) == 1_761          # as in Li et al. 2017
+    assert count_parameters(MBLLEN()) == 450_171        # Lv et al. 2018's Keras model
     fast = FastEnhancer()
     assert count_parameters(fast) < 250_000
     # the real-time design: at least 25x fewer multiply-accumulates than MiniRes at 256x256
     assert count_macs(MiniRes()) >= 25 * count_macs(fast)
 
 
-@pytest.mark.parametrize("arch", ["fast", "minires", "minires-ref"])
+@pytest.mark.parametrize("arch", ["fast", "minires", "minires-ref", "aodnet", "mbllen"])
 def test_fully_convolutional_any_size(arch):
     net = create_model(arch).eval()
     with torch.no_grad():
         out = net(torch.rand(2, 3, 67, 45))
-    assert out.shape == (2, 3, 67, 45)
+        tiny = net(torch.rand(1, 3, 7, 9))
+    assert out.shape == (2, 3, 67, 45) and tiny.shape == (1, 3, 7, 9)
+
+
+def test_aodnet_is_the_atmospheric_model():
+    # J = K·I − K + 1 with K from the net: a constant K = 1 leaves the image unchanged
+    net = AODNet()
+    for conv in (net.c1, net.c2, net.c3, net.c4, net.c5):
+        torch.nn.init.zeros_(conv.weight)
+        torch.nn.init.zeros_(conv.bias)
+    torch.nn.init.constant_(net.c5.bias, 1.0)
+    x = torch.rand(1, 3, 16, 16)
+    torch.testing.assert_close(net(x), x)
 
 
 def test_three_module_outputs():

@@ -40,7 +40,8 @@ def _make_estimator(args: argparse.Namespace):
     from .pose import create_estimator
 
     def openpose():
-        return create_estimator("openpose", net_resolution=args.net_resolution, threads=args.threads)
+        return create_estimator("openpose", net_resolution=args.net_resolution, threads=args.threads,
+                                engine=getattr(args, "engine", "cv2"))
 
     if args.backend == "openpose":
         return openpose()
@@ -210,6 +211,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--keep-going", action="store_true", help="skip unreadable images instead of stopping")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     _add_backend_args(p)
+    p.add_argument("--engine", choices=("cv2", "torch"), default="cv2",
+                   help="openpose: run the network with cv2.dnn (default) or its PyTorch port (same maps)")
     p.set_defaults(func=cmd_pose)
 
     p = sub.add_parser("simulate", help="make clear / film image pairs with the film simulator",

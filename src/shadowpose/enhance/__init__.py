@@ -119,6 +119,8 @@ register_enhancer("dcp", _classical(DarkChannelPrior), "dark-channel-prior dehaz
 register_enhancer("fast", _network("fast", False), "our real-time network (low-resolution affine transform + detail)", True)
 register_enhancer("default", _network("default", False), "the shipped default model (= fast)", True)
 register_enhancer("minires", _network("minires", True), "the paper's MiniRes, as described (trained weights)", True)
+register_enhancer("aodnet", _network("aodnet", True), "AOD-Net, Li et al. 2017 (a baseline of the paper; trained weights)", True)
+register_enhancer("mbllen", _network("mbllen", True), "MBLLEN, Lv et al. 2018 (a baseline of the paper; trained weights)", True)
 register_enhancer("minires-ref", _reference, "the authors' released MiniRes with their Keras weights (.h5)", True)
 
 __all__ = ["Clahe", "DarkChannelPrior", "Enhancer", "Identity", "REGISTRY", "create_enhancer", "parse_spec",

@@ -16,6 +16,13 @@ network takes their weighted sum. All on RGB in [0, 1], shape (B, 3, H, W).
   feature (a constant factor per batch: it makes the term's scale independent of φ).
 - L_EL = ‖Sobel(e) − Sobel(c)‖²: mean squared difference of the horizontal and vertical
   Sobel responses of each channel.
+
+Beyond the paper, an optional pose-consistency term (weight ``pose``, 0 = off):
+- L_POSE = ‖P(e) − P(c)‖² / ‖P(c)‖², P = the 18 part heatmaps and 38 PAFs of the openpose
+  backend's own network (:class:`shadowpose.pose.torch_openpose.MobilenetThin`, frozen),
+  so the enhancer is trained for exactly what the pose estimator reads. The background
+  channel is left out (it is nearly 1 everywhere and would dominate the energy). For
+  three-module networks the term applies to the last module's output.
 """
 
 from __future__ import annotations
@@ -123,17 +130,50 @@ class LossWeights:
     pose: float = 0.0
 
 
+class PoseConsistencyLoss(nn.Module):
+    """Relative squared error of the pose network's heatmaps and PAFs (see the module doc).
+
+    ``forward(pred, target)``: (B, 3, H, W) RGB in [0, 1] each → a scalar; gradients flow
+    into ``pred`` only. ``graph``: the mobilenet_thin graph file (default: the fetched one).
+    """
+
+    def __init__(self, graph: str | None = None) -> None:
+        super().__init__()
+        from ..pose.torch_openpose import HEATMAP_CHANNELS, MobilenetThin
+
+        self.net = MobilenetThin.from_graph(graph)
+        keep = [c for c in range(self.net_channels()) if c != HEATMAP_CHANNELS - 1]  # drop background
+        self.register_buffer("keep", torch.tensor(keep), persistent=False)
+
+    @staticmethod
+    def net_channels() -> int:
+        from ..pose.torch_openpose import HEATMAP_CHANNELS, PAF_CHANNELS
+
+        return HEATMAP_CHANNELS + PAF_CHANNELS
+
+    def train(self, mode: bool = True):  # frozen
+        return super().train(False)
+
+    def forward(self, pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        with torch.no_grad():
+            mt = self.net.forward_rgb(target).index_select(1, self.keep)
+        mp = self.net.forward_rgb(pred).index_select(1, self.keep)
+        return F.mse_loss(mp, mt) / (mt.pow(2).mean() + 1e-6)
+
+
 class PaperLoss(nn.Module):
-    """L = w_SL·L_SL + w_PL·L_PL + w_EL·L_EL (see the module docstring).
+    """L = w_SL·L_SL + w_PL·L_PL + w_EL·L_EL (+ w_POSE·L_POSE) (see the module docstring).
 
     ``forward(outputs, target)`` takes one prediction or a list of three (one per module).
     Returns (total, parts) with parts a dict of floats for logging.
     """
 
-    def __init__(self, weights: LossWeights = LossWeights(), feature_net: str = "efficientnet-lite0") -> None:
+    def __init__(self, weights: LossWeights = LossWeights(), feature_net: str = "efficientnet-lite0",
+                 pose_graph: str | None = None) -> None:
         super().__init__()
         self.weights = weights
         self.features = create_feature_net(feature_net) if weights.perceptual > 0 else None
+        self.pose = PoseConsistencyLoss(pose_graph) if weights.pose > 0 else None
 
     def perceptual(self, pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         loss = F.mse_loss(pred, target) + 2.0 * F.l1_loss(pred, target)
@@ -161,4 +201,7 @@ class PaperLoss(nn.Module):
         if w.edge:
             parts["edge"] = edge_loss(outs[2], target)
             total = total + w.edge * parts["edge"]
+        if self.pose is not None:
+            parts["pose"] = self.pose(outs[2].clamp(0, 1), target)
+            total = total + w.pose * parts["pose"]
         return total, {k: float(v.detach()) for k, v in parts.items()}

@@ -14,6 +14,13 @@
   back fine detail. The film's damage is mostly smooth (a veil and a contrast loss whose
   strength varies slowly over the image), which a smooth affine map inverts, while people
   keep their native-resolution detail.
+- :class:`AODNet` (``aodnet``): Li et al., "AOD-Net: All-in-One Dehazing Network", ICCV
+  2017 — five small convs (kernels 1/3/5/7/3) with concatenations estimate K(x), and
+  J = K·I − K + b (b = 1); 1,761 parameters. A baseline of the paper.
+- :class:`MBLLEN` (``mbllen``): Lv et al., "MBLLEN: Low-light Image/Video Enhancement Using
+  CNNs", BMVC 2018 — ten 3x3x32 feature-extraction convs, each feeding an enhancement
+  module (an 8-channel encoder-decoder of valid 5x5 convs and transposed convs), the ten
+  outputs fused by a 1x1 conv; 450,171 parameters. A baseline of the paper.
 """
 
 from __future__ import annotations
@@ -190,6 +197,72 @@ class FastEnhancer(nn.Module):
         return out
 
 
+# ------------------------------------------------------------------------------ baselines
+
+
+class AODNet(nn.Module):
+    """AOD-Net (Li et al. 2017): J = ReLU(K(I)·I − K(I) + b), 1,761 parameters."""
+
+    def __init__(self, b: float = 1.0) -> None:
+        super().__init__()
+        self.c1 = nn.Conv2d(3, 3, 1)
+        self.c2 = nn.Conv2d(3, 3, 3, padding=1)
+        self.c3 = nn.Conv2d(6, 3, 5, padding=2)
+        self.c4 = nn.Conv2d(6, 3, 7, padding=3)
+        self.c5 = nn.Conv2d(12, 3, 3, padding=1)
+        self.b = b
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x1 = F.relu(self.c1(x))
+        x2 = F.relu(self.c2(x1))
+        x3 = F.relu(self.c3(torch.cat([x1, x2], 1)))
+        x4 = F.relu(self.c4(torch.cat([x2, x3], 1)))
+        k = F.relu(self.c5(torch.cat([x1, x2, x3, x4], 1)))
+        return F.relu(k * x - k + self.b)
+
+
+class MBLLENModule(nn.Module):
+    """MBLLEN's enhancement module: conv 3x3, three valid kxk convs (c, 2c, 4c), three
+    transposed kxk convs back (2c, c, 3): the output has the input's size."""
+
+    def __init__(self, cin: int = 32, ch: int = 8, k: int = 5) -> None:
+        super().__init__()
+        self.layers = nn.ModuleList([
+            nn.Conv2d(cin, ch, 3, padding=1), nn.Conv2d(ch, ch, k), nn.Conv2d(ch, 2 * ch, k), nn.Conv2d(2 * ch, 4 * ch, k),
+            nn.ConvTranspose2d(4 * ch, 2 * ch, k), nn.ConvTranspose2d(2 * ch, ch, k), nn.ConvTranspose2d(ch, 3, k)])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        for layer in self.layers:
+            x = F.relu(layer(x))
+        return x
+
+
+class MBLLEN(nn.Module):
+    """MBLLEN (Lv et al. 2018): 10 feature convs → 10 enhancement modules → 1x1 fusion.
+
+    The valid convolutions need inputs of at least 13x13; smaller ones are padded
+    (replicate) and cropped back.
+    """
+
+    def __init__(self, features: int = 32, ch: int = 8, k: int = 5, branches: int = 10) -> None:
+        super().__init__()
+        self.fem = nn.ModuleList([nn.Conv2d(3 if i == 0 else features, features, 3, padding=1) for i in range(branches)])
+        self.em = nn.ModuleList([MBLLENModule(features, ch, k) for _ in range(branches)])
+        self.fuse = nn.Conv2d(3 * branches, 3, 1)
+        self.min_size = 3 * (k - 1) + 1
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        h, w = x.shape[-2:]
+        ph, pw = max(0, self.min_size - h), max(0, self.min_size - w)
+        if ph or pw:
+            x = F.pad(x, (0, pw, 0, ph), mode="replicate")
+        f, outs = x, []
+        for conv, em in zip(self.fem, self.em):
+            f = F.relu(conv(f))
+            outs.append(em(f))
+        return F.relu(self.fuse(torch.cat(outs, 1)))[..., :h, :w]
+
+
 def count_parameters(model: nn.Module) -> int:
     return sum(p.numel() for p in model.parameters())
 
@@ -216,7 +289,8 @@ def count_macs(model: nn.Module, height: int = 256, width: int = 256) -> int:
     return total
 
 
-ARCHITECTURES = {"minires": MiniRes, "minires-ref": MiniResRef, "fast": FastEnhancer}
+ARCHITECTURES = {"minires": MiniRes, "minires-ref": MiniResRef, "fast": FastEnhancer, "aodnet": AODNet,
+                 "mbllen": MBLLEN}
 
 
 def create_model(name: str, **kwargs) -> nn.Module:

@@ -18,8 +18,9 @@ processes with torchrun (gloo on CPUs: ``torchrun --nproc-per-node 2 -m shadowpo
 The configuration (TOML; paths relative to the working directory)::
 
     [model]
-    arch = "fast"                 # fast (= default), minires, minires-ref
+    arch = "fast"                 # fast (= default), minires, minires-ref, aodnet, mbllen
     kwargs = {}                   # passed to the network's constructor
+    init = ""                     # start from these weights (safetensors; "" = random init)
     [data]
     clear_dirs = ["../shared/data/coco_person/images", "../shared/data/coco_extra"]
     exclude_test_split = ["../shared/data/coco_person/images"]   # drop COCO ids % 5 == 0 here
@@ -42,6 +43,7 @@ The configuration (TOML; paths relative to the working directory)::
     perceptual = 1.0
     edge = 1.0
     feature_net = "efficientnet-lite0"   # or "resnet50:PATH" (torchvision state dict)
+    pose = 0.0                    # pose-consistency weight (losses.py; 0 = the paper's loss)
 """
 
 from __future__ import annotations
@@ -69,13 +71,14 @@ from .nets import create_model
 from .trainset import EpochBatchSampler, FilmPairs, training_images
 from .weights import save_weights
 
-CSV_FIELDS = ["step", "epoch", "loss", "structural", "perceptual", "edge", "images_per_s", "elapsed_s"]
+CSV_FIELDS = ["step", "epoch", "loss", "structural", "perceptual", "edge", "pose", "images_per_s", "elapsed_s"]
 
 
 @dataclass
 class TrainConfig:
     arch: str = "fast"
     kwargs: dict = field(default_factory=dict)
+    init: str = ""
     clear_dirs: list[str] = field(default_factory=list)
     exclude_test_split: list[str] = field(default_factory=list)
     long_side: int = 480
@@ -95,6 +98,7 @@ class TrainConfig:
     perceptual: float = 1.0
     edge: float = 1.0
     feature_net: str = "efficientnet-lite0"
+    pose: float = 0.0
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike) -> "TrainConfig":
@@ -202,10 +206,15 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
     state = {"step": 0, "epoch": 0, "batch": 0, "elapsed_s": 0.0}
     if resume:
         state = ckpts.load(model, optimizer)
+    elif cfg.init:
+        from .weights import load_model
+
+        start, _ = load_model(cfg.init, expected_arch=cfg.arch)
+        model.load_state_dict(start.state_dict())
     net = model
     if world > 1:
         net = torch.nn.parallel.DistributedDataParallel(model)
-    criterion = PaperLoss(LossWeights(cfg.structural, cfg.perceptual, cfg.edge), cfg.feature_net).to(device)
+    criterion = PaperLoss(LossWeights(cfg.structural, cfg.perceptual, cfg.edge, cfg.pose), cfg.feature_net).to(device)
     sampler = EpochBatchSampler(len(data), cfg.batch_size, cfg.seed, rank, world, (state["epoch"], state["batch"]))
     if sampler.batches_per_epoch() == 0:
         raise InputError(f"{len(data)} training images are fewer than one batch of {cfg.batch_size} per process")

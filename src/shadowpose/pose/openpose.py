@@ -78,8 +78,12 @@ class OpenPoseEstimator:
         upsample: factor by which the network's stride-8 maps are enlarged before
             grouping (4, as tf-pose-estimation; 8 is full input resolution, slower).
         paf: grouping thresholds.
-        threads: OpenCV threads (None: leave OpenCV's setting).
+        threads: OpenCV (and, with the torch engine, PyTorch) threads (None: leave as is).
         model_path: a graph file (default: fetched and cached on first use).
+        engine: ``"cv2"`` (cv2.dnn, the default) or ``"torch"`` (the PyTorch port of the same
+            network, :mod:`shadowpose.pose.torch_openpose`: same maps within 1e-4; runs
+            batches in :meth:`predict_batch`, and on a GPU with ``device="cuda"``).
+        device: the torch engine's device.
 
     ``predict(rgb)`` takes an HxWx3 uint8 RGB array and returns a list of
     :class:`~shadowpose.pose.keypoints.Person`, most confident first.
@@ -94,6 +98,8 @@ class OpenPoseEstimator:
         paf: PafConfig = PafConfig(),
         threads: int | None = None,
         model_path: str | Path | None = None,
+        engine: str = "cv2",
+        device: str = "cpu",
     ) -> None:
         self.net_resolution = parse_resolution(net_resolution)
         if upsample < 1 or upsample > NET_STRIDE:
@@ -104,9 +110,44 @@ class OpenPoseEstimator:
             cv2.setNumThreads(int(threads))
         path = Path(model_path) if model_path else ensure_model(OPENPOSE_MOBILENET_THIN)
         self.model_path = path
-        self._net = cv2.dnn.readNetFromTensorflow(str(path))
+        if engine not in ("cv2", "torch"):
+            raise ValueError(f"engine must be 'cv2' or 'torch', got {engine!r}")
+        self.engine = engine
+        self._torch = None
+        if engine == "torch":
+            import torch
+
+            from .torch_openpose import MobilenetThin
+
+            if threads is not None:
+                torch.set_num_threads(int(threads))
+            self._device = torch.device(device)
+            self._torch = MobilenetThin.from_graph(path).to(self._device)
+        else:
+            self._net = cv2.dnn.readNetFromTensorflow(str(path))
         # cv2.dnn.Net is not safe to call from several threads at once.
         self._lock = threading.Lock()
+
+    def _network_input(self, rgb: np.ndarray) -> tuple[np.ndarray, tuple[int, int]]:
+        """(1, 3, h, w) BGR float32 0..255 blob of an RGB image, and its size (w, h)."""
+        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+            raise ValueError(f"expected an HxWx3 uint8 RGB image, got {rgb.shape} {rgb.dtype}")
+        ih, iw = rgb.shape[:2]
+        nw, nh = network_input_size((iw, ih), self.net_resolution)
+        interp = cv2.INTER_AREA if nw < iw else cv2.INTER_LINEAR
+        bgr = cv2.resize(rgb, (nw, nh), interpolation=interp)[:, :, ::-1]
+        return np.ascontiguousarray(bgr.astype(np.float32).transpose(2, 0, 1)[None]), (nw, nh)
+
+    def _forward(self, blob: np.ndarray) -> np.ndarray:
+        """(B, 3, h, w) blob → (B, 57, h/8, w/8) maps."""
+        if self._torch is not None:
+            import torch
+
+            with torch.no_grad():
+                return self._torch(torch.from_numpy(blob).to(self._device)).cpu().numpy()
+        with self._lock:
+            self._net.setInput(blob)
+            return self._net.forward()
 
     def infer_maps(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
         """Run the network on an HxWx3 uint8 RGB image.
@@ -115,22 +156,36 @@ class OpenPoseEstimator:
             heatmaps (18, h/8, w/8), pafs (38, h/8, w/8) as float32, and the network input
             size (w, h).
         """
-        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-            raise ValueError(f"expected an HxWx3 uint8 RGB image, got {rgb.shape} {rgb.dtype}")
-        ih, iw = rgb.shape[:2]
-        nw, nh = network_input_size((iw, ih), self.net_resolution)
-        interp = cv2.INTER_AREA if nw < iw else cv2.INTER_LINEAR
-        bgr = cv2.resize(rgb, (nw, nh), interpolation=interp)[:, :, ::-1]
-        blob = np.ascontiguousarray(bgr.astype(np.float32).transpose(2, 0, 1)[None])
-        with self._lock:
-            self._net.setInput(blob)
-            out = self._net.forward()[0]
-        return out[:NUM_COCO18], out[NUM_COCO18 + 1:], (nw, nh)
+        blob, size = self._network_input(rgb)
+        out = self._forward(blob)[0]
+        return out[:NUM_COCO18], out[NUM_COCO18 + 1:], size
 
     def predict(self, rgb: np.ndarray) -> list[Person]:
         """Detect people in an HxWx3 uint8 RGB image; keypoints in its pixels."""
-        heatmaps, pafs, (nw, nh) = self.infer_maps(rgb)
-        ih, iw = rgb.shape[:2]
+        heatmaps, pafs, size = self.infer_maps(rgb)
+        return self._people(heatmaps, pafs, size, rgb.shape[:2])
+
+    def predict_batch(self, images: list[np.ndarray], batch_size: int = 8) -> list[list[Person]]:
+        """:meth:`predict` on many images; the torch engine runs images of equal network
+        input size together, ``batch_size`` at a time (cv2.dnn: one by one)."""
+        blobs = [self._network_input(im) for im in images]
+        results: list[list[Person] | None] = [None] * len(images)
+        step = batch_size if self._torch is not None else 1
+        by_size: dict[tuple[int, int], list[int]] = {}
+        for i, (_, size) in enumerate(blobs):
+            by_size.setdefault(size, []).append(i)
+        for size, idx in by_size.items():
+            for k in range(0, len(idx), step):
+                chunk = idx[k:k + step]
+                maps = self._forward(np.concatenate([blobs[i][0] for i in chunk]))
+                for i, m in zip(chunk, maps):
+                    results[i] = self._people(m[:NUM_COCO18], m[NUM_COCO18 + 1:], size, images[i].shape[:2])
+        return results
+
+    def _people(self, heatmaps: np.ndarray, pafs: np.ndarray, net_size: tuple[int, int],
+                image_hw: tuple[int, int]) -> list[Person]:
+        nw, nh = net_size
+        ih, iw = image_hw
         u = self.upsample
         if u > 1:
             mh, mw = heatmaps.shape[1] * u, heatmaps.shape[2] * u

@@ -1,0 +1,156 @@
+"""A PyTorch port of the ``openpose`` backend's network (tf-pose-estimation's mobilenet_thin).
+
+The weights are read out of the same graph file the cv2.dnn backend runs
+(:mod:`shadowpose.assets`): cv2.dnn parses the TensorFlow graph, folds batch norm into the
+convolutions, and exposes every layer's blobs, which are copied here layer by layer. The
+port gives (a) a differentiable pose network, for the pose-consistency loss of
+:mod:`shadowpose.enhance.losses`, and (b) batched pose inference on a CPU or GPU. A test
+checks that its maps equal cv2.dnn's on a real photo.
+
+Architecture (the topology of tf-pose's ``network_mobilenet_thin.py``; widths, strides and
+dilations from the graph):
+
+- MobileNet-v1 trunk at width 0.75: ``Conv2d_0`` (3x3, stride 2, 24 ch) and eleven
+  separable blocks ``Conv2d_1 … Conv2d_11`` (3x3 depthwise without activation, then 1x1
+  pointwise + ReLU); strides 2 at blocks 2 and 4 (output stride 8); no dilation (block 6,
+  stride 2 in MobileNet, has stride 1 here).
+- ``feat_concat`` = [max-pool 2x2 of Conv2d_3, Conv2d_7, Conv2d_11] (96 + 384 + 384 = 864).
+- Six refinement stages, each two branches (L1: 38 PAF channels, L2: 19 heatmap channels)
+  of five separable convolutions; stage n > 1 takes [L1, L2 of stage n − 1, feat_concat] (the graph's order).
+- Output [L2, L1] of stage 6: (B, 57, H/8, W/8) — 18 COCO-18 heatmaps, background, 38 PAFs.
+
+Padding is TensorFlow's "SAME" (asymmetric at stride 2), so inputs should be multiples of
+16 like the cv2.dnn backend's (:func:`shadowpose.pose.openpose.network_input_size`).
+Input: BGR in 0..255 (``forward``) or RGB in [0, 1] (``forward_rgb``), as cv2.dnn receives.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+#: (name, output channels, stride, dilation) of the trunk's separable blocks.
+TRUNK = [(f"Conv2d_{i}", c, s, d) for i, (c, s, d) in enumerate(
+    [(24, 2, 1), (48, 1, 1), (96, 2, 1), (96, 1, 1), (192, 2, 1), (192, 1, 1),
+     (384, 1, 1), (384, 1, 1), (384, 1, 1), (384, 1, 1), (384, 1, 1), (384, 1, 1)])]
+#: kernel sizes of the five separable convolutions of each stage branch
+STAGE_KERNELS = [3, 3, 3, 1, 1]
+NUM_STAGES = 6
+HEATMAP_CHANNELS, PAF_CHANNELS = 19, 38
+
+
+class SameConv(nn.Conv2d):
+    """nn.Conv2d with TensorFlow "SAME" padding (extra row/column at the bottom/right)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        pads = []
+        for size, k, s, d in zip(x.shape[-2:][::-1], self.kernel_size[::-1], self.stride[::-1], self.dilation[::-1]):
+            total = max((math.ceil(size / s) - 1) * s + (k - 1) * d + 1 - size, 0)
+            pads += [total // 2, total - total // 2]
+        return F.conv2d(F.pad(x, pads), self.weight, self.bias, self.stride, 0, self.dilation, self.groups)
+
+
+class Separable(nn.Module):
+    """Depthwise kxk (no bias, no activation) then pointwise 1x1 with bias (+ ReLU)."""
+
+    def __init__(self, cin: int, cout: int, k: int = 3, stride: int = 1, dilation: int = 1, relu: bool = True):
+        super().__init__()
+        self.depthwise = SameConv(cin, cin, k, stride, dilation=dilation, groups=cin, bias=False)
+        self.pointwise = nn.Conv2d(cin, cout, 1)
+        self.relu = relu
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = self.pointwise(self.depthwise(x))
+        return F.relu(x) if self.relu else x
+
+
+class MobilenetThin(nn.Module):
+    """mobilenet_thin OpenPose: (B, 3, H, W) BGR 0..255 → (B, 57, H/8, W/8). See the module doc."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        name0, c0, s0, _ = TRUNK[0]
+        self.conv0 = SameConv(3, c0, 3, s0)
+        self.trunk = nn.ModuleList()
+        cin = c0
+        for _, c, s, d in TRUNK[1:]:
+            self.trunk.append(Separable(cin, c, 3, s, d))
+            cin = c
+        feat = TRUNK[3][1] + TRUNK[7][1] + TRUNK[11][1]
+        self.stages = nn.ModuleList()
+        for n in range(NUM_STAGES):
+            cin = feat if n == 0 else feat + PAF_CHANNELS + HEATMAP_CHANNELS
+            branches = nn.ModuleDict()
+            for branch, cout in (("L1", PAF_CHANNELS), ("L2", HEATMAP_CHANNELS)):
+                widths = [64, 64, 64, 256 if n == 0 else 64, cout]
+                layers, c = [], cin
+                for i, (k, w) in enumerate(zip(STAGE_KERNELS, widths)):
+                    layers.append(Separable(c, w, k, relu=i < len(widths) - 1))
+                    c = w
+                branches[branch] = nn.Sequential(*layers)
+            self.stages.append(branches)
+
+    def forward(self, bgr255: torch.Tensor) -> torch.Tensor:
+        """(B, 3, H, W) BGR in 0..255 (H, W multiples of 16) → (B, 57, H/8, W/8)."""
+        x = F.relu(self.conv0(bgr255))
+        taps = {}
+        for i, block in enumerate(self.trunk, start=1):
+            x = block(x)
+            if i in (3, 7, 11):
+                taps[i] = x
+        feat = torch.cat([F.max_pool2d(taps[3], 2, 2), taps[7], taps[11]], 1)
+        x = feat
+        for st in self.stages:
+            l1, l2 = st["L1"](x), st["L2"](x)
+            x = torch.cat([l1, l2, feat], 1)
+        return torch.cat([l2, l1], 1)
+
+    def forward_rgb(self, rgb01: torch.Tensor) -> torch.Tensor:
+        """(B, 3, H, W) RGB in [0, 1] → (B, 57, H/8, W/8), differentiable in the input."""
+        return self.forward(rgb01.flip(1) * 255.0)
+
+    @classmethod
+    def from_graph(cls, path: str | Path | None = None) -> "MobilenetThin":
+        """Build the port with the weights of the graph file (default: the fetched model)."""
+        import cv2
+
+        from ..assets import OPENPOSE_MOBILENET_THIN, ensure_model
+
+        path = Path(path) if path else ensure_model(OPENPOSE_MOBILENET_THIN)
+        net = cv2.dnn.readNetFromTensorflow(str(path))
+        model = cls()
+
+        def blobs(name: str) -> list[torch.Tensor]:
+            return [torch.from_numpy(b.copy()) for b in net.getLayer(name).blobs]
+
+        def load_sep(mod: Separable, prefix: str) -> None:
+            (dw,) = blobs(f"{prefix}_depthwise/depthwise")
+            pw, bias = blobs(f"{prefix}_pointwise/Conv2D")
+            _copy(mod.depthwise.weight, dw)
+            _copy(mod.pointwise.weight, pw)
+            _copy(mod.pointwise.bias, bias.reshape(-1))
+
+        w, b = blobs("MobilenetV1/Conv2d_0/Conv2D")
+        _copy(model.conv0.weight, w)
+        _copy(model.conv0.bias, b.reshape(-1))
+        for (name, *_), block in zip(TRUNK[1:], model.trunk):
+            load_sep(block, f"MobilenetV1/{name}")
+        for n, st in enumerate(model.stages, start=1):
+            for branch in ("L1", "L2"):
+                for i, layer in enumerate(st[branch], start=1):
+                    load_sep(layer, f"Openpose/MConv_Stage{n}_{branch}_{i}")
+        model.eval()
+        for p in model.parameters():
+            p.requires_grad_(False)
+        return model
+
+
+def _copy(param: torch.Tensor, value: torch.Tensor) -> None:
+    if tuple(param.shape) != tuple(value.shape):
+        raise ValueError(f"graph blob of shape {tuple(value.shape)} where the port expects {tuple(param.shape)}")
+    with torch.no_grad():
+        param.copy_(value)

@@ -1,0 +1,85 @@
+"""The PyTorch port of mobilenet_thin against cv2.dnn, and the pose-consistency loss."""
+
+import numpy as np
+import pytest
+import torch
+
+from shadowpose.io import load_image
+
+
+@pytest.fixture(scope="module")
+def port(openpose_model_path):
+    from shadowpose.pose.torch_openpose import MobilenetThin
+
+    return MobilenetThin.from_graph(openpose_model_path)
+
+
+def test_port_equals_cv2_dnn_on_a_real_photo(port, openpose, coco_person):
+    import cv2
+
+    rgb = load_image(sorted((coco_person / "images").glob("*.jpg"))[3])
+    rgb = cv2.resize(rgb, (432, 368), interpolation=cv2.INTER_AREA)
+    heat, pafs, size = openpose.infer_maps(rgb)
+    assert size == (432, 368)
+    x = torch.from_numpy(np.ascontiguousarray(rgb[:, :, ::-1].transpose(2, 0, 1)).astype(np.float32))[None]
+    with torch.no_grad():
+        out = port(x)[0].numpy()
+    assert out.shape == (57, 46, 54)
+    np.testing.assert_allclose(out[:18], heat, atol=1e-4)
+    np.testing.assert_allclose(out[19:], pafs, atol=1e-4)
+    assert heat.max() > 0.5  # a real person's parts, not an all-zero comparison
+
+
+def test_rgb_entry_and_batching_agree(port, astronaut):
+    import cv2
+
+    rgb = cv2.resize(astronaut, (128, 128), interpolation=cv2.INTER_AREA)
+    x01 = torch.from_numpy(rgb.transpose(2, 0, 1).astype(np.float32) / 255)[None]
+    bgr = torch.from_numpy(np.ascontiguousarray(rgb[:, :, ::-1].transpose(2, 0, 1)).astype(np.float32))[None]
+    with torch.no_grad():
+        a = port.forward_rgb(torch.cat([x01, x01.flip(3)]))
+        b = port(bgr)
+    torch.testing.assert_close(a[:1], b, atol=1e-4, rtol=1e-4)
+    assert not torch.allclose(a[0], a[1])  # the flipped image gives other maps
+
+
+def test_pose_consistency_loss(openpose_model_path, astronaut):
+    import cv2
+
+    from shadowpose.enhance.losses import LossWeights, PaperLoss, PoseConsistencyLoss
+
+    rgb = cv2.resize(astronaut, (128, 128), interpolation=cv2.INTER_AREA)
+    clear = torch.from_numpy(rgb.transpose(2, 0, 1).astype(np.float32) / 255)[None]
+    loss = PoseConsistencyLoss(str(openpose_model_path))
+    assert float(loss(clear, clear)) < 1e-8
+    hazy = (0.3 * clear + 0.6).requires_grad_(True)
+    value = loss(hazy, clear)
+    # more haze, larger loss: the term measures what the pose network loses
+    assert float(loss(0.8 * clear + 0.15, clear)) < float(value)
+    assert float(value) > 5e-3
+    value.backward()
+    assert hazy.grad is not None and float(hazy.grad.abs().sum()) > 0
+    assert all(p.grad is None for p in loss.parameters())  # the pose network stays frozen
+    # in the full loss it is one more logged part, off by default
+    assert "pose" not in PaperLoss(LossWeights(perceptual=0))(clear, clear)[1]
+    total, parts = PaperLoss(LossWeights(perceptual=0, pose=2.0), pose_graph=str(openpose_model_path))(hazy, clear)
+    assert parts["pose"] == pytest.approx(float(value), rel=1e-4) and float(total) >= 2 * parts["pose"]
+
+
+def test_torch_engine_finds_the_same_people_in_batches(openpose, openpose_model_path, coco_person):
+    from shadowpose.pose.openpose import OpenPoseEstimator
+
+    est = OpenPoseEstimator(model_path=openpose_model_path, engine="torch")
+    images = [load_image(p) for p in sorted((coco_person / "images").glob("*.jpg"))[:4]]
+    batched = est.predict_batch(images, batch_size=3)
+    assert len(batched) == 4
+    found = 0
+    for im, people in zip(images, batched):
+        ref = openpose.predict(im)
+        assert len(people) == len(ref)
+        for a, b in zip(people, ref):
+            np.testing.assert_allclose(a.keypoints, b.keypoints, atol=0.05)
+            found += int((a.keypoints[:, 2] > 0).sum())
+    assert found >= 20
+    with pytest.raises(ValueError, match="engine"):
+        OpenPoseEstimator(model_path=openpose_model_path, engine="onnx")
