@@ -139,3 +139,55 @@ def test_sigterm_saves_a_resumable_checkpoint(photos, tmp_path):
 
     state = json.loads((tmp_path / "run" / "ckpt" / "latest.json").read_text())
     assert state["step"] >= 5
+
+
+@pytest.fixture(scope="module")
+def haze_pairs(tmp_path_factory, astronaut):
+    """A tiny RESIDE-layout folder: hazy/<scene>_<k>.png ↔ clear/<scene>.png."""
+    d = tmp_path_factory.mktemp("reside")
+    (d / "hazy").mkdir()
+    (d / "clear").mkdir()
+    for s in range(3):
+        clear = cv2.resize(astronaut[60 * s:60 * s + 300, 40 * s:40 * s + 300], (90, 80))
+        cv2.imwrite(str(d / "clear" / f"{s}.png"), clear[:, :, ::-1])
+        for k in (1, 2):
+            hazy = (clear * (0.9 - 0.2 * k) + 255 * (0.1 + 0.2 * k)).astype(np.uint8)
+            cv2.imwrite(str(d / "hazy" / f"{s}_{k}.png"), hazy[:, :, ::-1])
+    return d
+
+
+def test_fixed_pairs_keep_the_twins_aligned(haze_pairs):
+    from shadowpose.enhance.trainset import FixedPairs
+
+    data = FixedPairs([haze_pairs], long_side=90, crop=48, seed=1)
+    assert len(data) == 6
+    for i in range(6):
+        hazy, clear = data[(0, i)]
+        assert hazy.shape == clear.shape == (3, 48, 48)
+        # the hazy image is an affine function of its clear twin: aligned crops correlate
+        a, b = hazy.flatten().numpy(), clear.flatten().numpy()
+        assert np.corrcoef(a, b)[0, 1] > 0.99
+    assert not torch.equal(data[(0, 0)][1], data[(1, 0)][1])  # a fresh crop each epoch
+
+
+def test_haze_pretraining_then_film_from_its_weights(photos, haze_pairs, tmp_path):
+    pre = train(tiny(photos, clear_dirs=[], pair_dirs=[str(haze_pairs)], perceptual=0.0, max_steps=20,
+                     checkpoint_every=20), tmp_path / "haze", progress=False)
+    rows = (tmp_path / "haze" / "metrics.csv").read_text().splitlines()[1:]
+    losses = [float(r.split(",")[2]) for r in rows]
+    assert np.mean(losses[-5:]) < np.mean(losses[:5])
+    # the film run starts from the haze run's weights, not from the identity
+    film = tiny(photos, init=str(pre), max_steps=1, checkpoint_every=1, lr=0.0, perceptual=0.0)
+    final = train(film, tmp_path / "film", progress=False)
+    a, b = load_file(str(pre)), load_file(str(final))
+    assert all(torch.equal(a[k], b[k]) for k in a)   # lr 0: one step leaves the haze weights
+    with pytest.raises(InputError, match="not both"):
+        train(tiny(photos, pair_dirs=[str(haze_pairs)]), tmp_path / "both", progress=False)
+
+
+def test_pose_consistency_term_is_logged(photos, tmp_path, openpose_model_path):
+    train(tiny(photos, max_steps=2, checkpoint_every=2, perceptual=0.0, pose=1.0), tmp_path / "pose", progress=False)
+    import csv
+
+    rows = list(csv.DictReader(open(tmp_path / "pose" / "metrics.csv")))
+    assert len(rows) == 2 and all(float(r["pose"]) > 0 for r in rows)

@@ -237,6 +237,19 @@ class RigPairs:
         return iter(self.pairs)
 
 
+def open_pairs(root: str | os.PathLike) -> PairFolder | ResidePairs | RigPairs:
+    """The pairs of a folder in any of the three layouts, told apart by its subfolders
+    (``shadow_L<n>/``: pair folder; ``hazy/``: RESIDE; ``shadow/``: rig pairs)."""
+    root = Path(root)
+    if not root.is_dir():
+        raise InputError(f"{root}: no such folder")
+    if (root / "hazy").is_dir():
+        return ResidePairs(root)
+    if (root / "shadow").is_dir():
+        return RigPairs(root)
+    return PairFolder(root)
+
+
 @dataclass
 class Registration:
     """Result of aligning a shadow image to its clear twin.

@@ -24,6 +24,8 @@ The configuration (TOML; paths relative to the working directory)::
     [data]
     clear_dirs = ["../shared/data/coco_person/images", "../shared/data/coco_extra"]
     exclude_test_split = ["../shared/data/coco_person/images"]   # drop COCO ids % 5 == 0 here
+    pair_dirs = []                # instead of clear_dirs: fixed pairs (pair folders, RESIDE
+                                  # hazy/ + clear/, or rig pairs), e.g. haze pre-training
     long_side = 480               # photos are kept at most this large
     crop = 256
     layers = [1, 2, 3]
@@ -68,7 +70,7 @@ from ..film import FILM_VERSION
 from ..io import atomic_path, write_json
 from .losses import LossWeights, PaperLoss
 from .nets import create_model
-from .trainset import EpochBatchSampler, FilmPairs, training_images
+from .trainset import EpochBatchSampler, FilmPairs, FixedPairs, training_images
 from .weights import save_weights
 
 CSV_FIELDS = ["step", "epoch", "loss", "structural", "perceptual", "edge", "pose", "images_per_s", "elapsed_s"]
@@ -81,6 +83,7 @@ class TrainConfig:
     init: str = ""
     clear_dirs: list[str] = field(default_factory=list)
     exclude_test_split: list[str] = field(default_factory=list)
+    pair_dirs: list[str] = field(default_factory=list)
     long_side: int = 480
     crop: int = 256
     layers: list[int] = field(default_factory=lambda: [1, 2, 3])
@@ -199,8 +202,13 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
     if device.type == "cuda" and world > 1:
         device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
 
-    paths = training_images(cfg.clear_dirs, cfg.exclude_test_split)
-    data = FilmPairs(paths, cfg.long_side, cfg.crop, cfg.layers, cfg.seed, progress=progress and rank == 0)
+    if cfg.pair_dirs and cfg.clear_dirs:
+        raise InputError("give clear_dirs (film simulated on the fly) or pair_dirs (fixed pairs), not both")
+    if cfg.pair_dirs:
+        data = FixedPairs(cfg.pair_dirs, cfg.long_side, cfg.crop, cfg.seed, progress=progress and rank == 0)
+    else:
+        paths = training_images(cfg.clear_dirs, cfg.exclude_test_split)
+        data = FilmPairs(paths, cfg.long_side, cfg.crop, cfg.layers, cfg.seed, progress=progress and rank == 0)
     model = create_model(cfg.arch, **cfg.kwargs).to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     state = {"step": 0, "epoch": 0, "batch": 0, "elapsed_s": 0.0}

@@ -47,6 +47,16 @@ def _fit(img: np.ndarray, long_side: int) -> np.ndarray:
     return cv2.resize(img, (round(w * s), round(h * s)), interpolation=cv2.INTER_AREA)
 
 
+def _prepare(img: np.ndarray, long_side: int, crop: int) -> np.ndarray:
+    """At most ``long_side`` large; small photos enlarged so that the crop fits."""
+    img = _fit(img, long_side)
+    if min(img.shape[:2]) < crop:
+        s = crop / min(img.shape[:2])
+        img = cv2.resize(img, (int(np.ceil(img.shape[1] * s)), int(np.ceil(img.shape[0] * s))),
+                         interpolation=cv2.INTER_CUBIC)
+    return img
+
+
 class FilmPairs(torch.utils.data.Dataset):
     """(shadow, clear) crops: float tensors (3, crop, crop) in [0, 1].
 
@@ -64,12 +74,7 @@ class FilmPairs(torch.utils.data.Dataset):
         self.crop, self.layers, self.seed, self.ranges = int(crop), tuple(layers), int(seed), ranges
         self.images = []
         for p in tqdm(paths, desc="loading images", disable=not progress or None, file=sys.stderr):
-            img = _fit(load_image(p), long_side)
-            if min(img.shape[:2]) < crop:  # small photos: enlarge so the crop fits
-                s = crop / min(img.shape[:2])
-                img = cv2.resize(img, (int(np.ceil(img.shape[1] * s)), int(np.ceil(img.shape[0] * s))),
-                                 interpolation=cv2.INTER_CUBIC)
-            self.images.append(img)
+            self.images.append(_prepare(load_image(p), long_side, crop))
 
     def __len__(self) -> int:
         return len(self.images)
@@ -92,6 +97,61 @@ class FilmPairs(torch.utils.data.Dataset):
         sl = np.s_[y0:y0 + self.crop, x0:x0 + self.crop]
         to_t = lambda a: torch.from_numpy(np.ascontiguousarray(a.transpose(2, 0, 1))).float() / 255.0  # noqa: E731
         return to_t(shadow[sl]), to_t(img[sl])
+
+
+class FixedPairs(torch.utils.data.Dataset):
+    """(shadow, clear) crops of fixed image pairs — pair folders, RESIDE haze pairs (the
+    paper's pre-training data) or rig pairs (:func:`shadowpose.data.open_pairs`).
+
+    Both images of a pair get the same random scale, flip and crop (seeded by (seed, epoch,
+    index), as :class:`FilmPairs`). Pairs whose name is a COCO id of the test split are
+    dropped when ``exclude_test_split`` is set. Index with ``(epoch, i)``.
+    """
+
+    def __init__(self, roots: Sequence[str | Path], long_side: int = 480, crop: int = 256, seed: int = 0,
+                 exclude_test_split: bool = True, progress: bool = False) -> None:
+        from ..data import open_pairs
+
+        self.crop, self.seed, self.long_side = int(crop), int(seed), int(long_side)
+        pairs = []
+        for root in roots:
+            for pair in open_pairs(root):
+                image_id = coco_id_from_name(pair.name)
+                if exclude_test_split and image_id is not None and not in_split(image_id, "train"):
+                    continue
+                pairs.append(pair)
+        if not pairs:
+            raise InputError(f"no training pairs in {', '.join(map(str, roots))}")
+        self.pairs = []
+        cache: dict[Path, np.ndarray] = {}   # RESIDE: ten hazy images share one clear image
+        for pair in tqdm(pairs, desc="loading pairs", disable=not progress or None, file=sys.stderr):
+            clear, shadow = pair.load()
+            if pair.clear_path not in cache:
+                cache[pair.clear_path] = _prepare(clear, self.long_side, self.crop)
+            self.pairs.append((_prepare(shadow, self.long_side, self.crop), cache[pair.clear_path]))
+
+
+    def __len__(self) -> int:
+        return len(self.pairs)
+
+    def __getitem__(self, key: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+        epoch, i = key
+        rng = np.random.default_rng([self.seed, int(epoch), int(i)])
+        shadow, clear = self.pairs[i]
+        h, w = clear.shape[:2]
+        s = rng.uniform(self.crop / min(h, w), 1.0) if min(h, w) > self.crop else 1.0
+        if s < 1.0:
+            size = (max(self.crop, round(w * s)), max(self.crop, round(h * s)))
+            shadow = cv2.resize(shadow, size, interpolation=cv2.INTER_AREA)
+            clear = cv2.resize(clear, size, interpolation=cv2.INTER_AREA)
+        if rng.uniform() < 0.5:
+            shadow, clear = shadow[:, ::-1], clear[:, ::-1]
+        h, w = clear.shape[:2]
+        y0 = int(rng.integers(0, h - self.crop + 1))
+        x0 = int(rng.integers(0, w - self.crop + 1))
+        sl = np.s_[y0:y0 + self.crop, x0:x0 + self.crop]
+        to_t = lambda a: torch.from_numpy(np.ascontiguousarray(a[sl].transpose(2, 0, 1))).float() / 255.0  # noqa: E731
+        return to_t(shadow), to_t(clear)
 
 
 class EpochBatchSampler(torch.utils.data.Sampler):
