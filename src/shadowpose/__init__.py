@@ -8,9 +8,19 @@ from .errors import InputError, ModelError, ShadowposeError
 from .io import load_image
 from .pose import BACKENDS, Person, PoseEstimator, create_estimator
 
+
+def __getattr__(name: str):
+    # the pipeline pulls in torch and the enhancers: import it only when asked for
+    if name == "Pipeline":
+        from .pipeline import Pipeline
+
+        return Pipeline
+    raise AttributeError(f"module 'shadowpose' has no attribute {name!r}")
+
+
 __version__ = "0.1.0"
 
 __all__ = [
-    "BACKENDS", "InputError", "ModelError", "Person", "PoseEstimator", "ShadowposeError",
+    "BACKENDS", "InputError", "ModelError", "Person", "Pipeline", "PoseEstimator", "ShadowposeError",
     "__version__", "create_estimator", "load_image",
 ]

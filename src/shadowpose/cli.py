@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from . import __version__
-from .errors import ShadowposeError
+from .errors import InputError, ShadowposeError
 
 
 def _resolution(text: str) -> tuple[int, int]:
@@ -67,11 +67,79 @@ def cmd_pose(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_run(args: argparse.Namespace) -> int:
+    import json
+
+    from .io import atomic_path
+    from .pipeline import Pipeline, show_canvas
+    from .pose.formats import to_openpose_dict
+
+    if args.show_image and not args.show:
+        raise InputError("--show-image needs --show")
+    pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
+                    track=not args.no_track, smooth=not args.no_smooth, threads=args.threads,
+                    save_enhanced=args.save_enhanced, save_annotated=args.save_annotated,
+                    keep_images=args.show_image)
+    from .sources import open_source
+
+    source = open_source(args.source, fps=args.fps, retries=args.retries)
+    out = None
+    if args.jsonl == "-":
+        out = sys.stdout
+    elif args.jsonl:
+        Path(args.jsonl).parent.mkdir(parents=True, exist_ok=True)
+        out = open(args.jsonl, "w", encoding="utf-8")
+    op_dir = Path(args.openpose_json) if args.openpose_json else None
+    if op_dir:
+        op_dir.mkdir(parents=True, exist_ok=True)
+    window = "shadowpose (q to quit)"
+    try:
+        for r in pipe.stream(source, max_frames=args.max_frames):
+            rec = r.to_json()
+            if out is not None:
+                out.write(json.dumps(rec) + "\n")
+                out.flush()   # a robot controller reads the lines as they come
+            if op_dir:
+                doc = to_openpose_dict(r.people)
+                for entry, i in zip(doc["people"], r.ids):
+                    entry["person_id"] = [i if i else -1]
+                with atomic_path(op_dir / f"{source.stem}_{r.frame:012d}_keypoints.json") as tmp:
+                    tmp.write_text(json.dumps(doc) + "\n", encoding="utf-8")
+            if args.show:
+                import cv2
+
+                cv2.imshow(window, show_canvas(r, args.show_image)[:, :, ::-1])
+                if cv2.waitKey(1) & 0xFF in (ord("q"), 27):
+                    break
+    except KeyboardInterrupt:
+        pass   # Ctrl-C: stop cleanly, print the summary
+    finally:
+        if out is not None and out is not sys.stdout:
+            out.close()
+        if args.show:
+            import cv2
+
+            cv2.destroyAllWindows()
+    print(f"shadowpose run: {pipe.stats.line()}", file=sys.stderr)
+    return 0
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .film.dataset import film_figure, simulate_folder
     from .io import iter_image_paths, load_image
     from .pose.formats import CocoGroundTruth
 
+    from .film.video import is_video_path, simulate_video
+
+    if any(is_video_path(p) for p in args.inputs):
+        if len(args.inputs) != 1:
+            raise InputError("simulate takes one video at a time (or image files and folders)")
+        if args.layers is None or len(args.layers) != 1:
+            raise InputError(f"{args.inputs[0]}: a video is rendered through one film: give one --layers N")
+        v = simulate_video(args.inputs[0], args.out, args.layers[0], seed=args.seed, progress=not args.quiet)
+        print(f"{v.frames} frames ({v.size[0]}x{v.size[1]}, {v.fps:g} fps) through {args.layers[0]} layer(s) → {v.out}")
+        return 0
+    args.layers = args.layers or [1, 2, 3]
     paths = iter_image_paths(args.inputs)
     gt = CocoGroundTruth(args.gt) if args.gt else None
     res = simulate_folder(paths, args.out, layers=args.layers, seed=args.seed, gt=gt, split=args.split,
@@ -215,16 +283,46 @@ def build_parser() -> argparse.ArgumentParser:
                    help="openpose: run the network with cv2.dnn (default) or its PyTorch port (same maps)")
     p.set_defaults(func=cmd_pose)
 
-    p = sub.add_parser("simulate", help="make clear / film image pairs with the film simulator",
-                       description="Write a pair folder: OUT/clear/<stem>.png, OUT/shadow_L<n>/<stem>.png, "
-                                   "OUT/meta.csv (sampled film parameters) and, with --gt, OUT/annotations.json.")
-    p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files or folders of images")
-    p.add_argument("--layers", type=int, nargs="+", default=[1, 2, 3], help="film layers to simulate (default: 1 2 3)")
+    p = sub.add_parser("run", help="real-time pipeline: film camera → enhancement → pose → keypoint stream",
+                       description="Run the covered-camera pipeline on a camera, video, image folder or URL and "
+                                   "write one JSON line of tracked keypoints per frame (docs/STREAM.md). "
+                                   "No frame is written anywhere unless --save-enhanced/--save-annotated ask for it.")
+    p.add_argument("--source", required=True, metavar="SRC",
+                   help="camera index (0), video file, image folder, or rtsp://, http:// URL")
+    p.add_argument("--enhancer", default="default", metavar="SPEC", help="enhancer (default: the shipped model; none: off)")
+    p.add_argument("--backend", choices=("openpose", "mediapipe"), default="openpose", help="pose estimator")
+    from .pipeline import RUN_NET_RESOLUTION
+
+    p.add_argument("--net-resolution", type=_resolution, default=RUN_NET_RESOLUTION, metavar="WxH",
+                   help=f"openpose network input box (default {RUN_NET_RESOLUTION}: real time on 2 cores; "
+                        "432x368 finds smaller people, slower)")
+    p.add_argument("--jsonl", metavar="PATH", help="write one JSON line per frame here ('-': standard output)")
+    p.add_argument("--openpose-json", metavar="DIR", help="also write <source>_<frame:012d>_keypoints.json per frame")
+    p.add_argument("--show", action="store_true", help="show the skeletons in a window (on a blank canvas)")
+    p.add_argument("--show-image", action="store_true", help="with --show: draw on the enhanced frame instead")
+    p.add_argument("--max-frames", type=int, default=None, metavar="N", help="stop after N frames")
+    p.add_argument("--no-track", action="store_true", help="no persistent person ids (and no smoothing)")
+    p.add_argument("--no-smooth", action="store_true", help="no One-Euro smoothing of keypoints")
+    p.add_argument("--save-enhanced", metavar="DIR", help="write each enhanced frame (images of people: only if you need them)")
+    p.add_argument("--save-annotated", metavar="DIR", help="write each enhanced frame with skeletons drawn")
+    p.add_argument("--fps", type=float, default=30.0, help="stream time of an image folder (frames/s, default 30)")
+    p.add_argument("--retries", type=int, default=5, help="URL reconnection attempts before giving up (default 5)")
+    p.add_argument("--threads", type=int, default=None, help="CPU threads per network stage (default: 1 on ≤ 2 cores)")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("simulate", help="make clear / film image pairs (or a film video) with the film simulator",
+                       description="Images: write a pair folder: OUT/clear/<stem>.png, OUT/shadow_L<n>/<stem>.png, "
+                                   "OUT/meta.csv (sampled film parameters) and, with --gt, OUT/annotations.json. "
+                                   "A video: `simulate VIDEO --layers N --out OUT.mp4` renders every frame through "
+                                   "one film (fixed, with slow drift of the light) at the source's frame rate.")
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files or folders of images, or one video")
+    p.add_argument("--layers", type=int, nargs="+", default=None,
+                   help="film layers to simulate (default: 1 2 3; one value for a video)")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same films)")
     p.add_argument("--gt", metavar="COCO_JSON", help="COCO annotations: re-keyed to the new names in OUT/annotations.json")
     p.add_argument("--split", choices=("all", "test", "train"), default="all",
                    help="COCO split by image id (test: id divisible by 5); default all")
-    p.add_argument("--out", required=True, metavar="OUT_DIR", help="the pair folder to write")
+    p.add_argument("--out", required=True, metavar="OUT", help="the pair folder to write (a video: OUT.mp4)")
     p.add_argument("--figure", metavar="PNG", help="also draw clear / 1 / 2 / 3 layers for the first images")
     p.add_argument("--figure-rows", type=int, default=3, help="images in the figure (default 3)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")

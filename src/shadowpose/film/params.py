@@ -264,6 +264,12 @@ def sample_fields(rng: np.random.Generator, params: FilmParams, height: int, wid
         f = cv2.resize(coarse, (sw, sh), interpolation=cv2.INTER_CUBIC)
         f -= f.mean()
         wr[k] = f / max(float(f.std()), 1e-6)
+    return NoiseFields(wrinkles=wr, sensor=sample_sensor_noise(rng, height, width))
+
+
+def sample_sensor_noise(rng: np.random.Generator, height: int, width: int) -> np.ndarray:
+    """(H, W, 3) float32 standard normal noise: a randomly placed and flipped crop of
+    :func:`noise_bank` (fresh noise when the image is larger than the bank)."""
     if height <= NOISE_BANK_SIZE and width <= NOISE_BANK_SIZE:
         y0 = int(rng.integers(0, NOISE_BANK_SIZE - height + 1))
         x0 = int(rng.integers(0, NOISE_BANK_SIZE - width + 1))
@@ -272,7 +278,5 @@ def sample_fields(rng: np.random.Generator, params: FilmParams, height: int, wid
             crop = crop[::-1]
         if rng.uniform() < 0.5:
             crop = crop[:, ::-1]
-        sensor = np.ascontiguousarray(crop)
-    else:
-        sensor = rng.standard_normal((height, width, 3), dtype=np.float32)
-    return NoiseFields(wrinkles=wr, sensor=sensor)
+        return np.ascontiguousarray(crop)
+    return rng.standard_normal((height, width, 3), dtype=np.float32)

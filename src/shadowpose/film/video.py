@@ -1,0 +1,113 @@
+"""A covered-camera video from a clear one: the film fixed over time, with slow drift.
+
+A real film on a camera does not change between frames: its layers, wrinkles and the
+camera behind it are sampled once (:func:`shadowpose.film.sample_params`,
+:func:`~shadowpose.film.sample_fields`). What does change is the light around it and the
+sensor: the stray light of each layer and the veil's direction drift slowly (sinusoids with
+periods of tens of seconds and random phases, ±``drift``), the exposure follows the
+scene, and the sensor noise is fresh in every frame. The output is written with OpenCV's
+``mp4v`` codec at the source's frame rate (atomically), with a JSON sidecar
+``<out>.film.json`` holding the seed and the sampled film.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from ..errors import InputError
+from ..io import atomic_path, write_json
+from .forward import render
+from .params import DEFAULT_RANGES, FilmParams, FilmRanges, sample_fields, sample_params, sample_sensor_noise
+
+VIDEO_SUFFIXES = frozenset({".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm", ".mpg", ".mpeg", ".wmv"})
+
+
+def is_video_path(path: str | os.PathLike) -> bool:
+    return Path(path).suffix.lower() in VIDEO_SUFFIXES
+
+
+@dataclass
+class VideoResult:
+    out: Path
+    frames: int
+    fps: float
+    size: tuple[int, int]
+    params: FilmParams
+
+
+def drifted(params: FilmParams, t: float, phases: np.ndarray, drift: float = 0.15) -> FilmParams:
+    """The film at time ``t`` (seconds): stray light ×(1 ± drift) with a 23 s period per
+    layer, veil direction ± drift·2 rad over 37 s; ``phases`` (4 values in [0, 2π))."""
+    layers = tuple(replace(l, stray_light=l.stray_light * (1 + drift * math.sin(2 * math.pi * t / 23.0 + phases[k])))
+                   for k, l in enumerate(params.layers))
+    return replace(params, layers=layers,
+                   veil_direction=params.veil_direction + 2 * drift * math.sin(2 * math.pi * t / 37.0 + phases[3]))
+
+
+def simulate_video(src: str | os.PathLike, out: str | os.PathLike, layers: int, seed: int = 0,
+                   ranges: FilmRanges = DEFAULT_RANGES, drift: float = 0.15, max_frames: int | None = None,
+                   progress: bool = True) -> VideoResult:
+    """Render every frame of the video ``src`` through one film of ``layers`` layers.
+
+    Raises:
+        InputError: ``src`` cannot be opened or decoded as a video, or has no frames.
+    """
+    src, out = Path(src), Path(out)
+    if not src.is_file():
+        raise InputError(f"{src}: no such file")
+    if out.suffix.lower() != ".mp4":
+        raise InputError(f"{out}: the film video is written as MP4 (mp4v); name it *.mp4")
+    cap = cv2.VideoCapture(str(src))
+    if not cap.isOpened():
+        raise InputError(f"{src}: cannot open as a video")
+    fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
+    total = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) or None
+    rng = np.random.default_rng(seed)
+    params = sample_params(rng, layers, ranges)
+    phases = rng.uniform(0, 2 * math.pi, 4)
+    fields = None
+    n = 0
+    try:
+        with atomic_path(out) as tmp:
+            writer = None
+            bar = tqdm(total=min(total or 0, max_frames or 1 << 30) or None, desc=f"film video {layers}L",
+                       unit="frame", disable=not progress or None, file=sys.stderr)
+            try:
+                while max_frames is None or n < max_frames:
+                    ok, bgr = cap.read()
+                    if not ok:
+                        break
+                    rgb = np.ascontiguousarray(bgr[:, :, ::-1])
+                    h, w = rgb.shape[:2]
+                    if fields is None:
+                        fields = sample_fields(rng, params, h, w)
+                        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+                        if not writer.isOpened():
+                            raise InputError(f"{out}: OpenCV cannot write an mp4v video here")
+                    elif (h, w) != fields.shape:
+                        raise InputError(f"{src}: frame {n} is {w}x{h}, the first was {fields.shape[1]}x{fields.shape[0]}")
+                    fields.sensor = sample_sensor_noise(rng, h, w)
+                    film = render(rgb, drifted(params, n / fps, phases, drift), fields)
+                    writer.write(np.ascontiguousarray(film[:, :, ::-1]))
+                    n += 1
+                    bar.update(1)
+            finally:
+                bar.close()
+                if writer is not None:
+                    writer.release()
+            if n == 0:
+                raise InputError(f"{src}: no decodable frames")
+    finally:
+        cap.release()
+    write_json(Path(str(out) + ".film.json"), {
+        "source": str(src), "layers": layers, "seed": seed, "fps": fps, "frames": n, "drift": drift,
+        "drift_phases": [round(float(p), 6) for p in phases], "film": params.to_row()}, indent=1)
+    return VideoResult(out, n, fps, (fields.shape[1], fields.shape[0]), params)

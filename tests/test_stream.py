@@ -1,0 +1,262 @@
+"""The real-time pipeline: sources, JSON lines, tracking through the pipeline, drops,
+errors, and the guarantee that no image is written."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from shadowpose.cli import main
+from shadowpose.pipeline import SCHEMA_PATH, Pipeline, show_canvas
+from shadowpose.pose.keypoints import Person
+from shadowpose.sources import Frame, FrameSource, SourceError, open_source
+
+IMAGE_MAGIC = (b"\x89PNG", b"\xff\xd8\xff", b"BM", b"GIF8", b"RIFF", b"II*\x00", b"MM\x00*")
+
+
+def validator():
+    import jsonschema
+
+    return jsonschema.Draft202012Validator(json.loads(SCHEMA_PATH.read_text()))
+
+
+@pytest.fixture(scope="module")
+def clear_video(tmp_path_factory, astronaut):
+    """12 frames, 320x240, 10 fps: the astronaut panning slowly."""
+    path = tmp_path_factory.mktemp("video") / "clear.mp4"
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (320, 240))
+    for i in range(12):
+        crop = astronaut[20:500, 4 * i:4 * i + 440]
+        w.write(cv2.resize(crop, (320, 240), interpolation=cv2.INTER_AREA)[:, :, ::-1].copy())
+    w.release()
+    return path
+
+
+@pytest.fixture(scope="module")
+def film_video(clear_video, tmp_path_factory):
+    out = tmp_path_factory.mktemp("film") / "covered.mp4"
+    assert main(["simulate", str(clear_video), "--layers", "2", "--out", str(out), "-q"]) == 0
+    return out
+
+
+def test_simulate_video_keeps_frames_size_and_rate(clear_video, film_video):
+    a, b = cv2.VideoCapture(str(clear_video)), cv2.VideoCapture(str(film_video))
+    assert b.get(cv2.CAP_PROP_FPS) == pytest.approx(10.0)
+    assert int(b.get(cv2.CAP_PROP_FRAME_COUNT)) == 12
+    ok, fa = a.read()
+    ok2, fb = b.read()
+    assert ok and ok2 and fa.shape == fb.shape == (240, 320, 3)
+    assert fb.std() < 0.8 * fa.std()                           # the film lowers contrast
+    meta = json.loads(Path(str(film_video) + ".film.json").read_text())
+    assert meta["layers"] == 2 and meta["frames"] == 12 and meta["film"]["n_layers"] == 2
+    # one film over time: consecutive frames of the same scene differ little
+    ok3, fb2 = b.read()
+    assert np.abs(fb2.astype(float) - fb).mean() < 12
+
+
+def test_simulate_video_wants_one_layer_count(clear_video, tmp_path, capsys):
+    assert main(["simulate", str(clear_video), "--layers", "1", "2", "--out", str(tmp_path / "x.mp4")]) == 2
+    assert "one --layers N" in capsys.readouterr().err
+    assert not (tmp_path / "x.mp4").exists()
+
+
+def test_video_file_one_valid_line_per_frame(film_video, tmp_path, openpose_model_path):
+    out = tmp_path / "keypoints.jsonl"
+    op = tmp_path / "op"
+    assert main(["run", "--source", str(film_video), "--jsonl", str(out), "--openpose-json", str(op)]) == 0
+    lines = [json.loads(line) for line in out.read_text().splitlines()]
+    assert [r["frame"] for r in lines] == list(range(12))
+    v = validator()
+    for r in lines:
+        v.validate(r)
+    assert lines[5]["time"] == pytest.approx(0.5)
+    found = [p for r in lines for p in r["people"]]
+    assert len(found) >= 8, "the astronaut is found through 2 layers in most frames"
+    assert len({p["id"] for p in found}) == 1                  # one person, one id
+    names = sorted(p.name for p in op.iterdir())
+    assert names[0] == "covered_000000000000_keypoints.json" and len(names) == 12
+    doc = json.loads((op / names[3]).read_text())
+    assert "people" in doc
+
+
+def test_image_folder_with_a_corrupt_frame_goes_on(tmp_path, astronaut):
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for i in range(5):
+        cv2.imwrite(str(folder / f"f{i:03d}.png"), astronaut[::4, ::4, ::-1])
+    (folder / "f002.png").write_bytes(b"\x89PNG\r\n\x1a\n truncated")
+    pipe = Pipeline(enhancer="none", backend=FakeEstimator())
+    results = list(pipe.stream(str(folder)))
+    assert [r.frame for r in results] == [0, 1, 3, 4]
+    assert [r.name for r in results] == ["f000", "f001", "f003", "f004"]
+    assert pipe.stats.corrupt == 1 and pipe.stats.frames == 4
+
+
+def test_unreachable_url_gives_a_clear_error_after_capped_retries(capsys):
+    t0 = time.perf_counter()
+    with pytest.raises(SourceError, match=r"127.0.0.1:9.*gave up after 3 attempts"):
+        open_source("http://127.0.0.1:9/stream.mjpg", retries=2, backoff=(0.05, 0.1))
+    assert time.perf_counter() - t0 < 20
+    assert main(["run", "--source", "http://127.0.0.1:9/x.mjpg", "--retries", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("shadowpose: error: http://127.0.0.1:9/x.mjpg: cannot connect")
+
+
+def test_missing_source_is_one_line(tmp_path, capsys):
+    assert main(["run", "--source", str(tmp_path / "nope.mp4")]) == 2
+    assert "nope.mp4: no such file or folder" in capsys.readouterr().err
+
+
+class FakeEstimator:
+    """Two people crossing: frame i's pixel value tells the estimator where they are."""
+
+    name = "fake"
+
+    def __init__(self, people_per_frame=None, delay=0.0):
+        self.people_per_frame = people_per_frame
+        self.delay = delay
+
+    def predict(self, rgb):
+        time.sleep(self.delay)
+        if self.people_per_frame is None:
+            return []
+        return self.people_per_frame(int(rgb[0, 0, 0]))
+
+
+class ListSource(FrameSource):
+    def __init__(self, n, live=False, period=0.0, size=(120, 160)):
+        super().__init__("synthetic")
+        self.n, self.live, self.period, self.size = n, live, period, size
+
+    def __iter__(self):
+        for i in range(self.n):
+            if self.period:
+                time.sleep(self.period)
+            yield Frame(i, i / 30, np.full((*self.size, 3), i % 256, np.uint8), captured=time.perf_counter())
+
+
+def crossing(i):
+    from test_tracking import person_at
+
+    a, b = person_at(20 + 3 * i, 60), person_at(140 - 3 * i, 75)
+    return [a, b] if i % 3 else [b, a]                  # the detector's order changes
+
+
+def test_tracking_ids_through_the_pipeline():
+    pipe = Pipeline(enhancer="none", backend=FakeEstimator(crossing), smooth=False, work_size=(160, 120))
+    results = list(pipe.stream(ListSource(40)))
+    assert len(results) == 40
+    # the person walking right is the higher one (smaller y)
+    ids_a = {r.ids[int(np.argmin([p.keypoints[1, 1] for p in r.people]))] for r in results}
+    assert len(ids_a) == 1, "the person walking right keeps one id"
+    assert all(sorted(r.ids) == [1, 2] for r in results)
+
+
+def test_smoothing_reduces_jitter():
+    rng = np.random.default_rng(0)
+    jitter = rng.normal(0, 3, (60, 2))
+
+    def noisy(i):
+        from test_tracking import person_at
+
+        return [person_at(80 + jitter[i, 0], 60 + jitter[i, 1])]
+
+    raw = [r.people[0].keypoints[0, 0] for r in Pipeline(enhancer="none", backend=FakeEstimator(noisy), smooth=False,
+                                                          work_size=(160, 120)).stream(ListSource(60))]
+    smooth = [r.people[0].keypoints[0, 0] for r in Pipeline(enhancer="none", backend=FakeEstimator(noisy),
+                                                             work_size=(160, 120)).stream(ListSource(60))]
+    assert np.std(smooth[10:]) < 0.6 * np.std(raw[10:])
+
+
+def test_live_source_drops_instead_of_queueing():
+    # frames arrive every 5 ms, the estimator needs 30 ms: most frames must be dropped,
+    # and the newest frames are the ones processed
+    pipe = Pipeline(enhancer="none", backend=FakeEstimator(delay=0.03), work_size=(160, 120))
+    results = list(pipe.stream(ListSource(120, live=True, period=0.005)))
+    s = pipe.stats.summary()
+    assert s["dropped"] > 40 and len(results) + s["dropped"] <= 120
+    assert max(r.latency_ms["total"] for r in results) < 500
+    assert results[-1].frame >= 110
+
+
+def test_file_source_is_never_dropped():
+    pipe = Pipeline(enhancer="none", backend=FakeEstimator(delay=0.005), work_size=(160, 120))
+    assert len(list(pipe.stream(ListSource(50)))) == 50 and pipe.stats.dropped == 0
+
+
+def test_end_of_stream_and_early_stop_leave_no_threads():
+    before = threading.active_count()
+    pipe = Pipeline(enhancer="none", backend=FakeEstimator(), work_size=(160, 120))
+    for n, _ in enumerate(pipe.stream(ListSource(100))):
+        if n == 5:
+            break
+    time.sleep(0.3)
+    assert threading.active_count() == before
+    assert pipe.stats.frames == 6 and "frames/s" in pipe.stats.line()
+
+
+def test_blank_canvas_shows_no_image():
+    def one(i):
+        from test_tracking import person_at
+
+        return [person_at(80, 60)]
+
+    pipe = Pipeline(enhancer="none", backend=FakeEstimator(one), work_size=(160, 120), keep_images=True)
+    r = list(pipe.stream(ListSource(201, size=(120, 160))))[200]
+    frame_value = 200     # frame 200 is grey 200 everywhere: any such pixel would be a leak
+    canvas = show_canvas(r)
+    assert canvas.shape == (120, 160, 3)
+    assert not np.any(np.all(canvas == frame_value, axis=2)), "no pixel of the frame on the canvas"
+    assert canvas.any(), "the skeleton is drawn"
+    assert np.any(np.all(show_canvas(r, show_image=True) == frame_value, axis=2))
+
+
+def test_no_image_is_written_during_a_run(film_video, tmp_path, openpose_model_path):
+    work, tmp, out = tmp_path / "cwd", tmp_path / "tmp", tmp_path / "out"
+    for d in (work, tmp, out):
+        d.mkdir()
+
+    def snapshot():
+        return {p: p.stat().st_size for d in (work, tmp, out) for p in d.rglob("*") if p.is_file()}
+
+    before = snapshot()
+    env = {**os.environ, "TMPDIR": str(tmp), "TEMP": str(tmp), "TMP": str(tmp)}
+    proc = subprocess.run([sys.executable, "-m", "shadowpose.cli", "run", "--source", str(film_video),
+                           "--jsonl", str(out / "k.jsonl"), "--openpose-json", str(out / "op")],
+                          cwd=work, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "12 frames" in proc.stderr
+    new = set(snapshot()) - set(before)
+    assert new, "the run wrote its keypoints"
+    for p in new:
+        assert p.suffix in (".jsonl", ".json"), p
+        with open(p, "rb") as f:
+            assert not f.read(8).startswith(IMAGE_MAGIC), p
+
+
+def test_ctrl_c_stops_cleanly_with_a_summary(tmp_path, astronaut):
+    folder = tmp_path / "many"
+    folder.mkdir()
+    for i in range(400):
+        cv2.imwrite(str(folder / f"f{i:04d}.png"), astronaut[::8, ::8, ::-1])
+    out = tmp_path / "k.jsonl"
+    proc = subprocess.Popen([sys.executable, "-m", "shadowpose.cli", "run", "--source", str(folder),
+                             "--enhancer", "none", "--jsonl", str(out)], stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and (not out.exists() or out.stat().st_size == 0):
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    lines = out.read_text().splitlines()
+    assert 0 < len(lines) < 400
+    json.loads(lines[-1])                                     # the last line is complete
+    assert "frames in" in err and "dropped 0" in err

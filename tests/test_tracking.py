@@ -1,0 +1,83 @@
+"""Tracking ids across frames and One-Euro smoothing, on synthetic sequences."""
+
+import numpy as np
+
+from shadowpose.pose.keypoints import Person
+from shadowpose.tracking import KeypointSmoother, OneEuroFilter, Tracker, match_cost
+
+# a standing person's 18 keypoints around (0, 0), about 60 x 170 px
+SKELETON = np.array([[0, -80], [0, -60], [-20, -60], [-25, -30], [-28, 0], [20, -60], [25, -30], [28, 0],
+                     [-12, 10], [-14, 50], [-15, 90], [12, 10], [14, 50], [15, 90], [-5, -85], [5, -85],
+                     [-10, -82], [10, -82]], np.float32)
+
+
+def person_at(x, y, missing=()):
+    kp = np.concatenate([SKELETON + [x, y], np.ones((18, 1), np.float32)], 1)
+    kp[list(missing)] = 0
+    return Person(kp, 0.9)
+
+
+def test_two_people_crossing_keep_their_ids():
+    # A walks right, B walks left; they pass each other (never closer than 36 px) and the
+    # detector lists them in a random order each frame.
+    rng = np.random.default_rng(0)
+    tracker = Tracker()
+    history = {}
+    for f in range(40):
+        a = person_at(100 + 8 * f, 200 + rng.normal(0, 1))
+        b = person_at(420 - 8 * f, 236 + rng.normal(0, 1))
+        people, names = [a, b], ["A", "B"]
+        if rng.uniform() < 0.5:
+            people, names = people[::-1], names[::-1]
+        for name, tid in zip(names, tracker.update(people)):
+            history.setdefault(name, set()).add(tid)
+    assert len(history["A"]) == len(history["B"]) == 1 and history["A"] != history["B"]
+
+
+def test_a_briefly_lost_person_keeps_the_id_and_a_long_gone_one_does_not():
+    tracker = Tracker(max_age=5)
+    assert tracker.update([person_at(100, 100)]) == [1]
+    for _ in range(4):
+        assert tracker.update([]) == []
+    assert tracker.update([person_at(104, 101, missing=(3, 4, 9))]) == [1]   # back, partly occluded
+    for _ in range(7):
+        tracker.update([])
+    assert tracker.live_ids() == []
+    assert tracker.update([person_at(104, 101)]) == [2]    # a new id, never a reused one
+
+
+def test_match_cost_prefers_the_same_person():
+    a = person_at(100, 100).keypoints
+    assert match_cost(a, person_at(103, 100).keypoints) < 0.2
+    assert match_cost(a, person_at(400, 100).keypoints) > 1.0
+    assert match_cost(a, np.zeros((18, 3), np.float32)) == float("inf")
+
+
+def test_one_euro_removes_jitter_and_follows_motion():
+    rng = np.random.default_rng(1)
+    f = OneEuroFilter(min_cutoff=1.0, beta=0.05)
+    t = np.arange(200) / 30.0
+    still = np.array([f(np.array([50.0 + rng.normal(0, 2)]), ti)[0] for ti in t])
+    assert still[30:].std() < 0.5 * 2.0                         # jitter at least halved
+    f2 = OneEuroFilter(min_cutoff=1.0, beta=0.05)
+    ramp = 300.0 * t                                            # 300 px/s: a fast gesture
+    out = np.array([f2(np.array([v]), ti)[0] for v, ti in zip(ramp, t)])
+    lag = (ramp - out)[30:].mean()
+    slow = OneEuroFilter(min_cutoff=1.0, beta=0.0)             # without the speed term
+    lag0 = (ramp - np.array([slow(np.array([v]), ti)[0] for v, ti in zip(ramp, t)]))[30:].mean()
+    assert lag < 0.25 * lag0 and lag < 10
+
+
+def test_smoother_restarts_a_keypoint_after_a_gap():
+    s = KeypointSmoother()
+    for i in range(10):
+        s(1, person_at(100, 100).keypoints, i / 30)
+    moved = person_at(100, 100, missing=(4,)).keypoints
+    s(1, moved, 10 / 30)
+    back = person_at(100, 100).keypoints
+    back[4, :2] += 200                                          # the wrist reappears elsewhere
+    out = s(1, back, 11 / 30)
+    np.testing.assert_allclose(out[4, :2], back[4, :2])          # not dragged from its old place
+    assert np.all(out[:, 2] == back[:, 2])
+    s.forget([])
+    assert s.filters == {}
