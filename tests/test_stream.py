@@ -260,3 +260,13 @@ def test_ctrl_c_stops_cleanly_with_a_summary(tmp_path, astronaut):
     assert 0 < len(lines) < 400
     json.loads(lines[-1])                                     # the last line is complete
     assert "frames in" in err and "dropped 0" in err
+
+
+def test_stream_of_arrays_and_a_bad_one():
+    from shadowpose.errors import InputError
+
+    pipe = Pipeline(enhancer="none", backend=FakeEstimator(), work_size=(160, 120))
+    frames = [np.full((120, 160, 3), 9, np.uint8)] * 3
+    assert [r.frame for r in pipe.stream(iter(frames))] == [0, 1, 2]
+    with pytest.raises(InputError, match="frame 1: expected an HxWx3 uint8"):
+        list(pipe.stream([frames[0], np.zeros((4, 4))]))

@@ -32,7 +32,7 @@ import numpy as np
 
 from .io import write_image
 from .pose.keypoints import Person
-from .sources import Frame, FrameSource, open_source
+from .sources import ArraySource, Frame, FrameSource, open_source
 from .tracking import KeypointSmoother, Tracker
 
 #: JSON-lines schema version (docs/STREAM.md; the JSON Schema is :data:`SCHEMA_PATH`)
@@ -192,13 +192,20 @@ class Pipeline:
         small = cv2.resize(rgb, (max(1, round(w * s)), max(1, round(h * s))), interpolation=cv2.INTER_AREA)
         return small, w / small.shape[1]
 
-    def stream(self, source: str | int | FrameSource, max_frames: int | None = None) -> Iterator[FrameResult]:
-        """Results for the frames of ``source`` (a spec for :func:`open_source`, or a source).
+    def stream(self, source, max_frames: int | None = None) -> Iterator[FrameResult]:
+        """Results for the frames of ``source``: a spec for :func:`~shadowpose.sources.open_source`
+        (camera index, video, folder, URL), a :class:`~shadowpose.sources.FrameSource`, or
+        any iterable of HxWx3 uint8 RGB arrays.
 
         Stops at the end of the source, after ``max_frames`` results, or when the consumer
         stops iterating (``break``, Ctrl-C); ``self.stats`` then holds the run's summary.
         """
-        src = open_source(source) if not isinstance(source, FrameSource) else source
+        if isinstance(source, FrameSource):
+            src = source
+        elif isinstance(source, (str, int, Path)):
+            src = open_source(source)
+        else:
+            src = ArraySource(source)
         self.stats = stats = StreamStats()
         stop = threading.Event()
         errors: list[BaseException] = []

@@ -180,6 +180,25 @@ class CaptureSource(FrameSource):
         self.cap.release()
 
 
+class ArraySource(FrameSource):
+    """Frames a program already has: any iterable of HxWx3 uint8 RGB arrays (a robot's own
+    camera driver, a ROS callback queue …). ``live=True`` lets the pipeline drop frames."""
+
+    def __init__(self, frames, fps: float = 30.0, live: bool = False, name: str = "frames") -> None:
+        super().__init__(name)
+        self.frames, self.fps, self.live = frames, float(fps), bool(live)
+        self.start = None
+
+    def __iter__(self) -> Iterator[Frame]:
+        start = time.perf_counter()
+        for i, rgb in enumerate(self.frames):
+            rgb = np.asarray(rgb)
+            if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+                raise InputError(f"frame {i}: expected an HxWx3 uint8 RGB array, got {rgb.shape} {rgb.dtype}")
+            now = time.perf_counter()
+            yield Frame(i, (now - start) if self.live else i / self.fps, rgb, None, 0.0, now)
+
+
 def open_source(spec: str | int | os.PathLike, fps: float = 30.0, retries: int = 5,
                 backoff: tuple[float, float] = (0.5, 8.0)) -> FrameSource:
     """A frame source by spec (see the module docstring).
