@@ -220,26 +220,37 @@ def test_blank_canvas_shows_no_image():
 
 
 def test_no_image_is_written_during_a_run(film_video, tmp_path, openpose_model_path):
+    from shadowpose.film.video import VIDEO_SUFFIXES
+    from shadowpose.io import IMAGE_SUFFIXES
+
     work, tmp, out = tmp_path / "cwd", tmp_path / "tmp", tmp_path / "out"
     for d in (work, tmp, out):
         d.mkdir()
-
-    def snapshot():
-        return {p: p.stat().st_size for d in (work, tmp, out) for p in d.rglob("*") if p.is_file()}
-
-    before = snapshot()
     env = {**os.environ, "TMPDIR": str(tmp), "TEMP": str(tmp), "TMP": str(tmp)}
-    proc = subprocess.run([sys.executable, "-m", "shadowpose.cli", "run", "--source", str(film_video),
-                           "--jsonl", str(out / "k.jsonl"), "--openpose-json", str(out / "op")],
-                          cwd=work, env=env, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    assert "12 frames" in proc.stderr
-    new = set(snapshot()) - set(before)
-    assert new, "the run wrote its keypoints"
-    for p in new:
-        assert p.suffix in (".jsonl", ".json"), p
-        with open(p, "rb") as f:
-            assert not f.read(8).startswith(IMAGE_MAGIC), p
+    proc = subprocess.Popen([sys.executable, "-m", "shadowpose.cli", "run", "--source", str(film_video),
+                             "--jsonl", str(out / "k.jsonl"), "--openpose-json", str(out / "op")],
+                            cwd=work, env=env, stderr=subprocess.PIPE, text=True)
+    seen: dict[Path, bytes] = {}
+    while True:          # watch the folders during the run: a file that comes and goes counts too
+        running = proc.poll() is None
+        for d in (work, tmp, out):
+            for p in d.rglob("*"):
+                if p.is_file() and p not in seen:
+                    try:
+                        with open(p, "rb") as f:
+                            seen[p] = f.read(8)
+                    except OSError:          # vanished between listing and reading
+                        seen[p] = b""
+        if not running:
+            break
+        time.sleep(0.01)
+    err = proc.stderr.read()
+    assert proc.returncode == 0, err
+    assert "12 frames" in err
+    assert any(p.suffix == ".jsonl" for p in seen), "the run wrote its keypoints"
+    for p, head in seen.items():
+        assert p.suffix.lower() not in IMAGE_SUFFIXES | VIDEO_SUFFIXES, p
+        assert not head.startswith(IMAGE_MAGIC), p
 
 
 def test_ctrl_c_stops_cleanly_with_a_summary(tmp_path, astronaut):
@@ -270,3 +281,43 @@ def test_stream_of_arrays_and_a_bad_one():
     assert [r.frame for r in pipe.stream(iter(frames))] == [0, 1, 2]
     with pytest.raises(InputError, match="frame 1: expected an HxWx3 uint8"):
         list(pipe.stream([frames[0], np.zeros((4, 4))]))
+
+
+class FakeCap:
+    """A VideoCapture stand-in: opens or not, then yields ``n`` frames and fails."""
+
+    def __init__(self, opened, n):
+        self.opened, self.n = opened, n
+
+    def isOpened(self):
+        return self.opened
+
+    def read(self):
+        if self.n <= 0:
+            return False, None
+        self.n -= 1
+        return True, np.zeros((8, 8, 3), np.uint8)
+
+    def get(self, prop):
+        return 25.0 if prop == cv2.CAP_PROP_FPS else 0.0
+
+    def release(self):
+        pass
+
+
+def test_a_url_that_disconnects_is_reconnected_with_backoff(monkeypatch):
+    from shadowpose import sources
+
+    # connect → 3 frames → drop; 1 failed attempt; connect → 2 frames → drop; then it is gone
+    caps = iter([FakeCap(True, 3), FakeCap(False, 0), FakeCap(True, 2)] + [FakeCap(False, 0)] * 10)
+    monkeypatch.setattr(sources.CaptureSource, "_open", lambda self: next(caps))
+    sleeps = []
+    monkeypatch.setattr(sources.time, "sleep", lambda s: sleeps.append(s))
+    src = open_source("rtsp://camera.local/stream", retries=3, backoff=(0.5, 1.5))
+    frames = []
+    with pytest.raises(SourceError, match="gave up after 4 attempts"):
+        for f in src:
+            frames.append(f.index)
+    assert frames == [0, 1, 2, 3, 4]                     # indices continue across the reconnect
+    assert src.reconnects == 2
+    assert sleeps == [0.5, 0.5, 1.0, 1.5]                # doubling, capped at 1.5 s

@@ -79,7 +79,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
                     track=not args.no_track, smooth=not args.no_smooth, threads=args.threads,
                     save_enhanced=args.save_enhanced, save_annotated=args.save_annotated,
-                    keep_images=args.show_image)
+                    keep_images=args.show_image, onnx=not args.no_onnx)
     from .sources import open_source
 
     source = open_source(args.source, fps=args.fps, retries=args.retries)
@@ -308,6 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=float, default=30.0, help="stream time of an image folder (frames/s, default 30)")
     p.add_argument("--retries", type=int, default=5, help="URL reconnection attempts before giving up (default 5)")
     p.add_argument("--threads", type=int, default=None, help="CPU threads per network stage (default: 1 on ≤ 2 cores)")
+    p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("simulate", help="make clear / film image pairs (or a film video) with the film simulator",

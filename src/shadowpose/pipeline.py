@@ -128,7 +128,7 @@ class Pipeline:
         backend: ``openpose`` or ``mediapipe``, or a ready estimator (``predict(rgb)``).
         net_resolution: the openpose network's input box (default 320x240; docs/STREAM.md).
         work_size: (w, h) box frames are fitted into before enhancement (default: the
-            openpose box; 640x480 for mediapipe). Never enlarges.
+            openpose box; 480x360 for mediapipe). Never enlarges.
         track: give people persistent ids (:class:`~shadowpose.tracking.Tracker`).
         smooth: One-Euro smoothing of tracked keypoints (needs ``track``).
         max_age: frames a lost person keeps the id.
@@ -141,13 +141,15 @@ class Pipeline:
             written only when asked.
         keep_images: hand the enhanced frame to the consumer in ``FrameResult.image``
             (for ``--show-image``); it is never written.
+        onnx: run a network enhancer with ONNX Runtime when it is installed (exported to
+            a temporary file at start), else PyTorch.
     """
 
     def __init__(self, enhancer="default", backend="openpose", net_resolution: str = RUN_NET_RESOLUTION,
                  work_size: tuple[int, int] | None = None, track: bool = True, smooth: bool = True,
                  max_age: int = 15, min_cutoff: float = 1.0, beta: float = 0.05, queue_size: int = 2,
                  threads: int | None = None, save_enhanced: str | Path | None = None,
-                 save_annotated: str | Path | None = None, keep_images: bool = False) -> None:
+                 save_annotated: str | Path | None = None, keep_images: bool = False, onnx: bool = True) -> None:
         import os
 
         from .enhance import create_enhancer
@@ -163,13 +165,27 @@ class Pipeline:
             torch.set_num_threads(int(threads))
             cv2.setNumThreads(int(threads))
         self.enhancer = create_enhancer(enhancer) if isinstance(enhancer, str) else enhancer
+        self._onnx_dir = None
+        if onnx:
+            from .enhance.inference import NetworkEnhancer, OnnxEnhancer, export_onnx, onnx_available
+
+            if isinstance(self.enhancer, NetworkEnhancer) and onnx_available():
+                # ONNX Runtime runs the small networks about twice as fast as PyTorch on a CPU;
+                # the exported model (weights, not images) lives in a temporary folder
+                import tempfile
+
+                self._onnx_dir = tempfile.TemporaryDirectory(prefix="shadowpose-onnx-")
+                path = export_onnx(self.enhancer.model, Path(self._onnx_dir.name) / "model.onnx")
+                self.enhancer = OnnxEnhancer(path, self.enhancer.name, threads)
         if isinstance(backend, str):
-            kwargs = {"net_resolution": net_resolution, "threads": threads} if backend == "openpose" else {}
+            kwargs = ({"net_resolution": net_resolution, "threads": threads} if backend == "openpose"
+                      else {"video_mode": True} if backend == "mediapipe" else {})
             self.estimator = create_estimator(backend, **kwargs)
-            default_box = parse_resolution(net_resolution) if backend == "openpose" else (640, 480)
+            # BlazePose looks at a 256x256 crop of the person: 480x360 frames leave it detail enough
+            default_box = parse_resolution(net_resolution) if backend == "openpose" else (480, 360)
         else:
             self.estimator = backend
-            default_box = (640, 480)
+            default_box = (480, 360)
         box = work_size or default_box
         self.work_size = (box[0] if box[0] > 0 else 10**6, box[1] if box[1] > 0 else 10**6)
         self.track, self.smooth = bool(track), bool(smooth) and bool(track)

@@ -57,6 +57,8 @@ class MediaPipeEstimator:
         person_detector: optional estimator whose people's boxes are cropped and passed to
             BlazePose one by one (multi-person mode).
         crop_margin: relative enlargement of each person box in multi-person mode.
+        video_mode: consecutive calls are frames of one video: BlazePose tracks the person
+            instead of detecting it anew (the pipeline's setting; single-person mode only).
     """
 
     name = "mediapipe"
@@ -67,6 +69,7 @@ class MediaPipeEstimator:
         min_detection_confidence: float = 0.5,
         person_detector=None,
         crop_margin: float = 0.25,
+        video_mode: bool = False,
     ) -> None:
         with _stderr_silenced():
             import mediapipe as mp  # heavy import, only when this backend is used
@@ -77,7 +80,9 @@ class MediaPipeEstimator:
         self._lock = threading.Lock()
         with _stderr_silenced():
             self._pose = mp.solutions.pose.Pose(
-                static_image_mode=True,
+                # video mode tracks the person from frame to frame (faster, steadier); not
+                # with per-box crops, whose content changes from call to call
+                static_image_mode=not (video_mode and person_detector is None),
                 model_complexity=1,
                 enable_segmentation=False,
                 min_detection_confidence=min_detection_confidence,
