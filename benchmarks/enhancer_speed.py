@@ -37,24 +37,25 @@ def bench(fn, repeats):
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--archs", nargs="+", default=["fast", "minires", "minires-ref", "aodnet", "mbllen"])
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     sizes = [(256, 256), (480, 640)]
     print(f"\n{args.threads} threads, batch 1, median / best ms (frames/s from the median)\n")
     print("| network | parameters | MACs 256x256 | MACs 640x480 | PyTorch 256x256 | PyTorch 640x480 | ONNX Runtime 256x256 | ONNX Runtime 640x480 |")
     print("|---|---|---|---|---|---|---|---|")
-    for arch in ("fast", "minires", "minires-ref"):
+    for arch in args.archs:
         net = create_model(arch).eval()
         macs = [count_macs(net, h, w) for h, w in sizes]
         cells = []
         for h, w in sizes:
             x = torch.rand(1, 3, h, w)
-            reps = 30 if arch == "fast" else 2
+            reps = 30 if arch in ("fast", "aodnet") else 2
             with torch.inference_mode():
                 med, best = bench(lambda: net(x), reps)
             cells.append(f"{med:.1f} / {best:.1f} ({1000 / med:.0f} fps)")
         onnx_cells = ["—", "—"]
-        if arch == "fast":
+        if arch in ("fast", "aodnet"):
             with tempfile.TemporaryDirectory() as tmp:
                 enh = OnnxEnhancer(export_onnx(net, Path(tmp) / "m.onnx"), threads=args.threads)
                 onnx_cells = []

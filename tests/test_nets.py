@@ -176,3 +176,17 @@ def test_perceptual_loss(astronaut):
     blurred = torch.nn.functional.avg_pool2d(x, 5, 1, 2)
     worse, parts = loss(blurred, x)
     assert float(same) == pytest.approx(0.0, abs=1e-6) and float(worse) > 0.01 and "perceptual" in parts
+
+
+def test_network_enhancers_use_packaged_weights_or_say_what_is_missing(monkeypatch, tmp_path):
+    from shadowpose.enhance import create_enhancer, inference
+    from shadowpose.enhance.weights import save_weights
+    from shadowpose.errors import ModelError
+
+    monkeypatch.setattr(inference, "PACKAGED_MODELS", tmp_path)
+    with pytest.raises(ModelError, match=r"'aodnet' has no weights installed.*--enhancer aodnet:PATH"):
+        create_enhancer("aodnet")
+    save_weights(tmp_path / "aodnet.safetensors", AODNet(), "aodnet")
+    assert create_enhancer("aodnet").name == "aodnet"
+    with pytest.raises(ModelError, match="holds a 'aodnet' network, not 'mbllen'"):
+        create_enhancer(f"mbllen:{tmp_path / 'aodnet.safetensors'}")

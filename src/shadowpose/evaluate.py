@@ -61,11 +61,11 @@ def weights_fingerprint(spec: str) -> str | None:
     """SHA-256 of the weights file an enhancer spec uses (None for weightless enhancers)."""
     from .assets import sha256_of
     from .enhance import parse_spec
-    from .enhance.inference import PACKAGED_DEFAULT
+    from .enhance.inference import packaged_weights
 
     name, weights = parse_spec(spec)
-    if weights is None and name in ("default", "fast") and PACKAGED_DEFAULT.is_file():
-        weights = str(PACKAGED_DEFAULT)
+    if weights is None and packaged_weights(name) is not None:
+        weights = str(packaged_weights(name))
     if weights is None or not Path(weights).is_file():
         return None
     return sha256_of(Path(weights))

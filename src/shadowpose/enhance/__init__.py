@@ -85,17 +85,18 @@ def _classical(cls):
 from .classical import Clahe, DarkChannelPrior  # noqa: E402
 
 
-def _network(arch: str, needs_weights: bool):
+def _network(arch: str):
     def factory(weights):
         from ..errors import ModelError
-        from .inference import PACKAGED_DEFAULT, NetworkEnhancer, OnnxEnhancer
+        from .inference import NetworkEnhancer, OnnxEnhancer, packaged_weights
         from .weights import load_model
 
         if weights is None:
-            if needs_weights or not PACKAGED_DEFAULT.is_file():
-                raise ModelError(f"enhancer {arch!r} needs weights: --enhancer {arch}:PATH"
-                                 + ("" if needs_weights else " (no default model is installed)"))
-            weights = str(PACKAGED_DEFAULT)
+            shipped = packaged_weights(arch)
+            if shipped is None:
+                raise ModelError(f"enhancer {arch!r} has no weights installed with the package: "
+                                 f"--enhancer {arch}:PATH (train them with `shadowpose train`)")
+            weights = str(shipped)
         if str(weights).endswith(".onnx"):
             return OnnxEnhancer(weights, name=arch)
         model, meta = load_model(weights, expected_arch=arch)
@@ -116,11 +117,11 @@ def _reference(weights):
 register_enhancer("none", lambda w: Identity(), "no enhancement: the film image itself")
 register_enhancer("clahe", _classical(Clahe), "CLAHE on the CIELAB lightness (classical)")
 register_enhancer("dcp", _classical(DarkChannelPrior), "dark-channel-prior dehazing, He et al. 2009 (classical)")
-register_enhancer("fast", _network("fast", False), "our real-time network (low-resolution affine transform + detail)", True)
-register_enhancer("default", _network("default", False), "the shipped default model (= fast)", True)
-register_enhancer("minires", _network("minires", True), "the paper's MiniRes, as described (trained weights)", True)
-register_enhancer("aodnet", _network("aodnet", True), "AOD-Net, Li et al. 2017 (a baseline of the paper; trained weights)", True)
-register_enhancer("mbllen", _network("mbllen", True), "MBLLEN, Lv et al. 2018 (a baseline of the paper; trained weights)", True)
+register_enhancer("fast", _network("fast"), "our real-time network (low-resolution affine transform + detail)", True)
+register_enhancer("default", _network("default"), "the shipped default model (= fast)", True)
+register_enhancer("minires", _network("minires"), "the paper's MiniRes, as described (trained weights)", True)
+register_enhancer("aodnet", _network("aodnet"), "AOD-Net, Li et al. 2017 (a baseline of the paper; trained weights)", True)
+register_enhancer("mbllen", _network("mbllen"), "MBLLEN, Lv et al. 2018 (a baseline of the paper; trained weights)", True)
 register_enhancer("minires-ref", _reference, "the authors' released MiniRes with their Keras weights (.h5)", True)
 
 __all__ = ["Clahe", "DarkChannelPrior", "Enhancer", "Identity", "REGISTRY", "create_enhancer", "parse_spec",

@@ -19,7 +19,14 @@ from ..errors import ModelError
 from ..io import atomic_path
 
 #: The default model shipped with shadowpose (``--enhancer default`` / ``fast``).
-PACKAGED_DEFAULT = Path(__file__).resolve().parent / "models" / "fast.safetensors"
+PACKAGED_MODELS = Path(__file__).resolve().parent / "models"
+PACKAGED_DEFAULT = PACKAGED_MODELS / "fast.safetensors"
+
+
+def packaged_weights(arch: str) -> Path | None:
+    """The weights shipped with the package for an architecture (``default`` = ``fast``), or None."""
+    p = PACKAGED_MODELS / f"{'fast' if arch == 'default' else arch}.safetensors"
+    return p if p.is_file() else None
 
 
 def _to_tensor(batch: Sequence[np.ndarray]) -> torch.Tensor:
