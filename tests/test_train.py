@@ -191,3 +191,17 @@ def test_pose_consistency_term_is_logged(photos, tmp_path, openpose_model_path):
 
     rows = list(csv.DictReader(open(tmp_path / "pose" / "metrics.csv")))
     assert len(rows) == 2 and all(float(r["pose"]) > 0 for r in rows)
+
+
+def test_resume_a_run_from_before_a_setting_existed(photos, tmp_path):
+    import json
+
+    train(tiny(photos, max_steps=2, checkpoint_every=1), tmp_path / "old", progress=False)
+    cfg_path = tmp_path / "old" / "config.json"
+    saved = json.loads(cfg_path.read_text())
+    for newer in ("pair_dirs", "init", "pose"):    # settings later versions added
+        saved.pop(newer)
+    cfg_path.write_text(json.dumps(saved))
+    train(tiny(photos, max_steps=3, checkpoint_every=1), tmp_path / "old", resume=True, progress=False)
+    with pytest.raises(InputError, match="other settings"):
+        train(tiny(photos, max_steps=4, pose=1.0), tmp_path / "old", resume=True, progress=False)

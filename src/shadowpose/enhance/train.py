@@ -186,8 +186,10 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
     if resume:
         saved = json.loads((run / "config.json").read_text()) if (run / "config.json").exists() else None
         if saved is not None:
+            # a setting added to shadowpose after the run started counts as its default
+            defaults = {**asdict(TrainConfig()), "world_size": 1}
             changed = sorted(k for k in set(saved) | set(effective)
-                             if k not in RESUMABLE_CHANGES and saved.get(k) != effective.get(k))
+                             if k not in RESUMABLE_CHANGES and saved.get(k, defaults.get(k)) != effective.get(k))
             if changed:
                 raise InputError(f"{run}: was started with other settings ({', '.join(changed)}); "
                                  f"resume with the same ones (see {run / 'config.json'})")
