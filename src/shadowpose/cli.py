@@ -295,7 +295,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p.add_argument("--net-resolution", type=_resolution, default=RUN_NET_RESOLUTION, metavar="WxH",
                    help=f"openpose network input box (default {RUN_NET_RESOLUTION}: real time on 2 cores; "
-                        "432x368 finds smaller people, slower)")
+                        "320x240 or 432x368 find smaller people, slower: docs/STREAM.md)")
     p.add_argument("--jsonl", metavar="PATH", help="write one JSON line per frame here ('-': standard output)")
     p.add_argument("--openpose-json", metavar="DIR", help="also write <source>_<frame:012d>_keypoints.json per frame")
     p.add_argument("--show", action="store_true", help="show the skeletons in a window (on a blank canvas)")

@@ -39,7 +39,7 @@ from .tracking import KeypointSmoother, Tracker
 STREAM_SCHEMA = 1
 SCHEMA_PATH = Path(__file__).with_name("stream.schema.json")
 #: default pose network input box of the pipeline (see docs/STREAM.md for its cost in accuracy)
-RUN_NET_RESOLUTION = "320x240"
+RUN_NET_RESOLUTION = "256x192"
 STAGES = ("decode", "enhance", "pose", "track")
 
 
@@ -126,7 +126,7 @@ class Pipeline:
         enhancer: an enhancer spec (``default``, ``none``, ``fast:PATH`` …) or an object
             with ``enhance(rgb)``.
         backend: ``openpose`` or ``mediapipe``, or a ready estimator (``predict(rgb)``).
-        net_resolution: the openpose network's input box (default 320x240; docs/STREAM.md).
+        net_resolution: the openpose network's input box (default 256x192: real time on 2 cores; docs/STREAM.md).
         work_size: (w, h) box frames are fitted into before enhancement (default: the
             openpose box; 480x360 for mediapipe). Never enlarges.
         track: give people persistent ids (:class:`~shadowpose.tracking.Tracker`).
