@@ -19,45 +19,20 @@ import argparse
 import sys
 from pathlib import Path
 
-import cv2
 import numpy as np
 from tqdm import tqdm
 
 from shadowpose.data import PairFolder
 from shadowpose.film import sample_fields
 from shadowpose.film.dataset import image_film
-from shadowpose.film.forward import (
-    angle_to_pixels, area_downsample, decode, focal_pixels, grid_factor, layer_weights, mean_luminance, scatter_lobe,
-    upsample, veil_image,
-)
+from shadowpose.film.forward import decode, mean_luminance, smooth_and_ballistic
 from shadowpose.metrics.pose import TwinCounts, keypoint_threshold, twin_counts
 from shadowpose.pose import create_estimator
 
 
-def smooth_and_ballistic(lin, params, fields):
-    """The film's smooth light R and ballistic weight A at full resolution (see transmit)."""
-    h, w = lin.shape[:2]
-    focal = focal_pixels(w, params.hfov_deg)
-    d = grid_factor(params, w)
-    small0 = area_downsample(lin, d)
-    hs, ws = small0.shape[:2]
-    veil = veil_image(params, hs, ws, mean_luminance(lin))
-    ballistic = np.ones((hs, ws), np.float32)
-    smooth = np.zeros((hs, ws, 3), np.float32)
-    for k, layer in enumerate(params.layers):
-        a, b = layer_weights(layer, fields.wrinkle(k, hs, ws))
-        arriving = cv2.add(cv2.multiply(small0, cv2.merge([ballistic] * 3)), smooth)
-        scattered = scatter_lobe(arriving, angle_to_pixels(layer.near_lobe_deg, focal) / d,
-                                 angle_to_pixels(layer.far_lobe_deg, focal) / d, layer.near_weight)
-        smooth = cv2.add(cv2.multiply(smooth, cv2.merge([a] * 3)), cv2.multiply(scattered, cv2.merge([b] * 3)))
-        smooth = cv2.scaleAdd(veil, layer.veil, smooth)
-        ballistic = cv2.multiply(ballistic, a)
-    return upsample(smooth, d, h, w), upsample(ballistic, d, h, w)
-
-
 def oracle_inverse(clear: np.ndarray, shadow: np.ndarray, params, fields) -> np.ndarray:
     lin = decode(clear)
-    smooth, ballistic = smooth_and_ballistic(lin, params, fields)
+    smooth, ballistic, _ = smooth_and_ballistic(lin, params, fields)
     transmitted = ballistic[..., None] * lin + smooth          # (the roughness blur aside)
     gain = params.exposure * mean_luminance(lin) / max(mean_luminance(transmitted), 1e-6)
     # the camera's tone curve: code = 255·srgb(v)^gamma → v

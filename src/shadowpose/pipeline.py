@@ -272,42 +272,36 @@ class Pipeline:
                 errors.append(exc)
                 stop.set()
 
-        def enhance_worker() -> None:
+        def stage(q_src: queue.Queue, q_dst: queue.Queue, work) -> None:
+            """Take items from q_src, put work(item) into q_dst, pass the end marker on."""
             try:
                 while True:
-                    frame = get(q_in)
-                    if frame is _END:
-                        put(q_enh, _END)
-                        return
-                    t0 = time.perf_counter()
-                    work, scale = self._fit(frame.rgb)
-                    enhanced = self.enhancer.enhance(work)
-                    put(q_enh, (frame, enhanced, scale, (time.perf_counter() - t0) * 1e3))
-            except _Stop:
-                pass
-            except BaseException as exc:
-                errors.append(exc)
-                stop.set()
-
-        def pose_worker() -> None:
-            try:
-                while True:
-                    item = get(q_enh)
+                    item = get(q_src)
                     if item is _END:
-                        put(q_out, _END)
+                        put(q_dst, _END)
                         return
-                    frame, enhanced, scale, enhance_ms = item
-                    t0 = time.perf_counter()
-                    people = self.estimator.predict(enhanced)
-                    put(q_out, (frame, enhanced, scale, enhance_ms, people, (time.perf_counter() - t0) * 1e3))
+                    put(q_dst, work(item))
             except _Stop:
                 pass
-            except BaseException as exc:
+            except BaseException as exc:  # reported to the consumer
                 errors.append(exc)
                 stop.set()
 
-        threads = [threading.Thread(target=f, name=f"shadowpose-{f.__name__}", daemon=True)
-                   for f in (reader, enhance_worker, pose_worker)]
+        def enhance(frame: Frame):
+            t0 = time.perf_counter()
+            work, scale = self._fit(frame.rgb)
+            enhanced = self.enhancer.enhance(work)
+            return frame, enhanced, scale, (time.perf_counter() - t0) * 1e3
+
+        def pose(item):
+            frame, enhanced, scale, enhance_ms = item
+            t0 = time.perf_counter()
+            people = self.estimator.predict(enhanced)
+            return frame, enhanced, scale, enhance_ms, people, (time.perf_counter() - t0) * 1e3
+
+        threads = [threading.Thread(target=reader, name="shadowpose-reader", daemon=True),
+                   threading.Thread(target=stage, args=(q_in, q_enh, enhance), name="shadowpose-enhance", daemon=True),
+                   threading.Thread(target=stage, args=(q_enh, q_out, pose), name="shadowpose-pose", daemon=True)]
         tracker = Tracker(max_age=self.max_age) if self.track else None
         smoother = KeypointSmoother(*self.one_euro) if self.smooth else None
         t_start = time.perf_counter()

@@ -172,22 +172,12 @@ def veil_image(params: FilmParams, height: int, width: int, ambient: float) -> n
     return cv2.merge([ramp * np.float32(c * ambient) for c in veil_tint(params)])
 
 
-def transmit(lin: np.ndarray, params: FilmParams, fields: NoiseFields) -> np.ndarray:
-    """All layers with their veils: the linear light reaching the sensor, (H, W, 3) float32.
-
-    The light after k layers is kept as A_k · (B ∗ L) + R_k: the sharp, unscattered image
-    (B: the layers' roughness blurs combined, σ² = Σ σ_i²) times the product A_k of the
-    layers' ballistic weights, plus the smooth light R_k (scattered light and veils). A_k
-    and R_k are smooth, so they are computed on a grid d times coarser than the image,
-    where every lobe is at least 3 grid pixels wide; only the final sharp image is
-    computed at full resolution. (Exact but for commuting the sub-pixel roughness blur
-    with the smooth weights.)
-    """
+def smooth_and_ballistic(lin: np.ndarray, params: FilmParams, fields: NoiseFields
+                         ) -> tuple[np.ndarray, np.ndarray, float]:
+    """The film's smooth light R (scattered light and veils, (H, W, 3)), its ballistic
+    weight A ((H, W)) and the combined roughness-blur variance σ² (pixels²) — everything
+    :func:`transmit` needs but the sharp image; computed on the coarse grid, upsampled."""
     h, w = lin.shape[:2]
-    if fields.shape != (h, w):
-        raise ValueError(f"noise fields are {fields.shape}, image is {(h, w)}")
-    if not params.layers:
-        return lin
     focal = focal_pixels(w, params.hfov_deg)
     d = grid_factor(params, w)
     small0 = area_downsample(lin, d)
@@ -205,9 +195,28 @@ def transmit(lin: np.ndarray, params: FilmParams, fields: NoiseFields) -> np.nda
         smooth = cv2.scaleAdd(veil, layer.veil, smooth)
         ballistic = cv2.multiply(ballistic, a)
         var_blur += angle_to_pixels(layer.roughness_deg, focal) ** 2
+    return upsample(smooth, d, h, w), upsample(ballistic, d, h, w), var_blur
+
+
+def transmit(lin: np.ndarray, params: FilmParams, fields: NoiseFields) -> np.ndarray:
+    """All layers with their veils: the linear light reaching the sensor, (H, W, 3) float32.
+
+    The light after k layers is kept as A_k · (B ∗ L) + R_k: the sharp, unscattered image
+    (B: the layers' roughness blurs combined, σ² = Σ σ_i²) times the product A_k of the
+    layers' ballistic weights, plus the smooth light R_k (scattered light and veils). A_k
+    and R_k are smooth, so they are computed on a grid d times coarser than the image,
+    where every lobe is at least 3 grid pixels wide; only the final sharp image is
+    computed at full resolution. (Exact but for commuting the sub-pixel roughness blur
+    with the smooth weights.)
+    """
+    h, w = lin.shape[:2]
+    if fields.shape != (h, w):
+        raise ValueError(f"noise fields are {fields.shape}, image is {(h, w)}")
+    if not params.layers:
+        return lin
+    smooth, weight, var_blur = smooth_and_ballistic(lin, params, fields)
     sharp = blur(lin, math.sqrt(var_blur)) if var_blur >= MIN_BLUR_SIGMA**2 else lin
-    weight = upsample(ballistic, d, h, w)
-    return cv2.add(cv2.multiply(sharp, cv2.merge([weight] * 3)), upsample(smooth, d, h, w))
+    return cv2.add(cv2.multiply(sharp, cv2.merge([weight] * 3)), smooth)
 
 
 def expose(lin: np.ndarray, clear_luminance: float, params: FilmParams, fields: NoiseFields) -> np.ndarray:
