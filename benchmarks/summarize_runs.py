@@ -49,7 +49,7 @@ def summarize(run: Path, eval_dir: Path) -> dict | None:
             res = json.loads(m.read_text())
             out["eval"][backend] = {
                 "pair_dir": res["pair_dir"], "film_version": res["film_version"],
-                "by_layers": {n: {k: round(g[k], 4) for k in ("kr", "dr", "smap")} for n, g in res["by_layers"].items()},
+                "by_layers": {n: {k: round(g[k], 6) for k in ("kr", "dr", "smap")} for n, g in res["by_layers"].items()},
             }
     write_json(run / "summary.json", out, indent=1)
     return out
