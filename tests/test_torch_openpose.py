@@ -55,7 +55,8 @@ def test_pose_consistency_loss(openpose_model_path, astronaut):
     hazy = (0.3 * clear + 0.6).requires_grad_(True)
     value = loss(hazy, clear)
     # more haze, larger loss: the term measures what the pose network loses
-    assert float(loss(0.8 * clear + 0.15, clear)) < float(value)
+    with torch.no_grad():
+        assert float(loss(0.8 * clear + 0.15, clear)) < float(value.detach())
     assert float(value) > 5e-3
     value.backward()
     assert hazy.grad is not None and float(hazy.grad.abs().sum()) > 0
