@@ -85,6 +85,8 @@ def test_video_file_one_valid_line_per_frame(film_video, tmp_path, openpose_mode
     assert names[0] == "covered_000000000000_keypoints.json" and len(names) == 12
     doc = json.loads((op / names[3]).read_text())
     assert "people" in doc
+    ids = {tuple(e["person_id"]) for n in names for e in json.loads((op / n).read_text())["people"]}
+    assert ids == {(found[0]["id"],)}                      # OpenPose's person_id is the track id
 
 
 def test_image_folder_with_a_corrupt_frame_goes_on(tmp_path, astronaut):

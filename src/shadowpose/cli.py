@@ -70,9 +70,8 @@ def cmd_pose(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     import json
 
-    from .io import atomic_path
     from .pipeline import Pipeline, show_canvas
-    from .pose.formats import to_openpose_dict
+    from .pose.formats import write_openpose_json
 
     if args.show_image and not args.show:
         raise InputError("--show-image needs --show")
@@ -100,11 +99,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                 out.write(json.dumps(rec) + "\n")
                 out.flush()   # a robot controller reads the lines as they come
             if op_dir:
-                doc = to_openpose_dict(r.people)
-                for entry, i in zip(doc["people"], r.ids):
-                    entry["person_id"] = [i if i else -1]
-                with atomic_path(op_dir / f"{source.stem}_{r.frame:012d}_keypoints.json") as tmp:
-                    tmp.write_text(json.dumps(doc) + "\n", encoding="utf-8")
+                write_openpose_json(op_dir / f"{source.stem}_{r.frame:012d}_keypoints.json", r.people, r.ids)
             if args.show:
                 import cv2
 

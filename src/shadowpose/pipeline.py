@@ -167,16 +167,11 @@ class Pipeline:
         self.enhancer = create_enhancer(enhancer) if isinstance(enhancer, str) else enhancer
         self._onnx_dir = None
         if onnx:
-            from .enhance.inference import NetworkEnhancer, OnnxEnhancer, export_onnx, onnx_available
+            from .enhance.inference import with_onnx_runtime
 
-            if isinstance(self.enhancer, NetworkEnhancer) and onnx_available():
-                # ONNX Runtime runs the small networks about twice as fast as PyTorch on a CPU;
-                # the exported model (weights, not images) lives in a temporary folder
-                import tempfile
-
-                self._onnx_dir = tempfile.TemporaryDirectory(prefix="shadowpose-onnx-")
-                path = export_onnx(self.enhancer.model, Path(self._onnx_dir.name) / "model.onnx")
-                self.enhancer = OnnxEnhancer(path, self.enhancer.name, threads)
+            # ONNX Runtime runs the small networks about twice as fast as PyTorch on a CPU;
+            # the exported model (weights, not images) lives in a temporary folder
+            self.enhancer, self._onnx_dir = with_onnx_runtime(self.enhancer, threads)
         if isinstance(backend, str):
             kwargs = ({"net_resolution": net_resolution, "threads": threads} if backend == "openpose"
                       else {"video_mode": True} if backend == "mediapipe" else {})
@@ -247,45 +242,46 @@ class Pipeline:
                     continue
             raise _Stop
 
+        def guarded(body):
+            """A thread's target: run ``body``; stop quietly when told to, hand any error to
+            the consumer (and stop the others)."""
+            def run(*args) -> None:
+                try:
+                    body(*args)
+                except _Stop:
+                    pass
+                except BaseException as exc:
+                    errors.append(exc)
+                    stop.set()
+            return run
+
         def reader() -> None:
-            try:
-                for frame in src:
-                    if stop.is_set():
-                        return
-                    if src.live:
-                        # keep only the newest frame: drop the waiting one, count it
+            for frame in src:
+                if stop.is_set():
+                    return
+                if src.live:
+                    # keep only the newest frame: drop the waiting one, count it
+                    try:
+                        q_in.put_nowait(frame)
+                    except queue.Full:
                         try:
-                            q_in.put_nowait(frame)
-                        except queue.Full:
-                            try:
-                                q_in.get_nowait()
-                                stats.dropped += 1
-                            except queue.Empty:
-                                pass
-                            q_in.put_nowait(frame)
-                    else:
-                        put(q_in, frame)
-                put(q_in, _END)
-            except _Stop:
-                pass
-            except BaseException as exc:  # reported to the consumer
-                errors.append(exc)
-                stop.set()
+                            q_in.get_nowait()
+                            stats.dropped += 1
+                        except queue.Empty:
+                            pass
+                        q_in.put_nowait(frame)
+                else:
+                    put(q_in, frame)
+            put(q_in, _END)
 
         def stage(q_src: queue.Queue, q_dst: queue.Queue, work) -> None:
             """Take items from q_src, put work(item) into q_dst, pass the end marker on."""
-            try:
-                while True:
-                    item = get(q_src)
-                    if item is _END:
-                        put(q_dst, _END)
-                        return
-                    put(q_dst, work(item))
-            except _Stop:
-                pass
-            except BaseException as exc:  # reported to the consumer
-                errors.append(exc)
-                stop.set()
+            while True:
+                item = get(q_src)
+                if item is _END:
+                    put(q_dst, _END)
+                    return
+                put(q_dst, work(item))
 
         def enhance(frame: Frame):
             t0 = time.perf_counter()
@@ -299,9 +295,11 @@ class Pipeline:
             people = self.estimator.predict(enhanced)
             return frame, enhanced, scale, enhance_ms, people, (time.perf_counter() - t0) * 1e3
 
-        threads = [threading.Thread(target=reader, name="shadowpose-reader", daemon=True),
-                   threading.Thread(target=stage, args=(q_in, q_enh, enhance), name="shadowpose-enhance", daemon=True),
-                   threading.Thread(target=stage, args=(q_enh, q_out, pose), name="shadowpose-pose", daemon=True)]
+        threads = [threading.Thread(target=guarded(reader), name="shadowpose-reader", daemon=True),
+                   threading.Thread(target=guarded(stage), args=(q_in, q_enh, enhance), name="shadowpose-enhance",
+                                    daemon=True),
+                   threading.Thread(target=guarded(stage), args=(q_enh, q_out, pose), name="shadowpose-pose",
+                                    daemon=True)]
         tracker = Tracker(max_age=self.max_age) if self.track else None
         smoother = KeypointSmoother(*self.one_euro) if self.smooth else None
         t_start = time.perf_counter()

@@ -25,6 +25,7 @@ import numpy as np
 
 from .film import DEFAULT_RANGES, FilmRanges
 from .film.forward import angle_to_pixels, decode, focal_pixels
+from .tracking import box_iou
 
 
 def _mid(r: tuple[float, float]) -> float:
@@ -104,21 +105,13 @@ class FaceDetector:
         self._fd.close()
 
 
-def _iou(a: np.ndarray, b: np.ndarray) -> float:
-    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    inter = ix * iy
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return inter / union if union > 0 else 0.0
-
-
 def matched_faces(clear: list[Face], test: list[Face], min_iou: float = 0.3) -> int:
     """How many clear faces have a test face with IoU ≥ ``min_iou`` (each used once)."""
     used, n = set(), 0
     for c in sorted(clear, key=lambda f: -f.score):
         best, best_j = 0.0, None
         for j, t in enumerate(test):
-            if j not in used and (iou := _iou(c.box, t.box)) > best:
+            if j not in used and (iou := box_iou(c.box, t.box)) > best:
                 best, best_j = iou, j
         if best_j is not None and best >= min_iou:
             used.add(best_j)

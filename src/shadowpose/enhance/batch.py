@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import sys
-import tempfile
 from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
@@ -14,7 +13,7 @@ from tqdm import tqdm
 from ..errors import InputError
 from ..io import load_image, write_image
 from . import create_enhancer
-from .inference import NetworkEnhancer, OnnxEnhancer, export_onnx, onnx_available
+from .inference import NetworkEnhancer, with_onnx_runtime
 
 
 def enhance_files(paths: Sequence[Path], out: str | os.PathLike, spec: str = "default", batch_size: int = 8,
@@ -36,9 +35,8 @@ def enhance_files(paths: Sequence[Path], out: str | os.PathLike, spec: str = "de
             import torch
 
             torch.set_num_threads(threads)
-        if onnx and onnx_available():
-            tmpdir = tempfile.TemporaryDirectory(prefix="shadowpose-onnx-")
-            enhancer = OnnxEnhancer(export_onnx(enhancer.model, Path(tmpdir.name) / "model.onnx"), enhancer.name, threads)
+        if onnx:
+            enhancer, tmpdir = with_onnx_runtime(enhancer, threads)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     done = 0

@@ -104,6 +104,19 @@ class OnnxEnhancer:
         return self.enhance_batch([rgb])[0]
 
 
+def with_onnx_runtime(enhancer, threads: int | None = None):
+    """A network enhancer moved to ONNX Runtime when it is installed (exported to a temporary
+    folder), else unchanged. Returns (enhancer, the folder or None); the folder holds the
+    model while it is used and is removed by ``cleanup()`` or when collected."""
+    if not (isinstance(enhancer, NetworkEnhancer) and onnx_available()):
+        return enhancer, None
+    import tempfile
+
+    tmpdir = tempfile.TemporaryDirectory(prefix="shadowpose-onnx-")
+    path = export_onnx(enhancer.model, Path(tmpdir.name) / "model.onnx")
+    return OnnxEnhancer(path, enhancer.name, threads), tmpdir
+
+
 def onnx_available() -> bool:
     try:
         import onnxruntime  # noqa: F401

@@ -139,17 +139,12 @@ class PoseConsistencyLoss(nn.Module):
 
     def __init__(self, graph: str | None = None) -> None:
         super().__init__()
-        from ..pose.torch_openpose import HEATMAP_CHANNELS, MobilenetThin
+        from ..pose.torch_openpose import HEATMAP_CHANNELS, PAF_CHANNELS, MobilenetThin
 
         self.net = MobilenetThin.from_graph(graph)
-        keep = [c for c in range(self.net_channels()) if c != HEATMAP_CHANNELS - 1]  # drop background
+        background = HEATMAP_CHANNELS - 1
+        keep = [c for c in range(HEATMAP_CHANNELS + PAF_CHANNELS) if c != background]
         self.register_buffer("keep", torch.tensor(keep), persistent=False)
-
-    @staticmethod
-    def net_channels() -> int:
-        from ..pose.torch_openpose import HEATMAP_CHANNELS, PAF_CHANNELS
-
-        return HEATMAP_CHANNELS + PAF_CHANNELS
 
     def train(self, mode: bool = True):  # frozen
         return super().train(False)

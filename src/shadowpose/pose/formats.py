@@ -32,20 +32,23 @@ def openpose_json_name(image_path: str | os.PathLike) -> str:
     return f"{Path(image_path).stem}_keypoints.json"
 
 
-def to_openpose_dict(people: Iterable[Person]) -> dict[str, Any]:
-    """People → an OpenPose JSON document (COCO-18 layout)."""
+def to_openpose_dict(people: Iterable[Person], ids: Iterable[int] | None = None) -> dict[str, Any]:
+    """People → an OpenPose JSON document (COCO-18 layout). ``ids``: OpenPose's
+    ``person_id`` of each person (tracking ids; default, and for an id of 0: -1, untracked)."""
+    people = list(people)
+    ids = list(ids) if ids is not None else [0] * len(people)
     return {
         "version": OPENPOSE_JSON_VERSION,
         "people": [
-            {"person_id": [-1], "pose_keypoints_2d": [round(float(v), 3) for v in p.keypoints.reshape(-1)]}
-            for p in people
+            {"person_id": [i if i else -1], "pose_keypoints_2d": [round(float(v), 3) for v in p.keypoints.reshape(-1)]}
+            for p, i in zip(people, ids)
         ],
     }
 
 
-def write_openpose_json(path: str | os.PathLike, people: Iterable[Person]) -> Path:
+def write_openpose_json(path: str | os.PathLike, people: Iterable[Person], ids: Iterable[int] | None = None) -> Path:
     """Write one image's people as an OpenPose JSON file (atomically)."""
-    return write_json(path, to_openpose_dict(people))
+    return write_json(path, to_openpose_dict(people, ids))
 
 
 def from_openpose_dict(doc: Mapping[str, Any], source: str = "<dict>") -> list[Person]:
