@@ -57,6 +57,29 @@ def _prepare(img: np.ndarray, long_side: int, crop: int) -> np.ndarray:
     return img
 
 
+def _scale_and_flip(rng: np.random.Generator, images: Sequence[np.ndarray], crop: int) -> list[np.ndarray]:
+    """The same random down-scale (the shorter side still covers ``crop``) and horizontal
+    flip of equally sized images (draws two numbers from ``rng``)."""
+    h, w = images[0].shape[:2]
+    s = rng.uniform(crop / min(h, w), 1.0)
+    if s < 1.0:
+        size = (max(crop, round(w * s)), max(crop, round(h * s)))
+        images = [cv2.resize(im, size, interpolation=cv2.INTER_AREA) for im in images]
+    if rng.uniform() < 0.5:
+        images = [im[:, ::-1] for im in images]
+    return [np.ascontiguousarray(im) for im in images]
+
+
+def _crop_tensors(rng: np.random.Generator, images: Sequence[np.ndarray], crop: int) -> list[torch.Tensor]:
+    """The same random ``crop`` x ``crop`` window of equally sized images, as (3, crop, crop)
+    float tensors in [0, 1] (draws two numbers from ``rng``)."""
+    h, w = images[0].shape[:2]
+    y0 = int(rng.integers(0, h - crop + 1))
+    x0 = int(rng.integers(0, w - crop + 1))
+    return [torch.from_numpy(np.ascontiguousarray(im[y0:y0 + crop, x0:x0 + crop].transpose(2, 0, 1))).float() / 255.0
+            for im in images]
+
+
 class FilmPairs(torch.utils.data.Dataset):
     """(shadow, clear) crops: float tensors (3, crop, crop) in [0, 1].
 
@@ -82,21 +105,10 @@ class FilmPairs(torch.utils.data.Dataset):
     def __getitem__(self, key: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
         epoch, i = key
         rng = np.random.default_rng([self.seed, int(epoch), int(i)])
-        img = self.images[i]
-        h, w = img.shape[:2]
-        s = rng.uniform(self.crop / min(h, w), 1.0)
-        if s < 1.0:
-            img = cv2.resize(img, (max(self.crop, round(w * s)), max(self.crop, round(h * s))), interpolation=cv2.INTER_AREA)
-        if rng.uniform() < 0.5:
-            img = img[:, ::-1]
-        img = np.ascontiguousarray(img)
+        (img,) = _scale_and_flip(rng, [self.images[i]], self.crop)
         shadow = simulate(img, int(rng.choice(self.layers)), rng, ranges=self.ranges)
-        h, w = img.shape[:2]
-        y0 = int(rng.integers(0, h - self.crop + 1))
-        x0 = int(rng.integers(0, w - self.crop + 1))
-        sl = np.s_[y0:y0 + self.crop, x0:x0 + self.crop]
-        to_t = lambda a: torch.from_numpy(np.ascontiguousarray(a.transpose(2, 0, 1))).float() / 255.0  # noqa: E731
-        return to_t(shadow[sl]), to_t(img[sl])
+        shadow_t, clear_t = _crop_tensors(rng, [shadow, img], self.crop)
+        return shadow_t, clear_t
 
 
 class FixedPairs(torch.utils.data.Dataset):
@@ -130,28 +142,15 @@ class FixedPairs(torch.utils.data.Dataset):
                 cache[pair.clear_path] = _prepare(clear, self.long_side, self.crop)
             self.pairs.append((_prepare(shadow, self.long_side, self.crop), cache[pair.clear_path]))
 
-
     def __len__(self) -> int:
         return len(self.pairs)
 
     def __getitem__(self, key: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
         epoch, i = key
         rng = np.random.default_rng([self.seed, int(epoch), int(i)])
-        shadow, clear = self.pairs[i]
-        h, w = clear.shape[:2]
-        s = rng.uniform(self.crop / min(h, w), 1.0) if min(h, w) > self.crop else 1.0
-        if s < 1.0:
-            size = (max(self.crop, round(w * s)), max(self.crop, round(h * s)))
-            shadow = cv2.resize(shadow, size, interpolation=cv2.INTER_AREA)
-            clear = cv2.resize(clear, size, interpolation=cv2.INTER_AREA)
-        if rng.uniform() < 0.5:
-            shadow, clear = shadow[:, ::-1], clear[:, ::-1]
-        h, w = clear.shape[:2]
-        y0 = int(rng.integers(0, h - self.crop + 1))
-        x0 = int(rng.integers(0, w - self.crop + 1))
-        sl = np.s_[y0:y0 + self.crop, x0:x0 + self.crop]
-        to_t = lambda a: torch.from_numpy(np.ascontiguousarray(a[sl].transpose(2, 0, 1))).float() / 255.0  # noqa: E731
-        return to_t(shadow), to_t(clear)
+        shadow, clear = _scale_and_flip(rng, self.pairs[i], self.crop)
+        shadow_t, clear_t = _crop_tensors(rng, [shadow, clear], self.crop)
+        return shadow_t, clear_t
 
 
 class EpochBatchSampler(torch.utils.data.Sampler):
