@@ -25,7 +25,7 @@ from tqdm import tqdm
 from shadowpose.data import PairFolder
 from shadowpose.film import sample_fields
 from shadowpose.film.dataset import image_film
-from shadowpose.film.forward import decode, mean_luminance, smooth_and_ballistic
+from shadowpose.film.forward import decode, linear_to_srgb, mean_luminance, smooth_and_ballistic, srgb_to_linear
 from shadowpose.metrics.pose import TwinCounts, keypoint_threshold, twin_counts
 from shadowpose.pose import create_estimator
 
@@ -37,10 +37,10 @@ def oracle_inverse(clear: np.ndarray, shadow: np.ndarray, params, fields) -> np.
     gain = params.exposure * mean_luminance(lin) / max(mean_luminance(transmitted), 1e-6)
     # the camera's tone curve: code = 255·srgb(v)^gamma → v
     v = (shadow.astype(np.float64) / 255.0) ** (1.0 / params.gamma)
-    v = np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+    v = srgb_to_linear(v)
     x = (v / gain - smooth) / np.maximum(ballistic[..., None], 1e-3)
     x = np.clip(x, 0.0, 1.0)
-    srgb = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+    srgb = linear_to_srgb(x)
     return np.clip(np.rint(srgb * 255), 0, 255).astype(np.uint8)
 
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .film import DEFAULT_RANGES, FilmRanges
-from .film.forward import angle_to_pixels, decode, focal_pixels
+from .film.forward import angle_to_pixels, decode, focal_pixels, linear_to_srgb
 from .tracking import box_iou
 
 
@@ -68,7 +68,7 @@ def wiener_attack(shadow: np.ndarray, layers: int, noise_to_signal: float = 1e-2
     for c in range(3):
         out[..., c] = np.real(np.fft.ifft2(np.fft.fft2(big[..., c]) * gain))
     out = np.clip(out[pad:pad + h, pad:pad + w], 0.0, 1.0)
-    srgb = np.where(out <= 0.0031308, 12.92 * out, 1.055 * np.power(out, 1 / 2.4) - 0.055)
+    srgb = linear_to_srgb(out)
     return np.clip(np.rint(srgb * 255), 0, 255).astype(np.uint8)
 
 

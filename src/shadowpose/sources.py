@@ -187,7 +187,6 @@ class ArraySource(FrameSource):
     def __init__(self, frames, fps: float = 30.0, live: bool = False, name: str = "frames") -> None:
         super().__init__(name)
         self.frames, self.fps, self.live = frames, float(fps), bool(live)
-        self.start = None
 
     def __iter__(self) -> Iterator[Frame]:
         start = time.perf_counter()
