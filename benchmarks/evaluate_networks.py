@@ -19,6 +19,7 @@ docs/BENCHMARKS.md with the KR gain over the film image at each layer count.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -37,7 +38,10 @@ def main() -> int:
     ap.add_argument("--backend", default="openpose", choices=("openpose", "mediapipe"))
     ap.add_argument("--model", action="append", default=[], metavar="LABEL=SPEC", help="another enhancer to evaluate")
     ap.add_argument("--only-models", action="store_true", help="skip the standard rows (film, clahe, dcp, ...)")
+    ap.add_argument("--sseq-model", default="../shared/models/sseq/model.mat",
+                    help="SSEQ model.mat for the classical rows (default: $SHADOWPOSE_SSEQ_MODEL, else ../shared's)")
     args = ap.parse_args()
+    os.environ.setdefault("SHADOWPOSE_SSEQ_MODEL", args.sseq_model)
     out = Path(args.out)
     pairs = out / "pairs_test"
     if not (pairs / "meta.csv").exists():

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+import torch.nn.functional as F
 
 from conftest import SHARED
 from shadowpose.enhance.losses import edge_loss, sobel, ssim_loss
@@ -176,6 +177,12 @@ def test_perceptual_loss(astronaut):
     blurred = torch.nn.functional.avg_pool2d(x, 5, 1, 2)
     worse, parts = loss(blurred, x)
     assert float(same) == pytest.approx(0.0, abs=1e-6) and float(worse) > 0.01 and "perceptual" in parts
+    # feature_net "none": the fidelity objective of a reconstruction attacker, MSE + 2·MAE only
+    pixels = PaperLoss(LossWeights(0, 1, 0), feature_net="none")
+    assert pixels.features is None
+    expected = F.mse_loss(blurred, x) + 2 * F.l1_loss(blurred, x)
+    assert float(pixels(blurred, x)[0]) == pytest.approx(float(expected), rel=1e-6)
+    assert float(expected) < float(worse)
 
 
 def test_network_enhancers_use_packaged_weights_or_say_what_is_missing(monkeypatch, tmp_path):
@@ -190,3 +197,19 @@ def test_network_enhancers_use_packaged_weights_or_say_what_is_missing(monkeypat
     assert create_enhancer("aodnet").name == "aodnet"
     with pytest.raises(ModelError, match="holds a 'aodnet' network, not 'mbllen'"):
         create_enhancer(f"mbllen:{tmp_path / 'aodnet.safetensors'}")
+
+
+@pytest.mark.parametrize("name", ["default", "minires", "aodnet", "mbllen"])
+def test_every_trained_network_ships_with_weights(name):
+    """`--enhancer NAME` works for a new user without a weights path."""
+    from shadowpose.enhance import create_enhancer
+    from shadowpose.enhance.inference import packaged_weights
+    from shadowpose.enhance.weights import read_metadata
+
+    path = packaged_weights(name)
+    assert path is not None, f"{name}: no weights in the package"
+    meta = read_metadata(path)
+    assert meta["arch"] == ("fast" if name == "default" else name) and meta["steps"] > 0 and meta["film_version"]
+    img = np.random.default_rng(0).integers(0, 255, (48, 64, 3)).astype(np.uint8)
+    out = create_enhancer(name).enhance(img)
+    assert out.shape == img.shape and out.dtype == np.uint8 and not np.array_equal(out, img)

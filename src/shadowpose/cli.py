@@ -168,6 +168,59 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_privacy_audit(args: argparse.Namespace) -> int:
+    from .audit import AuditConfig, privacy_audit
+
+    cfg = AuditConfig(enhancer=args.enhancer, attacks=args.attack or ["wiener"], wiener_k=args.wiener_k,
+                      min_face_confidence=args.min_face_confidence, layers=args.layers)
+    audit = privacy_audit(args.pair_dir, args.out, cfg, progress=not args.quiet)
+    fmt = lambda v: "—" if v is None else f"{v:.3f}"  # noqa: E731
+    for n, g in audit["by_layers"].items():
+        rates = "  ".join(f"{k} {fmt(v['face_rate'])}" for k, v in g["kinds"].items())
+        print(f"{n} layer(s): {g['faces_clear']} clear faces; found again: {rates}; privacy kept {fmt(g['privacy_kept'])}")
+    print(f"report: {Path(args.out) / 'audit.md'}")
+    return 0
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from .calibrate import calibrate, load_calibration, sample_frames
+    from .io import atomic_path, write_json
+    from .metrics.sseq import resolve_model_path
+
+    model = resolve_model_path(args.sseq_model)   # fail before reading any frame
+    reference = load_calibration(args.calibration)
+    frames = sample_frames(args.source, args.max_frames)
+    clear = sample_frames(args.clear, args.max_frames) if args.clear else None
+    result = calibrate(frames, model, source=str(args.source), calibration=reference, clear_frames=clear)
+    md = result.to_markdown()
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(out / "calibration.json", result.to_json(), indent=1)
+        with atomic_path(out / "calibration.md") as tmp:
+            tmp.write_text(md, encoding="utf-8")
+    if args.json:
+        import json
+
+        print(json.dumps(result.to_json(), indent=1))
+    else:
+        print(md, end="")
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import ReproduceConfig, main_summary, reproduce
+
+    cfg = ReproduceConfig(data=args.data, out=args.out, quick=args.quick, limit=args.limit, split=args.split,
+                          seed=args.seed, runs=args.runs, retrain=args.retrain, configs=args.configs,
+                          reference_weights=args.reference_weights, sseq_model=args.sseq_model,
+                          audit_attacks=args.attack or ["wiener"])
+    results = reproduce(cfg, progress=not args.quiet)
+    print(main_summary(results))
+    print(f"report: {Path(args.out) / 'report.md'} ({results['minutes']} min)")
+    return 0
+
+
 def cmd_quality(args: argparse.Namespace) -> int:
     import json
 
@@ -344,6 +397,64 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     _add_backend_args(p)
     p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("privacy-audit", help="how many faces a detector finds again in film, enhanced and attacked images",
+                       description="For a pair folder: the share of the clear images' faces (MediaPipe face "
+                                   "detection) found again in the film images, the enhanced images and each "
+                                   "attack's reconstruction, and their PSNR/SSIM to the clear images; writes "
+                                   "OUT_DIR/audit.json, audit.md, per_image.csv and face_detection.png (no images "
+                                   "of people). Resumable: per-image results are cached in OUT_DIR/cache.")
+    p.add_argument("pair_dir", metavar="PAIR_DIR", help="a pair folder written by `shadowpose simulate`")
+    p.add_argument("--enhancer", default="default", metavar="SPEC", help="the pose pipeline's enhancer (default: default)")
+    p.add_argument("--attack", action="append", metavar="SPEC",
+                   help="wiener (white-box Wiener deconvolution, the default) or an enhancer NAME:WEIGHTS "
+                        "trained for fidelity; repeat for several")
+    p.add_argument("--wiener-k", type=float, help="the Wiener regulariser K (default: tuned per layer count)")
+    p.add_argument("--min-face-confidence", type=float, default=0.5, help="face detector threshold (default 0.5)")
+    p.add_argument("--layers", type=int, nargs="+", help="only these shadow_L<n> folders")
+    p.add_argument("--out", required=True, metavar="OUT_DIR")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_privacy_audit)
+
+    p = sub.add_parser("calibrate", help="estimate a covered camera's film strength from its frames",
+                       description="From frames of a covered camera (an image folder, a video file or a camera "
+                                   "index; no clear twin needed): the Shadow Ratio against the clear calibration "
+                                   "photos' SSEQ, contrast and veil statistics, the equivalent number of simulated "
+                                   "layers, the expected KR/DR/SmAP and face detectability, and a recommendation "
+                                   "(the paper advises SR within [0.36, 0.45]). Frames are read, never written.")
+    p.add_argument("source", metavar="FRAMES_DIR_OR_VIDEO", help="an image folder, a video file or a camera index")
+    p.add_argument("--max-frames", type=int, default=30, help="frames used, spread over the source (default 30)")
+    p.add_argument("--clear", metavar="FRAMES_DIR_OR_VIDEO",
+                   help="optional frames of the same scene without the film: compare changes, not absolute values")
+    p.add_argument("--sseq-model", metavar="PATH", help="SSEQ model.mat (default: $SHADOWPOSE_SSEQ_MODEL)")
+    p.add_argument("--calibration", metavar="JSON", help="a simulator calibration (default: the packaged one)")
+    p.add_argument("--out", metavar="DIR", help="also write DIR/calibration.json and calibration.md")
+    p.add_argument("--json", action="store_true", help="print JSON instead of Markdown")
+    p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser("reproduce", help="the paper's evaluation end to end: SR, distance x background, "
+                                         "enhancers, ablation, privacy",
+                       description="Simulate 1/2/3-layer film over the photos of a COCO-style folder at the paper's "
+                                   "two distances (4 m = half size on a padded canvas) with a background-clutter "
+                                   "label, evaluate the film image, the default enhancer, the authors' MiniRes, "
+                                   "minires, aodnet, mbllen and the committed loss-ablation runs, audit privacy, "
+                                   "check the calibration, and write OUT_DIR/report.md with figures and "
+                                   "results.json. Resumable.")
+    p.add_argument("--data", required=True, metavar="DIR", help="a COCO-style folder: images/ and person_keypoints.json")
+    p.add_argument("--out", required=True, metavar="OUT_DIR")
+    p.add_argument("--quick", action="store_true", help="a smoke run on 4 photos (about 10 minutes), labelled as such")
+    p.add_argument("--limit", type=int, help="use only the first N photos of the split")
+    p.add_argument("--split", default="test", choices=("test", "train", "all"), help="COCO split (default test)")
+    p.add_argument("--seed", type=int, default=0, help="film simulator seed (default 0)")
+    p.add_argument("--runs", default="training", metavar="DIR",
+                   help="committed training runs for the ablation (default: training)")
+    p.add_argument("--retrain", action="store_true", help="train the ablation runs into OUT_DIR/training instead (hours)")
+    p.add_argument("--configs", default="configs/experiments", metavar="DIR", help="experiment configs for --retrain")
+    p.add_argument("--reference-weights", metavar="H5", help="the authors' released MiniRes weights (200_.h5)")
+    p.add_argument("--attack", action="append", metavar="SPEC", help="privacy attacks (default: wiener); repeatable")
+    p.add_argument("--sseq-model", metavar="PATH", help="SSEQ model.mat (default: $SHADOWPOSE_SSEQ_MODEL)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("enhance", help="enhance film images with an enhancer",
                        description="Enhance images (files or folders); outputs keep the inputs' stems and "

@@ -49,14 +49,22 @@ def film_otf(height: int, width: int, layers: int, ranges: FilmRanges = DEFAULT_
     return layer**layers
 
 
-def wiener_attack(shadow: np.ndarray, layers: int, noise_to_signal: float = 1e-2,
+# The Wiener regulariser K by number of layers, chosen for the highest mean PSNR on film
+# pairs of the COCO train split (benchmarks/tune_wiener.py; never the test split).
+WIENER_K: dict[int, float] = {1: 5e-2, 2: 3e-2, 3: 2e-2}
+
+
+def wiener_attack(shadow: np.ndarray, layers: int, noise_to_signal: float | None = None,
                   ranges: FilmRanges = DEFAULT_RANGES) -> np.ndarray:
     """Reconstruct a clear image from an HxWx3 uint8 film image (see the module docstring).
 
     Args:
         layers: the number of layers the attacker assumes (1–3).
-        noise_to_signal: the Wiener filter's regulariser K: X = conj(P)·I / (|P|² + K).
+        noise_to_signal: the Wiener filter's regulariser K: X = conj(P)·I / (|P|² + K);
+            None: the tuned :data:`WIENER_K` for ``layers``.
     """
+    if noise_to_signal is None:
+        noise_to_signal = WIENER_K[min(max(int(layers), 1), 3)]
     lin = decode(shadow).astype(np.float64)
     h, w = lin.shape[:2]
     pad = max(8, min(h, w) // 4)   # reflect padding against the FFT's wrap-around
@@ -89,6 +97,10 @@ class FaceDetector:
 
             self._fd = mp.solutions.face_detection.FaceDetection(model_selection=1,
                                                                  min_detection_confidence=min_confidence)
+            # warm up on a photo with a face: the graph initialises (and logs) on its first face
+            from .demo import demo_image
+
+            self._fd.process(np.ascontiguousarray(demo_image()))
 
     def detect(self, rgb: np.ndarray) -> list[Face]:
         """Faces in an HxWx3 uint8 RGB image."""

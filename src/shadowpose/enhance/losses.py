@@ -113,13 +113,16 @@ class ResNet50Res2a(nn.Module):
         return self.bn_branch(self.branch(h))
 
 
-def create_feature_net(spec: str = "efficientnet-lite0") -> nn.Module:
-    """φ by spec: ``efficientnet-lite0`` (default) or ``resnet50:PATH``."""
+def create_feature_net(spec: str = "efficientnet-lite0") -> nn.Module | None:
+    """φ by spec: ``efficientnet-lite0`` (default), ``resnet50:PATH`` or ``none`` (no feature
+    term: L_PL = MSE + 2·MAE, a pure fidelity objective, as for a reconstruction attacker)."""
+    if spec == "none":
+        return None
     if spec == "efficientnet-lite0":
         return EfficientNetLite0Features()
     if spec.startswith("resnet50:"):
         return ResNet50Res2a(spec.split(":", 1)[1])
-    raise ValueError(f"unknown perceptual network {spec!r} (efficientnet-lite0 or resnet50:PATH)")
+    raise ValueError(f"unknown perceptual network {spec!r} (efficientnet-lite0, resnet50:PATH or none)")
 
 
 @dataclass

@@ -44,7 +44,7 @@ The configuration (TOML; paths relative to the working directory)::
     structural = 1.0
     perceptual = 1.0
     edge = 1.0
-    feature_net = "efficientnet-lite0"   # or "resnet50:PATH" (torchvision state dict)
+    feature_net = "efficientnet-lite0"   # or "resnet50:PATH" (torchvision state dict), or "none"
     pose = 0.0                    # pose-consistency weight (losses.py; 0 = the paper's loss)
 """
 

@@ -17,7 +17,7 @@ import json
 import os
 import sys
 import zlib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -84,8 +84,15 @@ def simulate_folder(
     split: str = "all",
     ranges: FilmRanges = DEFAULT_RANGES,
     progress: bool = True,
+    extra_columns: Mapping[str, Mapping] | None = None,
+    film_key: Mapping[str, str] | None = None,
 ) -> SimulateResult:
     """Write a pair folder for ``paths`` (see :mod:`shadowpose.data` for the layout).
+
+    Args:
+        extra_columns: stem → further meta.csv columns of that image (e.g. distance, clutter).
+        film_key: stem → the name whose film is drawn (default: the stem itself), so that
+            variants of one photo can share one film.
 
     Raises:
         InputError: a bad image, stems that collide, a layer count out of 1..3, or an
@@ -114,7 +121,7 @@ def simulate_folder(
     for path in tqdm(paths, desc="simulate", unit="img", disable=not progress or None, file=sys.stderr):
         stem = path.stem
         targets = {n: d / f"{stem}.png" for n, d in dirs.items()}
-        film, g = image_film(seed, stem, ranges)
+        film, g = image_film(seed, (film_key or {}).get(stem, stem), ranges)
         todo = [n for n, t in targets.items() if not t.exists()]
         if todo:
             clear = load_image(path)
@@ -130,6 +137,7 @@ def simulate_folder(
         for n in layers:
             row = {"name": f"{stem}.png", "layers": n, "seed": seed}
             row.update({k: v for k, v in film.with_layers(n).to_row().items() if k != "n_layers"})
+            row.update((extra_columns or {}).get(stem, {}))
             rows.append(row)
 
     _write_meta(out / "meta.csv", rows)

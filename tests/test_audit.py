@@ -1,0 +1,70 @@
+"""`shadowpose privacy-audit`: face detectability and fidelity of film, enhanced and attacked images."""
+
+import json
+
+import numpy as np
+import pytest
+
+from shadowpose.audit import AuditConfig, privacy_audit
+from shadowpose.cli import main
+from shadowpose.errors import InputError
+from shadowpose.film.dataset import simulate_folder
+from shadowpose.io import write_image
+
+
+@pytest.fixture(scope="module")
+def pairs(tmp_path_factory, astronaut):
+    src = tmp_path_factory.mktemp("photos")
+    write_image(src / "astronaut.png", astronaut)
+    write_image(src / "wall.png", np.full((240, 320, 3), 150, np.uint8))   # no face
+    out = tmp_path_factory.mktemp("pairs")
+    simulate_folder([src / "astronaut.png", src / "wall.png"], out, layers=(1, 2), seed=0, progress=False)
+    return out
+
+
+def test_audit_counts_faces_and_fidelity_per_kind(pairs, tmp_path):
+    cfg = AuditConfig(enhancer="none", attacks=["wiener", "clahe"])
+    audit = privacy_audit(pairs, tmp_path / "audit", cfg, progress=False)
+    assert list(audit["by_layers"]) == ["1", "2"] and audit["kinds"] == ["shadow", "enhanced", "wiener", "clahe"]
+    for n, g in audit["by_layers"].items():
+        assert g["pairs"] == 2 and g["faces_clear"] == 1 and g["images_with_faces"] == 1
+        k = g["kinds"]
+        # enhancer "none" leaves the film image as it is: the same faces, the same PSNR
+        assert k["enhanced"] == k["shadow"]
+        assert all(v["face_rate"] in (0.0, 1.0) for v in k.values())
+        assert g["privacy_kept"] == pytest.approx(1 - max(v["face_rate"] for v in k.values()))
+        # the white-box attack gets closer to the clear image than the film image is
+        assert k["wiener"]["psnr"] > k["shadow"]["psnr"] + 0.5, (n, k)
+        assert g["best_attack_by_psnr"] in ("wiener", "clahe")
+    out = tmp_path / "audit"
+    assert {p.name for p in out.iterdir()} == {"audit.json", "audit.md", "per_image.csv", "face_detection.png", "cache"}
+    assert json.loads((out / "audit.json").read_text())["by_layers"] == audit["by_layers"]
+    md = (out / "audit.md").read_text()
+    assert "| 2 | 1 | 1 |" in md and "face rate wiener" in md and "PSNR clahe (dB)" in md
+    assert len((out / "per_image.csv").read_text().splitlines()) == 1 + 4
+
+
+def test_audit_resumes_from_its_cache_and_refuses_other_settings(pairs, tmp_path, monkeypatch):
+    out = tmp_path / "audit"
+    first = privacy_audit(pairs, out, AuditConfig(enhancer="none", attacks=["wiener"]), progress=False)
+
+    def no_detection(self, rgb):
+        raise AssertionError("detected again instead of reading the cache")
+
+    monkeypatch.setattr("shadowpose.privacy.FaceDetector.detect", no_detection)
+    again = privacy_audit(pairs, out, AuditConfig(enhancer="none", attacks=["wiener"]), progress=False)
+    assert again["by_layers"] == first["by_layers"]
+    with pytest.raises(InputError, match="other settings"):
+        privacy_audit(pairs, out, AuditConfig(enhancer="none", attacks=["clahe"]), progress=False)
+
+
+def test_audit_rejects_clashing_attack_names(pairs, tmp_path):
+    with pytest.raises(InputError, match="named twice"):
+        privacy_audit(pairs, tmp_path / "a", AuditConfig(enhancer="none", attacks=["wiener", "wiener"]), progress=False)
+
+
+def test_cli_privacy_audit_missing_folder(tmp_path, capsys):
+    assert main(["privacy-audit", str(tmp_path / "nope"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nope: no such folder" in err[0]
+    assert not (tmp_path / "o").exists()
