@@ -258,8 +258,11 @@ def test_no_image_is_written_during_a_run(film_video, tmp_path, openpose_model_p
 def test_ctrl_c_stops_cleanly_with_a_summary(tmp_path, astronaut):
     folder = tmp_path / "many"
     folder.mkdir()
-    for i in range(400):
-        cv2.imwrite(str(folder / f"f{i:04d}.png"), astronaut[::8, ::8, ::-1])
+    # full-size frames (tens of ms of pose each), so that a loaded machine cannot finish all
+    # 400 before the signal; hard links keep the set-up instant
+    cv2.imwrite(str(folder / "f0000.png"), astronaut[..., ::-1])
+    for i in range(1, 400):
+        os.link(folder / "f0000.png", folder / f"f{i:04d}.png")
     out = tmp_path / "k.jsonl"
     proc = subprocess.Popen([sys.executable, "-m", "shadowpose.cli", "run", "--source", str(folder),
                              "--enhancer", "none", "--jsonl", str(out)], stderr=subprocess.PIPE, text=True)
