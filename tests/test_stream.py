@@ -265,7 +265,10 @@ def test_ctrl_c_stops_cleanly_with_a_summary(tmp_path, astronaut):
         os.link(folder / "f0000.png", folder / f"f{i:04d}.png")
     out = tmp_path / "k.jsonl"
     proc = subprocess.Popen([sys.executable, "-m", "shadowpose.cli", "run", "--source", str(folder),
-                             "--enhancer", "none", "--jsonl", str(out)], stderr=subprocess.PIPE, text=True)
+                             "--enhancer", "none", "--jsonl", str(out)], stderr=subprocess.PIPE, text=True,
+                            # a shell's background job ignores SIGINT, and Python keeps an ignored SIGINT
+                            # ignored: give the child the default a terminal would
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
     while time.time() < deadline and (not out.exists() or out.stat().st_size == 0):
         time.sleep(0.1)

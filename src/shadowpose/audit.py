@@ -220,6 +220,8 @@ def face_chart(path: Path, audit: dict) -> Path:
     """Grouped bars: the face detection rate of each image kind by layers."""
     import matplotlib
 
+    from .report import layer_labels, save_figure
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -232,13 +234,9 @@ def face_chart(path: Path, audit: dict) -> Path:
         ax.bar(xs, vals, width, label=kind)
         for x, v in zip(xs, vals):
             ax.text(x, v + 0.01, f"{v:.2f}", ha="center", fontsize=6)
-    ax.set_xticks(range(len(layers)), [f"{n} layer{'s' if int(n) > 1 else ''}" for n in layers])
+    ax.set_xticks(range(len(layers)), layer_labels(layers))
     ax.set_ylim(0, 1.25)
     ax.set_ylabel("faces found again / clear")
     ax.legend(fontsize=7, ncol=len(kinds), loc="upper center", frameon=False)
     ax.set_title("face detectability (MediaPipe BlazeFace)", fontsize=9)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

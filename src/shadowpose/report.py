@@ -40,6 +40,24 @@ def paper_pose_numbers(enhancer_spec: str) -> dict | None:
     return paper.POSE.get(key) if key else None
 
 
+def layer_labels(layers) -> list[str]:
+    """Axis labels "1 layer", "2 layers", ... for layer counts."""
+    return [f"{n} layer{'s' if int(n) > 1 else ''}" for n in layers]
+
+
+def save_figure(fig, path: Path, title: str | None = None) -> Path:
+    """Lay out, write atomically as PNG and close a matplotlib figure."""
+    import matplotlib.pyplot as plt
+
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def bar_chart(path: Path, by_layers: dict, title: str, reference: dict | None = None) -> Path:
     """KR, DR and SmAP by layers as bars (the paper's figures), with the paper's bars if given."""
     import matplotlib
@@ -59,17 +77,12 @@ def bar_chart(path: Path, by_layers: dict, title: str, reference: dict | None = 
         if reference and key in ("dr", "smap"):
             ref = [reference.get(int(n), (None, None))[0 if key == "dr" else 1] for n in layers]
             ax.bar([i + width / 2 for i in x], [r or 0 for r in ref], width, label="paper", color="#cccccc")
-        ax.set_xticks(list(x), [f"{n} layer{'s' if int(n) > 1 else ''}" for n in layers])
+        ax.set_xticks(list(x), layer_labels(layers))
         ax.set_ylim(0, max(1.05, max(vals) + 0.1))
         ax.set_title(label, fontsize=9)
     if reference:
         axes[1].legend(fontsize=7)
-    fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, title)
 
 
 def write_evaluation_report(out: Path, metrics: dict, rows: list[dict]) -> Path:

@@ -36,6 +36,7 @@ import cv2
 import numpy as np
 
 from . import __version__, paper
+from .report import layer_labels, save_figure
 from .errors import InputError
 from .io import atomic_path, iter_image_paths, load_image, write_image, write_json
 
@@ -351,16 +352,11 @@ def conditions_chart(path: Path, groups: list[dict], title: str) -> Path:
             vals = [(by.get((n, d, c)) or {}).get(key) or 0.0 for n in layers]
             ax.bar(xs, vals, width, label=f"{d}, {c}", hatch="//" if c == "cluttered" else None,
                    color="#3b75af" if d == "2m" else "#e1812c", edgecolor="white")
-        ax.set_xticks(range(len(layers)), [f"{n} layer{'s' if n > 1 else ''}" for n in layers])
+        ax.set_xticks(range(len(layers)), layer_labels(layers))
         ax.set_ylim(0, 1.05)
         ax.set_title({"dr": "detection rate DR", "smap": "SmAP", "kr": "keypoint recall KR"}[key], fontsize=9)
     axes[0].legend(fontsize=7)
-    fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, title)
 
 
 def comparison_chart(path: Path, comparison: dict) -> Path:
@@ -383,15 +379,11 @@ def comparison_chart(path: Path, comparison: dict) -> Path:
             for x, n in zip(xs, layers):
                 if n in ref:
                     ax.plot([x - width / 2, x + width / 2], [ref[n][idx]] * 2, color="black", lw=2)
-        ax.set_xticks(range(len(layers)), [f"{n} layer{'s' if n > 1 else ''}" for n in layers])
+        ax.set_xticks(range(len(layers)), layer_labels(layers))
         ax.set_ylim(0, 1.05)
         ax.set_title(f"{'detection rate DR' if key == 'dr' else 'SmAP'} (black: the paper's)", fontsize=9)
     axes[0].legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def write_report(out: Path, results: dict) -> Path:
