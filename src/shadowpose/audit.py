@@ -71,15 +71,11 @@ def _faces_from_json(doc: list) -> list[Face]:
     return [Face(np.asarray(d["box"], np.float64), d["score"]) for d in doc]
 
 
-def _finite(v: float) -> float | None:
-    return float(v) if np.isfinite(v) else None
-
-
 def privacy_audit(pair_dir: str | os.PathLike, out_dir: str | os.PathLike, cfg: AuditConfig = AuditConfig(),
                   progress: bool = True) -> dict:
     """Audit a pair folder (see the module docstring); writes OUT_DIR and returns audit.json's content."""
     from .enhance import create_enhancer
-    from .evaluate import ResultCache, _file_sha
+    from .evaluate import ResultCache, _file_sha, _finite
     from .metrics.quality import psnr, ssim
 
     folder = PairFolder(pair_dir, layers=cfg.layers)
@@ -174,13 +170,9 @@ def _wiener_k_text(k: float | None) -> str:
     return "tuned per layer count: " + ", ".join(f"{v:g} at {n}" for n, v in WIENER_K.items())
 
 
-def _f(v, digits: int = 3) -> str:
-    return "—" if v is None else f"{v:.{digits}f}"
-
-
 def write_audit_report(out: Path, audit: dict, rows: list[dict]) -> Path:
     """audit.md, per_image.csv and face_detection.png in ``out``."""
-    from .report import write_csv
+    from .report import _f, write_csv
 
     write_csv(out / "per_image.csv", rows)
     cfg, kinds = audit["config"], audit["kinds"]

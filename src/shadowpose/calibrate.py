@@ -27,7 +27,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
 
@@ -35,8 +35,8 @@ import cv2
 import numpy as np
 
 from .errors import InputError
+from .paper import RECOMMENDED_SR as ADVISED_SR
 
-from .paper import RECOMMENDED_SR as ADVISED_SR  # noqa: E402  the paper's advice
 STATISTICS = ("sr", "contrast", "veil")
 
 
@@ -160,7 +160,7 @@ class Calibration:
     reference: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
-        return {k: v for k, v in self.__dict__.items()}
+        return asdict(self)
 
     def to_markdown(self) -> str:
         f = lambda v, d=3: "—" if v is None else f"{v:.{d}f}"  # noqa: E731

@@ -57,18 +57,23 @@ class EvalConfig:
                 "sseq": self.sseq, "brisque": self.brisque}
 
 
-def weights_fingerprint(spec: str) -> str | None:
-    """SHA-256 of the weights file an enhancer spec uses (None for weightless enhancers)."""
-    from .assets import sha256_of
+def weights_path(spec: str) -> Path | None:
+    """The weights file an enhancer spec uses: its own path, else the packaged weights of its
+    name (None for weightless enhancers or a missing file)."""
     from .enhance import parse_spec
     from .enhance.inference import packaged_weights
 
     name, weights = parse_spec(spec)
-    if weights is None and packaged_weights(name) is not None:
-        weights = str(packaged_weights(name))
-    if weights is None or not Path(weights).is_file():
-        return None
-    return sha256_of(Path(weights))
+    path = Path(weights) if weights is not None else packaged_weights(name)
+    return path if path is not None and path.is_file() else None
+
+
+def weights_fingerprint(spec: str) -> str | None:
+    """SHA-256 of the weights file an enhancer spec uses (None for weightless enhancers)."""
+    from .assets import sha256_of
+
+    path = weights_path(spec)
+    return sha256_of(path) if path is not None else None
 
 
 class ResultCache:

@@ -36,7 +36,7 @@ import cv2
 import numpy as np
 
 from . import __version__, paper
-from .report import layer_labels, save_figure
+from .report import _f, layer_labels, save_figure
 from .errors import InputError
 from .io import atomic_path, iter_image_paths, load_image, write_image, write_json
 
@@ -179,18 +179,16 @@ def build_pairs(cfg: ReproduceConfig, progress: bool = True) -> Path:
 
 def _weights_info(spec: str) -> dict:
     """Checksum and training budget of an enhancer spec's weights (from their metadata)."""
-    from .enhance import parse_spec
-    from .enhance.inference import packaged_weights
+    from .assets import sha256_of
     from .enhance.weights import read_metadata
-    from .evaluate import weights_fingerprint
+    from .evaluate import weights_path
 
-    name, weights = parse_spec(spec)
-    path = weights or (packaged_weights(name) and str(packaged_weights(name)))
+    path = weights_path(spec)
     info = {"spec": spec}
-    if path and Path(path).is_file():
+    if path is not None:
         info["weights"] = str(path)
-        info["sha256"] = weights_fingerprint(spec)
-        if str(path).endswith(".safetensors"):
+        info["sha256"] = sha256_of(path)
+        if path.suffix == ".safetensors":
             meta = read_metadata(path)
             info.update({k: meta[k] for k in ("arch", "steps", "train_minutes", "crop", "seed", "init")
                          if k in meta})
@@ -312,10 +310,6 @@ def sseq_by_distance(per_image_csv: Path) -> dict:
 
 
 # --- the report ------------------------------------------------------------------------------
-
-def _f(v, digits: int = 3) -> str:
-    return "—" if v is None else f"{v:.{digits}f}"
-
 
 def _budget(info: dict) -> str:
     bits = []
