@@ -2,8 +2,11 @@
 
 Usage (after benchmarks/evaluate_baselines.py or evaluate_networks.py made the test pairs and
 the default model's evaluation, and a privacy audit of the same pairs):
-    .venv/bin/shadowpose privacy-audit bench_out/eval/pairs_test --out bench_out/audit/default
+    .venv/bin/shadowpose privacy-audit bench_out/eval/pairs_test --attack wiener --attack attacker \
+        --out bench_out/audit/attacker
     .venv/bin/python benchmarks/calibrate_simulator.py --sseq-model ../shared/models/sseq/model.mat
+(``--keep-statistics`` takes the image statistics from the existing calibration file and
+updates only the expected accuracy and face rates, e.g. after a new audit.)
 
 For the clear photos and the 1/2/3-layer films of the pair folder: the mean SSEQ, RMS
 contrast and dark channel (shadowpose.calibrate.frame_statistics), the Shadow Ratio curve, the
@@ -30,21 +33,30 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--pairs", default="bench_out/eval/pairs_test")
     ap.add_argument("--eval", default="bench_out/eval/default-openpose/metrics.json")
-    ap.add_argument("--audit", default="bench_out/audit/default/audit.json")
-    ap.add_argument("--sseq-model", required=True)
+    ap.add_argument("--audit", default="bench_out/audit/attacker/audit.json")
+    ap.add_argument("--sseq-model")
+    ap.add_argument("--keep-statistics", action="store_true",
+                    help="reuse the SSEQ/contrast/veil curves of the existing --out file")
     ap.add_argument("--out", default="src/shadowpose/film/calibration.json")
     args = ap.parse_args()
     folder = PairFolder(args.pairs)
-    stats: dict[int, list[dict]] = {0: []}
-    for name in tqdm(folder.names, desc="clear"):
-        stats[0].append(frame_statistics(load_image(folder.clear[name]), args.sseq_model))
-    for pair in tqdm(list(folder), desc="film"):
-        stats.setdefault(pair.layers, []).append(frame_statistics(load_image(pair.shadow_path), args.sseq_model))
-    mean = {n: {k: float(np.mean([s[k] for s in v])) for k in ("sseq", "contrast", "veil")} for n, v in stats.items()}
-    sseq_clear = mean[0]["sseq"]
-    curves = {"sr": {str(n): (m["sseq"] - sseq_clear) / sseq_clear for n, m in mean.items()},
-              "contrast": {str(n): m["contrast"] for n, m in mean.items()},
-              "veil": {str(n): m["veil"] for n, m in mean.items()}}
+    if args.keep_statistics:
+        old = json.loads(Path(args.out).read_text())
+        sseq_clear, curves = old["sseq_clear"], old["curves"]
+    else:
+        if not args.sseq_model:
+            ap.error("--sseq-model is needed (or --keep-statistics)")
+        stats: dict[int, list[dict]] = {0: []}
+        for name in tqdm(folder.names, desc="clear"):
+            stats[0].append(frame_statistics(load_image(folder.clear[name]), args.sseq_model))
+        for pair in tqdm(list(folder), desc="film"):
+            stats.setdefault(pair.layers, []).append(frame_statistics(load_image(pair.shadow_path), args.sseq_model))
+        mean = {n: {k: float(np.mean([s[k] for s in v])) for k in ("sseq", "contrast", "veil")}
+                for n, v in stats.items()}
+        sseq_clear = mean[0]["sseq"]
+        curves = {"sr": {str(n): (m["sseq"] - sseq_clear) / sseq_clear for n, m in mean.items()},
+                  "contrast": {str(n): m["contrast"] for n, m in mean.items()},
+                  "veil": {str(n): m["veil"] for n, m in mean.items()}}
     ev = json.loads(Path(args.eval).read_text())
     audit = json.loads(Path(args.audit).read_text())
     expected = {"0": {"kr": 1.0, "dr": 1.0, "smap": 1.0}}

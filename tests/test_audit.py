@@ -35,12 +35,18 @@ def test_audit_counts_faces_and_fidelity_per_kind(pairs, tmp_path):
         assert g["privacy_kept"] == pytest.approx(1 - max(v["face_rate"] for v in k.values()))
         # the white-box attack gets closer to the clear image than the film image is
         assert k["wiener"]["psnr"] > k["shadow"]["psnr"] + 0.5, (n, k)
-        assert g["best_attack_by_psnr"] in ("wiener", "clahe")
+        best = g["best_attack_by_psnr"]
+        assert best in ("wiener", "clahe") and k[best]["psnr"] >= max(k["wiener"]["psnr"], k["clahe"]["psnr"])
+        # the margin is the best attack against the pipeline's output (here the film image itself)
+        m = g["privacy_margin"]
+        assert m["psnr_db"] == pytest.approx(k[best]["psnr"] - k["enhanced"]["psnr"]) and m["psnr_db"] > 0.5
+        assert m["face_rate"] == pytest.approx(k[best]["face_rate"] - k["enhanced"]["face_rate"])
     out = tmp_path / "audit"
     assert {p.name for p in out.iterdir()} == {"audit.json", "audit.md", "per_image.csv", "face_detection.png", "cache"}
     assert json.loads((out / "audit.json").read_text())["by_layers"] == audit["by_layers"]
     md = (out / "audit.md").read_text()
     assert "| 2 | 1 | 1 |" in md and "face rate wiener" in md and "PSNR clahe (dB)" in md
+    assert "Privacy margin" in md and f"| 2 | `{audit['by_layers']['2']['best_attack_by_psnr']}` | +" in md
     assert len((out / "per_image.csv").read_text().splitlines()) == 1 + 4
 
 
@@ -68,3 +74,20 @@ def test_cli_privacy_audit_missing_folder(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "nope: no such folder" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_the_shipped_attacker_is_a_default_attack_and_undoes_film(astronaut):
+    """`attacker` (trained for fidelity, not pose) gets much closer to the clear image than the
+    film image is, at every layer count — the reason an audit runs it by default."""
+    from shadowpose.audit import default_attacks
+    from shadowpose.enhance import create_enhancer
+    from shadowpose.film import simulate
+    from shadowpose.metrics.quality import psnr, ssim
+
+    assert default_attacks() == ["wiener", "attacker"]
+    attacker = create_enhancer("attacker")
+    for layers in (1, 2, 3):
+        film = simulate(astronaut, layers=layers, rng=11)
+        rec = attacker.enhance(film)
+        assert psnr(astronaut, rec) > psnr(astronaut, film) + 1.0, layers
+        assert ssim(astronaut, rec) > ssim(astronaut, film), layers

@@ -199,7 +199,7 @@ def test_network_enhancers_use_packaged_weights_or_say_what_is_missing(monkeypat
         create_enhancer(f"mbllen:{tmp_path / 'aodnet.safetensors'}")
 
 
-@pytest.mark.parametrize("name", ["default", "minires", "aodnet", "mbllen"])
+@pytest.mark.parametrize("name", ["default", "minires", "aodnet", "mbllen", "attacker"])
 def test_every_trained_network_ships_with_weights(name):
     """`--enhancer NAME` works for a new user without a weights path."""
     from shadowpose.enhance import create_enhancer
@@ -209,7 +209,8 @@ def test_every_trained_network_ships_with_weights(name):
     path = packaged_weights(name)
     assert path is not None, f"{name}: no weights in the package"
     meta = read_metadata(path)
-    assert meta["arch"] == ("fast" if name == "default" else name) and meta["steps"] > 0 and meta["film_version"]
+    assert meta["arch"] == ("fast" if name in ("default", "attacker") else name) and meta["steps"] > 0 \
+        and meta["film_version"]
     img = np.random.default_rng(0).integers(0, 255, (48, 64, 3)).astype(np.uint8)
     out = create_enhancer(name).enhance(img)
     assert out.shape == img.shape and out.dtype == np.uint8 and not np.array_equal(out, img)

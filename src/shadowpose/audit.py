@@ -7,14 +7,17 @@ the clear image:
 - ``enhanced``: the film image after the pose pipeline's enhancer (what the pipeline sees);
 - one row per attack: ``wiener`` (:func:`shadowpose.privacy.wiener_attack`, a white-box
   adversary that knows the simulator and the number of layers) or any enhancer spec
-  ``NAME[:WEIGHTS]`` — for instance a network trained for image fidelity rather than pose
-  (a learned reconstruction attacker, see docs/PRIVACY.md).
+  ``NAME[:WEIGHTS]`` — for instance ``attacker``, the shipped network trained for image
+  fidelity rather than pose (a learned reconstruction attacker, see docs/PRIVACY.md). The
+  default is both, :func:`default_attacks`.
 
 Measured per image kind and number of layers: the **face detection rate** (the share of the
 faces MediaPipe finds in the clear images that it finds again, IoU ≥ 0.3), and PSNR / SSIM
 against the clear image. The **privacy kept** at a layer count is 1 − the highest face
 detection rate over the film image, the enhanced image and every attack: the share of faces
-that no tested adversary made detectable again. A face detector finding a face is the first
+that no tested adversary made detectable again. The **privacy margin** is how far the best
+attack (by PSNR) gets beyond the enhanced image: positive when an adversary recovers more
+than the pose pipeline needs. A face detector finding a face is the first
 step of identifying someone, not identification itself, so this is an upper bound on the
 privacy the film keeps against these adversaries, not a guarantee.
 
@@ -42,12 +45,20 @@ from .privacy import WIENER_K, Face, FaceDetector, matched_faces, wiener_attack
 BUILTIN_ATTACKS = ("wiener",)
 
 
+def default_attacks() -> list[str]:
+    """The attacks an audit runs unless told otherwise: the white-box Wiener deconvolution and,
+    when its weights are installed, the shipped learned reconstruction attacker (``attacker``)."""
+    from .enhance.inference import packaged_weights
+
+    return ["wiener"] + (["attacker"] if packaged_weights("attacker") is not None else [])
+
+
 @dataclass
 class AuditConfig:
     """Settings of a privacy audit (recorded in audit.json and in the cache)."""
 
     enhancer: str = "default"
-    attacks: list[str] = field(default_factory=lambda: ["wiener"])
+    attacks: list[str] = field(default_factory=default_attacks)
     wiener_k: float | None = None   # None: the tuned WIENER_K per layer count
     min_face_confidence: float = 0.5
     min_iou: float = 0.3
@@ -71,9 +82,10 @@ def _faces_from_json(doc: list) -> list[Face]:
     return [Face(np.asarray(d["box"], np.float64), d["score"]) for d in doc]
 
 
-def privacy_audit(pair_dir: str | os.PathLike, out_dir: str | os.PathLike, cfg: AuditConfig = AuditConfig(),
+def privacy_audit(pair_dir: str | os.PathLike, out_dir: str | os.PathLike, cfg: AuditConfig | None = None,
                   progress: bool = True) -> dict:
     """Audit a pair folder (see the module docstring); writes OUT_DIR and returns audit.json's content."""
+    cfg = cfg or AuditConfig()
     from .enhance import create_enhancer
     from .evaluate import ResultCache, _file_sha, _finite
     from .metrics.quality import psnr, ssim
@@ -159,9 +171,20 @@ def summarize(rows: list[dict], kinds: list[str]) -> dict:
     if attacks:
         best = max(attacks, key=lambda k: out["kinds"][k]["psnr"] or -1.0)
         out["best_attack_by_psnr"] = best
-        e, a = out["kinds"]["enhanced"]["psnr"], out["kinds"][best]["psnr"]
-        out["attack_psnr_over_enhanced_db"] = a - e if a is not None and e is not None else None
+        out["privacy_margin"] = privacy_margin(out["kinds"]["enhanced"], out["kinds"][best])
     return out
+
+
+def privacy_margin(enhanced: dict, attack: dict) -> dict:
+    """How far an attacker's reconstruction gets beyond what the pose pipeline outputs: the
+    attack's PSNR (dB), SSIM and face detection rate minus the enhanced image's. Positive: the
+    attacker recovers more than the pipeline needs, so the film, not the enhancer, bounds
+    privacy; negative: the pipeline's own output is the weakest point."""
+    def diff(key):
+        a, e = attack.get(key), enhanced.get(key)
+        return a - e if a is not None and e is not None else None
+
+    return {"psnr_db": diff("psnr"), "ssim": diff("ssim"), "face_rate": diff("face_rate")}
 
 
 def _wiener_k_text(k: float | None) -> str:
@@ -193,6 +216,9 @@ def write_audit_report(out: Path, audit: dict, rows: list[dict]) -> Path:
     for n, g in audit["by_layers"].items():
         lines.append(f"| {n} | {g['images_with_faces']} | {g['faces_clear']} | "
                      + " | ".join(_f(g["kinds"][k]["face_rate"]) for k in kinds) + f" | {_f(g['privacy_kept'])} |")
+    if not any(g["faces_clear"] for g in audit["by_layers"].values()):
+        lines += ["", "> The face detector found no face in the clear images (people too small, or not facing "
+                  "the camera), so the face rates say nothing about these pairs; the fidelity below still does."]
     lines += ["", "Fidelity to the clear image (mean over images):", "",
               "| layers | " + " | ".join(f"PSNR {k} (dB)" for k in kinds) + " | "
               + " | ".join(f"SSIM {k}" for k in kinds) + " |",
@@ -200,6 +226,15 @@ def write_audit_report(out: Path, audit: dict, rows: list[dict]) -> Path:
     for n, g in audit["by_layers"].items():
         lines.append(f"| {n} | " + " | ".join(_f(g["kinds"][k]["psnr"], 2) for k in kinds) + " | "
                      + " | ".join(_f(g["kinds"][k]["ssim"]) for k in kinds) + " |")
+    if any("privacy_margin" in g for g in audit["by_layers"].values()):
+        lines += ["", "Privacy margin: the attack with the highest PSNR minus the enhanced image (what the pose "
+                  "pipeline outputs). Positive = the attacker recovers more than the pipeline needs.", "",
+                  "| layers | attack | PSNR margin (dB) | SSIM margin | face rate margin |", "|---|---|---|---|---|"]
+        for n, g in audit["by_layers"].items():
+            m = g.get("privacy_margin")
+            if m:
+                lines.append(f"| {n} | `{g['best_attack_by_psnr']}` | {_f(m['psnr_db'], 2, signed=True)} | "
+                             f"{_f(m['ssim'], 3, signed=True)} | {_f(m['face_rate'], 3, signed=True)} |")
     lines += ["", "![face detection rate by layers](face_detection.png)", ""]
     face_chart(out / "face_detection.png", audit)
     path = out / "audit.md"

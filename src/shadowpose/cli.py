@@ -171,7 +171,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 def cmd_privacy_audit(args: argparse.Namespace) -> int:
     from .audit import AuditConfig, privacy_audit
 
-    cfg = AuditConfig(enhancer=args.enhancer, attacks=args.attack or ["wiener"], wiener_k=args.wiener_k,
+    from .audit import default_attacks
+
+    cfg = AuditConfig(enhancer=args.enhancer, attacks=args.attack or default_attacks(), wiener_k=args.wiener_k,
                       min_face_confidence=args.min_face_confidence, layers=args.layers)
     audit = privacy_audit(args.pair_dir, args.out, cfg, progress=not args.quiet)
     fmt = lambda v: "—" if v is None else f"{v:.3f}"  # noqa: E731
@@ -209,12 +211,13 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .audit import default_attacks
     from .reproduce import ReproduceConfig, main_summary, reproduce
 
     cfg = ReproduceConfig(data=args.data, out=args.out, quick=args.quick, limit=args.limit, split=args.split,
                           seed=args.seed, runs=args.runs, retrain=args.retrain, configs=args.configs,
                           reference_weights=args.reference_weights, sseq_model=args.sseq_model,
-                          audit_attacks=args.attack or ["wiener"])
+                          audit_attacks=args.attack or default_attacks())
     results = reproduce(cfg, progress=not args.quiet)
     print(main_summary(results))
     print(f"report: {Path(args.out) / 'report.md'} ({results['minutes']} min)")
@@ -407,8 +410,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("pair_dir", metavar="PAIR_DIR", help="a pair folder written by `shadowpose simulate`")
     p.add_argument("--enhancer", default="default", metavar="SPEC", help="the pose pipeline's enhancer (default: default)")
     p.add_argument("--attack", action="append", metavar="SPEC",
-                   help="wiener (white-box Wiener deconvolution, the default) or an enhancer NAME:WEIGHTS "
-                        "trained for fidelity; repeat for several")
+                   help="wiener (white-box Wiener deconvolution) or an enhancer spec, e.g. attacker (the shipped "
+                        "learned reconstruction attacker) or NAME:WEIGHTS; repeat for several (default: wiener "
+                        "and attacker)")
     p.add_argument("--wiener-k", type=float, help="the Wiener regulariser K (default: tuned per layer count)")
     p.add_argument("--min-face-confidence", type=float, default=0.5, help="face detector threshold (default 0.5)")
     p.add_argument("--layers", type=int, nargs="+", help="only these shadow_L<n> folders")
@@ -451,7 +455,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--retrain", action="store_true", help="train the ablation runs into OUT_DIR/training instead (hours)")
     p.add_argument("--configs", default="configs/experiments", metavar="DIR", help="experiment configs for --retrain")
     p.add_argument("--reference-weights", metavar="H5", help="the authors' released MiniRes weights (200_.h5)")
-    p.add_argument("--attack", action="append", metavar="SPEC", help="privacy attacks (default: wiener); repeatable")
+    p.add_argument("--attack", action="append", metavar="SPEC", help="privacy attacks (default: wiener and attacker); repeatable")
     p.add_argument("--sseq-model", metavar="PATH", help="SSEQ model.mat (default: $SHADOWPOSE_SSEQ_MODEL)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_reproduce)

@@ -11,11 +11,11 @@ from .io import atomic_path
 from .enhance import parse_spec
 
 
-def _f(v, digits: int = 3) -> str:
+def _f(v, digits: int = 3, signed: bool = False) -> str:
     if v is None:
         return "—"
     if isinstance(v, float):
-        return f"{v:.{digits}f}"
+        return f"{v:+.{digits}f}" if signed else f"{v:.{digits}f}"
     return str(v)
 
 

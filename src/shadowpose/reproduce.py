@@ -28,6 +28,7 @@ evaluations and the audit cache per-image results; the pair folder skips what ex
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -36,6 +37,7 @@ import cv2
 import numpy as np
 
 from . import __version__, paper
+from .audit import default_attacks
 from .report import _f, layer_labels, save_figure
 from .errors import InputError
 from .io import atomic_path, iter_image_paths, load_image, write_image, write_json
@@ -75,7 +77,7 @@ class ReproduceConfig:
     reference_weights: str | None = None
     sseq_model: str | None = None
     comparison: list[str] = field(default_factory=lambda: list(COMPARISON))
-    audit_attacks: list[str] = field(default_factory=lambda: ["wiener"])
+    audit_attacks: list[str] = field(default_factory=default_attacks)
 
 
 # --- the pairs -------------------------------------------------------------------------------
@@ -131,11 +133,17 @@ def build_pairs(cfg: ReproduceConfig, progress: bool = True) -> Path:
     if not (data / "images").is_dir() or not gt_path.is_file():
         raise InputError(f"{data}: not a COCO-style folder (needs images/ and person_keypoints.json)")
     gt = CocoGroundTruth(gt_path)
-    photos = [p for p in iter_image_paths([data / "images"]) if in_split(gt.image_id(p), cfg.split)]
+    every = list(iter_image_paths([data / "images"]))
+    photos = [p for p in every if in_split(gt.image_id(p), cfg.split)]
     limit = cfg.limit or (QUICK_PHOTOS if cfg.quick else None)
     photos = photos[:limit] if limit else photos
     if not photos:
-        raise InputError(f"{data / 'images'}: no photo of the {cfg.split} split")
+        raise InputError(f"{data / 'images'}: no photo of the {cfg.split} split (COCO ids divisible by 5 are "
+                         f"the test split; --split all uses every photo)")
+    if progress:
+        # a folder of one's own photos silently shrinking to its test split would surprise
+        print(f"reproduce: {len(photos)} of the {len(every)} photos in {data / 'images'} "
+              f"({cfg.split} split{f', first {limit}' if limit else ''})", file=sys.stderr)
     src = out / "source"
     src.mkdir(parents=True, exist_ok=True)
     images, annotations, density, sources, film_key = [], [], {}, [], {}
@@ -390,7 +398,9 @@ def write_report(out: Path, results: dict) -> Path:
     ecfg = any_eval["config"] if any_eval else {}
     setting = (f"openpose backend at {ecfg.get('net_resolution', '432x368')}, keypoint threshold "
                f"{_f(ecfg.get('threshold_relative'), 4)} × the longer side (the paper's 10 px at 256), "
-               f"film simulator seed {cfg['seed']}, photos of the {cfg['split']} split of `{cfg['data']}`")
+               f"film simulator seed {cfg['seed']}, "
+               + (f"all photos of `{cfg['data']}`" if cfg["split"] == "all"
+                  else f"photos of the {cfg['split']} split of `{cfg['data']}`"))
     lines = ["# shadowpose reproduction of Xia et al., \"Privacy-Preserving Pose Estimation for HRI\"", ""]
     if results["smoke_run"]:
         lines += ["> **SMOKE RUN (`--quick`)**: a few photos only. The numbers check that every step works; "
@@ -417,6 +427,10 @@ def write_report(out: Path, results: dict) -> Path:
                          f"{_f(paper.SHADOW_RATIO.get(k))} |")
     lines += ["", "At 2 m only: the flat padding of the 4 m canvas changes SSEQ by itself (its values are in "
               "results.json).", ""]
+    if any(g.get("sr") is not None and g["sr"] <= 0 for d in results.get("sseq", {}).values() for g in d.values()):
+        lines += ["> SR ≤ 0: SSEQ rates the clear images no better than their film versions. This happens "
+                  "with heavily compressed photos or video frames, whose block artefacts the film's blur "
+                  "hides; SR then says nothing about the film (docs/PRIVACY.md).", ""]
 
     lines += ["## Pose accuracy by distance and background", "",
               "Keypoints of the same estimator on the clear image (N_c) and on the enhanced twin (N_e), of "
@@ -467,20 +481,30 @@ def write_report(out: Path, results: dict) -> Path:
         lines += ["## Privacy audit", "",
                   f"Faces found by MediaPipe face detection in the clear images and found again (IoU ≥ "
                   f"{priv['config']['min_iou']}) in the film image, the default enhancer's output and each attack's "
-                  f"reconstruction; privacy kept = 1 − the highest rate. Details: `privacy/audit.md`.", "",
+                  f"reconstruction (attacks: {', '.join(f'`{a}`' for a in priv['config']['attacks'])}); privacy "
+                  f"kept = 1 − the highest rate; margin = the best attack's PSNR minus the enhanced image's "
+                  f"(positive: the attacker recovers more than the pose pipeline needs). Details: "
+                  f"`privacy/audit.md`.", "",
                   "| layers | faces | " + " | ".join(f"face rate {k}" for k in kinds) + " | privacy kept | "
-                  + " | ".join(f"PSNR {k}" for k in kinds) + " |",
-                  "|---|---|" + "---|" * (2 * len(kinds) + 1)]
+                  + " | ".join(f"PSNR {k}" for k in kinds) + " | margin (dB) |",
+                  "|---|---|" + "---|" * (2 * len(kinds) + 2)]
         for n, g in priv["by_layers"].items():
+            margin = (g.get("privacy_margin") or {}).get("psnr_db")
             lines.append(f"| {n} | {g['faces_clear']} | " + " | ".join(_f(g['kinds'][k]['face_rate']) for k in kinds)
                          + f" | {_f(g['privacy_kept'])} | "
-                         + " | ".join(_f(g['kinds'][k]['psnr'], 2) for k in kinds) + " |")
+                         + " | ".join(_f(g['kinds'][k]['psnr'], 2) for k in kinds)
+                         + f" | {_f(margin, 2, signed=True)} |")
+        if not any(g["faces_clear"] for g in priv["by_layers"].values()):
+            lines += ["", "> The face detector found no face in the clear images (people too small, or not "
+                      "facing the camera), so the face rates say nothing here; PSNR still does."]
         face_chart(out / "face_detection.png", {"kinds": kinds, "by_layers": priv["by_layers"]})
         lines += ["", "![face detectability](face_detection.png)", ""]
     if results.get("calibration"):
         lines += ["## Calibration check", "",
                   "`shadowpose calibrate` on each layer count's 2 m film images (no clear twin used): the "
-                  "equivalent number of layers it estimates.", "",
+                  "equivalent number of layers it estimates. The simulator's calibration was made from the COCO "
+                  "test split's photos at film seed 0, so on those this check is circular; on other scenes it "
+                  "shows how far the estimate can be off (docs/PRIVACY.md).", "",
                   "| true layers | estimated | from SR | from contrast | from veil | SR measured |",
                   "|---|---|---|---|---|---|"]
         for n, c in results["calibration"].items():

@@ -85,22 +85,26 @@ def _classical(cls):
 from .classical import Clahe, DarkChannelPrior  # noqa: E402
 
 
-def _network(arch: str):
+def _network(arch: str, shipped: str | None = None):
+    """A network enhancer of architecture ``arch``; without a path it loads the weights
+    shipped as ``models/<shipped or arch>.safetensors``."""
+    shipped = shipped or arch
+
     def factory(weights):
         from ..errors import ModelError
         from .inference import NetworkEnhancer, OnnxEnhancer, packaged_weights
         from .weights import load_model
 
         if weights is None:
-            shipped = packaged_weights(arch)
-            if shipped is None:
-                raise ModelError(f"enhancer {arch!r} has no weights installed with the package: "
-                                 f"--enhancer {arch}:PATH (train them with `shadowpose train`)")
-            weights = str(shipped)
+            path = packaged_weights(shipped)
+            if path is None:
+                raise ModelError(f"enhancer {shipped!r} has no weights installed with the package: "
+                                 f"--enhancer {shipped}:PATH (train them with `shadowpose train`)")
+            weights = str(path)
         if str(weights).endswith(".onnx"):
-            return OnnxEnhancer(weights, name=arch)
+            return OnnxEnhancer(weights, name=shipped)
         model, meta = load_model(weights, expected_arch=arch)
-        return NetworkEnhancer(model, arch, meta=meta)
+        return NetworkEnhancer(model, shipped, meta=meta)
 
     return factory
 
@@ -122,6 +126,9 @@ register_enhancer("default", _network("default"), "the shipped default model (= 
 register_enhancer("minires", _network("minires"), "the paper's MiniRes, as described (trained weights)", True)
 register_enhancer("aodnet", _network("aodnet"), "AOD-Net, Li et al. 2017 (a baseline of the paper; trained weights)", True)
 register_enhancer("mbllen", _network("mbllen"), "MBLLEN, Lv et al. 2018 (a baseline of the paper; trained weights)", True)
+register_enhancer("attacker", _network("fast", shipped="attacker"),
+                  "a reconstruction attacker for privacy audits: the default network trained for image fidelity "
+                  "(PSNR/SSIM), not pose", True)
 register_enhancer("minires-ref", _reference, "the authors' released MiniRes with their Keras weights (.h5)", True)
 
 __all__ = ["Clahe", "DarkChannelPrior", "Enhancer", "Identity", "REGISTRY", "create_enhancer", "parse_spec",
