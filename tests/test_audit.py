@@ -91,3 +91,17 @@ def test_the_shipped_attacker_is_a_default_attack_and_undoes_film(astronaut):
         rec = attacker.enhance(film)
         assert psnr(astronaut, rec) > psnr(astronaut, film) + 1.0, layers
         assert ssim(astronaut, rec) > ssim(astronaut, film), layers
+
+
+def test_audit_says_when_the_clear_images_hold_no_face(tmp_path):
+    from shadowpose.audit import NO_FACES_NOTE
+
+    src = tmp_path / "photos"
+    src.mkdir()
+    write_image(src / "wall.png", np.full((240, 320, 3), 150, np.uint8))
+    simulate_folder([src / "wall.png"], tmp_path / "pairs", layers=(1,), seed=0, progress=False)
+    audit = privacy_audit(tmp_path / "pairs", tmp_path / "audit", AuditConfig(enhancer="none", attacks=["wiener"]),
+                          progress=False)
+    g = audit["by_layers"]["1"]
+    assert g["faces_clear"] == 0 and g["privacy_kept"] is None and g["kinds"]["wiener"]["psnr"] is not None
+    assert NO_FACES_NOTE in (tmp_path / "audit" / "audit.md").read_text()

@@ -53,6 +53,15 @@ def default_attacks() -> list[str]:
     return ["wiener"] + (["attacker"] if packaged_weights("attacker") is not None else [])
 
 
+NO_FACES_NOTE = ("The face detector found no face in the clear images (people too small, or not facing the "
+                 "camera), so the face rates say nothing about these pairs; PSNR and SSIM still do.")
+
+
+def found_clear_faces(by_layers: dict) -> bool:
+    """Whether an audit's clear images held any face (else its face rates are undefined)."""
+    return any(g["faces_clear"] for g in by_layers.values())
+
+
 @dataclass
 class AuditConfig:
     """Settings of a privacy audit (recorded in audit.json and in the cache)."""
@@ -216,9 +225,8 @@ def write_audit_report(out: Path, audit: dict, rows: list[dict]) -> Path:
     for n, g in audit["by_layers"].items():
         lines.append(f"| {n} | {g['images_with_faces']} | {g['faces_clear']} | "
                      + " | ".join(_f(g["kinds"][k]["face_rate"]) for k in kinds) + f" | {_f(g['privacy_kept'])} |")
-    if not any(g["faces_clear"] for g in audit["by_layers"].values()):
-        lines += ["", "> The face detector found no face in the clear images (people too small, or not facing "
-                  "the camera), so the face rates say nothing about these pairs; the fidelity below still does."]
+    if not found_clear_faces(audit["by_layers"]):
+        lines += ["", f"> {NO_FACES_NOTE}"]
     lines += ["", "Fidelity to the clear image (mean over images):", "",
               "| layers | " + " | ".join(f"PSNR {k} (dB)" for k in kinds) + " | "
               + " | ".join(f"SSIM {k}" for k in kinds) + " |",

@@ -169,7 +169,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_privacy_audit(args: argparse.Namespace) -> int:
-    from .audit import AuditConfig, default_attacks, privacy_audit
+    from .audit import AuditConfig, default_attacks, found_clear_faces, privacy_audit
 
     cfg = AuditConfig(enhancer=args.enhancer, attacks=args.attack or default_attacks(), wiener_k=args.wiener_k,
                       min_face_confidence=args.min_face_confidence, layers=args.layers)
@@ -178,7 +178,7 @@ def cmd_privacy_audit(args: argparse.Namespace) -> int:
     for n, g in audit["by_layers"].items():
         rates = "  ".join(f"{k} {fmt(v['face_rate'])}" for k, v in g["kinds"].items())
         print(f"{n} layer(s): {g['faces_clear']} clear faces; found again: {rates}; privacy kept {fmt(g['privacy_kept'])}")
-    if not any(g["faces_clear"] for g in audit["by_layers"].values()):
+    if not found_clear_faces(audit["by_layers"]):
         print("note: no face was found in the clear images, so the face rates are undefined here "
               "(the PSNR/SSIM in the report still hold)", file=sys.stderr)
     print(f"report: {Path(args.out) / 'audit.md'}")

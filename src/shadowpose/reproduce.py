@@ -37,7 +37,7 @@ import cv2
 import numpy as np
 
 from . import __version__, paper
-from .audit import default_attacks
+from .audit import NO_FACES_NOTE, default_attacks, face_chart, found_clear_faces
 from .report import _f, layer_labels, save_figure
 from .errors import InputError
 from .io import atomic_path, iter_image_paths, load_image, write_image, write_json
@@ -390,7 +390,6 @@ def comparison_chart(path: Path, comparison: dict) -> Path:
 
 def write_report(out: Path, results: dict) -> Path:
     """OUT/report.md and its figures from results.json's content."""
-    from .audit import face_chart
 
     cfg = results["config"]
     comp, abl, priv = results["comparison"], results["ablation"], results.get("privacy")
@@ -494,9 +493,8 @@ def write_report(out: Path, results: dict) -> Path:
                          + f" | {_f(g['privacy_kept'])} | "
                          + " | ".join(_f(g['kinds'][k]['psnr'], 2) for k in kinds)
                          + f" | {_f(margin, 2, signed=True)} |")
-        if not any(g["faces_clear"] for g in priv["by_layers"].values()):
-            lines += ["", "> The face detector found no face in the clear images (people too small, or not "
-                      "facing the camera), so the face rates say nothing here; PSNR still does."]
+        if not found_clear_faces(priv["by_layers"]):
+            lines += ["", f"> {NO_FACES_NOTE}"]
         face_chart(out / "face_detection.png", {"kinds": kinds, "by_layers": priv["by_layers"]})
         lines += ["", "![face detectability](face_detection.png)", ""]
     if results.get("calibration"):
