@@ -267,9 +267,19 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from .enhance.train import train
+    from .pose.torch_openpose import ARCH as POSE_ARCH
+    from .runs import read_toml
 
-    final = train(args.config, args.out, resume=args.resume, progress=not args.quiet, arch=args.enhancer)
+    doc = read_toml(args.config)
+    if doc.get("model", {}).get("arch") == POSE_ARCH:   # a film-adapted pose network
+        from .pose.train import PoseTrainConfig, train_pose
+
+        cfg = PoseTrainConfig.from_dict(doc, args.config)
+        final = train_pose(cfg, args.out, resume=args.resume, progress=not args.quiet, config_path=args.config)
+    else:
+        from .enhance.train import train
+
+        final = train(args.config, args.out, resume=args.resume, progress=not args.quiet, arch=args.enhancer)
     print(f"weights: {final}")
     return 0
 

@@ -50,7 +50,6 @@ The configuration (TOML; paths relative to the working directory)::
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import shutil
@@ -67,7 +66,8 @@ from tqdm import tqdm
 from .. import __version__
 from ..errors import InputError
 from ..film import FILM_VERSION
-from ..io import atomic_path, write_json
+from ..io import write_json
+from ..runs import Checkpoints, CsvLog, init_distributed, raise_interrupt
 from .losses import LossWeights, PaperLoss
 from .nets import create_model
 from .trainset import EpochBatchSampler, FilmPairs, FixedPairs, training_images
@@ -121,46 +121,6 @@ class TrainConfig:
         return cls(**flat)
 
 
-def _dist() -> tuple[int, int]:
-    """(rank, world size); initialises torch.distributed (gloo) under torchrun."""
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    if world > 1 and not torch.distributed.is_initialized():
-        torch.distributed.init_process_group("gloo")
-    rank = torch.distributed.get_rank() if world > 1 else 0
-    return rank, world
-
-
-class Checkpoints:
-    """step_<n>.safetensors / step_<n>.optim.pt / latest.json in RUN_DIR/ckpt."""
-
-    def __init__(self, run_dir: Path) -> None:
-        self.dir = run_dir / "ckpt"
-
-    def latest(self) -> dict | None:
-        p = self.dir / "latest.json"
-        return json.loads(p.read_text()) if p.is_file() else None
-
-    def save(self, model, optimizer, cfg: TrainConfig, state: dict) -> None:
-        self.dir.mkdir(parents=True, exist_ok=True)
-        step = state["step"]
-        save_weights(self.dir / f"step_{step}.safetensors", model, cfg.arch, cfg.kwargs)
-        with atomic_path(self.dir / f"step_{step}.optim.pt") as tmp:
-            torch.save(optimizer.state_dict(), tmp)
-        old = self.latest()
-        write_json(self.dir / "latest.json", state)  # the switch to the new checkpoint
-        if old and old["step"] != step:
-            for suffix in (".safetensors", ".optim.pt"):
-                (self.dir / f"step_{old['step']}{suffix}").unlink(missing_ok=True)
-
-    def load(self, model, optimizer) -> dict:
-        from safetensors.torch import load_file
-
-        state = self.latest()
-        model.load_state_dict(load_file(str(self.dir / f"step_{state['step']}.safetensors")))
-        optimizer.load_state_dict(torch.load(self.dir / f"step_{state['step']}.optim.pt", weights_only=True))
-        return state
-
-
 #: Settings a resumed run may change (they do not change what is learnt at each step).
 RESUMABLE_CHANGES = {"max_steps", "max_minutes", "checkpoint_every", "log_every", "num_workers", "threads", "device"}
 
@@ -176,8 +136,8 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
     if arch:
         cfg = replace(cfg, arch=arch)
     run = Path(run_dir)
-    ckpts = Checkpoints(run)
-    rank, world = _dist()
+    ckpts = Checkpoints(run, lambda path, model: save_weights(path, model, cfg.arch, cfg.kwargs))
+    rank, world = init_distributed()
     if ckpts.latest() is not None and not resume:
         raise InputError(f"{run}: already holds a run; pass --resume to continue it or choose another --out")
     if resume and ckpts.latest() is None:
@@ -231,9 +191,9 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
     loader = torch.utils.data.DataLoader(data, batch_sampler=sampler, num_workers=cfg.num_workers,
                                          persistent_workers=cfg.num_workers > 0)
 
-    log_path = run / "metrics.csv"
+    log = CsvLog(run / "metrics.csv", CSV_FIELDS)
     if rank == 0:
-        _truncate_log(log_path, state["step"])
+        log.truncate(state["step"])
     bar = tqdm(total=cfg.max_steps, initial=state["step"], desc=f"train {cfg.arch}", unit="step",
                disable=not progress or rank != 0 or None, file=sys.stderr)
     t_start, seen = time.perf_counter(), 0
@@ -241,7 +201,7 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
     bpe = sampler.batches_per_epoch()
     model.train()
     interrupted = updating = False
-    previous_sigterm = signal.signal(signal.SIGTERM, _raise_interrupt) if rank == 0 else None
+    previous_sigterm = signal.signal(signal.SIGTERM, raise_interrupt) if rank == 0 else None
     try:
         for shadow, clear in loader:
             if state["step"] >= cfg.max_steps:
@@ -263,7 +223,7 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
             updating = False
             bar.update(1)
             if rank == 0 and state["step"] % cfg.log_every == 0:
-                _log(log_path, {"step": state["step"], "epoch": state["epoch"], "loss": float(loss.detach()), **parts,
+                log.append({"step": state["step"], "epoch": state["epoch"], "loss": float(loss.detach()), **parts,
                                 "images_per_s": seen * world / max(1e-9, time.perf_counter() - t_start),
                                 "elapsed_s": state["elapsed_s"]})
                 bar.set_postfix(loss=f"{float(loss.detach()):.4f}")
@@ -276,14 +236,14 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
                 if world > 1:
                     torch.distributed.barrier()
                 if rank == 0:
-                    ckpts.save(model, optimizer, cfg, dict(state))
+                    ckpts.save(model, optimizer, dict(state))
             if out_of_time:
                 break
     except KeyboardInterrupt:
         # Ctrl-C or SIGTERM: keep what was learnt since the last checkpoint, then stop.
         interrupted = True
         if rank == 0 and world == 1 and not updating:
-            ckpts.save(model, optimizer, cfg, dict(state))
+            ckpts.save(model, optimizer, dict(state))
     finally:
         if previous_sigterm is not None:
             signal.signal(signal.SIGTERM, previous_sigterm)
@@ -294,36 +254,10 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
     final = run / "model.safetensors"
     if rank == 0:
         if ckpts.latest() is None or ckpts.latest()["step"] != state["step"]:
-            ckpts.save(model, optimizer, cfg, dict(state))
+            ckpts.save(model, optimizer, dict(state))
         save_weights(final, model, cfg.arch, cfg.kwargs, film_version=FILM_VERSION, steps=state["step"],
                      train_minutes=round(state["elapsed_s"] / 60, 2), batch_size=cfg.batch_size * world,
                      crop=cfg.crop, shadowpose_version=__version__, seed=cfg.seed)
     if world > 1:
         torch.distributed.barrier()
     return final
-
-
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
-def _truncate_log(path: Path, step: int) -> None:
-    """Drop log rows past ``step`` (written after the checkpoint a resumed run starts from)."""
-    if not path.exists():
-        return
-    with open(path, newline="") as f:
-        rows = [r for r in csv.DictReader(f) if int(r["step"]) <= step]
-    with atomic_path(path) as tmp:
-        with open(tmp, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=CSV_FIELDS, extrasaction="ignore")
-            w.writeheader()
-            w.writerows(rows)
-
-
-def _log(path: Path, row: dict) -> None:
-    new = not path.exists()
-    with open(path, "a", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=CSV_FIELDS, extrasaction="ignore")
-        if new:
-            w.writeheader()
-        w.writerow({k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()})

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .params import (
-    DEFAULT_RANGES, FILM_VERSION, MAX_LAYERS, FilmParams, FilmRanges, LayerParams, NoiseFields, sample_fields,
-    sample_params,
+    DEFAULT_RANGES, FILM_VERSION, MAX_LAYERS, SEVERITY_VERSION, FilmParams, FilmRanges, LayerParams, NoiseFields,
+    sample_fields, sample_params, severity_ranges,
 )
 from .forward import render
 
@@ -68,5 +68,6 @@ def simulate(image: np.ndarray, layers: int, rng: np.random.Generator | int | No
 
 __all__ = [
     "DEFAULT_RANGES", "FILM_VERSION", "MAX_LAYERS", "FilmParams", "FilmRanges", "LayerParams", "NoiseFields",
-    "Simulation", "as_rng", "render", "sample_fields", "sample_params", "simulate", "simulate_film",
+    "SEVERITY_VERSION", "Simulation", "as_rng", "render", "sample_fields", "sample_params", "severity_ranges",
+    "simulate", "simulate_film",
 ]

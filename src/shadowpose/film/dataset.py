@@ -161,7 +161,9 @@ def _check_manifest(out: Path, seed: int, ranges: FilmRanges, layers: list[int])
             have = json.loads(path.read_text())
         except json.JSONDecodeError:
             raise InputError(f"{path}: is not valid JSON; delete the folder or choose another --out") from None
-        have_ranges = {k: tuple(v) if isinstance(v, list) else v for k, v in have.get("ranges", {}).items()}
+        # folders made before the severity scale existed were made at severity 1
+        have_ranges = {"severity": 1.0,
+                       **{k: tuple(v) if isinstance(v, list) else v for k, v in have.get("ranges", {}).items()}}
         if have.get("film_version") != want["film_version"] or have.get("seed") != want["seed"] \
                 or have_ranges != want["ranges"]:
             raise InputError(f"{out}: was made with film {have.get('film_version')}, seed {have.get('seed')} "

@@ -80,9 +80,54 @@ class FilmRanges:
     gamma: tuple[float, float] = (0.9, 1.1)
     jpeg_quality: tuple[float, float] = (70, 95)
     jpeg_probability: float = 0.85
+    #: the severity scale these ranges were made with (:func:`severity_ranges`; 1 = default)
+    severity: float = 1.0
 
 
 DEFAULT_RANGES = FilmRanges()
+
+#: Version of the severity scale's formulas (:func:`severity_ranges`); recorded with them.
+SEVERITY_VERSION = "1"
+#: Haze per layer never exceeds this, whatever the severity (beyond it no image survives).
+MAX_HAZE = 0.75
+
+
+def severity_ranges(severity: float, base: FilmRanges = DEFAULT_RANGES) -> FilmRanges:
+    """The film ranges at a severity scale: 1 is ``base``, above 1 heavier film, below lighter.
+
+    The real film's strength is unknown (bags differ, and so do rooms), so a network meant
+    for real film is trained across a span of severities. Scale ``s`` multiplies what makes
+    the film worse — each layer's haze (capped at :data:`MAX_HAZE`), its absorbed share
+    1 − transmittance, the stray-light veil, shot and read noise — lowers the darker end of
+    the auto-exposure by √s, and lowers the worst JPEG quality by 20 per unit of ``s`` above
+    1 (at least 30). Formulas versioned by :data:`SEVERITY_VERSION`.
+
+    >>> severity_ranges(1.0) == DEFAULT_RANGES
+    True
+    >>> severity_ranges(2.0).haze
+    (0.3, 0.75)
+    """
+    s = float(severity)
+    if not (math.isfinite(s) and 0 < s <= 4):
+        raise ValueError(f"film severity must be in (0, 4], got {severity!r}")
+    if s == 1.0:
+        return replace(base, severity=1.0)
+
+    def times(r: tuple[float, float], cap: float = math.inf) -> tuple[float, float]:
+        return (min(cap, r[0] * s), min(cap, r[1] * s))
+
+    lo_q = base.jpeg_quality[0] - 20 * max(0.0, s - 1)
+    return replace(
+        base,
+        haze=times(base.haze, MAX_HAZE),
+        transmittance=(1 - (1 - base.transmittance[0]) * s, 1 - (1 - base.transmittance[1]) * s),
+        stray_light=times(base.stray_light),
+        shot_noise=times(base.shot_noise),
+        read_noise=times(base.read_noise),
+        exposure=(base.exposure[0] / math.sqrt(s), base.exposure[1]),
+        jpeg_quality=(max(30.0, lo_q), base.jpeg_quality[1]),
+        severity=s,
+    )
 
 
 @dataclass(frozen=True)
@@ -125,6 +170,7 @@ class FilmParams:
     gamma: float
     jpeg_quality: int
     version: str = FILM_VERSION
+    severity: float = 1.0
 
     @property
     def n_layers(self) -> int:
@@ -142,9 +188,10 @@ class FilmParams:
 
     def to_row(self) -> dict[str, float | int | str]:
         """Flat dict for meta.csv: camera fields, then ``<field>_<k>`` per layer k (1-based)."""
-        row: dict[str, float | int | str] = {"film_version": self.version, "n_layers": self.n_layers}
+        row: dict[str, float | int | str] = {"film_version": self.version, "severity": self.severity,
+                                             "n_layers": self.n_layers}
         for f in fields(self):
-            if f.name in ("layers", "version"):
+            if f.name in ("layers", "version", "severity"):
                 continue
             v = getattr(self, f.name)
             if f.name == "veil_tint":
@@ -201,6 +248,7 @@ def sample_params(rng: np.random.Generator, layers: int = MAX_LAYERS, ranges: Fi
         # each value is computed once per process.
         gamma=round(_u(rng, ranges.gamma) / 0.005) * 0.005,
         jpeg_quality=quality if compress else 0,
+        severity=ranges.severity,
     )
 
 

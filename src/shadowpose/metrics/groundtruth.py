@@ -76,6 +76,31 @@ class PckResult:
     mean_offset: tuple[float, float]
 
 
+class PckGroundTruth:
+    """Labelled people that are not a COCO file (e.g. LSPET joints), for :func:`pck`.
+
+    Args:
+        people: image id → (P, 18, 3) COCO-18 keypoints (v > 0: labelled); each person's box
+            is the box around its labelled keypoints.
+    """
+
+    def __init__(self, people: Mapping[int, np.ndarray]) -> None:
+        self._anns: dict[int, list[dict]] = {}
+        for image_id, kps in people.items():
+            for kp in np.asarray(kps, np.float32).reshape(-1, 18, 3):
+                lab = kp[kp[:, 2] > 0]
+                if not len(lab):
+                    continue
+                x0, y0 = lab[:, :2].min(axis=0)
+                x1, y1 = lab[:, :2].max(axis=0)
+                self._anns.setdefault(int(image_id), []).append({
+                    "keypoints": coco18_to_coco17(kp).reshape(-1).tolist(),
+                    "bbox": [float(x0), float(y0), float(x1 - x0), float(y1 - y0)], "iscrowd": 0})
+
+    def annotations(self, image_id: int) -> list[dict]:
+        return self._anns.get(int(image_id), [])
+
+
 def pck(
     gt: CocoGroundTruth,
     predictions: Mapping[int, Sequence[Person]],

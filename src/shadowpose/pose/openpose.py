@@ -84,6 +84,9 @@ class OpenPoseEstimator:
             network, :mod:`shadowpose.pose.torch_openpose`: same maps within 1e-4; runs
             batches in :meth:`predict_batch`, and on a GPU with ``device="cuda"``).
         device: the torch engine's device.
+        weights: a pose-network weights file (:func:`shadowpose.pose.torch_openpose.save_weights`,
+            e.g. the film-adapted network) run by the torch engine instead of the graph's
+            original weights; or an already built network (a ``MobilenetThin``).
 
     ``predict(rgb)`` takes an HxWx3 uint8 RGB array and returns a list of
     :class:`~shadowpose.pose.keypoints.Person`, most confident first.
@@ -100,6 +103,7 @@ class OpenPoseEstimator:
         model_path: str | Path | None = None,
         engine: str = "cv2",
         device: str = "cpu",
+        weights=None,
     ) -> None:
         self.net_resolution = parse_resolution(net_resolution)
         if upsample < 1 or upsample > NET_STRIDE:
@@ -108,22 +112,33 @@ class OpenPoseEstimator:
         self.paf = paf
         if threads is not None:
             cv2.setNumThreads(int(threads))
-        path = Path(model_path) if model_path else ensure_model(OPENPOSE_MOBILENET_THIN)
-        self.model_path = path
         if engine not in ("cv2", "torch"):
             raise ValueError(f"engine must be 'cv2' or 'torch', got {engine!r}")
+        if weights is not None:
+            engine = "torch"   # only the torch engine runs other weights than the graph's
         self.engine = engine
         self._torch = None
+        self.weights_path = None
         if engine == "torch":
             import torch
 
-            from .torch_openpose import MobilenetThin
+            from .torch_openpose import MobilenetThin, load_weights
 
             if threads is not None:
                 torch.set_num_threads(int(threads))
             self._device = torch.device(device)
-            self._torch = MobilenetThin.from_graph(path).to(self._device)
+            if isinstance(weights, torch.nn.Module):
+                net, self.model_path = weights, None
+            elif weights is not None:
+                self.weights_path = self.model_path = Path(weights)
+                net, _ = load_weights(weights)
+            else:
+                self.model_path = Path(model_path) if model_path else ensure_model(OPENPOSE_MOBILENET_THIN)
+                net = MobilenetThin.from_graph(self.model_path)
+            self._torch = net.to(self._device)
         else:
+            path = Path(model_path) if model_path else ensure_model(OPENPOSE_MOBILENET_THIN)
+            self.model_path = path
             self._net = cv2.dnn.readNetFromTensorflow(str(path))
         # cv2.dnn.Net is not safe to call from several threads at once.
         self._lock = threading.Lock()
@@ -143,7 +158,7 @@ class OpenPoseEstimator:
         if self._torch is not None:
             import torch
 
-            with torch.no_grad():
+            with torch.no_grad(), self._lock:   # a network in training mode may be shared
                 return self._torch(torch.from_numpy(blob).to(self._device)).cpu().numpy()
         with self._lock:
             self._net.setInput(blob)

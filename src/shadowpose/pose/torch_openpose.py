@@ -69,10 +69,18 @@ class Separable(nn.Module):
 
 
 class MobilenetThin(nn.Module):
-    """mobilenet_thin OpenPose: (B, 3, H, W) BGR 0..255 → (B, 57, H/8, W/8). See the module doc."""
+    """mobilenet_thin OpenPose: (B, 3, H, W) BGR 0..255 → (B, 57, H/8, W/8). See the module doc.
 
-    def __init__(self) -> None:
+    Args:
+        num_stages: refinement stages kept (1..6; the original has 6). A network with
+            fewer stages outputs its last stage's maps: faster, for a student network.
+    """
+
+    def __init__(self, num_stages: int = NUM_STAGES) -> None:
         super().__init__()
+        if not 1 <= int(num_stages) <= NUM_STAGES:
+            raise ValueError(f"num_stages must be 1..{NUM_STAGES}, got {num_stages!r}")
+        self.num_stages = int(num_stages)
         name0, c0, s0, _ = TRUNK[0]
         self.conv0 = SameConv(3, c0, 3, s0)
         self.trunk = nn.ModuleList()
@@ -82,7 +90,7 @@ class MobilenetThin(nn.Module):
             cin = c
         feat = TRUNK[3][1] + TRUNK[7][1] + TRUNK[11][1]
         self.stages = nn.ModuleList()
-        for n in range(NUM_STAGES):
+        for n in range(self.num_stages):
             cin = feat if n == 0 else feat + PAF_CHANNELS + HEATMAP_CHANNELS
             branches = nn.ModuleDict()
             for branch, cout in (("L1", PAF_CHANNELS), ("L2", HEATMAP_CHANNELS)):
@@ -94,8 +102,10 @@ class MobilenetThin(nn.Module):
                 branches[branch] = nn.Sequential(*layers)
             self.stages.append(branches)
 
-    def forward(self, bgr255: torch.Tensor) -> torch.Tensor:
-        """(B, 3, H, W) BGR in 0..255 (H, W multiples of 16) → (B, 57, H/8, W/8)."""
+    def forward(self, bgr255: torch.Tensor, all_stages: bool = False) -> torch.Tensor | list[torch.Tensor]:
+        """(B, 3, H, W) BGR in 0..255 (H, W multiples of 16) → (B, 57, H/8, W/8); with
+        ``all_stages`` every stage's maps, first stage first (the intermediate supervision
+        of OpenPose's training)."""
         x = F.relu(self.conv0(bgr255))
         taps = {}
         for i, block in enumerate(self.trunk, start=1):
@@ -103,26 +113,28 @@ class MobilenetThin(nn.Module):
             if i in (3, 7, 11):
                 taps[i] = x
         feat = torch.cat([F.max_pool2d(taps[3], 2, 2), taps[7], taps[11]], 1)
-        x = feat
+        x, outputs = feat, []
         for st in self.stages:
             l1, l2 = st["L1"](x), st["L2"](x)
             x = torch.cat([l1, l2, feat], 1)
-        return torch.cat([l2, l1], 1)
+            outputs.append(torch.cat([l2, l1], 1))
+        return outputs if all_stages else outputs[-1]
 
     def forward_rgb(self, rgb01: torch.Tensor) -> torch.Tensor:
         """(B, 3, H, W) RGB in [0, 1] → (B, 57, H/8, W/8), differentiable in the input."""
         return self.forward(rgb01.flip(1) * 255.0)
 
     @classmethod
-    def from_graph(cls, path: str | Path | None = None) -> "MobilenetThin":
-        """Build the port with the weights of the graph file (default: the fetched model)."""
+    def from_graph(cls, path: str | Path | None = None, num_stages: int = NUM_STAGES) -> "MobilenetThin":
+        """Build the port with the weights of the graph file (default: the fetched model);
+        with ``num_stages`` < 6, the first stages' weights (frozen, eval mode)."""
         import cv2
 
         from ..assets import OPENPOSE_MOBILENET_THIN, ensure_model
 
         path = Path(path) if path else ensure_model(OPENPOSE_MOBILENET_THIN)
         net = cv2.dnn.readNetFromTensorflow(str(path))
-        model = cls()
+        model = cls(num_stages)
 
         def blobs(name: str) -> list[torch.Tensor]:
             return [torch.from_numpy(b.copy()) for b in net.getLayer(name).blobs]
@@ -154,3 +166,69 @@ def _copy(param: torch.Tensor, value: torch.Tensor) -> None:
         raise ValueError(f"graph blob of shape {tuple(value.shape)} where the port expects {tuple(param.shape)}")
     with torch.no_grad():
         param.copy_(value)
+
+
+#: ``format`` of a pose-network weights file's safetensors metadata.
+WEIGHTS_FORMAT = "shadowpose-pose-1"
+ARCH = "mobilenet-thin"
+
+
+def save_weights(path: str | Path, model: MobilenetThin, half: bool = False, **provenance) -> Path:
+    """Write the network's weights to ``path`` (safetensors, atomically), self-describing:
+    ``arch``, ``num_stages`` and JSON provenance in the metadata. ``half`` stores float16
+    (half the size; the maps move by under 1e-3)."""
+    import json
+
+    from safetensors.torch import save_file
+
+    from ..io import atomic_path
+
+    meta = {"format": WEIGHTS_FORMAT, "arch": ARCH, "num_stages": str(model.num_stages)}
+    meta.update({k: json.dumps(v) for k, v in provenance.items()})
+    dtype = torch.float16 if half else torch.float32
+    state = {k: v.detach().to("cpu", dtype).contiguous() for k, v in model.state_dict().items()}
+    with atomic_path(path) as tmp:
+        save_file(state, str(tmp), metadata=meta)
+    return Path(path)
+
+
+def load_weights(path: str | Path) -> tuple[MobilenetThin, dict]:
+    """The network a pose weights file holds (float32, frozen, eval mode) and its metadata.
+
+    Raises:
+        ModelError: not a safetensors file, not a shadowpose pose network, or tensors that do
+            not fit.
+    """
+    import json
+
+    from safetensors import SafetensorError, safe_open
+
+    from ..errors import ModelError
+
+    p = Path(path)
+    if not p.is_file():
+        raise ModelError(f"{p}: no such pose weights file")
+    try:
+        with safe_open(str(p), framework="pt") as f:
+            meta = dict(f.metadata() or {})
+            state = {k: f.get_tensor(k).float() for k in f.keys()}
+    except (SafetensorError, OSError, ValueError) as exc:
+        raise ModelError(f"{p}: not a safetensors weights file ({str(exc).splitlines()[0]})") from None
+    if meta.get("format") != WEIGHTS_FORMAT or meta.get("arch") != ARCH:
+        what = meta.get("arch") or "no architecture"
+        raise ModelError(f"{p}: not a shadowpose pose network (its metadata names {what!r}; expected {ARCH!r})")
+    try:
+        model = MobilenetThin(int(meta.get("num_stages", NUM_STAGES)))
+        model.load_state_dict(state)
+    except (RuntimeError, ValueError) as exc:
+        raise ModelError(f"{p}: weights do not fit the {ARCH} network ({str(exc).splitlines()[0]})") from None
+    info = {}
+    for k, v in meta.items():
+        try:
+            info[k] = json.loads(v)
+        except json.JSONDecodeError:
+            info[k] = v
+    model.eval()
+    for q in model.parameters():
+        q.requires_grad_(False)
+    return model, info

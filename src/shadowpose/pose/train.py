@@ -1,0 +1,350 @@
+"""Training a film-adapted pose network: ``shadowpose train --config configs/openpose-film.toml``.
+
+Privileged-information distillation (the student sees the film image, the teacher the
+clear one, as in ExLPose, CVPR 2023, and clean-teacher distillation under corruption,
+AdvMix, CVPR 2021):
+
+- **student**: the PyTorch mobilenet_thin port (:mod:`shadowpose.pose.torch_openpose`),
+  initialised from the original weights (``num_stages`` < 6: a faster student from the
+  first stages); it sees the film image;
+- **teacher**: the frozen original network on the clear twin;
+- **target**: the teacher's heatmaps and PAFs; on labelled photos (COCO keypoints, LSPET
+  joints) each part's heatmap is max(teacher, ground-truth Gaussian), so the student can
+  find what the teacher misses;
+- **loss**: every stage's maps (intermediate supervision, as OpenPose is trained) against
+  the target, squared error weighted by ``1 + foreground × the target's strongest part
+  heatmap`` at each pixel (plain MSE lets the peaks collapse: where the film hides a part
+  the cheapest guess is a low, blurred map), plus ``anchor`` × Σ(θ − θ₀)² pulling the
+  weights toward the original ones (L2-SP) so clear images keep working. The background
+  channel is not supervised (grouping does not read it).
+- **watching**: every ``val_every`` steps the student's PCK@0.1 on held-out LSPET photos,
+  clear and through 2-layer film, is logged beside the loss (the loss alone hides a
+  collapse).
+
+Run folder, resume, SIGTERM and torchrun as :mod:`shadowpose.enhance.train`. The config
+(TOML; paths relative to the working directory)::
+
+    [model]
+    arch = "mobilenet-thin"       # what makes this a pose run
+    num_stages = 6                # 1..6 refinement stages of the student
+    init = ""                     # start from these pose weights ("" = the original network)
+    [data]
+    coco_dirs = ["../shared/data/coco_person"]   # images/ + person_keypoints.json (train split)
+    lspet_dirs = ["../shared/data/lspet"]        # images/ + joints.json (val photos left out)
+    clear_dirs = ["../shared/data/coco_extra"]   # unlabelled photos
+    exclude_test_split = []                      # clear_dirs whose COCO test ids are dropped
+    videos = []                                  # unlabelled frames of these videos …
+    video_every = 15                             # … every n-th frame
+    long_side = [320, 480]
+    crop = 224
+    layers = [0, 1, 2, 3]
+    severity = [1.0, 1.6]         # film severity scale (shadowpose.film.severity_ranges)
+    small_person_prob = 0.25
+    [train]
+    batch_size = 8
+    lr = 2e-5
+    max_steps = 100000
+    max_minutes = 0
+    checkpoint_every = 100
+    log_every = 10
+    val_every = 200
+    val_photos = 60
+    seed = 0
+    num_workers = 1
+    threads = 2
+    device = "cpu"
+    [loss]
+    foreground = 20.0
+    intermediate = 1.0            # weight of stages 1 … n − 1 (the last stage has 1)
+    ground_truth = true
+    anchor = 1e-3
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from .. import __version__
+from ..errors import InputError
+from ..film import FILM_VERSION, SEVERITY_VERSION, simulate
+from ..io import write_json
+from ..runs import Checkpoints, CsvLog, init_distributed, raise_interrupt
+from .keypoints import NUM_COCO18
+from .torch_openpose import ARCH, MobilenetThin, save_weights
+from .trainset import (
+    PoseFilmSamples, Sample, coco_samples, folder_samples, load_samples, lspet_samples, video_samples,
+)
+
+CSV_FIELDS = ["step", "epoch", "loss", "maps", "anchor", "val_clear_pck", "val_film2_pck", "images_per_s",
+              "elapsed_s"]
+#: Settings a resumed run may change (they do not change what is learnt at each step).
+RESUMABLE_CHANGES = {"max_steps", "max_minutes", "checkpoint_every", "log_every", "val_every", "num_workers",
+                     "threads", "device"}
+
+
+@dataclass
+class PoseTrainConfig:
+    arch: str = ARCH
+    num_stages: int = 6
+    init: str = ""
+    coco_dirs: list[str] = field(default_factory=list)
+    lspet_dirs: list[str] = field(default_factory=list)
+    clear_dirs: list[str] = field(default_factory=list)
+    exclude_test_split: list[str] = field(default_factory=list)
+    videos: list[str] = field(default_factory=list)
+    video_every: int = 15
+    long_side: list[int] = field(default_factory=lambda: [320, 480])
+    crop: int = 224
+    layers: list[int] = field(default_factory=lambda: [0, 1, 2, 3])
+    severity: list[float] = field(default_factory=lambda: [1.0, 1.6])
+    small_person_prob: float = 0.25
+    batch_size: int = 8
+    lr: float = 2e-5
+    max_steps: int = 100000
+    max_minutes: float = 0.0
+    checkpoint_every: int = 100
+    log_every: int = 10
+    val_every: int = 200
+    val_photos: int = 60
+    seed: int = 0
+    num_workers: int = 1
+    threads: int = 2
+    device: str = "cpu"
+    foreground: float = 20.0
+    intermediate: float = 1.0
+    ground_truth: bool = True
+    anchor: float = 1e-3
+
+    @classmethod
+    def from_dict(cls, doc: dict, source: str) -> "PoseTrainConfig":
+        flat: dict = {}
+        for section in ("model", "data", "train", "loss"):
+            flat.update(doc.get(section, {}))
+        unknown = set(flat) - set(cls.__dataclass_fields__)
+        if unknown:
+            raise InputError(f"{source}: unknown setting(s) {', '.join(sorted(unknown))}")
+        return cls(**flat)
+
+
+class DistillLoss(torch.nn.Module):
+    """Foreground-weighted squared error of every stage's maps against the target, plus the
+    L2-SP pull toward the original weights (see the module docstring)."""
+
+    def __init__(self, student: MobilenetThin, foreground: float, intermediate: float, anchor: float) -> None:
+        super().__init__()
+        self.foreground, self.intermediate, self.anchor = float(foreground), float(intermediate), float(anchor)
+        self.start = [p.detach().clone() for p in student.parameters()]
+
+    def forward(self, stages: list[torch.Tensor], target: torch.Tensor, student: MobilenetThin
+                ) -> tuple[torch.Tensor, dict]:
+        keep = [c for c in range(target.shape[1]) if c != NUM_COCO18]   # not the background
+        t = target[:, keep]
+        weight = 1.0 + self.foreground * target[:, :NUM_COCO18].amax(dim=1, keepdim=True)
+        maps = 0.0
+        for n, out in enumerate(stages):
+            w_n = 1.0 if n == len(stages) - 1 else self.intermediate
+            if w_n:
+                maps = maps + w_n * (weight * (out[:, keep] - t) ** 2).mean()
+        anchor = sum(((p - p0) ** 2).sum() for p, p0 in zip(student.parameters(), self.start))
+        loss = maps + self.anchor * anchor
+        return loss, {"maps": float(maps.detach()), "anchor": float(anchor.detach())}
+
+
+def targets(teacher: MobilenetThin, clear: torch.Tensor, gt: torch.Tensor, has_gt: torch.Tensor,
+            use_gt: bool) -> torch.Tensor:
+    """The teacher's maps on the clear images, each labelled part's heatmap raised to the
+    ground-truth Gaussian where ``use_gt`` (shapes: (B, 3, H, W) RGB [0, 1]; (B, 18, H/8, W/8))."""
+    with torch.no_grad():
+        t = teacher.forward_rgb(clear)
+        if use_gt and bool(has_gt.any()):
+            labelled = has_gt.view(-1, 1, 1, 1).to(t.dtype)
+            t[:, :NUM_COCO18] = torch.maximum(t[:, :NUM_COCO18], gt * labelled)
+    return t
+
+
+class Validation:
+    """PCK@0.1 of a network on held-out labelled photos, clear and through 2-layer film
+    (one fixed film per photo), at the backend's default net resolution."""
+
+    def __init__(self, samples: list[Sample], seed: int = 0) -> None:
+        from ..metrics.groundtruth import PckGroundTruth
+
+        self.samples = samples
+        self.gt = PckGroundTruth({i: s.people for i, s in enumerate(samples)})
+        self.film = [simulate(s.image, 2, np.random.default_rng([seed, 2, i])) for i, s in enumerate(samples)]
+
+    def __call__(self, net: MobilenetThin) -> tuple[float, float]:
+        from ..metrics.groundtruth import pck
+        from .openpose import OpenPoseEstimator
+
+        was_training = net.training
+        net.eval()
+        est = OpenPoseEstimator(weights=net)
+        clear = {i: est.predict(s.image) for i, s in enumerate(self.samples)}
+        film = {i: est.predict(im) for i, im in enumerate(self.film)}
+        net.train(was_training)
+        return pck(self.gt, clear, min_keypoints=6, min_box_height=60).pck, \
+            pck(self.gt, film, min_keypoints=6, min_box_height=60).pck
+
+
+def _samples(cfg: PoseTrainConfig, progress: bool) -> tuple[list[Sample], list[Sample]]:
+    hi = max(cfg.long_side)
+    loaders = [lambda d=d: coco_samples(d, hi) for d in cfg.coco_dirs]
+    loaders += [lambda d=d: lspet_samples(d, hi) for d in cfg.lspet_dirs]
+    if cfg.clear_dirs:
+        loaders.append(lambda: folder_samples(cfg.clear_dirs, hi, cfg.exclude_test_split))
+    if cfg.videos:
+        loaders.append(lambda: video_samples(cfg.videos, hi, cfg.video_every))
+    train_set = load_samples("loading photos", loaders, progress)
+    val = [s for d in cfg.lspet_dirs for s in lspet_samples(d, hi, part="val")][: cfg.val_photos]
+    return train_set, val
+
+
+def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = False, progress: bool = True,
+               config_path: str | os.PathLike | None = None) -> Path:
+    """Train (or resume) a film-adapted pose network; returns the final weights' path."""
+    from ..enhance.trainset import EpochBatchSampler
+
+    run = Path(run_dir)
+    provenance = {"film_version": FILM_VERSION, "severity_version": SEVERITY_VERSION,
+                  "severity": list(cfg.severity), "shadowpose_version": __version__}
+    ckpts = Checkpoints(run, lambda path, model: save_weights(path, model, **provenance))
+    rank, world = init_distributed()
+    if ckpts.latest() is not None and not resume:
+        raise InputError(f"{run}: already holds a run; pass --resume to continue it or choose another --out")
+    if resume and ckpts.latest() is None:
+        raise InputError(f"{run}: no checkpoint to resume from")
+    effective = {**asdict(cfg), "world_size": world, "severity_version": SEVERITY_VERSION}
+    if resume and (run / "config.json").exists():
+        saved = json.loads((run / "config.json").read_text())
+        changed = sorted(k for k in set(saved) | set(effective)
+                         if k not in RESUMABLE_CHANGES and saved.get(k) != effective.get(k))
+        if changed:
+            raise InputError(f"{run}: was started with other settings ({', '.join(changed)}); "
+                             f"resume with the same ones (see {run / 'config.json'})")
+    if rank == 0:
+        run.mkdir(parents=True, exist_ok=True)
+        if config_path is not None and not (run / "config.toml").exists():
+            shutil.copyfile(config_path, run / "config.toml")
+        write_json(run / "config.json", effective, indent=1)
+    torch.set_num_threads(max(1, cfg.threads))
+    torch.manual_seed(cfg.seed)
+    device = torch.device(cfg.device)
+
+    train_samples, val_samples = _samples(cfg, progress and rank == 0)
+    data = PoseFilmSamples(train_samples, cfg.crop, tuple(cfg.long_side), cfg.layers, tuple(cfg.severity),
+                           cfg.small_person_prob, cfg.seed)
+    validation = Validation(val_samples, cfg.seed) if val_samples and rank == 0 and cfg.val_every else None
+    teacher = MobilenetThin.from_graph().to(device)
+    if cfg.init:
+        from .torch_openpose import load_weights
+
+        student, _ = load_weights(cfg.init)
+        if student.num_stages != cfg.num_stages:
+            raise InputError(f"{cfg.init}: has {student.num_stages} stages, the config asks for {cfg.num_stages}")
+    else:
+        student = MobilenetThin.from_graph(num_stages=cfg.num_stages)
+    student = student.to(device)
+    for p in student.parameters():
+        p.requires_grad_(True)
+    criterion = DistillLoss(student, cfg.foreground, cfg.intermediate, cfg.anchor)
+    optimizer = torch.optim.Adam(student.parameters(), lr=cfg.lr)
+    state = {"step": 0, "epoch": 0, "batch": 0, "elapsed_s": 0.0}
+    if resume:
+        state = ckpts.load(student, optimizer)
+    net = torch.nn.parallel.DistributedDataParallel(student) if world > 1 else student
+    sampler = EpochBatchSampler(len(data), cfg.batch_size, cfg.seed, rank, world, (state["epoch"], state["batch"]))
+    if sampler.batches_per_epoch() == 0:
+        raise InputError(f"{len(data)} training photos are fewer than one batch of {cfg.batch_size} per process")
+    loader = torch.utils.data.DataLoader(data, batch_sampler=sampler, num_workers=cfg.num_workers,
+                                         persistent_workers=cfg.num_workers > 0)
+    log = CsvLog(run / "metrics.csv", CSV_FIELDS)
+    if rank == 0:
+        log.truncate(state["step"])
+        if validation is not None and state["step"] == 0:
+            clear_pck, film_pck = validation(student)
+            log.append({"step": 0, "epoch": 0, "val_clear_pck": clear_pck, "val_film2_pck": film_pck,
+                        "elapsed_s": 0.0})
+    bar = tqdm(total=cfg.max_steps, initial=state["step"], desc="train pose", unit="step",
+               disable=not progress or rank != 0 or None, file=sys.stderr)
+    t_start, seen, elapsed0 = time.perf_counter(), 0, state["elapsed_s"]
+    bpe = sampler.batches_per_epoch()
+    student.train()
+    interrupted = updating = False
+    previous_sigterm = signal.signal(signal.SIGTERM, raise_interrupt) if rank == 0 else None
+    try:
+        for film, clear, gt, has_gt in loader:
+            if state["step"] >= cfg.max_steps:
+                break
+            film, clear, gt, has_gt = film.to(device), clear.to(device), gt.to(device), has_gt.to(device)
+            target = targets(teacher, clear, gt, has_gt, cfg.ground_truth)
+            stages = net(film.flip(1) * 255.0, all_stages=True)   # RGB [0, 1] → BGR 0..255
+            loss, parts = criterion(stages, target, student)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            updating = True
+            optimizer.step()
+            seen += len(film)
+            state["batch"] += 1
+            if state["batch"] >= bpe:
+                state["epoch"], state["batch"] = state["epoch"] + 1, 0
+            state["step"] += 1
+            state["elapsed_s"] = elapsed0 + time.perf_counter() - t_start
+            updating = False
+            bar.update(1)
+            row = None
+            if rank == 0 and state["step"] % cfg.log_every == 0:
+                row = {"step": state["step"], "epoch": state["epoch"], "loss": float(loss.detach()), **parts,
+                       "images_per_s": seen * world / max(1e-9, time.perf_counter() - t_start),
+                       "elapsed_s": state["elapsed_s"]}
+                bar.set_postfix(loss=f"{float(loss.detach()):.4f}")
+            if rank == 0 and validation is not None and state["step"] % cfg.val_every == 0:
+                row = row or {"step": state["step"], "epoch": state["epoch"], "elapsed_s": state["elapsed_s"]}
+                row["val_clear_pck"], row["val_film2_pck"] = validation(student)
+                bar.set_postfix(loss=f"{float(loss.detach()):.4f}", clear=f"{row['val_clear_pck']:.3f}",
+                                film2=f"{row['val_film2_pck']:.3f}")
+            if row is not None:
+                log.append(row)
+            out_of_time = bool(cfg.max_minutes) and state["elapsed_s"] >= cfg.max_minutes * 60
+            if world > 1:
+                flag = torch.tensor([1 if out_of_time else 0])
+                torch.distributed.all_reduce(flag, op=torch.distributed.ReduceOp.MAX)
+                out_of_time = bool(flag.item())
+            if state["step"] % cfg.checkpoint_every == 0 or out_of_time or state["step"] >= cfg.max_steps:
+                if world > 1:
+                    torch.distributed.barrier()
+                if rank == 0:
+                    ckpts.save(student, optimizer, dict(state))
+            if out_of_time:
+                break
+    except KeyboardInterrupt:
+        interrupted = True
+        if rank == 0 and world == 1 and not updating:
+            ckpts.save(student, optimizer, dict(state))
+    finally:
+        if previous_sigterm is not None:
+            signal.signal(signal.SIGTERM, previous_sigterm)
+    bar.close()
+    if interrupted:
+        raise KeyboardInterrupt
+    final = run / "model.safetensors"
+    if rank == 0:
+        if ckpts.latest()["step"] != state["step"]:
+            ckpts.save(student, optimizer, dict(state))
+        save_weights(final, student, **provenance, steps=state["step"],
+                     train_minutes=round(state["elapsed_s"] / 60, 2), batch_size=cfg.batch_size * world,
+                     crop=cfg.crop, seed=cfg.seed)
+    if world > 1:
+        torch.distributed.barrier()
+    return final

@@ -1,0 +1,131 @@
+"""Resumable training runs: checkpoints, the CSV log, torchrun set-up, SIGTERM as Ctrl-C.
+
+Shared by the enhancer trainer (:mod:`shadowpose.enhance.train`) and the film-adapted pose
+trainer (:mod:`shadowpose.pose.train`). A run folder holds ``ckpt/step_<n>.safetensors``
+(weights), ``ckpt/step_<n>.optim.pt`` (optimiser state, loaded with ``weights_only=True``)
+and ``ckpt/latest.json`` (the step, epoch and position; written last and atomically, so it
+always names a complete checkpoint), plus ``metrics.csv``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import torch
+
+from .errors import InputError
+from .io import atomic_path, write_json
+
+
+def read_toml(path: str | os.PathLike) -> dict:
+    """A training config file as a dict; a missing or malformed file is an InputError."""
+    import tomllib
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: no such config file")
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{p}: not valid TOML ({str(exc).splitlines()[0]})") from None
+
+
+def init_distributed() -> tuple[int, int]:
+    """(rank, world size); initialises torch.distributed (gloo) under torchrun."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1 and not torch.distributed.is_initialized():
+        torch.distributed.init_process_group("gloo")
+    rank = torch.distributed.get_rank() if world > 1 else 0
+    return rank, world
+
+
+class Checkpoints:
+    """step_<n>.safetensors / step_<n>.optim.pt / latest.json in RUN_DIR/ckpt.
+
+    Args:
+        run_dir: the run folder.
+        save_model: writes a model's weights to a path (safetensors with the metadata
+            that makes the file self-describing).
+    """
+
+    def __init__(self, run_dir: Path, save_model: Callable[[Path, torch.nn.Module], object]) -> None:
+        self.dir = Path(run_dir) / "ckpt"
+        self.save_model = save_model
+
+    def latest(self) -> dict | None:
+        p = self.dir / "latest.json"
+        if not p.is_file():
+            return None
+        try:
+            state = json.loads(p.read_text())
+            int(state["step"])
+        except (ValueError, KeyError, TypeError):
+            raise InputError(f"{p}: damaged (not a checkpoint record); delete the run folder or choose another --out") \
+                from None
+        return state
+
+    def save(self, model: torch.nn.Module, optimizer: torch.optim.Optimizer, state: dict) -> None:
+        self.dir.mkdir(parents=True, exist_ok=True)
+        step = state["step"]
+        self.save_model(self.dir / f"step_{step}.safetensors", model)
+        with atomic_path(self.dir / f"step_{step}.optim.pt") as tmp:
+            torch.save(optimizer.state_dict(), tmp)
+        old = self.latest()
+        write_json(self.dir / "latest.json", state)  # the switch to the new checkpoint
+        if old and old["step"] != step:
+            for suffix in (".safetensors", ".optim.pt"):
+                (self.dir / f"step_{old['step']}{suffix}").unlink(missing_ok=True)
+
+    def load(self, model: torch.nn.Module, optimizer: torch.optim.Optimizer) -> dict:
+        from safetensors import SafetensorError
+        from safetensors.torch import load_file
+
+        state = self.latest()
+        weights = self.dir / f"step_{state['step']}.safetensors"
+        optim = self.dir / f"step_{state['step']}.optim.pt"
+        try:
+            model.load_state_dict(load_file(str(weights)))
+            optimizer.load_state_dict(torch.load(optim, weights_only=True))
+        except (OSError, RuntimeError, SafetensorError, ValueError, KeyError) as exc:
+            raise InputError(f"{self.dir}: checkpoint of step {state['step']} cannot be loaded "
+                             f"({str(exc).splitlines()[0]})") from None
+        return state
+
+
+class CsvLog:
+    """The run's metrics.csv: one row per logged step, columns ``fields``."""
+
+    def __init__(self, path: Path, fields: Sequence[str]) -> None:
+        self.path, self.fields = Path(path), list(fields)
+
+    def truncate(self, step: int) -> None:
+        """Drop rows past ``step`` (written after the checkpoint a resumed run starts from)."""
+        if not self.path.exists():
+            return
+        try:
+            with open(self.path, newline="") as f:
+                rows = [r for r in csv.DictReader(f) if int(r["step"]) <= step]
+        except (ValueError, KeyError, TypeError, csv.Error, UnicodeDecodeError):
+            raise InputError(f"{self.path}: damaged log (rows without a step number)") from None
+        with atomic_path(self.path) as tmp:
+            with open(tmp, "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=self.fields, extrasaction="ignore")
+                w.writeheader()
+                w.writerows(rows)
+
+    def append(self, row: dict) -> None:
+        new = not self.path.exists()
+        with open(self.path, "a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=self.fields, extrasaction="ignore")
+            if new:
+                w.writeheader()
+            w.writerow({k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()})
+
+
+def raise_interrupt(signum, frame):
+    """A SIGTERM handler that stops a run as Ctrl-C does (it checkpoints, then exits)."""
+    raise KeyboardInterrupt
