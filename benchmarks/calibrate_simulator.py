@@ -9,7 +9,7 @@ the default model's evaluation, and a privacy audit of the same pairs):
 updates only the expected accuracy and face rates, e.g. after a new audit.)
 
 For the clear photos and the 1/2/3-layer films of the pair folder: the mean SSEQ, RMS
-contrast and dark channel (shadowpose.calibrate.frame_statistics), the Shadow Ratio curve, the
+contrast and dark channel (shadowpose.privacy.calibrate.frame_statistics), the Shadow Ratio curve, the
 default enhancer's KR/DR/SmAP by layers (from its metrics.json) and the face detection rates
 (from the audit's audit.json). 0 layers is the clear image (KR = DR = SmAP = 1 by definition).
 """
@@ -24,9 +24,10 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from shadowpose.calibrate import frame_statistics
+from shadowpose.privacy.calibrate import frame_statistics
 from shadowpose.data import PairFolder
 from shadowpose.io import load_image, write_json
+from shadowpose.metrics.quality import shadow_ratio
 
 
 def main() -> int:
@@ -54,7 +55,7 @@ def main() -> int:
         mean = {n: {k: float(np.mean([s[k] for s in v])) for k in ("sseq", "contrast", "veil")}
                 for n, v in stats.items()}
         sseq_clear = mean[0]["sseq"]
-        curves = {"sr": {str(n): (m["sseq"] - sseq_clear) / sseq_clear for n, m in mean.items()},
+        curves = {"sr": {str(n): shadow_ratio(m["sseq"], sseq_clear) for n, m in mean.items()},
                   "contrast": {str(n): m["contrast"] for n, m in mean.items()},
                   "veil": {str(n): m["veil"] for n, m in mean.items()}}
     ev = json.loads(Path(args.eval).read_text())

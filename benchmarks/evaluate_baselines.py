@@ -17,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from shadowpose.evaluate import EvalConfig, evaluate_pairs
+from shadowpose.experiments.evaluate import EvalConfig, evaluate_pairs
 from shadowpose.film.dataset import simulate_folder
 from shadowpose.io import iter_image_paths
 from shadowpose.pose.formats import CocoGroundTruth

@@ -23,7 +23,7 @@ import os
 import sys
 from pathlib import Path
 
-from shadowpose.evaluate import EvalConfig, evaluate_pairs
+from shadowpose.experiments.evaluate import EvalConfig, evaluate_pairs
 from shadowpose.film.dataset import simulate_folder
 from shadowpose.io import iter_image_paths
 from shadowpose.pose.formats import CocoGroundTruth

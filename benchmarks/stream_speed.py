@@ -22,7 +22,7 @@ from pathlib import Path
 import cv2
 
 from shadowpose.film.video import simulate_video
-from shadowpose.pipeline import STAGES, Pipeline
+from shadowpose.stream.pipeline import STAGES, Pipeline
 
 CONFIGS = [
     # (enhancer, backend, net resolution, threads per stage)

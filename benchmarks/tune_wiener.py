@@ -4,9 +4,9 @@ Usage:
     .venv/bin/python benchmarks/tune_wiener.py [--data ../shared/data/coco_person] [--limit 30]
 
 Simulates film pairs (seed 1, so not the test split's films) for the first ``--limit`` train
-photos, runs :func:`shadowpose.privacy.wiener_attack` with each K of the grid, and prints the
+photos, runs :func:`shadowpose.privacy.attacks.wiener_attack` with each K of the grid, and prints the
 mean PSNR to the clear image per K and layer count; the best K per layer count is what
-``shadowpose.privacy.WIENER_K`` holds. The test split is never looked at.
+``shadowpose.privacy.attacks.WIENER_K`` holds. The test split is never looked at.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from shadowpose.film.dataset import simulate_folder
 from shadowpose.io import iter_image_paths
 from shadowpose.metrics.quality import psnr
 from shadowpose.pose.formats import CocoGroundTruth
-from shadowpose.privacy import wiener_attack
+from shadowpose.privacy.attacks import wiener_attack
 
 GRID = (3e-3, 1e-2, 2e-2, 3e-2, 5e-2, 1e-1)
 

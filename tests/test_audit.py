@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from shadowpose.audit import AuditConfig, privacy_audit
+from shadowpose.privacy.audit import AuditConfig, privacy_audit
 from shadowpose.cli import main
 from shadowpose.errors import InputError
 from shadowpose.film.dataset import simulate_folder
@@ -57,7 +57,7 @@ def test_audit_resumes_from_its_cache_and_refuses_other_settings(pairs, tmp_path
     def no_detection(self, rgb):
         raise AssertionError("detected again instead of reading the cache")
 
-    monkeypatch.setattr("shadowpose.privacy.FaceDetector.detect", no_detection)
+    monkeypatch.setattr("shadowpose.privacy.faces.FaceDetector.detect", no_detection)
     again = privacy_audit(pairs, out, AuditConfig(enhancer="none", attacks=["wiener"]), progress=False)
     assert again["by_layers"] == first["by_layers"]
     with pytest.raises(InputError, match="other settings"):
@@ -79,7 +79,7 @@ def test_cli_privacy_audit_missing_folder(tmp_path, capsys):
 def test_the_shipped_attacker_is_a_default_attack_and_undoes_film(astronaut):
     """`attacker` (trained for fidelity, not pose) gets much closer to the clear image than the
     film image is, at every layer count — the reason an audit runs it by default."""
-    from shadowpose.audit import default_attacks
+    from shadowpose.privacy.audit import default_attacks
     from shadowpose.enhance import create_enhancer
     from shadowpose.film import simulate
     from shadowpose.metrics.quality import psnr, ssim
@@ -94,7 +94,7 @@ def test_the_shipped_attacker_is_a_default_attack_and_undoes_film(astronaut):
 
 
 def test_audit_says_when_the_clear_images_hold_no_face(tmp_path):
-    from shadowpose.audit import NO_FACES_NOTE
+    from shadowpose.privacy.audit import NO_FACES_NOTE
 
     src = tmp_path / "photos"
     src.mkdir()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import SHARED
-from shadowpose.calibrate import (calibrate, dark_channel_mean, equivalent_layers, interpolate_by_layers,
+from shadowpose.privacy.calibrate import (calibrate, dark_channel_mean, equivalent_layers, interpolate_by_layers,
                                   load_calibration, recommend, rms_contrast, sample_frames)
 from shadowpose.cli import main
 from shadowpose.film import simulate

@@ -10,7 +10,7 @@ import pytest
 from shadowpose.cli import main
 from shadowpose.enhance import create_enhancer, parse_spec
 from shadowpose.errors import InputError
-from shadowpose.evaluate import EvalConfig, evaluate_pairs
+from shadowpose.experiments.evaluate import EvalConfig, evaluate_pairs
 from shadowpose.film import simulate
 
 
@@ -131,7 +131,7 @@ def test_group_by_a_reserved_column_keeps_the_layer_tables(tmp_path, pairs):
 
 
 def test_a_cut_cache_line_is_dropped_before_appending(tmp_path, pairs):
-    from shadowpose.evaluate import ResultCache
+    from shadowpose.io.cache import ResultCache
 
     folder = tmp_path / "c"
     cache = ResultCache(folder, {"k": 1})

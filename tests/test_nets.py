@@ -186,14 +186,23 @@ def test_perceptual_loss(astronaut):
 
 
 def test_network_enhancers_use_packaged_weights_or_say_what_is_missing(monkeypatch, tmp_path):
-    from shadowpose.enhance import create_enhancer, inference
+    from dataclasses import replace
+
+    from shadowpose.enhance import ENHANCERS, create_enhancer
     from shadowpose.enhance.weights import save_weights
     from shadowpose.errors import ModelError
+    from shadowpose.io.files import sha256_of
 
-    monkeypatch.setattr(inference, "PACKAGED_MODELS", tmp_path)
+    entry = ENHANCERS.get("aodnet")
+    shipped = replace(entry.weights, file=tmp_path / "aodnet.safetensors")
+    monkeypatch.setitem(ENHANCERS._entries, "aodnet", replace(entry, weights=shipped))
     with pytest.raises(ModelError, match=r"'aodnet' has no weights installed.*--enhancer aodnet:PATH"):
         create_enhancer("aodnet")
     save_weights(tmp_path / "aodnet.safetensors", AODNet(), "aodnet")
+    with pytest.raises(ModelError, match="checksum .* is not the shipped"):   # a damaged install
+        create_enhancer("aodnet")
+    shipped = replace(shipped, sha256=sha256_of(shipped.file))
+    monkeypatch.setitem(ENHANCERS._entries, "aodnet", replace(entry, weights=shipped))
     assert create_enhancer("aodnet").name == "aodnet"
     with pytest.raises(ModelError, match="holds a 'aodnet' network, not 'mbllen'"):
         create_enhancer(f"mbllen:{tmp_path / 'aodnet.safetensors'}")
@@ -202,11 +211,11 @@ def test_network_enhancers_use_packaged_weights_or_say_what_is_missing(monkeypat
 @pytest.mark.parametrize("name", ["default", "minires", "aodnet", "mbllen", "attacker"])
 def test_every_trained_network_ships_with_weights(name):
     """`--enhancer NAME` works for a new user without a weights path."""
-    from shadowpose.enhance import create_enhancer
-    from shadowpose.enhance.inference import packaged_weights
+    from shadowpose.enhance import ENHANCERS, create_enhancer, shipped_weights
     from shadowpose.enhance.weights import read_metadata
 
-    path = packaged_weights(name)
+    path = shipped_weights(name)
+    assert ENHANCERS.get(name).weights.verified() == path   # the registry's checksum is the file's
     assert path is not None, f"{name}: no weights in the package"
     meta = read_metadata(path)
     assert meta["arch"] == ("fast" if name in ("default", "attacker") else name) and meta["steps"] > 0 \

@@ -5,7 +5,8 @@ import pytest
 
 from shadowpose.film import simulate
 from shadowpose.metrics.quality import psnr
-from shadowpose.privacy import FaceDetector, face_detection_rate, film_otf, matched_faces, wiener_attack
+from shadowpose.privacy.attacks import film_otf, wiener_attack
+from shadowpose.privacy.faces import FaceDetector, face_detection_rate, matched_faces
 
 
 def test_film_otf_is_a_low_pass_normalised_at_dc():

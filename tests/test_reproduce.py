@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from conftest import SHARED
-from shadowpose.reproduce import (ReproduceConfig, edge_density_outside_people, reproduce, shrink_on_canvas,
-                                  transform_annotation, write_report)
+from shadowpose.experiments.conditions import edge_density_outside_people, shrink_on_canvas, transform_annotation
+from shadowpose.experiments.reproduce import ReproduceConfig, reproduce, write_report
 
 SSEQ_MODEL = SHARED / "models" / "sseq" / "model.mat"
 
@@ -42,7 +42,7 @@ def test_clutter_proxy_ignores_the_people():
 def tiny_run(coco_person, openpose_model_path, tmp_path_factory):
     if not SSEQ_MODEL.is_file():
         pytest.skip(f"{SSEQ_MODEL} is absent (the LIVE SSEQ model)")
-    from shadowpose.enhance.inference import packaged_weights
+    from shadowpose.enhance import shipped_weights
 
     root = tmp_path_factory.mktemp("tiny")
     doc = json.loads((coco_person / "person_keypoints.json").read_text())
@@ -57,7 +57,7 @@ def tiny_run(coco_person, openpose_model_path, tmp_path_factory):
     (data / "person_keypoints.json").write_text(json.dumps(doc))
     runs = root / "runs"
     (runs / "fast-20min").mkdir(parents=True)
-    shutil.copy(packaged_weights("fast"), runs / "fast-20min" / "model.safetensors")
+    shutil.copy(shipped_weights("fast"), runs / "fast-20min" / "model.safetensors")
     cfg = ReproduceConfig(data=str(data), out=str(root / "out"), runs=str(runs), comparison=["film", "default", "minires-ref"],
                           sseq_model=str(SSEQ_MODEL))
     return cfg, reproduce(cfg, progress=False), doc
@@ -115,7 +115,7 @@ def test_tiny_reproduction_pairs_carry_the_conditions(tiny_run):
 
 def test_retrain_trains_missing_runs_and_keeps_finished_ones(tmp_path, monkeypatch):
     from shadowpose.errors import InputError
-    from shadowpose.reproduce import retrain_runs
+    from shadowpose.experiments.reproduce import retrain_runs
 
     configs = tmp_path / "configs"
     configs.mkdir()

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from shadowpose.cli import main
-from shadowpose.pipeline import SCHEMA_PATH, Pipeline, show_canvas
+from shadowpose.stream.pipeline import SCHEMA_PATH, Pipeline, show_canvas
 from shadowpose.pose.keypoints import Person
-from shadowpose.sources import Frame, FrameSource, SourceError, open_source
+from shadowpose.stream.sources import Frame, FrameSource, SourceError, open_source
 
 IMAGE_MAGIC = (b"\x89PNG", b"\xff\xd8\xff", b"BM", b"GIF8", b"RIFF", b"II*\x00", b"MM\x00*")
 
@@ -314,7 +314,7 @@ class FakeCap:
 
 
 def test_a_url_that_disconnects_is_reconnected_with_backoff(monkeypatch):
-    from shadowpose import sources
+    from shadowpose.stream import sources
 
     # connect → 3 frames → drop; 1 failed attempt; connect → 2 frames → drop; then it is gone
     caps = iter([FakeCap(True, 3), FakeCap(False, 0), FakeCap(True, 2)] + [FakeCap(False, 0)] * 10)

@@ -3,7 +3,7 @@
 import numpy as np
 
 from shadowpose.pose.keypoints import Person
-from shadowpose.tracking import KeypointSmoother, OneEuroFilter, Tracker, match_cost
+from shadowpose.stream.tracking import KeypointSmoother, OneEuroFilter, Tracker, match_cost
 
 # a standing person's 18 keypoints around (0, 0), about 60 x 170 px
 SKELETON = np.array([[0, -80], [0, -60], [-20, -60], [-25, -30], [-28, 0], [20, -60], [25, -30], [28, 0],

@@ -12,7 +12,7 @@ from .pose import BACKENDS, Person, PoseEstimator, create_estimator
 def __getattr__(name: str):
     # the pipeline pulls in torch and the enhancers: import it only when asked for
     if name == "Pipeline":
-        from .pipeline import Pipeline
+        from .stream.pipeline import Pipeline
 
         return Pipeline
     raise AttributeError(f"module 'shadowpose' has no attribute {name!r}")

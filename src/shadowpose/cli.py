@@ -13,6 +13,7 @@ from pathlib import Path
 
 from . import __version__
 from .errors import InputError, ShadowposeError
+from .io.reports import fmt
 
 
 def _resolution(text: str) -> tuple[int, int]:
@@ -24,28 +25,54 @@ def _resolution(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _add_backend_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--backend", choices=("openpose", "mediapipe"), default="openpose",
-                   help="pose estimator (default: openpose, the model the paper used)")
-    p.add_argument("--net-resolution", type=_resolution, default="432x368", metavar="WxH",
-                   help="openpose: box the network input is fitted into, keeping the aspect "
-                        "ratio; -1 for one side (default: 432x368, as the paper's code)")
+def _enhancer_help(default: str) -> str:
+    from .enhance import ENHANCERS
+
+    return f"enhancer NAME[:WEIGHTS] (default: {default}) — {ENHANCERS.help()}"
+
+
+def _attack_help() -> str:
+    from .privacy.attacks import ATTACKS
+
+    return (f"a privacy attack: {ATTACKS.help()}; or any enhancer spec, e.g. attacker (the shipped learned "
+            "reconstruction attacker) or NAME:WEIGHTS; repeat for several (default: wiener and attacker)")
+
+
+def _architectures() -> str:
+    from .enhance.nets import ARCHITECTURES
+
+    return ", ".join(ARCHITECTURES.names())
+
+
+def _add_backend_args(p: argparse.ArgumentParser, default: str = "openpose",
+                      net_resolution: str | None = None) -> None:
+    from .pose import BACKENDS
+    from .pose.openpose import DEFAULT_NET_RESOLUTION, format_resolution
+
+    net_resolution = net_resolution or format_resolution(DEFAULT_NET_RESOLUTION)
+    p.add_argument("--backend", choices=BACKENDS.names(), default=default,
+                   help=f"pose estimator (default: {default}) — {BACKENDS.help()}")
+    p.add_argument("--net-resolution", type=_resolution, default=net_resolution, metavar="WxH",
+                   help="openpose networks: box the network input is fitted into, keeping the aspect "
+                        f"ratio; -1 for one side (default: {net_resolution})")
     p.add_argument("--multi-person", action="store_true",
                    help="mediapipe: run BlazePose on each person box found by openpose "
                         "(BlazePose alone finds one person per image)")
-    p.add_argument("--threads", type=int, default=None, help="CPU threads for the openpose network (default: OpenCV's choice)")
+    p.add_argument("--threads", type=int, default=None, help="CPU threads of the pose network (default: the libraries' choice; run: 1 per stage on ≤ 2 cores)")
+
+
+def _estimator_options(args: argparse.Namespace) -> dict:
+    """create_estimator's keywords from a command's backend arguments."""
+    options = {"net_resolution": args.net_resolution, "threads": args.threads, "multi_person": args.multi_person}
+    if getattr(args, "engine", None):
+        options["engine"] = args.engine
+    return options
 
 
 def _make_estimator(args: argparse.Namespace):
     from .pose import create_estimator
 
-    def openpose():
-        return create_estimator("openpose", net_resolution=args.net_resolution, threads=args.threads,
-                                engine=getattr(args, "engine", "cv2"))
-
-    if args.backend == "openpose":
-        return openpose()
-    return create_estimator("mediapipe", person_detector=openpose() if args.multi_person else None)
+    return create_estimator(args.backend, **_estimator_options(args))
 
 
 def cmd_pose(args: argparse.Namespace) -> int:
@@ -70,7 +97,7 @@ def cmd_pose(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     import json
 
-    from .pipeline import Pipeline, show_canvas
+    from .stream.pipeline import Pipeline, show_canvas
     from .pose.formats import write_openpose_json
 
     if args.show_image and not args.show:
@@ -78,8 +105,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
                     track=not args.no_track, smooth=not args.no_smooth, threads=args.threads,
                     save_enhanced=args.save_enhanced, save_annotated=args.save_annotated,
-                    keep_images=args.show_image, onnx=not args.no_onnx)
-    from .sources import open_source
+                    keep_images=args.show_image, onnx=not args.no_onnx, multi_person=args.multi_person)
+    from .stream.sources import open_source
 
     source = open_source(args.source, fps=args.fps, retries=args.retries)
     out = None
@@ -149,7 +176,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from .evaluate import EvalConfig, evaluate_pairs
+    from .experiments.evaluate import EvalConfig, evaluate_pairs
 
     cfg = EvalConfig(
         enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
@@ -162,19 +189,18 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
                        progress=not args.quiet, estimator=estimator)
     for n, g in sorted(m["by_layers"].items(), key=lambda kv: int(kv[0])):
         extra = f"  SSEQ {g['sseq_test']:.2f} (clear {g['sseq_clear']:.2f}, SR {g['sr']:.3f})" if "sr" in g else ""
-        fmt = lambda v: "—" if v is None else f"{v:.3f}"  # noqa: E731
         print(f"{n} layer(s): KR {fmt(g['kr'])}  DR {fmt(g['dr'])}  SmAP {fmt(g['smap'])}{extra}")
     print(f"report: {Path(args.out) / 'report.md'}")
     return 0
 
 
 def cmd_privacy_audit(args: argparse.Namespace) -> int:
-    from .audit import AuditConfig, default_attacks, found_clear_faces, privacy_audit
+    from .privacy.attacks import default_attacks
+    from .privacy.audit import AuditConfig, found_clear_faces, privacy_audit
 
     cfg = AuditConfig(enhancer=args.enhancer, attacks=args.attack or default_attacks(), wiener_k=args.wiener_k,
                       min_face_confidence=args.min_face_confidence, layers=args.layers)
     audit = privacy_audit(args.pair_dir, args.out, cfg, progress=not args.quiet)
-    fmt = lambda v: "—" if v is None else f"{v:.3f}"  # noqa: E731
     for n, g in audit["by_layers"].items():
         rates = "  ".join(f"{k} {fmt(v['face_rate'])}" for k, v in g["kinds"].items())
         print(f"{n} layer(s): {g['faces_clear']} clear faces; found again: {rates}; privacy kept {fmt(g['privacy_kept'])}")
@@ -186,7 +212,7 @@ def cmd_privacy_audit(args: argparse.Namespace) -> int:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from .calibrate import calibrate, load_calibration, sample_frames
+    from .privacy.calibrate import calibrate, load_calibration, sample_frames
     from .io import atomic_path, write_json
     from .metrics.sseq import resolve_model_path
 
@@ -212,8 +238,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from .audit import default_attacks
-    from .reproduce import ReproduceConfig, main_summary, reproduce
+    from .privacy.attacks import default_attacks
+    from .experiments.reproduce import ReproduceConfig, main_summary, reproduce
 
     cfg = ReproduceConfig(data=args.data, out=args.out, quick=args.quick, limit=args.limit, split=args.split,
                           seed=args.seed, runs=args.runs, retrain=args.retrain, configs=args.configs,
@@ -287,7 +313,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
-    run_demo(Path(args.out), backend_args=args)
+    run_demo(Path(args.out), args.backend, **_estimator_options(args))
     return 0
 
 
@@ -351,13 +377,10 @@ def build_parser() -> argparse.ArgumentParser:
                                    "No frame is written anywhere unless --save-enhanced/--save-annotated ask for it.")
     p.add_argument("--source", required=True, metavar="SRC",
                    help="camera index (0), video file, image folder, or rtsp://, http:// URL")
-    p.add_argument("--enhancer", default="default", metavar="SPEC", help="enhancer (default: the shipped model; none: off)")
-    p.add_argument("--backend", choices=("openpose", "mediapipe"), default="openpose", help="pose estimator")
-    from .pipeline import RUN_NET_RESOLUTION
+    p.add_argument("--enhancer", default="default", metavar="SPEC", help=_enhancer_help("default") + "; none: off")
+    from .stream.pipeline import RUN_NET_RESOLUTION
 
-    p.add_argument("--net-resolution", type=_resolution, default=RUN_NET_RESOLUTION, metavar="WxH",
-                   help=f"openpose network input box (default {RUN_NET_RESOLUTION}: real time on 2 cores; "
-                        "320x240 or 432x368 find smaller people, slower: docs/STREAM.md)")
+    _add_backend_args(p, net_resolution=RUN_NET_RESOLUTION)
     p.add_argument("--jsonl", metavar="PATH", help="write one JSON line per frame here ('-': standard output)")
     p.add_argument("--openpose-json", metavar="DIR", help="also write <source>_<frame:012d>_keypoints.json per frame")
     p.add_argument("--show", action="store_true", help="show the skeletons in a window (on a blank canvas)")
@@ -369,7 +392,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--save-annotated", metavar="DIR", help="write each enhanced frame with skeletons drawn")
     p.add_argument("--fps", type=float, default=30.0, help="stream time of an image folder (frames/s, default 30)")
     p.add_argument("--retries", type=int, default=5, help="URL reconnection attempts before giving up (default 5)")
-    p.add_argument("--threads", type=int, default=None, help="CPU threads per network stage (default: 1 on ≤ 2 cores)")
     p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
     p.set_defaults(func=cmd_run)
 
@@ -396,8 +418,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "clear images, and write OUT_DIR/metrics.json, report.md, per_image.csv and "
                                    "metrics_by_layers.png. Resumable: per-image results are cached in OUT_DIR/cache.")
     p.add_argument("pair_dir", metavar="PAIR_DIR", help="a pair folder written by `shadowpose simulate`")
-    p.add_argument("--enhancer", default="none", metavar="SPEC",
-                   help="NAME[:WEIGHTS]: none (default), clahe, dcp, default, fast, minires, minires-ref")
+    p.add_argument("--enhancer", default="none", metavar="SPEC", help=_enhancer_help("none"))
     p.add_argument("--gt", metavar="COCO_JSON", help="ground truth for OKS AP (default: PAIR_DIR/annotations.json)")
     p.add_argument("--group-by", nargs="+", metavar="COLUMN", help="also group by these meta.csv columns")
     p.add_argument("--layers", type=int, nargs="+", help="only these shadow_L<n> folders")
@@ -419,11 +440,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "OUT_DIR/audit.json, audit.md, per_image.csv and face_detection.png (no images "
                                    "of people). Resumable: per-image results are cached in OUT_DIR/cache.")
     p.add_argument("pair_dir", metavar="PAIR_DIR", help="a pair folder written by `shadowpose simulate`")
-    p.add_argument("--enhancer", default="default", metavar="SPEC", help="the pose pipeline's enhancer (default: default)")
-    p.add_argument("--attack", action="append", metavar="SPEC",
-                   help="wiener (white-box Wiener deconvolution) or an enhancer spec, e.g. attacker (the shipped "
-                        "learned reconstruction attacker) or NAME:WEIGHTS; repeat for several (default: wiener "
-                        "and attacker)")
+    p.add_argument("--enhancer", default="default", metavar="SPEC", help="the pose pipeline's " + _enhancer_help("default"))
+    p.add_argument("--attack", action="append", metavar="SPEC", help=_attack_help())
     p.add_argument("--wiener-k", type=float, help="the Wiener regulariser K (default: tuned per layer count)")
     p.add_argument("--min-face-confidence", type=float, default=0.5, help="face detector threshold (default 0.5)")
     p.add_argument("--layers", type=int, nargs="+", help="only these shadow_L<n> folders")
@@ -466,7 +484,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--retrain", action="store_true", help="train the ablation runs into OUT_DIR/training instead (hours)")
     p.add_argument("--configs", default="configs/experiments", metavar="DIR", help="experiment configs for --retrain")
     p.add_argument("--reference-weights", metavar="H5", help="the authors' released MiniRes weights (200_.h5)")
-    p.add_argument("--attack", action="append", metavar="SPEC", help="privacy attacks (default: wiener and attacker); repeatable")
+    p.add_argument("--attack", action="append", metavar="SPEC", help=_attack_help())
     p.add_argument("--sseq-model", metavar="PATH", help="SSEQ model.mat (default: $SHADOWPOSE_SSEQ_MODEL)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_reproduce)
@@ -476,7 +494,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "pixel sizes (PNG). Networks run with ONNX Runtime when installed, else PyTorch.")
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files or folders")
     p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument("--enhancer", default="default", metavar="SPEC", help="NAME[:WEIGHTS] (default: default)")
+    p.add_argument("--enhancer", default="default", metavar="SPEC", help=_enhancer_help("default"))
     p.add_argument("--batch-size", type=int, default=8, help="images of one size enhanced together (default 8)")
     p.add_argument("--threads", type=int, default=None, help="CPU threads")
     p.add_argument("--no-onnx", action="store_true", help="use PyTorch even if ONNX Runtime is installed")
@@ -494,7 +512,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "a killed run exactly. Several processes: torchrun --nproc-per-node N -m "
                                    "shadowpose.cli train ...")
     p.add_argument("--config", required=True, metavar="FILE", help="a TOML configuration (configs/fast.toml)")
-    p.add_argument("--enhancer", metavar="ARCH", help="override the config's architecture (fast, minires, minires-ref)")
+    p.add_argument("--enhancer", metavar="ARCH", help="override the config's architecture (" + _architectures() + ")")
     p.add_argument("--out", required=True, metavar="RUN_DIR")
     p.add_argument("--resume", action="store_true", help="continue the run in RUN_DIR from its last checkpoint")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")

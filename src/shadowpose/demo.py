@@ -15,10 +15,11 @@ demo says so).
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
+from .assets import demo_image  # noqa: F401  (the demo photo; `from shadowpose.demo import demo_image` is documented)
 from .io import atomic_path, write_image
+from .io.reports import fmt
 from .pose.draw import draw_people
 from .pose.formats import write_openpose_json
 
@@ -26,32 +27,26 @@ DEMO_LAYERS = 2
 DEMO_SEED = 0
 
 
-def demo_image():
-    """scikit-image's astronaut photo: 512x512 RGB uint8, one person (Eileen Collins)."""
-    from skimage import data
-
-    return data.astronaut()
-
-
 def _enhancer():
-    from .enhance import create_enhancer
-    from .enhance.inference import PACKAGED_DEFAULT
+    from .enhance import create_enhancer, shipped_weights
 
-    if PACKAGED_DEFAULT.is_file():
+    if shipped_weights("default") is not None:
         return create_enhancer("default"), "default"
     return create_enhancer("dcp"), "dcp (no default model installed)"
 
 
-def run_demo(out: Path, backend_args: argparse.Namespace) -> dict[str, Path]:
-    from .cli import _make_estimator
+def run_demo(out: Path, backend: str = "openpose", **estimator_options) -> dict[str, Path]:
+    """Write the demo's figure and keypoints into ``out`` (see the module docstring);
+    ``estimator_options`` go to :func:`shadowpose.pose.create_estimator`."""
     from .film import simulate
+    from .pose import create_estimator
     from .metrics.pose import keypoint_threshold, twin_counts
 
     clear = demo_image()
     film = simulate(clear, DEMO_LAYERS, DEMO_SEED)
     enhancer, enhancer_label = _enhancer()
     enhanced = enhancer.enhance(film)
-    estimator = _make_estimator(backend_args)
+    estimator = create_estimator(backend, **estimator_options)
     people = {name: estimator.predict(img) for name, img in
               (("clear", clear), ("film", film), ("enhanced", enhanced))}
     thr = keypoint_threshold(clear.shape)
@@ -69,13 +64,9 @@ def run_demo(out: Path, backend_args: argparse.Namespace) -> dict[str, Path]:
     print(f"  keypoints found: clear {sum(p.num_parts for p in people['clear'])}, "
           f"film {sum(p.num_parts for p in people['film'])}, enhanced {sum(p.num_parts for p in people['enhanced'])}")
     for k, c in counts.items():
-        print(f"  {k:8s} KR {_f(c.kr)}  DR {_f(c.dr)}  SmAP {_f(c.smap)}")
+        print(f"  {k:8s} KR {fmt(c.kr, 2)}  DR {fmt(c.dr, 2)}  SmAP {fmt(c.smap, 2)}")
     print(f"wrote {written['figure']}, {written['annotated']} and the keypoints JSON in {out}/")
     return written
-
-
-def _f(v) -> str:
-    return "—" if v is None else f"{v:.2f}"
 
 
 def _figure(path: Path, images: dict, people: dict, counts: dict, enhancer_label: str, backend: str) -> Path:
@@ -96,7 +87,7 @@ def _figure(path: Path, images: dict, people: dict, counts: dict, enhancer_label
         label = f"{n} keypoints"
         if name in counts:
             c = counts[name]
-            label += f"   KR {_f(c.kr)}  DR {_f(c.dr)}  SmAP {_f(c.smap)}"
+            label += f"   KR {fmt(c.kr, 2)}  DR {fmt(c.dr, 2)}  SmAP {fmt(c.smap, 2)}"
         ax.set_xlabel(label, fontsize=9)
     fig.suptitle(f"shadowpose demo ({backend} pose backend; metrics against the clear photo)", fontsize=10)
     fig.tight_layout()

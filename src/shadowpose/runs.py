@@ -1,4 +1,4 @@
-"""Resumable training runs: checkpoints, the CSV log, torchrun set-up, SIGTERM as Ctrl-C.
+"""Resumable training runs: configs, checkpoints, the CSV log, the epoch sampler, torchrun set-up, SIGTERM.
 
 Shared by the enhancer trainer (:mod:`shadowpose.enhance.train`) and the film-adapted pose
 trainer (:mod:`shadowpose.pose.train`). A run folder holds ``ckpt/step_<n>.safetensors``
@@ -12,26 +12,46 @@ from __future__ import annotations
 import csv
 import json
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from .errors import InputError
 from .io import atomic_path, write_json
 
 
-def read_toml(path: str | os.PathLike) -> dict:
-    """A training config file as a dict; a missing or malformed file is an InputError."""
+def read_toml(path: str | os.PathLike, _seen: tuple[Path, ...] = ()) -> dict:
+    """A training config file as a dict of sections; a missing or malformed file is an InputError.
+
+    A config may inherit: ``base = "fast.toml"`` (a path relative to the config's folder)
+    takes every setting of that config, and the file's own settings replace them one by one,
+    so an experiment is the lines it changes.
+    """
     import tomllib
 
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{p}: no such config file")
+    if p.resolve() in _seen:
+        raise InputError(f"{p}: inherits from itself (base = … forms a loop)")
     try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
+        doc = tomllib.loads(p.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"{p}: not valid TOML ({str(exc).splitlines()[0]})") from None
+    base = doc.pop("base", None)
+    if base is None:
+        return doc
+    if not isinstance(base, str):
+        raise InputError(f"{p}: base must be a path to another config, got {base!r}")
+    merged = read_toml(p.parent / base, (*_seen, p.resolve()))
+    for section, values in doc.items():
+        if isinstance(values, dict) and isinstance(merged.get(section), dict):
+            merged[section] = {**merged[section], **values}
+        else:
+            merged[section] = values
+    return merged
 
 
 def init_distributed() -> tuple[int, int]:
@@ -129,3 +149,28 @@ class CsvLog:
 def raise_interrupt(signum, frame):
     """A SIGTERM handler that stops a run as Ctrl-C does (it checkpoints, then exits)."""
     raise KeyboardInterrupt
+
+
+class EpochBatchSampler(torch.utils.data.Sampler):
+    """Batches of ``(epoch, index)`` keys: a fresh permutation per epoch (seeded by
+    (seed, epoch)), this rank's share of it, from ``start`` = (epoch, batch) on."""
+
+    def __init__(self, n: int, batch_size: int, seed: int = 0, rank: int = 0, world: int = 1,
+                 start: tuple[int, int] = (0, 0)) -> None:
+        self.n, self.batch_size, self.seed, self.rank, self.world = n, batch_size, seed, rank, world
+        self.start = start
+
+    def batches_per_epoch(self) -> int:
+        return (self.n // self.world) // self.batch_size
+
+    def __iter__(self) -> Iterator[list[tuple[int, int]]]:
+        epoch, first = self.start
+        while True:
+            perm = np.random.default_rng([self.seed, 7919, epoch]).permutation(self.n)
+            mine = perm[self.rank::self.world][: (self.n // self.world)]
+            for b in range(first, self.batches_per_epoch()):
+                yield [(epoch, int(i)) for i in mine[b * self.batch_size:(b + 1) * self.batch_size]]
+            epoch, first = epoch + 1, 0
+
+    def __len__(self) -> int:  # endless; DataLoader only needs this for its progress
+        return 2**31

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ..checks import check_image
 
 @dataclass
 class Clahe:
@@ -30,6 +31,7 @@ class Clahe:
 
     def enhance(self, rgb: np.ndarray) -> np.ndarray:
         """HxWx3 uint8 RGB → enhanced HxWx3 uint8 RGB of the same size."""
+        check_image(rgb)
         lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB)
         clahe = cv2.createCLAHE(clipLimit=self.clip_limit, tileGridSize=(self.tiles, self.tiles))
         lab[:, :, 0] = clahe.apply(np.ascontiguousarray(lab[:, :, 0]))
@@ -85,6 +87,7 @@ class DarkChannelPrior:
 
     def enhance(self, rgb: np.ndarray) -> np.ndarray:
         """HxWx3 uint8 RGB → dehazed HxWx3 uint8 RGB of the same size."""
+        check_image(rgb)
         img = rgb.astype(np.float32) / 255.0
         t, A = self.transmission(img)
         out = (img - A) / t[..., None] + A

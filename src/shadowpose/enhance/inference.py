@@ -15,18 +15,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..checks import check_same_shape
 from ..errors import ModelError
 from ..io import atomic_path
 
-#: The default model shipped with shadowpose (``--enhancer default`` / ``fast``).
-PACKAGED_MODELS = Path(__file__).resolve().parent / "models"
-PACKAGED_DEFAULT = PACKAGED_MODELS / "fast.safetensors"
 
-
-def packaged_weights(arch: str) -> Path | None:
-    """The weights shipped with the package for an architecture (``default`` = ``fast``), or None."""
-    p = PACKAGED_MODELS / f"{'fast' if arch == 'default' else arch}.safetensors"
-    return p if p.is_file() else None
+def _check_batch(images: Sequence[np.ndarray]) -> None:
+    for k, im in enumerate(images):
+        check_same_shape(images[0], im, ("image 0", f"image {k}"))
 
 
 def _to_tensor(batch: Sequence[np.ndarray]) -> torch.Tensor:
@@ -55,7 +51,8 @@ class NetworkEnhancer:
             torch.set_num_threads(threads)
 
     def enhance_batch(self, images: Sequence[np.ndarray]) -> list[np.ndarray]:
-        """Enhance images of one size together."""
+        """Enhance HxWx3 uint8 RGB images of one size together."""
+        _check_batch(images)
         with torch.inference_mode():
             out = self.model(_to_tensor(images)).numpy()
         return list(_to_uint8(out))
@@ -97,6 +94,7 @@ class OnnxEnhancer:
         self.name = name
 
     def enhance_batch(self, images: Sequence[np.ndarray]) -> list[np.ndarray]:
+        _check_batch(images)
         out = self.session.run(None, {"image": _to_tensor(images).numpy()})[0]
         return list(_to_uint8(out))
 

@@ -33,6 +33,9 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from ..errors import InputError
+from ..registry import Registry
+
 
 def ssim_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """1 − SSIM (11x11 Gaussian window, σ 1.5, K = (0.01, 0.03), data range 1)."""
@@ -113,16 +116,24 @@ class ResNet50Res2a(nn.Module):
         return self.bn_branch(self.branch(h))
 
 
+#: The perceptual loss's feature networks φ: ``factory(weights_path_or_None)``.
+FEATURE_NETS = Registry("perceptual network")
+FEATURE_NETS.add("efficientnet-lite0", lambda path: EfficientNetLite0Features(),
+                 "EfficientNet-Lite0 up to _blocks[2] (ImageNet weights from its PyPI package; the default)")
+FEATURE_NETS.add("resnet50", ResNet50Res2a, "ResNet-50 up to res2a_branch2a, as the paper: resnet50:PATH "
+                 "(a torchvision state dict)", takes_weights=True)
+FEATURE_NETS.add("none", lambda path: None,
+                 "no feature term: L_PL = MSE + 2·MAE, a pure fidelity objective (a reconstruction attacker)")
+
+
 def create_feature_net(spec: str = "efficientnet-lite0") -> nn.Module | None:
-    """φ by spec: ``efficientnet-lite0`` (default), ``resnet50:PATH`` or ``none`` (no feature
-    term: L_PL = MSE + 2·MAE, a pure fidelity objective, as for a reconstruction attacker)."""
-    if spec == "none":
-        return None
-    if spec == "efficientnet-lite0":
-        return EfficientNetLite0Features()
-    if spec.startswith("resnet50:"):
-        return ResNet50Res2a(spec.split(":", 1)[1])
-    raise ValueError(f"unknown perceptual network {spec!r} (efficientnet-lite0, resnet50:PATH or none)")
+    """φ by spec ``NAME[:WEIGHTS]`` (:data:`FEATURE_NETS`); None for ``none``."""
+    name, sep, path = str(spec).partition(":")
+    entry = FEATURE_NETS.get(name)
+    if entry.takes_weights != bool(sep and path):
+        raise InputError(f"perceptual network {spec!r}: " + ("give its weights as resnet50:PATH" if entry.takes_weights
+                                                             else f"{name} takes no weights"))
+    return entry.factory(path or None)
 
 
 @dataclass

@@ -29,6 +29,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from ..registry import Registry
+
 
 def conv3(cin: int, cout: int, stride: int = 1) -> nn.Conv2d:
     return nn.Conv2d(cin, cout, 3, stride=stride, padding=1)
@@ -289,13 +291,15 @@ def count_macs(model: nn.Module, height: int = 256, width: int = 256) -> int:
     return total
 
 
-ARCHITECTURES = {"minires": MiniRes, "minires-ref": MiniResRef, "fast": FastEnhancer, "aodnet": AODNet,
-                 "mbllen": MBLLEN}
+#: The enhancement networks by architecture name (``create_model(name, **kwargs)``).
+ARCHITECTURES = Registry("architecture")
+ARCHITECTURES.add("fast", FastEnhancer, "our real-time network: low-resolution affine colour transform + detail")
+ARCHITECTURES.add("minires", MiniRes, "the paper's MiniRes, as its text describes it")
+ARCHITECTURES.add("minires-ref", MiniResRef, "the authors' released MiniRes variant")
+ARCHITECTURES.add("aodnet", AODNet, "AOD-Net, Li et al. 2017")
+ARCHITECTURES.add("mbllen", MBLLEN, "MBLLEN, Lv et al. 2018")
 
 
 def create_model(name: str, **kwargs) -> nn.Module:
     """An untrained network by architecture name (``default`` is ``fast``)."""
-    name = "fast" if name == "default" else name
-    if name not in ARCHITECTURES:
-        raise ValueError(f"unknown architecture {name!r} (choose from {', '.join(ARCHITECTURES)})")
-    return ARCHITECTURES[name](**kwargs)
+    return ARCHITECTURES.create("fast" if name == "default" else name, **kwargs)

@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 import torch
 
+from ..checks import check_image
 from ..errors import ModelError
 from .nets import MiniResRef
 
@@ -86,6 +87,7 @@ class ReferenceEnhancer:
         self.net = load_reference(path)
 
     def enhance(self, rgb: np.ndarray) -> np.ndarray:
+        check_image(rgb)
         h, w = rgb.shape[:2]
         boxed, (x0, y0, nw, nh) = letterbox(np.ascontiguousarray(rgb[:, :, ::-1]))
         x = torch.from_numpy(boxed.astype(np.float32) / 127.5 - 1.0).permute(2, 0, 1)[None]

@@ -56,7 +56,6 @@ import shutil
 import signal
 import sys
 import time
-import tomllib
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -67,10 +66,10 @@ from .. import __version__
 from ..errors import InputError
 from ..film import FILM_VERSION
 from ..io import write_json
-from ..runs import Checkpoints, CsvLog, init_distributed, raise_interrupt
+from ..runs import Checkpoints, CsvLog, EpochBatchSampler, init_distributed, raise_interrupt, read_toml
 from .losses import LossWeights, PaperLoss
 from .nets import create_model
-from .trainset import EpochBatchSampler, FilmPairs, FixedPairs, training_images
+from .trainset import FilmPairs, FixedPairs, training_images
 from .weights import save_weights
 
 CSV_FIELDS = ["step", "epoch", "loss", "structural", "perceptual", "edge", "pose", "images_per_s", "elapsed_s"]
@@ -106,12 +105,7 @@ class TrainConfig:
     @classmethod
     def from_toml(cls, path: str | os.PathLike) -> "TrainConfig":
         p = Path(path)
-        if not p.is_file():
-            raise InputError(f"{p}: no such config file")
-        try:
-            doc = tomllib.loads(p.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(f"{p}: not valid TOML ({exc})") from None
+        doc = read_toml(p)
         flat: dict = {}
         for section in ("model", "data", "train", "loss"):
             flat.update(doc.get(section, {}))

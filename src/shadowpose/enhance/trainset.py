@@ -8,7 +8,7 @@ processes share the work — the basis of exact resumption.
 from __future__ import annotations
 
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import cv2
@@ -88,7 +88,7 @@ class FilmPairs(torch.utils.data.Dataset):
     ``layers`` sampled within ``ranges`` on the whole scaled image (the film acts on the
     camera's full frame), then the same random crop of both.
 
-    Index with ``(epoch, i)`` (see :class:`EpochBatchSampler`).
+    Index with ``(epoch, i)`` (see :class:`shadowpose.runs.EpochBatchSampler`).
     """
 
     def __init__(self, paths: Sequence[Path], long_side: int = 480, crop: int = 256,
@@ -151,28 +151,3 @@ class FixedPairs(torch.utils.data.Dataset):
         shadow, clear = _scale_and_flip(rng, self.pairs[i], self.crop)
         shadow_t, clear_t = _crop_tensors(rng, [shadow, clear], self.crop)
         return shadow_t, clear_t
-
-
-class EpochBatchSampler(torch.utils.data.Sampler):
-    """Batches of ``(epoch, index)`` keys: a fresh permutation per epoch (seeded by
-    (seed, epoch)), this rank's share of it, from ``start`` = (epoch, batch) on."""
-
-    def __init__(self, n: int, batch_size: int, seed: int = 0, rank: int = 0, world: int = 1,
-                 start: tuple[int, int] = (0, 0)) -> None:
-        self.n, self.batch_size, self.seed, self.rank, self.world = n, batch_size, seed, rank, world
-        self.start = start
-
-    def batches_per_epoch(self) -> int:
-        return (self.n // self.world) // self.batch_size
-
-    def __iter__(self) -> Iterator[list[tuple[int, int]]]:
-        epoch, first = self.start
-        while True:
-            perm = np.random.default_rng([self.seed, 7919, epoch]).permutation(self.n)
-            mine = perm[self.rank::self.world][: (self.n // self.world)]
-            for b in range(first, self.batches_per_epoch()):
-                yield [(epoch, int(i)) for i in mine[b * self.batch_size:(b + 1) * self.batch_size]]
-            epoch, first = epoch + 1, 0
-
-    def __len__(self) -> int:  # endless; DataLoader only needs this for its progress
-        return 2**31

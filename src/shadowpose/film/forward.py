@@ -27,6 +27,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from ..checks import check_image
 from .params import FilmParams, LayerParams, NoiseFields
 
 LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)  # Rec. 709 luminance of linear RGB
@@ -252,6 +253,7 @@ def render(rgb: np.ndarray, params: FilmParams, fields: NoiseFields, compress: b
     Returns:
         HxWx3 uint8 RGB.
     """
+    check_image(rgb, "rgb")
     lin = decode(rgb)
     out = encode(expose(transmit(lin, params, fields), mean_luminance(lin), params, fields), params.gamma)
     return jpeg(out, params.jpeg_quality) if compress else out

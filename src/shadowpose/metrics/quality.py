@@ -16,6 +16,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..checks import check_same_shape
 from .sseq import sseq
 
 NO_REFERENCE = ("sseq", "brisque")
@@ -39,14 +40,22 @@ def brisque(image: np.ndarray) -> float:
 
 
 def psnr(reference: np.ndarray, test: np.ndarray) -> float:
-    """PSNR in dB of ``test`` against ``reference`` (uint8 images of one size); inf if equal."""
+    """PSNR in dB of ``test`` against ``reference`` (uint8 RGB images of one shape); inf if equal."""
+    check_same_shape(reference, test)
     mse = float(np.mean((reference.astype(np.float64) - test.astype(np.float64)) ** 2))
     return float("inf") if mse == 0 else float(10 * np.log10(255.0**2 / mse))
 
 
+#: The side of SSIM's sliding window (scikit-image's default, 7): images need at least this size.
+SSIM_WINDOW = 7
+
+
 def ssim(reference: np.ndarray, test: np.ndarray) -> float:
-    """SSIM of ``test`` against ``reference`` (uint8 RGB of one size), channel-averaged."""
+    """SSIM of ``test`` against ``reference`` (uint8 RGB of one shape, at least 7x7: the
+    window of Wang et al. 2004), channel-averaged."""
     from skimage.metrics import structural_similarity
+
+    check_same_shape(reference, test, min_size=SSIM_WINDOW)
 
     return float(structural_similarity(reference, test, data_range=255, channel_axis=-1))
 
@@ -58,6 +67,10 @@ def no_reference_score(image: np.ndarray, metric: str, sseq_model: str | os.Path
     if metric == "brisque":
         return brisque(image)
     raise ValueError(f"unknown quality metric {metric!r} (choose from {', '.join(NO_REFERENCE)})")
+
+
+#: The Shadow Ratio range the paper recommends for a film: hides identity, keeps poses.
+RECOMMENDED_SR = (0.36, 0.45)
 
 
 def shadow_ratio(sseq_shadow_mean: float, sseq_clear_mean: float) -> float:

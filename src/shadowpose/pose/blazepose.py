@@ -16,36 +16,15 @@ complexities would try to download a model and are refused here.
 
 from __future__ import annotations
 
-import os
-import sys
 import threading
-from contextlib import contextmanager
 
 import cv2
 import numpy as np
 
+from ..assets import demo_image
+from ..checks import check_image
+from ..io import stderr_silenced
 from .keypoints import NUM_BLAZEPOSE, Person, blazepose_to_coco18
-
-
-@contextmanager
-def _stderr_silenced():
-    """Silence file descriptor 2 (MediaPipe's C++ start-up banners bypass Python's sys.stderr).
-
-    Set SHADOWPOSE_DEBUG=1 to see them.
-    """
-    if os.environ.get("SHADOWPOSE_DEBUG"):
-        yield
-        return
-    sys.stderr.flush()
-    saved = os.dup(2)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 2)
-        yield
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-        os.close(devnull)
 
 
 class MediaPipeEstimator:
@@ -71,14 +50,14 @@ class MediaPipeEstimator:
         crop_margin: float = 0.25,
         video_mode: bool = False,
     ) -> None:
-        with _stderr_silenced():
+        with stderr_silenced():
             import mediapipe as mp  # heavy import, only when this backend is used
 
         self.min_visibility = float(min_visibility)
         self.person_detector = person_detector
         self.crop_margin = float(crop_margin)
         self._lock = threading.Lock()
-        with _stderr_silenced():
+        with stderr_silenced():
             self._pose = mp.solutions.pose.Pose(
                 # video mode tracks the person from frame to frame (faster, steadier); not
                 # with per-box crops, whose content changes from call to call
@@ -89,7 +68,6 @@ class MediaPipeEstimator:
             )
             # Warm up on a photo of a person: the detector and landmark graphs initialise
             # (and log) on first use, and the first real call is then not slow.
-            from ..demo import demo_image
 
             self._pose.process(cv2.resize(demo_image(), (256, 256), interpolation=cv2.INTER_AREA))
 
@@ -127,8 +105,7 @@ class MediaPipeEstimator:
 
     def predict(self, rgb: np.ndarray) -> list[Person]:
         """Detect people in an HxWx3 uint8 RGB image; keypoints in its pixels."""
-        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-            raise ValueError(f"expected an HxWx3 uint8 RGB image, got {rgb.shape} {rgb.dtype}")
+        check_image(rgb)
         h, w = rgb.shape[:2]
         if self.person_detector is None:
             lm = self._landmarks(rgb)

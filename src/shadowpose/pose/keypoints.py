@@ -153,3 +153,12 @@ def blazepose_to_coco18(landmarks: np.ndarray) -> np.ndarray:
     out[out[:, 2] <= 0] = 0.0
     out[NECK] = _midpoint(lm[BLAZEPOSE_R_SHOULDER], lm[BLAZEPOSE_L_SHOULDER])
     return out
+
+
+def box_iou(a: np.ndarray, b: np.ndarray) -> float:
+    """Intersection over union of two (x0, y0, x1, y1) boxes (0 when both are empty)."""
+    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    inter = ix * iy
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return float(inter / union) if union > 0 else 0.0

@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 
 from ..assets import OPENPOSE_MOBILENET_THIN, ensure_model
+from ..checks import check_image
 from .keypoints import NUM_COCO18, Person
 from .paf import PafConfig, group_people
 
@@ -47,6 +48,11 @@ def parse_resolution(spec: str | tuple[int, int]) -> tuple[int, int]:
     if (w <= 0 and w != -1) or (h <= 0 and h != -1) or (w == -1 and h == -1):
         raise ValueError(f"resolution must have positive sides (one may be -1), got {w}x{h}")
     return int(w), int(h)
+
+
+def format_resolution(resolution: tuple[int, int]) -> str:
+    """(w, h) → ``"WxH"`` (the inverse of :func:`parse_resolution`)."""
+    return f"{resolution[0]}x{resolution[1]}"
 
 
 def network_input_size(image_wh: tuple[int, int], net_resolution: tuple[int, int], multiple: int = 16) -> tuple[int, int]:
@@ -145,8 +151,7 @@ class OpenPoseEstimator:
 
     def _network_input(self, rgb: np.ndarray) -> tuple[np.ndarray, tuple[int, int]]:
         """(1, 3, h, w) BGR float32 0..255 blob of an RGB image, and its size (w, h)."""
-        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-            raise ValueError(f"expected an HxWx3 uint8 RGB image, got {rgb.shape} {rgb.dtype}")
+        check_image(rgb)
         ih, iw = rgb.shape[:2]
         nw, nh = network_input_size((iw, ih), self.net_resolution)
         interp = cv2.INTER_AREA if nw < iw else cv2.INTER_LINEAR

@@ -79,7 +79,7 @@ from .. import __version__
 from ..errors import InputError
 from ..film import FILM_VERSION, SEVERITY_VERSION, simulate
 from ..io import write_json
-from ..runs import Checkpoints, CsvLog, init_distributed, raise_interrupt
+from ..runs import Checkpoints, CsvLog, EpochBatchSampler, init_distributed, raise_interrupt
 from .keypoints import NUM_COCO18
 from .torch_openpose import ARCH, MobilenetThin, save_weights
 from .trainset import (
@@ -214,8 +214,6 @@ def _samples(cfg: PoseTrainConfig, progress: bool) -> tuple[list[Sample], list[S
 def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = False, progress: bool = True,
                config_path: str | os.PathLike | None = None) -> Path:
     """Train (or resume) a film-adapted pose network; returns the final weights' path."""
-    from ..enhance.trainset import EpochBatchSampler
-
     run = Path(run_dir)
     provenance = {"film_version": FILM_VERSION, "severity_version": SEVERITY_VERSION,
                   "severity": list(cfg.severity), "shadowpose_version": __version__}

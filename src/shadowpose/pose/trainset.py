@@ -182,7 +182,7 @@ class PoseFilmSamples(torch.utils.data.Dataset):
     """Items ``(film, clear, gt_maps, has_gt)``: (3, crop, crop) float RGB in [0, 1] twice,
     (18, crop/8, crop/8) ground-truth part maps, and whether the photo is labelled.
 
-    Index with ``(epoch, i)`` (:class:`shadowpose.enhance.trainset.EpochBatchSampler`).
+    Index with ``(epoch, i)`` (:class:`shadowpose.runs.EpochBatchSampler`).
     See the module docstring for what an item is.
     """
 

@@ -1,0 +1,385 @@
+"""The real-time covered-camera pipeline: frames → enhancement → pose → tracked keypoints.
+
+>>> from shadowpose import Pipeline
+>>> for result in Pipeline(enhancer="default").stream("film_video.mp4"):   # doctest: +SKIP
+...     print(result.frame, [(p["id"], p["keypoints"][0]) for p in result.to_json()["people"]])
+
+Three stages run in their own threads with bounded queues between them, so decoding,
+enhancement and pose estimation overlap (PyTorch and OpenCV release Python's lock while
+they compute). A live source (camera, URL) that outpaces the pipeline is dropped from:
+the reader keeps only the newest frame and counts the ones it discards, so latency does
+not grow. A file or folder is processed completely, one result per decodable frame.
+
+Each frame is fitted into the ``work_size`` box (the pose network's input box by default)
+before enhancement: the pose network would shrink it to that anyway, and the enhancer's
+cost grows with the area. Keypoints are returned in pixels of the source frame.
+
+Privacy: nothing here writes a frame anywhere unless ``save_enhanced`` or
+``save_annotated`` names a folder. The results are keypoints.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..io import write_image
+from ..pose.keypoints import Person
+from .sources import ArraySource, Frame, FrameSource, open_source
+from .tracking import KeypointSmoother, Tracker
+
+#: JSON-lines schema version (docs/STREAM.md; the JSON Schema is :data:`SCHEMA_PATH`)
+STREAM_SCHEMA = 1
+SCHEMA_PATH = Path(__file__).with_name("schema.json")
+#: default pose network input box of the pipeline (see docs/STREAM.md for its cost in accuracy)
+RUN_NET_RESOLUTION = "256x192"
+STAGES = ("decode", "enhance", "pose", "track")
+
+
+@dataclass
+class FrameResult:
+    """The pipeline's output for one frame.
+
+    ``people`` are in source-frame pixels, smoothed when smoothing is on; ``ids`` are the
+    persistent track ids (0 when tracking is off); ``latency_ms`` has one entry per stage
+    and ``total`` (decode to result, queueing included); ``dropped`` counts the frames of a
+    live source discarded so far. ``image`` (the enhanced frame at work size, in memory
+    only) is set only when the pipeline was made with ``keep_images=True``.
+    """
+
+    frame: int
+    time: float
+    width: int
+    height: int
+    people: list[Person]
+    ids: list[int]
+    latency_ms: dict[str, float]
+    dropped: int = 0
+    name: str | None = None
+    work_scale: float = 1.0
+    image: np.ndarray | None = None   # the enhanced work-size frame, only with keep_images
+
+    def to_json(self) -> dict:
+        """The JSON-lines record (docs/STREAM.md)."""
+        return {
+            "v": STREAM_SCHEMA,
+            "frame": self.frame,
+            "time": round(self.time, 4),
+            "width": self.width,
+            "height": self.height,
+            "people": [{"id": i, "score": round(float(p.score), 4),
+                        "keypoints": [[round(float(x), 2), round(float(y), 2), round(float(c), 4)]
+                                      for x, y, c in p.keypoints]}
+                       for i, p in zip(self.ids, self.people)],
+            "latency_ms": {k: round(v, 2) for k, v in self.latency_ms.items()},
+            "dropped": self.dropped,
+        }
+
+
+@dataclass
+class StreamStats:
+    """What a run did: counts and mean per-stage times (ms)."""
+
+    frames: int = 0
+    dropped: int = 0
+    corrupt: int = 0
+    reconnects: int = 0
+    wall_s: float = 0.0
+    stage_ms: dict[str, list[float]] = field(default_factory=lambda: {s: [] for s in STAGES})
+
+    def summary(self) -> dict:
+        out = {"frames": self.frames, "dropped": self.dropped, "corrupt": self.corrupt,
+               "reconnects": self.reconnects, "wall_s": round(self.wall_s, 2),
+               "fps": round(self.frames / self.wall_s, 2) if self.wall_s > 0 else 0.0}
+        for s, v in self.stage_ms.items():
+            if v:
+                m = float(np.mean(v))
+                out[f"{s}_ms"] = round(m, 2)
+                out[f"{s}_fps"] = round(1000.0 / m, 1) if m > 0 else None
+        return out
+
+    def line(self) -> str:
+        s = self.summary()
+        stages = ", ".join(f"{k} {s[f'{k}_ms']:.1f} ms" for k in STAGES if f"{k}_ms" in s)
+        return (f"{s['frames']} frames in {s['wall_s']:.1f} s ({s['fps']:.1f} frames/s); dropped {s['dropped']}, "
+                f"corrupt {s['corrupt']}, reconnects {s['reconnects']}; per frame: {stages}")
+
+
+class _Stop(Exception):
+    pass
+
+
+_END = object()
+
+
+class Pipeline:
+    """Enhancement + pose + tracking over a stream of film-camera frames.
+
+    Args:
+        enhancer: an enhancer spec (``default``, ``none``, ``fast:PATH`` …) or an object
+            with ``enhance(rgb)``.
+        backend: a pose backend name (:data:`shadowpose.pose.BACKENDS`), or a ready
+            estimator (``predict(rgb)``).
+        net_resolution: the openpose network's input box (default 256x192: real time on 2 cores; docs/STREAM.md).
+        work_size: (w, h) box frames are fitted into before enhancement (default: the
+            openpose box; 480x360 for mediapipe). Never enlarges.
+        track: give people persistent ids (:class:`~shadowpose.stream.tracking.Tracker`).
+        smooth: One-Euro smoothing of tracked keypoints (needs ``track``).
+        max_age: frames a lost person keeps the id.
+        min_cutoff, beta: One-Euro parameters (Hz, and per px/s).
+        queue_size: frames buffered between stages.
+        threads: CPU threads per network stage (None: 1 each when there are ≤ 2 cores,
+            so the two stages do not fight over them; else the libraries' default).
+        save_enhanced, save_annotated: folders that receive each enhanced frame, or it
+            with the skeletons drawn, as ``<stem>_<frame:012d>.png`` — images of people,
+            written only when asked.
+        keep_images: hand the enhanced frame to the consumer in ``FrameResult.image``
+            (for ``--show-image``); it is never written.
+        onnx: run a network enhancer with ONNX Runtime when it is installed (exported to
+            a temporary file at start), else PyTorch.
+        multi_person: a one-person backend (mediapipe) runs once per openpose box.
+    """
+
+    def __init__(self, enhancer="default", backend="openpose", net_resolution: str = RUN_NET_RESOLUTION,
+                 work_size: tuple[int, int] | None = None, track: bool = True, smooth: bool = True,
+                 max_age: int = 15, min_cutoff: float = 1.0, beta: float = 0.05, queue_size: int = 2,
+                 threads: int | None = None, save_enhanced: str | Path | None = None,
+                 save_annotated: str | Path | None = None, keep_images: bool = False, onnx: bool = True,
+                 multi_person: bool = False) -> None:
+        import os
+
+        from ..enhance import create_enhancer
+        from ..pose import create_estimator
+        if threads is None and (os.cpu_count() or 1) <= 2:
+            threads = 1
+        self.threads = threads
+        if threads:
+            import torch
+
+            torch.set_num_threads(int(threads))
+            cv2.setNumThreads(int(threads))
+        self.enhancer = create_enhancer(enhancer) if isinstance(enhancer, str) else enhancer
+        self._onnx_dir = None
+        if onnx:
+            from ..enhance.inference import with_onnx_runtime
+
+            # ONNX Runtime runs the small networks about twice as fast as PyTorch on a CPU;
+            # the exported model (weights, not images) lives in a temporary folder
+            self.enhancer, self._onnx_dir = with_onnx_runtime(self.enhancer, threads)
+        self.estimator = create_estimator(backend, net_resolution=net_resolution, threads=threads,
+                                          multi_person=multi_person, video_mode=True) \
+            if isinstance(backend, str) else backend
+        # the openpose networks' input box; BlazePose looks at a 256x256 crop of the person:
+        # 480x360 frames leave it detail enough
+        box = work_size or getattr(self.estimator, "net_resolution", (480, 360))
+        self.work_size = (box[0] if box[0] > 0 else 10**6, box[1] if box[1] > 0 else 10**6)
+        self.track, self.smooth = bool(track), bool(smooth) and bool(track)
+        self.max_age = int(max_age)
+        self.one_euro = (float(min_cutoff), float(beta))
+        self.queue_size = max(1, int(queue_size))
+        self.save_enhanced = Path(save_enhanced) if save_enhanced else None
+        self.save_annotated = Path(save_annotated) if save_annotated else None
+        self.keep_images = bool(keep_images)
+        self.stats = StreamStats()
+
+    # -- stages ---------------------------------------------------------------------------
+
+    def _fit(self, rgb: np.ndarray) -> tuple[np.ndarray, float]:
+        """The frame fitted into the work box, and the factor back to frame pixels."""
+        h, w = rgb.shape[:2]
+        s = min(self.work_size[0] / w, self.work_size[1] / h, 1.0)
+        if s >= 1.0:
+            return rgb, 1.0
+        small = cv2.resize(rgb, (max(1, round(w * s)), max(1, round(h * s))), interpolation=cv2.INTER_AREA)
+        return small, w / small.shape[1]
+
+    def stream(self, source, max_frames: int | None = None) -> Iterator[FrameResult]:
+        """Results for the frames of ``source``: a spec for :func:`~shadowpose.stream.sources.open_source`
+        (camera index, video, folder, URL), a :class:`~shadowpose.stream.sources.FrameSource`, or
+        any iterable of HxWx3 uint8 RGB arrays.
+
+        Stops at the end of the source, after ``max_frames`` results, or when the consumer
+        stops iterating (``break``, Ctrl-C); ``self.stats`` then holds the run's summary.
+        """
+        if isinstance(source, FrameSource):
+            src = source
+        elif isinstance(source, (str, int, Path)):
+            src = open_source(source)
+        else:
+            src = ArraySource(source)
+        self.stats = stats = StreamStats()
+        stop = threading.Event()
+        errors: list[BaseException] = []
+        q_in: queue.Queue = queue.Queue(maxsize=1 if src.live else self.queue_size)
+        q_enh: queue.Queue = queue.Queue(maxsize=self.queue_size)
+        q_out: queue.Queue = queue.Queue(maxsize=self.queue_size)
+        stem = src.stem
+
+        def put(q: queue.Queue, item) -> None:
+            while not stop.is_set():
+                try:
+                    q.put(item, timeout=0.05)
+                    return
+                except queue.Full:
+                    continue
+            raise _Stop
+
+        def get(q: queue.Queue):
+            while not stop.is_set():
+                try:
+                    return q.get(timeout=0.05)
+                except queue.Empty:
+                    continue
+            raise _Stop
+
+        def guarded(body):
+            """A thread's target: run ``body``; stop quietly when told to, hand any error to
+            the consumer (and stop the others)."""
+            def run(*args) -> None:
+                try:
+                    body(*args)
+                except _Stop:
+                    pass
+                except BaseException as exc:
+                    errors.append(exc)
+                    stop.set()
+            return run
+
+        def reader() -> None:
+            for frame in src:
+                if stop.is_set():
+                    return
+                if src.live:
+                    # keep only the newest frame: drop the waiting one, count it
+                    try:
+                        q_in.put_nowait(frame)
+                    except queue.Full:
+                        try:
+                            q_in.get_nowait()
+                            stats.dropped += 1
+                        except queue.Empty:
+                            pass
+                        q_in.put_nowait(frame)
+                else:
+                    put(q_in, frame)
+            put(q_in, _END)
+
+        def stage(q_src: queue.Queue, q_dst: queue.Queue, work) -> None:
+            """Take items from q_src, put work(item) into q_dst, pass the end marker on."""
+            while True:
+                item = get(q_src)
+                if item is _END:
+                    put(q_dst, _END)
+                    return
+                put(q_dst, work(item))
+
+        def enhance(frame: Frame):
+            t0 = time.perf_counter()
+            work, scale = self._fit(frame.rgb)
+            enhanced = self.enhancer.enhance(work)
+            return frame, enhanced, scale, (time.perf_counter() - t0) * 1e3
+
+        def pose(item):
+            frame, enhanced, scale, enhance_ms = item
+            t0 = time.perf_counter()
+            people = self.estimator.predict(enhanced)
+            return frame, enhanced, scale, enhance_ms, people, (time.perf_counter() - t0) * 1e3
+
+        threads = [threading.Thread(target=guarded(reader), name="shadowpose-reader", daemon=True),
+                   threading.Thread(target=guarded(stage), args=(q_in, q_enh, enhance), name="shadowpose-enhance",
+                                    daemon=True),
+                   threading.Thread(target=guarded(stage), args=(q_enh, q_out, pose), name="shadowpose-pose",
+                                    daemon=True)]
+        tracker = Tracker(max_age=self.max_age) if self.track else None
+        smoother = KeypointSmoother(*self.one_euro) if self.smooth else None
+        t_start = time.perf_counter()
+        for t in threads:
+            t.start()
+        try:
+            while True:
+                try:
+                    item = get(q_out)
+                except _Stop:
+                    break
+                if item is _END:
+                    break
+                frame, enhanced, scale, enhance_ms, people, pose_ms = item
+                t0 = time.perf_counter()
+                result = self._finish(frame, enhanced, scale, people, tracker, smoother, stem)
+                track_ms = (time.perf_counter() - t0) * 1e3
+                result.latency_ms = {"decode": frame.decode_ms, "enhance": enhance_ms, "pose": pose_ms,
+                                     "track": track_ms, "total": (time.perf_counter() - frame.captured) * 1e3
+                                     + frame.decode_ms}
+                result.dropped = stats.dropped
+                stats.frames += 1
+                for k in STAGES:
+                    stats.stage_ms[k].append(result.latency_ms[k])
+                stats.wall_s = time.perf_counter() - t_start
+                yield result
+                if max_frames is not None and stats.frames >= max_frames:
+                    break
+        finally:
+            stop.set()
+            for t in threads:
+                t.join(timeout=5)
+            src.close()
+            stats.wall_s = time.perf_counter() - t_start
+            stats.corrupt, stats.reconnects = src.corrupt, src.reconnects
+        if errors:
+            raise errors[0]
+
+    def _finish(self, frame: Frame, enhanced: np.ndarray, scale: float, people: list[Person],
+                tracker: Tracker | None, smoother: KeypointSmoother | None, stem: str) -> FrameResult:
+        if self.save_enhanced or self.save_annotated:
+            name = f"{stem}_{frame.index:012d}.png"
+            if self.save_enhanced:
+                write_image(self.save_enhanced / name, enhanced)
+            if self.save_annotated:
+                from ..pose.draw import draw_people
+
+                write_image(self.save_annotated / name, draw_people(enhanced, people))
+        out = []
+        for p in people:
+            kp = p.keypoints.copy()
+            present = kp[:, 2] > 0
+            kp[present, :2] = (kp[present, :2] + 0.5) * scale - 0.5   # work image → frame pixels
+            out.append(Person(kp, p.score))
+        ids = tracker.update(out) if tracker is not None else [0] * len(out)
+        if smoother is not None:
+            out = [Person(smoother(i, p.keypoints, frame.time), p.score) for i, p in zip(ids, out)]
+            smoother.forget(tracker.live_ids())
+        h, w = frame.rgb.shape[:2]
+        return FrameResult(frame.index, frame.time, w, h, out, ids, {}, 0, frame.name, scale,
+                           enhanced if self.keep_images else None)
+
+
+def show_canvas(result: FrameResult, show_image: bool = False) -> np.ndarray:
+    """What ``--show`` displays, at work size: the skeletons on a blank canvas, or on the
+    enhanced frame with ``show_image`` (``--show-image``; needs ``keep_images``)."""
+    from ..pose.draw import blank_canvas, draw_people
+
+    s = result.work_scale
+    people = []
+    for p in result.people:
+        kp = p.keypoints.copy()
+        kp[:, :2] = (kp[:, :2] + 0.5) / s - 0.5
+        people.append(Person(kp, p.score))
+    if show_image and result.image is not None:
+        base = result.image
+    else:
+        base = blank_canvas(max(1, round(result.height / s)), max(1, round(result.width / s)))
+    canvas = draw_people(base, people)
+    for i, p in zip(result.ids, people):
+        kp = p.keypoints[p.keypoints[:, 2] > 0]
+        if i and len(kp):
+            x, y = kp[:, 0].min(), kp[:, 1].min()
+            cv2.putText(canvas, str(i), (int(x), max(12, int(y) - 6)), cv2.FONT_HERSHEY_SIMPLEX,
+                        max(0.5, canvas.shape[0] / 700), (255, 255, 255), 2, cv2.LINE_AA)
+    return canvas

@@ -1,0 +1,156 @@
+"""The film-adapted pose network: its training data, loss, trainer and weights files."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from shadowpose.errors import ModelError
+from shadowpose.film import DEFAULT_RANGES, severity_ranges, simulate_film
+from shadowpose.pose.keypoints import COCO18_NAMES
+from shadowpose.pose.trainset import FLIP_COCO18_INDEX, PoseFilmSamples, Sample, gt_heatmaps, lspet_people
+
+
+def test_severity_scale_is_the_default_at_one_and_heavier_above():
+    assert severity_ranges(1.0) == DEFAULT_RANGES
+    heavy = severity_ranges(1.6)
+    assert heavy.haze[1] > DEFAULT_RANGES.haze[1] and heavy.read_noise[1] > DEFAULT_RANGES.read_noise[1]
+    assert heavy.exposure[0] < DEFAULT_RANGES.exposure[0] and heavy.severity == 1.6
+    with pytest.raises(ValueError, match="severity"):
+        severity_ranges(0)
+    film = simulate_film(np.full((32, 32, 3), 120, np.uint8), 2, 0, ranges=heavy)
+    assert film.params.severity == 1.6 and film.params.to_row()["severity"] == 1.6   # recorded in meta.csv
+    light = simulate_film(np.full((32, 32, 3), 120, np.uint8), 2, 0, ranges=severity_ranges(1.0))
+    assert light.params.ballistic_fraction() > film.params.ballistic_fraction()
+
+
+def test_flip_swaps_left_and_right():
+    names = [COCO18_NAMES[i] for i in FLIP_COCO18_INDEX]
+    assert names[2] == "LShoulder" and names[5] == "RShoulder" and names[0] == "Nose" and names[14] == "LEye"
+    assert [FLIP_COCO18_INDEX[i] for i in FLIP_COCO18_INDEX] == list(range(18))
+
+
+def test_lsp_joints_map_to_coco18():
+    joints = [[float(k), 10.0 * k, 1] for k in range(14)]
+    joints[3][2] = 0   # an occluded left hip is left out
+    kp = lspet_people(joints)[0]
+    assert kp[COCO18_NAMES.index("RAnkle")].tolist() == [0.0, 0.0, 1.0]
+    assert kp[COCO18_NAMES.index("Neck")].tolist() == [12.0, 120.0, 1.0]
+    assert kp[COCO18_NAMES.index("LHip"), 2] == 0 and kp[COCO18_NAMES.index("Nose"), 2] == 0
+
+
+def test_ground_truth_heatmap_peaks_at_the_keypoint():
+    kp = np.zeros((1, 18, 3), np.float32)
+    kp[0, 4] = (8 * 5 + 3.5, 8 * 2 + 3.5, 1)     # the centre of map cell (x 5, y 2)
+    maps = gt_heatmaps(kp, 64, 96)
+    assert maps.shape == (18, 8, 12) and np.unravel_index(maps[4].argmax(), maps[4].shape) == (2, 5)
+    assert maps[4].max() == pytest.approx(1.0) and maps[3].max() == 0
+
+
+def test_samples_are_deterministic_and_keep_labels_in_the_crop():
+    rng = np.random.default_rng(0)
+    image = rng.integers(0, 255, (200, 300, 3), dtype=np.uint8)
+    people = np.zeros((1, 18, 3), np.float32)
+    people[0, :, :2] = (150, 100)
+    people[0, :, 2] = 1
+    data = PoseFilmSamples([Sample(image, people, "a")], crop=64, long_side=(120, 160), severity=(1.0, 1.5))
+    film, clear, gt, has_gt = data[(0, 0)]
+    again = data[(0, 0)]
+    assert film.shape == clear.shape == (3, 64, 64) and gt.shape == (18, 8, 8) and bool(has_gt)
+    assert torch.equal(film, again[0]) and torch.equal(gt, again[2])
+    assert not torch.equal(film, data[(1, 0)][0])
+
+
+@pytest.fixture(scope="module")
+def teacher(openpose_model_path):
+    from shadowpose.pose.torch_openpose import MobilenetThin
+
+    return MobilenetThin.from_graph(openpose_model_path)
+
+
+def test_weights_files_round_trip_and_refuse_other_files(teacher, tmp_path, astronaut, openpose):
+    from shadowpose.enhance.nets import create_model
+    from shadowpose.enhance.weights import save_weights as save_enhancer
+    from shadowpose.pose.openpose import OpenPoseEstimator
+    from shadowpose.pose.torch_openpose import load_weights, save_weights
+
+    path = save_weights(tmp_path / "student.safetensors", teacher, half=True, steps=0)
+    student, meta = load_weights(path)
+    assert meta["steps"] == 0 and meta["arch"] == "mobilenet-thin" and student.num_stages == 6
+    x = torch.rand(1, 3, 64, 64) * 255
+    with torch.no_grad():
+        assert (student(x) - teacher(x)).abs().max() < 2e-2   # float16 storage
+    # an untrained student (stored as float32) finds the people the original network finds
+    exact = save_weights(tmp_path / "student32.safetensors", teacher)
+    people, original = OpenPoseEstimator(weights=exact).predict(astronaut), openpose.predict(astronaut)
+    assert len(people) == len(original) == 1 and people[0].num_parts == original[0].num_parts >= 8
+    found = original[0].present
+    assert np.abs(people[0].keypoints[found, :2] - original[0].keypoints[found, :2]).max() < 1.0
+    (tmp_path / "garbage.safetensors").write_bytes(b"not a weights file")
+    with pytest.raises(ModelError, match="garbage.safetensors: not a safetensors weights file"):
+        load_weights(tmp_path / "garbage.safetensors")
+    save_enhancer(tmp_path / "fast.safetensors", create_model("fast"), "fast")
+    with pytest.raises(ModelError, match="not a shadowpose pose network .*'fast'"):
+        load_weights(tmp_path / "fast.safetensors")
+
+
+def test_before_training_the_student_is_the_original_and_a_step_lowers_the_loss(teacher, astronaut):
+    from shadowpose.pose.torch_openpose import MobilenetThin
+    from shadowpose.pose.train import DistillLoss, targets
+
+    from shadowpose.film import simulate
+
+    student = MobilenetThin.from_graph()
+    for p in student.parameters():
+        p.requires_grad_(True)
+    photo = cv2.resize(astronaut, (128, 128), interpolation=cv2.INTER_AREA)
+    as_tensor = lambda im: torch.from_numpy(im.transpose(2, 0, 1).copy()).float()[None] / 255  # noqa: E731
+    clear = as_tensor(photo)
+    film = as_tensor(simulate(photo, 3, 0))
+    gt = torch.zeros(1, 18, 16, 16)
+    target = targets(teacher, clear, gt, torch.tensor([False]), True)
+    with torch.no_grad():
+        assert torch.allclose(student(clear.flip(1) * 255), target, atol=1e-5)
+    criterion = DistillLoss(student, foreground=20, intermediate=1, anchor=0.02)
+    opt = torch.optim.Adam(student.parameters(), lr=1e-5)
+    losses = []
+    for _ in range(3):
+        loss, parts = criterion(student(film.flip(1) * 255, all_stages=True), target, student)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(float(loss))
+    assert losses[-1] < losses[0] and parts["anchor"] > 0
+    assert all(not p.requires_grad for p in teacher.parameters())
+
+
+def test_train_and_resume_a_tiny_run(tmp_path, coco_person, openpose_model_path):
+    from shadowpose.cli import main
+
+    config = tmp_path / "tiny.toml"
+    config.write_text(f'''[model]
+arch = "mobilenet-thin"
+num_stages = 2
+[data]
+coco_dirs = ["{coco_person}"]
+crop = 64
+long_side = [96, 128]
+[train]
+batch_size = 2
+max_steps = 2
+checkpoint_every = 1
+log_every = 1
+val_every = 0
+num_workers = 0
+threads = 1
+''')
+    run = tmp_path / "run"
+    assert main(["train", "--config", str(config), "--out", str(run), "-q"]) == 0
+    assert (run / "model.safetensors").is_file() and (run / "ckpt" / "latest.json").is_file()
+    assert main(["train", "--config", str(config), "--out", str(run), "-q"]) == 2   # refuses to overwrite
+    config.write_text(config.read_text().replace("max_steps = 2", "max_steps = 3"))
+    assert main(["train", "--config", str(config), "--out", str(run), "--resume", "-q"]) == 0
+    rows = (run / "metrics.csv").read_text().splitlines()
+    assert [r.split(",")[0] for r in rows[1:]] == ["1", "2", "3"]
