@@ -154,3 +154,43 @@ threads = 1
     assert main(["train", "--config", str(config), "--out", str(run), "--resume", "-q"]) == 0
     rows = (run / "metrics.csv").read_text().splitlines()
     assert [r.split(",")[0] for r in rows[1:]] == ["1", "2", "3"]
+
+
+def test_onnx_export_equals_pytorch_at_any_input_size(teacher, tmp_path):
+    from shadowpose.pose.torch_openpose import OnnxNetwork, export_onnx
+
+    onnx = OnnxNetwork(export_onnx(teacher, tmp_path / "pose.onnx"))
+    for shape in ((1, 3, 192, 256), (2, 3, 240, 320)):
+        x = torch.rand(*shape) * 255
+        with torch.no_grad():
+            expected = teacher(x).numpy()
+        assert np.abs(onnx(x.numpy()) - expected).max() < 1e-3, shape
+    (tmp_path / "bad.onnx").write_bytes(b"garbage")
+    with pytest.raises(ModelError, match="bad.onnx: not an ONNX model"):
+        OnnxNetwork(tmp_path / "bad.onnx")
+
+
+def test_the_shipped_film_network_loads_through_every_entry_point(tmp_path, astronaut, capsys):
+    from shadowpose import Pipeline, create_estimator
+    from shadowpose.cli import main
+    from shadowpose.io import write_image
+    from shadowpose.pose import SHIPPED
+
+    assert SHIPPED["openpose-film"].verified().stat().st_size < 8e6
+    est = create_estimator("openpose-film")
+    assert est.name == "openpose-film" and est.engine == "onnx" and est.predict(astronaut)
+    photo = write_image(tmp_path / "a.png", astronaut)
+    assert main(["pose", str(photo), "--out", str(tmp_path / "kp"), "--backend", "openpose-film"]) == 0
+    assert (tmp_path / "kp" / "a_keypoints.json").is_file()
+    pipe = Pipeline(enhancer="none", backend="openpose-film", onnx=False)
+    results = list(pipe.stream([astronaut, astronaut]))
+    assert len(results) == 2 and results[0].people
+    (tmp_path / "garbage.safetensors").write_bytes(b"nonsense")
+    capsys.readouterr()
+    assert main(["pose", str(photo), "--out", str(tmp_path / "kp2"), "--backend",
+                 f"openpose-film:{tmp_path / 'garbage.safetensors'}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "garbage.safetensors: not a safetensors weights file" in err[0]
+    assert main(["pose", str(photo), "--out", str(tmp_path / "kp3"), "--backend",
+                 f"openpose-film:{photo}"]) == 2
+    assert "not a safetensors weights file" in capsys.readouterr().err

@@ -49,7 +49,9 @@ def test_cli_choices_and_help_come_from_the_registries():
     sub = next(a for a in parser._actions if a.dest == "command").choices
     for command in ("pose", "run", "evaluate", "demo"):
         backend = next(a for a in sub[command]._actions if a.dest == "backend")
-        assert list(backend.choices) == BACKENDS.names(), command
+        assert all(f"{name}:" in backend.help for name in BACKENDS.names()), command
+    assert parser.parse_args(["pose", "x.jpg", "--out", "o", "--backend", "openpose-film:w.safetensors"]).backend \
+        == "openpose-film:w.safetensors"
     for command in ("evaluate", "run", "enhance", "privacy-audit"):
         help_text = next(a for a in sub[command]._actions if a.dest == "enhancer").help
         assert all(name in help_text for name in ENHANCERS.names()), command

@@ -274,7 +274,7 @@ def test_ctrl_c_stops_cleanly_with_a_summary(tmp_path, astronaut):
         time.sleep(0.1)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 0, err
+    assert proc.returncode == 130, err   # the summary, then the exit status of Ctrl-C
     lines = out.read_text().splitlines()
     assert 0 < len(lines) < 400
     json.loads(lines[-1])                                     # the last line is complete

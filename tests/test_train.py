@@ -134,7 +134,7 @@ def test_sigterm_saves_a_resumable_checkpoint(photos, tmp_path):
         _time.sleep(0.2)
     proc.send_signal(signal.SIGTERM)
     proc.wait(timeout=60)
-    assert proc.returncode == 130, proc.stderr.read()[-1000:]
+    assert proc.returncode == 143, proc.stderr.read()[-1000:]   # the exit status of SIGTERM
     import json
 
     state = json.loads((tmp_path / "run" / "ckpt" / "latest.json").read_text())

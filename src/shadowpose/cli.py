@@ -7,28 +7,71 @@ User errors (bad files, missing models) are printed as one line, ``shadowpose: e
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
 
 from . import __version__
-from .errors import InputError, ShadowposeError
+from .errors import InputError, ShadowposeError, Terminated
 from .io.reports import fmt
+
+
+def _number(kind: type, low: float | None = None, high: float | None = None, low_open: bool = False):
+    """An argparse type: a ``kind`` number within [low, high] (``low_open``: above low), so a
+    bad value stops the command before any work, with the option named by argparse."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if kind is int else 'a number'}") from None
+        if kind is float and not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+        if low is not None and (value <= low if low_open else value < low):
+            raise argparse.ArgumentTypeError(f"{text} must be {'above' if low_open else 'at least'} {low:g}")
+        if high is not None and value > high:
+            raise argparse.ArgumentTypeError(f"{text} must be at most {high:g}")
+        return value
+
+    parse.__name__ = kind.__name__   # argparse names the type in its messages
+    return parse
+
+
+POSITIVE_INT = _number(int, 1)
+NON_NEGATIVE_INT = _number(int, 0)
+POSITIVE = _number(float, 0, low_open=True)
+FRACTION = _number(float, 0, 1, low_open=True)
+LAYERS = _number(int, 1, 3)
+#: The largest network input side: beyond it one image needs gigabytes.
+MAX_NET_SIDE = 2048
 
 
 def _resolution(text: str) -> tuple[int, int]:
     from .pose.openpose import parse_resolution
 
     try:
-        return parse_resolution(text)
+        w, h = parse_resolution(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+    if max(w, h) > MAX_NET_SIDE:
+        raise argparse.ArgumentTypeError(f"{text}: a side above {MAX_NET_SIDE} needs more memory than a frame is worth")
+    return w, h
 
 
 def _enhancer_help(default: str) -> str:
     from .enhance import ENHANCERS
 
     return f"enhancer NAME[:WEIGHTS] (default: {default}) — {ENHANCERS.help()}"
+
+
+def _backend(text: str) -> str:
+    from .pose import parse_backend
+
+    try:
+        parse_backend(text)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def _attack_help() -> str:
@@ -50,7 +93,7 @@ def _add_backend_args(p: argparse.ArgumentParser, default: str = "openpose",
     from .pose.openpose import DEFAULT_NET_RESOLUTION, format_resolution
 
     net_resolution = net_resolution or format_resolution(DEFAULT_NET_RESOLUTION)
-    p.add_argument("--backend", choices=BACKENDS.names(), default=default,
+    p.add_argument("--backend", type=_backend, default=default, metavar="NAME[:WEIGHTS]",
                    help=f"pose estimator (default: {default}) — {BACKENDS.help()}")
     p.add_argument("--net-resolution", type=_resolution, default=net_resolution, metavar="WxH",
                    help="openpose networks: box the network input is fitted into, keeping the aspect "
@@ -58,7 +101,7 @@ def _add_backend_args(p: argparse.ArgumentParser, default: str = "openpose",
     p.add_argument("--multi-person", action="store_true",
                    help="mediapipe: run BlazePose on each person box found by openpose "
                         "(BlazePose alone finds one person per image)")
-    p.add_argument("--threads", type=int, default=None, help="CPU threads of the pose network (default: the libraries' choice; run: 1 per stage on ≤ 2 cores)")
+    p.add_argument("--threads", type=POSITIVE_INT, default=None, help="CPU threads of the pose network (default: the libraries' choice; run: 1 per stage on ≤ 2 cores)")
 
 
 def _estimator_options(args: argparse.Namespace) -> dict:
@@ -102,6 +145,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     if args.show_image and not args.show:
         raise InputError("--show-image needs --show")
+    if args.show and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                               or os.environ.get("WAYLAND_DISPLAY")):
+        raise InputError("--show needs a display (DISPLAY is not set); use --jsonl to see the keypoints")
     pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
                     track=not args.no_track, smooth=not args.no_smooth, threads=args.threads,
                     save_enhanced=args.save_enhanced, save_annotated=args.save_annotated,
@@ -109,12 +155,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .stream.sources import open_source
 
     source = open_source(args.source, fps=args.fps, retries=args.retries)
-    out = None
-    if args.jsonl == "-":
-        out = sys.stdout
-    elif args.jsonl:
+    out = sys.stdout if args.jsonl == "-" else None
+    if args.jsonl and out is None:
         Path(args.jsonl).parent.mkdir(parents=True, exist_ok=True)
-        out = open(args.jsonl, "w", encoding="utf-8")
     op_dir = Path(args.openpose_json) if args.openpose_json else None
     if op_dir:
         op_dir.mkdir(parents=True, exist_ok=True)
@@ -122,6 +165,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         for r in pipe.stream(source, max_frames=args.max_frames):
             rec = r.to_json()
+            if out is None and args.jsonl:
+                # opened at the first result: a source with no decodable frame leaves an earlier file intact
+                out = open(args.jsonl, "w", encoding="utf-8")
             if out is not None:
                 out.write(json.dumps(rec) + "\n")
                 out.flush()   # a robot controller reads the lines as they come
@@ -133,16 +179,16 @@ def cmd_run(args: argparse.Namespace) -> int:
                 cv2.imshow(window, show_canvas(r, args.show_image)[:, :, ::-1])
                 if cv2.waitKey(1) & 0xFF in (ord("q"), 27):
                     break
-    except KeyboardInterrupt:
-        pass   # Ctrl-C: stop cleanly, print the summary
-    finally:
+    finally:   # Ctrl-C or SIGTERM too: close the outputs, print the summary, then exit 130 / 143
         if out is not None and out is not sys.stdout:
             out.close()
         if args.show:
             import cv2
 
             cv2.destroyAllWindows()
-    print(f"shadowpose run: {pipe.stats.line()}", file=sys.stderr)
+        print(f"shadowpose run: {pipe.stats.line()}", file=sys.stderr)
+    if pipe.stats.frames == 0:
+        raise InputError(f"{args.source}: no frame could be decoded (nothing was written)")
     return 0
 
 
@@ -164,7 +210,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     args.layers = args.layers or [1, 2, 3]
     paths = iter_image_paths(args.inputs)
     gt = CocoGroundTruth(args.gt) if args.gt else None
-    res = simulate_folder(paths, args.out, layers=args.layers, seed=args.seed, gt=gt, split=args.split,
+    from .film import severity_ranges
+
+    try:
+        ranges = severity_ranges(args.severity)
+    except ValueError as exc:
+        raise InputError(f"--severity: {exc}") from None
+    res = simulate_folder(paths, args.out, layers=args.layers, seed=args.seed, gt=gt, split=args.split, ranges=ranges,
                           progress=not args.quiet)
     print(f"{res.n_images} images × layers {' '.join(map(str, sorted(set(args.layers))))} → {res.out}/ "
           f"({res.n_rendered} rendered, {res.n_skipped_existing} already there)")
@@ -182,7 +234,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
         threshold_relative=None if args.threshold_px is not None else args.threshold_rel,
         threshold_px=args.threshold_px, sseq=args.sseq, brisque=args.brisque, layers=args.layers,
-        group_by=args.group_by or [], multi_person=args.multi_person,
+        group_by=args.group_by or [], multi_person=args.multi_person, reference_backend=args.reference_backend,
     )
     estimator = _make_estimator(args) if args.multi_person or args.threads is not None else None
     m = evaluate_pairs(args.pair_dir, args.out, cfg, gt=args.gt, sseq_model=args.sseq_model,
@@ -229,9 +281,9 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         with atomic_path(out / "calibration.md") as tmp:
             tmp.write_text(md, encoding="utf-8")
     if args.json:
-        import json
+        from .io.files import dumps_json
 
-        print(json.dumps(result.to_json(), indent=1))
+        print(dumps_json(result.to_json(), indent=1))
     else:
         print(md, end="")
     return 0
@@ -252,17 +304,22 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_quality(args: argparse.Namespace) -> int:
-    import json
-
     from .io import iter_image_paths, load_image
     from .metrics.quality import no_reference_score
     from .metrics.sseq import resolve_model_path
 
     paths = iter_image_paths(args.images)
     model = resolve_model_path(args.sseq_model) if args.metric == "sseq" else None
-    scores = {str(p): no_reference_score(load_image(p), args.metric, model) for p in paths}
+    scores = {}
+    for p in paths:
+        try:
+            scores[str(p)] = no_reference_score(load_image(p), args.metric, model)
+        except ValueError as exc:   # an image too small to score
+            raise InputError(f"{p}: {exc}") from None
     if args.json:
-        print(json.dumps(scores, indent=1))
+        from .io.files import dumps_json
+
+        print(dumps_json(scores, indent=1))
     else:
         for p, v in scores.items():
             print(f"{v:8.3f}  {p}")
@@ -348,11 +405,14 @@ def cmd_models(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .pose.openpose import ENGINES
+
     parser = argparse.ArgumentParser(
         prog="shadowpose",
         description="Privacy-preserving pose estimation through a camera covered by translucent film.",
     )
     parser.add_argument("--version", action="version", version=f"shadowpose {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show a traceback instead of the one-line error")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("pose", help="estimate body keypoints on images",
@@ -367,8 +427,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--keep-going", action="store_true", help="skip unreadable images instead of stopping")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     _add_backend_args(p)
-    p.add_argument("--engine", choices=("cv2", "torch"), default="cv2",
-                   help="openpose: run the network with cv2.dnn (default) or its PyTorch port (same maps)")
+    p.add_argument("--engine", choices=ENGINES, default=None,
+                   help="openpose networks: cv2.dnn (the default of openpose), its PyTorch port, or ONNX Runtime "
+                        "(the default of openpose-film); the same maps")
     p.set_defaults(func=cmd_pose)
 
     p = sub.add_parser("run", help="real-time pipeline: film camera → enhancement → pose → keypoint stream",
@@ -385,13 +446,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--openpose-json", metavar="DIR", help="also write <source>_<frame:012d>_keypoints.json per frame")
     p.add_argument("--show", action="store_true", help="show the skeletons in a window (on a blank canvas)")
     p.add_argument("--show-image", action="store_true", help="with --show: draw on the enhanced frame instead")
-    p.add_argument("--max-frames", type=int, default=None, metavar="N", help="stop after N frames")
+    p.add_argument("--max-frames", type=POSITIVE_INT, default=None, metavar="N", help="stop after N frames")
     p.add_argument("--no-track", action="store_true", help="no persistent person ids (and no smoothing)")
     p.add_argument("--no-smooth", action="store_true", help="no One-Euro smoothing of keypoints")
     p.add_argument("--save-enhanced", metavar="DIR", help="write each enhanced frame (images of people: only if you need them)")
     p.add_argument("--save-annotated", metavar="DIR", help="write each enhanced frame with skeletons drawn")
-    p.add_argument("--fps", type=float, default=30.0, help="stream time of an image folder (frames/s, default 30)")
-    p.add_argument("--retries", type=int, default=5, help="URL reconnection attempts before giving up (default 5)")
+    p.add_argument("--fps", type=POSITIVE, default=30.0, help="stream time of an image folder (frames/s, default 30)")
+    p.add_argument("--retries", type=NON_NEGATIVE_INT, default=5, help="URL reconnection attempts before giving up (default 5)")
     p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
     p.set_defaults(func=cmd_run)
 
@@ -401,15 +462,18 @@ def build_parser() -> argparse.ArgumentParser:
                                    "A video: `simulate VIDEO --layers N --out OUT.mp4` renders every frame through "
                                    "one film (fixed, with slow drift of the light) at the source's frame rate.")
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files or folders of images, or one video")
-    p.add_argument("--layers", type=int, nargs="+", default=None,
+    p.add_argument("--layers", type=LAYERS, nargs="+", default=None,
                    help="film layers to simulate (default: 1 2 3; one value for a video)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same films)")
+    p.add_argument("--seed", type=NON_NEGATIVE_INT, default=0, help="random seed (same seed, same films)")
+    p.add_argument("--severity", type=_number(float, 0, 4, low_open=True), default=1.0,
+                   help="film severity scale: 1 = the default film, 1.6 = much heavier film (docs/FILM.md); "
+                        "recorded in meta.csv (images only)")
     p.add_argument("--gt", metavar="COCO_JSON", help="COCO annotations: re-keyed to the new names in OUT/annotations.json")
     p.add_argument("--split", choices=("all", "test", "train"), default="all",
                    help="COCO split by image id (test: id divisible by 5); default all")
     p.add_argument("--out", required=True, metavar="OUT", help="the pair folder to write (a video: OUT.mp4)")
     p.add_argument("--figure", metavar="PNG", help="also draw clear / 1 / 2 / 3 layers for the first images")
-    p.add_argument("--figure-rows", type=int, default=3, help="images in the figure (default 3)")
+    p.add_argument("--figure-rows", type=POSITIVE_INT, default=3, help="images in the figure (default 3)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_simulate)
 
@@ -421,13 +485,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--enhancer", default="none", metavar="SPEC", help=_enhancer_help("none"))
     p.add_argument("--gt", metavar="COCO_JSON", help="ground truth for OKS AP (default: PAIR_DIR/annotations.json)")
     p.add_argument("--group-by", nargs="+", metavar="COLUMN", help="also group by these meta.csv columns")
-    p.add_argument("--layers", type=int, nargs="+", help="only these shadow_L<n> folders")
+    p.add_argument("--layers", type=LAYERS, nargs="+", help="only these shadow_L<n> folders")
     p.add_argument("--sseq", action="store_true", help="also SSEQ of clear and enhanced images, and the Shadow Ratio")
     p.add_argument("--sseq-model", metavar="PATH", help="SSEQ model.mat (default: $SHADOWPOSE_SSEQ_MODEL)")
     p.add_argument("--brisque", action="store_true", help="also BRISQUE of clear and enhanced images")
-    p.add_argument("--threshold-rel", type=float, default=10 / 256,
+    p.add_argument("--threshold-rel", type=FRACTION, default=10 / 256,
                    help="keypoint match threshold as a share of the image's longer side (default 10/256)")
-    p.add_argument("--threshold-px", type=float, help="an absolute threshold in pixels instead")
+    p.add_argument("--threshold-px", type=POSITIVE, help="an absolute threshold in pixels instead")
+    p.add_argument("--reference-backend", type=_backend, metavar="NAME",
+                   help="the backend run on the clear images (default: --backend); e.g. --backend openpose-film "
+                        "--reference-backend openpose counts against the original network on the clear twin")
     p.add_argument("--out", required=True, metavar="OUT_DIR")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     _add_backend_args(p)
@@ -442,9 +509,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("pair_dir", metavar="PAIR_DIR", help="a pair folder written by `shadowpose simulate`")
     p.add_argument("--enhancer", default="default", metavar="SPEC", help="the pose pipeline's " + _enhancer_help("default"))
     p.add_argument("--attack", action="append", metavar="SPEC", help=_attack_help())
-    p.add_argument("--wiener-k", type=float, help="the Wiener regulariser K (default: tuned per layer count)")
-    p.add_argument("--min-face-confidence", type=float, default=0.5, help="face detector threshold (default 0.5)")
-    p.add_argument("--layers", type=int, nargs="+", help="only these shadow_L<n> folders")
+    p.add_argument("--wiener-k", type=POSITIVE, help="the Wiener regulariser K (default: tuned per layer count)")
+    p.add_argument("--min-face-confidence", type=_number(float, 0, 1), default=0.5, help="face detector threshold (default 0.5)")
+    p.add_argument("--layers", type=LAYERS, nargs="+", help="only these shadow_L<n> folders")
     p.add_argument("--out", required=True, metavar="OUT_DIR")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_privacy_audit)
@@ -456,7 +523,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "layers, the expected KR/DR/SmAP and face detectability, and a recommendation "
                                    "(the paper advises SR within [0.36, 0.45]). Frames are read, never written.")
     p.add_argument("source", metavar="FRAMES_DIR_OR_VIDEO", help="an image folder, a video file or a camera index")
-    p.add_argument("--max-frames", type=int, default=30, help="frames used, spread over the source (default 30)")
+    p.add_argument("--max-frames", type=POSITIVE_INT, default=30, help="frames used, spread over the source (default 30)")
     p.add_argument("--clear", metavar="FRAMES_DIR_OR_VIDEO",
                    help="optional frames of the same scene without the film: compare changes, not absolute values")
     p.add_argument("--sseq-model", metavar="PATH", help="SSEQ model.mat (default: $SHADOWPOSE_SSEQ_MODEL)")
@@ -476,9 +543,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--data", required=True, metavar="DIR", help="a COCO-style folder: images/ and person_keypoints.json")
     p.add_argument("--out", required=True, metavar="OUT_DIR")
     p.add_argument("--quick", action="store_true", help="a smoke run on 4 photos (about 10 minutes), labelled as such")
-    p.add_argument("--limit", type=int, help="use only the first N photos of the split")
+    p.add_argument("--limit", type=POSITIVE_INT, help="use only the first N photos of the split")
     p.add_argument("--split", default="test", choices=("test", "train", "all"), help="COCO split (default test)")
-    p.add_argument("--seed", type=int, default=0, help="film simulator seed (default 0)")
+    p.add_argument("--seed", type=NON_NEGATIVE_INT, default=0, help="film simulator seed (default 0)")
     p.add_argument("--runs", default="training", metavar="DIR",
                    help="committed training runs for the ablation (default: training)")
     p.add_argument("--retrain", action="store_true", help="train the ablation runs into OUT_DIR/training instead (hours)")
@@ -495,8 +562,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files or folders")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--enhancer", default="default", metavar="SPEC", help=_enhancer_help("default"))
-    p.add_argument("--batch-size", type=int, default=8, help="images of one size enhanced together (default 8)")
-    p.add_argument("--threads", type=int, default=None, help="CPU threads")
+    p.add_argument("--batch-size", type=POSITIVE_INT, default=8, help="images of one size enhanced together (default 8)")
+    p.add_argument("--threads", type=POSITIVE_INT, default=None, help="CPU threads")
     p.add_argument("--no-onnx", action="store_true", help="use PyTorch even if ONNX Runtime is installed")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_enhance)
@@ -545,18 +612,99 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Exit statuses (README "Exit status"): the same rule for every command.
+EXIT_OK, EXIT_PARTIAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
+
+
+FIGURE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pdf", ".svg")
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """The one output-path check, before any work: each output of the command is the right
+    kind (file or folder), writable, and no folder of outputs is where its input images are."""
+    from .io import check_output_dir, check_output_file
+
+    cmd = args.command
+    images_in = tuple(getattr(args, "inputs", None) or ())
+    outputs: list[tuple[str, str]] = {
+        "pose": [("out", "file" if getattr(args, "format", "") == "coco" else "dir"), ("draw", "dir")],
+        "run": [("jsonl", "file"), ("openpose_json", "dir"), ("save_enhanced", "dir"), ("save_annotated", "dir")],
+        "simulate": [("out", "file" if _is_video_input(args) else "dir"), ("figure", "figure")],
+        "evaluate": [("out", "dir")], "privacy-audit": [("out", "dir")], "calibrate": [("out", "dir")],
+        "reproduce": [("out", "dir")], "enhance": [("out", "dir")], "export": [("onnx", "file")],
+        "train": [("out", "dir")], "demo": [("out", "dir")],
+    }.get(cmd, [])
+    for dest, kind in outputs:
+        value = getattr(args, dest, None)
+        if not value or value == "-":
+            continue
+        if kind == "dir":
+            check_output_dir(value, images_in if dest in ("out", "draw") and cmd in ("pose", "enhance", "simulate")
+                             else ())
+        else:
+            check_output_file(value, FIGURE_SUFFIXES if kind == "figure" else ())
+
+
+def _is_video_input(args: argparse.Namespace) -> bool:
+    from .film.video import is_video_path
+
+    return any(is_video_path(p) for p in getattr(args, "inputs", []) or [])
+
+
+def _join_negative_resolution(argv: list[str]) -> list[str]:
+    """``--net-resolution -1x368`` → ``--net-resolution=-1x368`` (argparse takes -1x368 for an option)."""
+    out: list[str] = []
+    for arg in argv:
+        if out and out[-1] == "--net-resolution" and arg.startswith("-1x"):
+            out[-1] = f"--net-resolution={arg}"
+        else:
+            out.append(arg)
+    return out
+
+
+def _terminate(signum, frame):
+    raise Terminated
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    """The ``shadowpose`` command: 0 done, 1 done with inputs skipped (``--keep-going``),
+    2 a bad input or a system error (one line on stderr; ``--debug`` shows the traceback),
+    130 after Ctrl-C, 143 after SIGTERM."""
+    import signal
+    import threading
+
+    args = build_parser().parse_args(_join_negative_resolution(list(sys.argv[1:] if argv is None else argv)))
+    debug = args.debug or bool(os.environ.get("SHADOWPOSE_DEBUG"))
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _terminate)
     try:
+        _check_outputs(args)
         return int(args.func(args) or 0)
-    except ShadowposeError as exc:
-        if os.environ.get("SHADOWPOSE_DEBUG"):
+    except (ShadowposeError, OSError, MemoryError) as exc:
+        if debug:
             raise
-        print(f"shadowpose: error: {exc}", file=sys.stderr)
-        return 2
+        print(f"shadowpose: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Terminated:
+        print("shadowpose: terminated", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print("shadowpose: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _one_line(exc: BaseException) -> str:
+    """A user's error as one line: the file and the operating system's words for an OSError."""
+    if isinstance(exc, MemoryError):
+        return "out of memory (a smaller image, --net-resolution or --batch-size needs less)"
+    if isinstance(exc, OSError) and exc.strerror:
+        where = f"{exc.filename}: " if exc.filename else ""
+        return f"{where}{exc.strerror.lower()}" + (f" (and {exc.filename2})" if exc.filename2 else "")
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 if __name__ == "__main__":

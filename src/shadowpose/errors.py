@@ -13,3 +13,8 @@ class InputError(ShadowposeError):
 
 class ModelError(ShadowposeError):
     """A model file is missing, cannot be fetched, or fails its checksum."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that a command stops cleanly (checkpoint, summary);
+    the CLI exits 143 after it and 130 after Ctrl-C."""

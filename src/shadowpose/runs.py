@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .errors import InputError
+from .errors import InputError, Terminated
 from .io import atomic_path, write_json
 
 
@@ -52,6 +52,54 @@ def read_toml(path: str | os.PathLike, _seen: tuple[Path, ...] = ()) -> dict:
         else:
             merged[section] = values
     return merged
+
+
+#: pydantic settings of every training config: exact types (a string is no number, a number
+#: no list) and no settings beyond the declared ones.
+STRICT = {"strict": True, "extra": "forbid"}
+
+
+def config_from_doc(cls, doc: dict, source: str | os.PathLike, sections: dict[str, tuple[str, ...]]):
+    """Build the config dataclass ``cls`` from a TOML document of ``sections`` (section →
+    its settings), naming the file, the section, the key and the value of the first problem.
+
+    ``cls`` is a pydantic dataclass (types and ranges checked on construction) that may have
+    a ``check()`` method for rules across settings (raising ``ValueError("key: message")``).
+    Unknown sections and settings are refused, as is a setting in another section than its own.
+    """
+    from pydantic import ValidationError
+
+    flat, where, cfg = {}, {}, None
+    for section, values in doc.items():
+        if section not in sections:
+            raise InputError(f"{source}: unknown section [{section}] (the sections are "
+                             f"{', '.join(f'[{s}]' for s in sections)})")
+        if not isinstance(values, dict):
+            raise InputError(f"{source}: {section} must be a [{section}] table, got {values!r}")
+        for key, value in values.items():
+            if key not in sections[section]:
+                home = next((s for s, keys in sections.items() if key in keys), None)
+                raise InputError(f"{source}: [{section}] has no setting {key!r}"
+                                 + (f" (it belongs in [{home}])" if home else ""))
+            flat[key], where[key] = value, section
+    try:
+        cfg = cls(**flat)
+        if hasattr(cfg, "check"):
+            cfg.check()
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        key = str(err["loc"][0]) if err["loc"] else "?"
+        value = flat.get(key, err.get("input"))
+        raise InputError(f"{source}: [{where.get(key, '?')}] {key} = {value!r}: {err['msg']}") from None
+    except ValueError as exc:
+        key, _, msg = str(exc).partition(": ")
+        raise InputError(f"{source}: [{where.get(key, _home(sections, key))}] {key} = {flat.get(key, getattr(cfg, key, '?'))!r}: "
+                         f"{msg}") from None
+    return cfg
+
+
+def _home(sections: dict[str, tuple[str, ...]], key: str) -> str:
+    return next((s for s, keys in sections.items() if key in keys), "?")
 
 
 def init_distributed() -> tuple[int, int]:
@@ -147,8 +195,8 @@ class CsvLog:
 
 
 def raise_interrupt(signum, frame):
-    """A SIGTERM handler that stops a run as Ctrl-C does (it checkpoints, then exits)."""
-    raise KeyboardInterrupt
+    """A SIGTERM handler that stops a run as Ctrl-C does (it checkpoints, then exits 143)."""
+    raise Terminated
 
 
 class EpochBatchSampler(torch.utils.data.Sampler):

@@ -16,6 +16,11 @@ from . import create_enhancer
 from .inference import NetworkEnhancer, with_onnx_runtime
 
 
+#: The smallest side an image may have: the networks' receptive fields and MBLLEN's valid
+#: convolutions need this much (a smaller image is not a camera frame).
+MIN_SIDE = 16
+
+
 def enhance_files(paths: Sequence[Path], out: str | os.PathLike, spec: str = "default", batch_size: int = 8,
                   threads: int | None = None, onnx: bool = True, progress: bool = True) -> int:
     """Enhance ``paths`` into ``out/<stem>.png``; returns the number of images written.
@@ -56,6 +61,9 @@ def enhance_files(paths: Sequence[Path], out: str | os.PathLike, spec: str = "de
 
         for p in paths:
             img = load_image(p)
+            if min(img.shape[:2]) < MIN_SIDE:
+                raise InputError(f"{p}: {img.shape[1]}x{img.shape[0]} is too small to enhance "
+                                 f"(at least {MIN_SIDE}x{MIN_SIDE})")
             key = img.shape
             pending[key].append((p, img))
             if len(pending[key]) >= batch_size:

@@ -56,17 +56,21 @@ import shutil
 import signal
 import sys
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, field, replace
 from pathlib import Path
+from typing import Annotated, Any
 
 import torch
+from pydantic import Field, NonNegativeInt, PositiveInt
+from pydantic.dataclasses import dataclass as pydantic_dataclass
 from tqdm import tqdm
 
 from .. import __version__
 from ..errors import InputError
-from ..film import FILM_VERSION
+from ..film import FILM_VERSION, MAX_LAYERS
 from ..io import write_json
-from ..runs import Checkpoints, CsvLog, EpochBatchSampler, init_distributed, raise_interrupt, read_toml
+from ..runs import STRICT, Checkpoints, CsvLog, EpochBatchSampler, config_from_doc, init_distributed, raise_interrupt, \
+    read_toml
 from .losses import LossWeights, PaperLoss
 from .nets import create_model
 from .trainset import FilmPairs, FixedPairs, training_images
@@ -75,44 +79,78 @@ from .weights import save_weights
 CSV_FIELDS = ["step", "epoch", "loss", "structural", "perceptual", "edge", "pose", "images_per_s", "elapsed_s"]
 
 
-@dataclass
+#: The sections of a config file and their settings.
+SECTIONS = {
+    "model": ("arch", "kwargs", "init"),
+    "data": ("clear_dirs", "exclude_test_split", "pair_dirs", "long_side", "crop", "layers"),
+    "train": ("batch_size", "lr", "max_steps", "max_minutes", "checkpoint_every", "log_every", "seed",
+              "num_workers", "threads", "device"),
+    "loss": ("structural", "perceptual", "edge", "feature_net", "pose"),
+}
+Layers = Annotated[list[Annotated[int, Field(ge=0, le=MAX_LAYERS)]], Field(min_length=1)]
+Device = Annotated[str, Field(pattern=r"^(cpu|cuda(:\d+)?)$")]
+Weight = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+
+
+@pydantic_dataclass(config=STRICT)
 class TrainConfig:
+    """An enhancer training run's settings (the module docstring lists them); types and
+    ranges are checked on construction, rules across settings by :meth:`check`."""
+
     arch: str = "fast"
-    kwargs: dict = field(default_factory=dict)
+    kwargs: dict[str, Any] = field(default_factory=dict)
     init: str = ""
     clear_dirs: list[str] = field(default_factory=list)
     exclude_test_split: list[str] = field(default_factory=list)
     pair_dirs: list[str] = field(default_factory=list)
-    long_side: int = 480
-    crop: int = 256
-    layers: list[int] = field(default_factory=lambda: [1, 2, 3])
-    batch_size: int = 8
-    lr: float = 1e-4
-    max_steps: int = 20000
-    max_minutes: float = 0.0
-    checkpoint_every: int = 200
-    log_every: int = 10
-    seed: int = 0
-    num_workers: int = 1
-    threads: int = 2
-    device: str = "cpu"
-    structural: float = 1.0
-    perceptual: float = 1.0
-    edge: float = 1.0
+    long_side: PositiveInt = 480
+    crop: PositiveInt = 256
+    layers: Layers = field(default_factory=lambda: [1, 2, 3])
+    batch_size: PositiveInt = 8
+    lr: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 1e-4
+    max_steps: PositiveInt = 20000
+    max_minutes: Weight = 0.0
+    checkpoint_every: PositiveInt = 200
+    log_every: PositiveInt = 10
+    seed: NonNegativeInt = 0
+    num_workers: NonNegativeInt = 1
+    threads: PositiveInt = 2
+    device: Device = "cpu"
+    structural: Weight = 1.0
+    perceptual: Weight = 1.0
+    edge: Weight = 1.0
     feature_net: str = "efficientnet-lite0"
-    pose: float = 0.0
+    pose: Weight = 0.0
+
+    def check(self) -> None:
+        """Rules across settings; ``ValueError("key: message")``."""
+        import inspect
+
+        from .losses import FEATURE_NETS
+        from .nets import ARCHITECTURES
+
+        if self.arch not in ARCHITECTURES and self.arch != "default":
+            raise ValueError(f"arch: unknown architecture (choose from {', '.join(ARCHITECTURES.names())})")
+        params = inspect.signature(ARCHITECTURES.get("fast" if self.arch == "default" else self.arch).factory).parameters
+        unknown = sorted(set(self.kwargs) - set(params) - {"self"})
+        if unknown:
+            raise ValueError(f"kwargs: {self.arch} takes no argument {', '.join(unknown)} "
+                             f"(it takes {', '.join(p for p in params if p != 'self') or 'none'})")
+        if self.feature_net.partition(":")[0] not in FEATURE_NETS:
+            raise ValueError(f"feature_net: unknown perceptual network (choose from {', '.join(FEATURE_NETS.names())})")
+        if not (self.structural or self.perceptual or self.edge or self.pose):
+            raise ValueError("structural: every loss weight is 0 (structural, perceptual, edge, pose): nothing to learn")
+        if self.crop > self.long_side:
+            raise ValueError(f"crop: larger than long_side = {self.long_side} (a crop must fit in the photo)")
+        if self.pair_dirs and self.clear_dirs:
+            raise ValueError("pair_dirs: give clear_dirs (film simulated on the fly) or pair_dirs (fixed pairs), "
+                             "not both")
+        if not self.pair_dirs and not self.clear_dirs:
+            raise ValueError("clear_dirs: no training photos (give clear_dirs or pair_dirs)")
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike) -> "TrainConfig":
-        p = Path(path)
-        doc = read_toml(p)
-        flat: dict = {}
-        for section in ("model", "data", "train", "loss"):
-            flat.update(doc.get(section, {}))
-        unknown = set(flat) - set(cls.__dataclass_fields__)
-        if unknown:
-            raise InputError(f"{p}: unknown setting(s) {', '.join(sorted(unknown))}")
-        return cls(**flat)
+        return config_from_doc(cls, read_toml(path), path, SECTIONS)
 
 
 #: Settings a resumed run may change (they do not change what is learnt at each step).
@@ -128,7 +166,12 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
     """
     cfg = config if isinstance(config, TrainConfig) else TrainConfig.from_toml(config)
     if arch:
-        cfg = replace(cfg, arch=arch)
+        # the config's network arguments are its own architecture's
+        cfg = replace(cfg, arch=arch, kwargs=cfg.kwargs if arch == cfg.arch else {})
+    try:
+        cfg.check()
+    except ValueError as exc:
+        raise InputError(f"training config: {exc}") from None
     run = Path(run_dir)
     ckpts = Checkpoints(run, lambda path, model: save_weights(path, model, cfg.arch, cfg.kwargs))
     rank, world = init_distributed()
@@ -158,8 +201,6 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
     if device.type == "cuda" and world > 1:
         device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
 
-    if cfg.pair_dirs and cfg.clear_dirs:
-        raise InputError("give clear_dirs (film simulated on the fly) or pair_dirs (fixed pairs), not both")
     if cfg.pair_dirs:
         data = FixedPairs(cfg.pair_dirs, cfg.long_side, cfg.crop, cfg.seed, progress=progress and rank == 0)
     else:
@@ -194,7 +235,7 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
     elapsed0 = state["elapsed_s"]
     bpe = sampler.batches_per_epoch()
     model.train()
-    interrupted = updating = False
+    interrupted, updating = None, False
     previous_sigterm = signal.signal(signal.SIGTERM, raise_interrupt) if rank == 0 else None
     try:
         for shadow, clear in loader:
@@ -233,9 +274,9 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
                     ckpts.save(model, optimizer, dict(state))
             if out_of_time:
                 break
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as stop:
         # Ctrl-C or SIGTERM: keep what was learnt since the last checkpoint, then stop.
-        interrupted = True
+        interrupted = stop
         if rank == 0 and world == 1 and not updating:
             ckpts.save(model, optimizer, dict(state))
     finally:
@@ -243,7 +284,7 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
             signal.signal(signal.SIGTERM, previous_sigterm)
     if interrupted:
         bar.close()
-        raise KeyboardInterrupt
+        raise interrupted
     bar.close()
     final = run / "model.safetensors"
     if rank == 0:

@@ -16,7 +16,7 @@ import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
-from ..errors import ModelError
+from ..errors import ModelError, ShadowposeError
 from ..io import atomic_path
 from .nets import create_model
 
@@ -66,7 +66,13 @@ def load_model(path: str | os.PathLike, expected_arch: str | None = None) -> tup
         raise ModelError(f"{path}: has no 'arch' in its metadata (not a shadowpose enhancer weights file)")
     if expected_arch and arch != expected_arch and not (expected_arch == "default" and arch == "fast"):
         raise ModelError(f"{path}: holds a {arch!r} network, not {expected_arch!r}")
-    model = create_model(arch, **(meta.get("kwargs") or {}))
+    kwargs = meta.get("kwargs") or {}
+    if not isinstance(kwargs, dict):
+        raise ModelError(f"{path}: damaged metadata (kwargs is {kwargs!r}, not a JSON object)")
+    try:
+        model = create_model(arch, **kwargs)
+    except (TypeError, ValueError, ShadowposeError) as exc:
+        raise ModelError(f"{path}: its metadata describes no network shadowpose can build ({exc})") from None
     try:
         model.load_state_dict(load_file(str(path)))
     except (RuntimeError, SafetensorError) as exc:

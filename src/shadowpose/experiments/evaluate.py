@@ -33,7 +33,7 @@ from ..io.cache import ResultCache, file_sha256
 from ..io.reports import finite_or_none
 from ..metrics.quality import shadow_ratio
 from ..metrics.pose import PAPER_FRAME_PX, PAPER_THRESHOLD_PX, TwinCounts, keypoint_threshold, twin_counts
-from ..pose import create_estimator
+from ..pose import backend_weights, create_estimator
 from ..pose.formats import CocoGroundTruth
 from ..pose.openpose import DEFAULT_NET_RESOLUTION, format_resolution
 from ..pose.keypoints import Person
@@ -53,12 +53,21 @@ class EvalConfig:
     layers: list[int] | None = None
     group_by: list[str] = field(default_factory=list)
     multi_person: bool = False
+    #: the backend run on the clear images (None: ``backend``). With a film-adapted backend,
+    #: the original network on the clear twin is the reference its keypoints are counted against.
+    reference_backend: str | None = None
 
     def cache_key(self) -> dict:
         """The settings that change cached per-image results (weights by their checksum)."""
-        return {"enhancer": self.enhancer, "weights_sha256": weights_fingerprint(self.enhancer),
-                "backend": self.backend, "net_resolution": self.net_resolution, "multi_person": self.multi_person,
-                "sseq": self.sseq, "brisque": self.brisque}
+        key = {"enhancer": self.enhancer, "weights_sha256": weights_fingerprint(self.enhancer),
+               "backend": self.backend, "net_resolution": self.net_resolution, "multi_person": self.multi_person,
+               "sseq": self.sseq, "brisque": self.brisque}
+        pose_weights = backend_weights(self.backend)
+        if pose_weights is not None:   # a trained pose network: its results change with its weights
+            key["pose_weights_sha256"] = file_sha256(pose_weights)
+        if self.reference_backend not in (None, self.backend):
+            key["reference_backend"] = self.reference_backend
+        return key
 
 
 def _people_to_json(people: Sequence[Person]) -> list:
@@ -94,7 +103,7 @@ def evaluate_pairs(
     Args:
         estimator: a ready pose estimator (default: built from ``cfg.backend``).
     """
-    from ..metrics.quality import psnr, ssim
+    from ..metrics.quality import SSIM_WINDOW, psnr, ssim
     from ..metrics.sseq import resolve_model_path
 
     folder = PairFolder(pair_dir, layers=cfg.layers)
@@ -111,6 +120,8 @@ def evaluate_pairs(
     enhancer = create_enhancer(cfg.enhancer)
     if estimator is None:
         estimator = create_estimator(cfg.backend, net_resolution=cfg.net_resolution, multi_person=cfg.multi_person)
+    reference = estimator if cfg.reference_backend in (None, cfg.backend) else create_estimator(
+        cfg.reference_backend, net_resolution=cfg.net_resolution, multi_person=cfg.multi_person)
     key = {**cfg.cache_key(), "estimator": type(estimator).__name__, "pairs": str(folder.root.resolve()),
            "pairs_meta_sha256": file_sha256(folder.root / "meta.csv")}
     cache = ResultCache(out / "cache", key)
@@ -123,9 +134,12 @@ def evaluate_pairs(
         for pair in todo:
             clear_key = f"clear/{pair.name}"
             clear, shadow = pair.load()
+            if min(clear.shape[:2]) < SSIM_WINDOW:
+                raise InputError(f"{pair.clear_path}: {clear.shape[1]}x{clear.shape[0]} is too small to compare "
+                                 f"(SSIM needs at least {SSIM_WINDOW}x{SSIM_WINDOW})")
             crec = cache.get(clear_key)
             if crec is None:
-                crec = cache.put(clear_key, {"people": _people_to_json(estimator.predict(clear)),
+                crec = cache.put(clear_key, {"people": _people_to_json(reference.predict(clear)),
                                              **_quality(clear, cfg, sseq_model), "shape": list(clear.shape[:2])})
             enhanced = enhancer.enhance(shadow)
             if enhanced.shape != clear.shape:
@@ -202,7 +216,7 @@ def aggregate(rows: list[dict], gt: CocoGroundTruth | None = None, per_layer_ap:
     out["ssim"] = float(np.mean([r["ssim"] for r in rows])) if rows else None
     names = [r["name"] for r in rows]
     if gt is not None and per_layer_ap and rows and len(set(names)) == len(names):
-        from ..metrics.groundtruth import coco_oks_ap
+        from ..metrics.groundtruth import coco_oks_ap, pck
 
         by_stem = {Path(name).stem: i for name, i in gt.image_id_by_name.items()}
         missing = [n for n in names if n not in by_stem]
@@ -210,6 +224,9 @@ def aggregate(rows: list[dict], gt: CocoGroundTruth | None = None, per_layer_ap:
             raise InputError(f"{gt.path}: has no image with the stem {missing[0]!r} (for OKS AP)")
         ids = [by_stem[n] for n in names]
         if ids:
-            out["oks_ap_clear"] = coco_oks_ap(gt, {i: r["_clear_people"] for i, r in zip(ids, rows)})["ap"]
-            out["oks_ap_test"] = coco_oks_ap(gt, {i: r["_twin_people"] for i, r in zip(ids, rows)})["ap"]
+            clear_people = {i: r["_clear_people"] for i, r in zip(ids, rows)}
+            twin_people = {i: r["_twin_people"] for i, r in zip(ids, rows)}
+            out["oks_ap_clear"] = coco_oks_ap(gt, clear_people)["ap"]
+            out["oks_ap_test"] = coco_oks_ap(gt, twin_people)["ap"]
+            out["pck_clear"], out["pck_test"] = pck(gt, clear_people).pck, pck(gt, twin_people).pck
     return out

@@ -74,8 +74,8 @@ def write_evaluation_report(out: Path, metrics: dict, rows: list[dict]) -> Path:
     head = "| layers | KR | DR | SmAP | N_c | N_e | N_te |"
     sep = "|---|---|---|---|---|---|---|"
     if has_ap:
-        head += " OKS AP clear | OKS AP enhanced |"
-        sep += "---|---|"
+        head += " OKS AP clear | OKS AP enhanced | PCK clear | PCK enhanced |"
+        sep += "---|---|---|---|"
     if ref:
         head += " paper DR | paper SmAP |"
         sep += "---|---|"
@@ -83,7 +83,8 @@ def write_evaluation_report(out: Path, metrics: dict, rows: list[dict]) -> Path:
     for n, m in sorted(metrics["by_layers"].items(), key=lambda kv: int(kv[0])):
         line = (f"| {n} | {fmt(m['kr'])} | {fmt(m['dr'])} | {fmt(m['smap'])} | {m['n_c']} | {m['n_e']} | {m['n_te']} |")
         if has_ap:
-            line += f" {fmt(m.get('oks_ap_clear'))} | {fmt(m.get('oks_ap_test'))} |"
+            line += (f" {fmt(m.get('oks_ap_clear'))} | {fmt(m.get('oks_ap_test'))} | {fmt(m.get('pck_clear'))} | "
+                     f"{fmt(m.get('pck_test'))} |")
         if ref:
             dr, smap = ref.get(int(n), (None, None))
             line += f" {fmt(dr)} | {fmt(smap)} |"

@@ -46,7 +46,8 @@ from .conditions import DISTANCES, build_condition_pairs
 
 QUICK_PHOTOS = 4
 
-#: label → (enhancer spec, key of paper.POSE or None). "{ref}" is --reference-weights.
+#: label → (enhancer spec, key of paper.POSE or None[, pose backend: default openpose]). "{ref}" is
+#: --reference-weights.
 COMPARISON = {
     "film": ("none", None),
     "default": ("default", None),
@@ -54,6 +55,8 @@ COMPARISON = {
     "minires": ("minires", "minires"),
     "aodnet": ("aodnet", "aodnet"),
     "mbllen": ("mbllen", "mbllen"),
+    # beyond the paper: no enhancement, the pose network that learned the film (docs/POSE.md)
+    "openpose-film": ("none", None, "openpose-film"),
 }
 #: label → run folder of configs/experiments (the default architecture, 20 CPU minutes each).
 ABLATION = {
@@ -145,17 +148,18 @@ def reproduce(cfg: ReproduceConfig, progress: bool = True) -> dict:
     estimator = create_estimator("openpose")
     group_by = ["distance", "clutter"]
 
-    def run_eval(label: str, spec: str, sseq: bool = False) -> dict:
-        ecfg = EvalConfig(enhancer=spec, backend="openpose", group_by=group_by, sseq=sseq)
+    def run_eval(label: str, spec: str, sseq: bool = False, backend: str = "openpose") -> dict:
+        # always counted against the original network on the clear image
+        ecfg = EvalConfig(enhancer=spec, backend=backend, reference_backend="openpose", group_by=group_by, sseq=sseq)
         m = evaluate_pairs(pairs, out / "eval" / label, ecfg, sseq_model=sseq_model, progress=progress,
-                           estimator=estimator)
+                           estimator=estimator if backend == "openpose" else None)
         return {"by_layers": m["by_layers"], "groups": m["groups"], "overall": m["overall"],
-                "enhancer": _weights_info(spec), "config": m["config"]}
+                "enhancer": _weights_info(spec), "backend": backend, "config": m["config"]}
 
     results: dict = {"shadowpose_version": __version__, "config": asdict(cfg), "smoke_run": cfg.quick,
                      "pairs": str(pairs), "comparison": {}, "ablation": {}, "skipped": {}}
     for label in cfg.comparison:
-        spec, _ = COMPARISON[label]
+        spec, _, *backend = COMPARISON[label]
         if "{ref}" in spec:
             if not cfg.reference_weights:
                 results["skipped"][label] = "no --reference-weights (the authors' 200_.h5)"
@@ -165,7 +169,7 @@ def reproduce(cfg: ReproduceConfig, progress: bool = True) -> dict:
         if why:
             results["skipped"][label] = why
             continue
-        results["comparison"][label] = run_eval(label, spec, sseq=(label == "film"))
+        results["comparison"][label] = run_eval(label, spec, sseq=(label == "film"), backend=(backend or ["openpose"])[0])
         if label == "film":
             results["sseq"] = sseq_by_distance(out / "eval" / label / "per_image.csv")
     runs = retrain_runs(cfg, list(ABLATION.values())) if cfg.retrain else Path(cfg.runs)

@@ -51,10 +51,39 @@ def atomic_path(dest: str | os.PathLike) -> Iterator[Path]:
         raise
 
 
+def json_safe(obj: Any) -> Any:
+    """``obj`` with every NaN or infinite float replaced by None: JSON has neither, and
+    Python's ``json`` would write the invalid tokens ``NaN`` / ``Infinity``.
+
+    >>> json_safe({"psnr": float("inf"), "sr": [1.0, float("nan")]})
+    {'psnr': None, 'sr': [1.0, None]}
+    """
+    import math
+
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    return obj
+
+
+def dumps_json(obj: Any, indent: int | None = None) -> str:
+    """Valid JSON text of ``obj`` (:func:`json_safe`; numpy scalars as numbers)."""
+    return json.dumps(json_safe(obj), indent=indent, allow_nan=False, default=_numpy_scalar)
+
+
+def _numpy_scalar(v: Any) -> Any:
+    if hasattr(v, "item"):
+        return json_safe(v.item())
+    raise TypeError(f"{type(v).__name__} is not JSON serialisable")
+
+
 def write_json(dest: str | os.PathLike, obj: Any, indent: int | None = None) -> Path:
-    """Write ``obj`` as JSON to ``dest`` atomically; returns ``dest`` as a Path."""
+    """Write ``obj`` as JSON to ``dest`` atomically (NaN and infinity as null); returns ``dest``."""
     with atomic_path(dest) as tmp:
-        tmp.write_text(json.dumps(obj, indent=indent) + "\n", encoding="utf-8")
+        tmp.write_text(dumps_json(obj, indent) + "\n", encoding="utf-8")
     return Path(dest)
 
 
@@ -69,6 +98,50 @@ def read_json(path: str | os.PathLike) -> Any:
         raise InputError(f"{p}: cannot read file ({exc})") from None
     except json.JSONDecodeError as exc:
         raise InputError(f"{p}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+
+
+def _writable_parent(path: Path) -> None:
+    """The nearest existing folder above ``path`` is a folder this process can write into."""
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(f"{path}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"{path}: cannot write into {parent} (permission denied)")
+
+
+def check_output_file(path: str | os.PathLike, suffixes: tuple[str, ...] = ()) -> Path:
+    """Check, before any work, that a file can be written at ``path`` (with one of
+    ``suffixes`` if given): not an existing folder, in a folder that is writable."""
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(f"{p}: is a folder, not a file to write")
+    if suffixes and p.suffix.lower() not in suffixes:
+        raise InputError(f"{p}: unsupported output format {p.suffix or '(no suffix)'!r} (use {', '.join(suffixes)})")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise InputError(f"{p}: cannot overwrite the file (permission denied)")
+    _writable_parent(p)
+    return p
+
+
+def check_output_dir(path: str | os.PathLike, inputs: tuple[str | os.PathLike, ...] = ()) -> Path:
+    """Check, before any work, that ``path`` can be a folder of outputs: not an existing file,
+    writable, and not a folder that holds any of ``inputs`` (outputs would replace them)."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise InputError(f"{p}: is a file, not a folder for the outputs")
+    if p.is_dir() and not os.access(p, os.W_OK | os.X_OK):
+        raise InputError(f"{p}: cannot write into the folder (permission denied)")
+    if not p.exists():
+        _writable_parent(p)
+    target = p.resolve()
+    for given in inputs:
+        q = Path(given).resolve()
+        if target == (q if q.is_dir() else q.parent):
+            raise InputError(f"{p}: is where the inputs are ({given}); the outputs would replace them — "
+                             "choose another --out")
+    return p
 
 
 def sha256_of(path: str | os.PathLike) -> str:

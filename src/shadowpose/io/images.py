@@ -91,9 +91,13 @@ def load_image(path: str | os.PathLike) -> np.ndarray:
         raise InputError(f"{p}: cannot read file ({exc.strerror or exc})") from None
     if not data:
         raise InputError(f"{p}: file is empty")
+    _check_pixels(p, data)
     decoded = _quiet_imdecode(data)
     if decoded is None or decoded.size == 0:
         raise InputError(f"{p}: cannot decode image (corrupt file or not a {p.suffix} image)")
+    if decoded.shape[0] * decoded.shape[1] > max_pixels():
+        raise InputError(f"{p}: {decoded.shape[1]}x{decoded.shape[0]} is above the limit of {max_pixels() / 1e6:.0f} "
+                         "million pixels (set SHADOWPOSE_MAX_PIXELS to allow more)")
     if decoded.ndim == 3 and decoded.shape[2] == 3:
         decoded = cv2.cvtColor(decoded, cv2.COLOR_BGR2RGB)
     elif decoded.ndim == 3 and decoded.shape[2] == 4:
@@ -102,6 +106,40 @@ def load_image(path: str | os.PathLike) -> np.ndarray:
         return to_rgb_uint8(decoded)
     except ValueError as exc:
         raise InputError(f"{p}: {exc}") from None
+
+
+def max_pixels() -> int:
+    """The most pixels an image may have (``SHADOWPOSE_MAX_PIXELS``, default 50 million:
+    8000x6000). A small file can declare a huge image (a decompression bomb) that would take
+    gigabytes to decode; such a file is refused before decoding."""
+    try:
+        return int(os.environ.get("SHADOWPOSE_MAX_PIXELS", DEFAULT_MAX_PIXELS))
+    except ValueError:
+        raise InputError(f"SHADOWPOSE_MAX_PIXELS={os.environ['SHADOWPOSE_MAX_PIXELS']!r} is not a whole number") from None
+
+
+DEFAULT_MAX_PIXELS = 50_000_000
+
+
+def _check_pixels(path: Path, data: bytes) -> None:
+    """Refuse an image whose header declares more than :func:`max_pixels` pixels (read with
+    Pillow, which parses the header only; formats it does not know are checked after decoding)."""
+    import io
+
+    from PIL import Image
+
+    limit = max_pixels()
+    pillows_own_limit, Image.MAX_IMAGE_PIXELS = Image.MAX_IMAGE_PIXELS, None   # ours is the one that counts
+    try:
+        with Image.open(io.BytesIO(data)) as im:
+            w, h = im.size
+    except Exception:   # not a format Pillow reads (or not an image): OpenCV decides below
+        return
+    finally:
+        Image.MAX_IMAGE_PIXELS = pillows_own_limit
+    if w * h > limit:
+        raise InputError(f"{path}: {w}x{h} is {w * h / 1e6:.0f} million pixels, above the limit of "
+                         f"{limit / 1e6:.0f} million (set SHADOWPOSE_MAX_PIXELS to allow more)")
 
 
 def _quiet_imdecode(data: bytes) -> np.ndarray | None:

@@ -16,7 +16,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..checks import check_same_shape
+from ..checks import check_image, check_same_shape
 from .sseq import sseq
 
 NO_REFERENCE = ("sseq", "brisque")
@@ -60,8 +60,13 @@ def ssim(reference: np.ndarray, test: np.ndarray) -> float:
     return float(structural_similarity(reference, test, data_range=255, channel_axis=-1))
 
 
+#: The smallest side BRISQUE and SSEQ can score (their local statistics and scales need it).
+NO_REFERENCE_MIN_SIDE = 32
+
+
 def no_reference_score(image: np.ndarray, metric: str, sseq_model: str | os.PathLike | None = None) -> float:
-    """``metric`` ("sseq" or "brisque") of an image."""
+    """``metric`` ("sseq" or "brisque") of an HxWx3 uint8 image at least 32x32."""
+    check_image(image, min_size=NO_REFERENCE_MIN_SIDE)
     if metric == "sseq":
         return sseq(image, sseq_model)
     if metric == "brisque":

@@ -2,7 +2,7 @@
 
 >>> from shadowpose.pose import BACKENDS
 >>> BACKENDS.names()[:2]
-['openpose', 'mediapipe']
+['openpose', 'openpose-film']
 >>> from shadowpose.pose import create_estimator
 >>> est = create_estimator("openpose")            # doctest: +SKIP
 >>> people = est.predict(rgb)                     # doctest: +SKIP
@@ -12,11 +12,13 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..registry import Registry
+from ..errors import InputError, ModelError
+from ..registry import Registry, ShippedWeights
 from .keypoints import COCO17_NAMES, COCO18_NAMES, Person
 
 
@@ -33,6 +35,9 @@ class PoseEstimator(Protocol):
 
     def predict(self, rgb: np.ndarray) -> list[Person]: ...
 
+
+#: SHA-256 of the shipped film-adapted network (``training/openpose-film``).
+FILM_SHA256 = "bb8c036b0120ba6616014236dcce4372da4ffe8b868eb40e48a60a01e036bd58"
 
 #: Every pose backend by name: ``factory(net_resolution, threads, multi_person, video_mode, engine, **kwargs)``.
 BACKENDS = Registry("pose backend")
@@ -57,9 +62,58 @@ def _mediapipe(net_resolution=None, threads=None, multi_person=False, video_mode
     return MediaPipeEstimator(video_mode=video_mode, **kwargs)
 
 
+MODELS_DIR = Path(__file__).resolve().parent / "models"
+#: The trained pose networks that ship in the package (their runs are in the repository's training/).
+SHIPPED = {
+    "openpose-film": ShippedWeights(MODELS_DIR / "openpose-film.safetensors", FILM_SHA256, "training/openpose-film"),
+}
+
+
+def _openpose_film(net_resolution=None, threads=None, multi_person=False, video_mode=False, engine=None,
+                   weights=None, **kwargs):
+    if weights is None:
+        shipped = SHIPPED["openpose-film"]
+        if not shipped.file.is_file():
+            raise ModelError("pose backend 'openpose-film' has no weights installed with the package: "
+                             "--backend openpose-film:PATH (train them with `shadowpose train --config "
+                             "configs/openpose-film.toml`)")
+        weights = shipped.verified()
+    if engine is None:
+        engine = "onnx" if _has_onnx_runtime() else "torch"
+    return _openpose(net_resolution, threads, engine=engine, weights=weights, name="openpose-film", **kwargs)
+
+
+def _has_onnx_runtime() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("onnxruntime") is not None
+
+
 BACKENDS.add("openpose", _openpose, "mobilenet_thin OpenPose (the paper's estimator; multi-person)")
+BACKENDS.add("openpose-film", _openpose_film, "mobilenet_thin OpenPose trained on film images, distilled from the "
+             "original on the clear twin (docs/POSE.md); NAME:WEIGHTS for other weights",
+             weights=SHIPPED["openpose-film"])
 BACKENDS.add("mediapipe", _mediapipe, "MediaPipe BlazePose (one person per image; per OpenPose box with "
              "--multi-person)")
+
+
+def backend_weights(spec: str) -> Path | None:
+    """The weights file a backend spec runs (its own path, else the shipped one), or None
+    for backends with weights of their own (openpose's graph, mediapipe)."""
+    name, weights = parse_backend(spec)
+    if weights is not None:
+        return Path(weights)
+    shipped = BACKENDS.get(name).weights
+    return shipped.file if shipped is not None and shipped.file.is_file() else None
+
+
+def parse_backend(spec: str) -> tuple[str, str | None]:
+    """``"NAME[:WEIGHTS]"`` → (name, weights or None), checked against :data:`BACKENDS`."""
+    name, sep, weights = str(spec).partition(":")
+    entry = BACKENDS.get(name)
+    if sep and not entry.takes_weights:
+        raise InputError(f"pose backend {name!r} takes no weights (got {spec!r})")
+    return name, (weights if sep else None)
 
 
 def create_estimator(backend: str = "openpose", *, net_resolution: str | tuple[int, int] | None = None,
@@ -68,7 +122,8 @@ def create_estimator(backend: str = "openpose", *, net_resolution: str | tuple[i
     """Create a pose estimator by backend name — the one place estimators are built.
 
     Args:
-        backend: a name of :data:`BACKENDS` (``"openpose"``, the default; ``"mediapipe"``; …).
+        backend: a name of :data:`BACKENDS` (``"openpose"``, the default; ``"openpose-film"``,
+            ``"mediapipe"``), ``NAME:WEIGHTS`` for a network's other weights.
         net_resolution: the network input box ``"WxH"`` of the OpenPose networks (default
             :data:`~shadowpose.pose.openpose.DEFAULT_NET_RESOLUTION`).
         threads: CPU threads of the backend's inference.
@@ -79,8 +134,12 @@ def create_estimator(backend: str = "openpose", *, net_resolution: str | tuple[i
         **kwargs: passed on to the backend's class (:class:`~shadowpose.pose.openpose.OpenPoseEstimator`,
             :class:`~shadowpose.pose.blazepose.MediaPipeEstimator`).
     """
-    return BACKENDS.create(backend, net_resolution=net_resolution, threads=threads, multi_person=multi_person,
+    name, weights = parse_backend(backend)
+    if weights is not None:
+        kwargs["weights"] = weights
+    return BACKENDS.create(name, net_resolution=net_resolution, threads=threads, multi_person=multi_person,
                            video_mode=video_mode, engine=engine, **kwargs)
 
 
-__all__ = ["BACKENDS", "COCO17_NAMES", "COCO18_NAMES", "Person", "PoseEstimator", "create_estimator"]
+__all__ = ["BACKENDS", "COCO17_NAMES", "COCO18_NAMES", "SHIPPED", "Person", "PoseEstimator", "create_estimator",
+           "backend_weights", "parse_backend"]

@@ -119,6 +119,38 @@ def read_coco_results(path: str | os.PathLike) -> dict[int, list[Person]]:
     return by_image
 
 
+def _validate_coco(path: Path, doc: Mapping) -> None:
+    """Check every image and person annotation up front (pycocotools would fail deep inside,
+    after the whole pose run), naming the entry and the field; a missing ``area`` is the box's."""
+    from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+    class Image(BaseModel):
+        model_config = ConfigDict(extra="allow")
+        id: int
+        file_name: str = Field(min_length=1)
+
+    class Annotation(BaseModel):
+        model_config = ConfigDict(extra="allow")
+        image_id: int
+        keypoints: list[float] = Field(min_length=3 * 17, max_length=3 * 17)
+        bbox: list[float] = Field(min_length=4, max_length=4)
+        iscrowd: int = 0
+
+    for kind, entries, model in (("images", doc["images"], Image), ("annotations", doc["annotations"], Annotation)):
+        for i, entry in enumerate(entries):
+            if kind == "annotations" and (not isinstance(entry, Mapping) or "keypoints" not in entry
+                                          or entry.get("category_id", 1) != 1):
+                continue   # not a person with keypoints: never read
+            try:
+                model.model_validate(entry)
+            except ValidationError as exc:
+                err = exc.errors()[0]
+                field = ".".join(map(str, err["loc"])) or "entry"
+                raise InputError(f"{path}: {kind}[{i}] {field}: {err['msg']}") from None
+            if kind == "annotations" and "area" not in entry:
+                entry["area"] = float(entry["bbox"][2] * entry["bbox"][3])
+
+
 class CocoGroundTruth:
     """COCO person-keypoint ground truth, indexed by image id and file name.
 
@@ -134,6 +166,7 @@ class CocoGroundTruth:
         if not isinstance(doc, Mapping) or not isinstance(doc.get("images"), list) \
                 or not isinstance(doc.get("annotations"), list):
             raise InputError(f"{self.path}: not a COCO annotation file (needs 'images' and 'annotations')")
+        _validate_coco(self.path, doc)
         self.data = doc
         self.image_id_by_name = {Path(im["file_name"]).name: int(im["id"]) for im in doc["images"]}
         self.images = {int(im["id"]): im for im in doc["images"]}

@@ -30,6 +30,8 @@ from .paf import PafConfig, group_people
 
 NET_STRIDE = 8
 DEFAULT_NET_RESOLUTION = (432, 368)
+#: How the network runs (see :class:`OpenPoseEstimator`).
+ENGINES = ("cv2", "torch", "onnx")
 # Network-input pixel of stride-8 map cell 0's centre. Calibrated against COCO ground truth
 # (benchmarks/pose_accuracy.py --calibrate-offset): see docs/BENCHMARKS.md.
 MAP_OFFSET = 3.5
@@ -86,13 +88,17 @@ class OpenPoseEstimator:
         paf: grouping thresholds.
         threads: OpenCV (and, with the torch engine, PyTorch) threads (None: leave as is).
         model_path: a graph file (default: fetched and cached on first use).
-        engine: ``"cv2"`` (cv2.dnn, the default) or ``"torch"`` (the PyTorch port of the same
-            network, :mod:`shadowpose.pose.torch_openpose`: same maps within 1e-4; runs
-            batches in :meth:`predict_batch`, and on a GPU with ``device="cuda"``).
+        engine: ``"cv2"`` (cv2.dnn, the default; the graph's own weights only), ``"torch"``
+            (the PyTorch port of the same network, :mod:`shadowpose.pose.torch_openpose`: same
+            maps within 1e-4; batches in :meth:`predict_batch`, a GPU with ``device="cuda"``)
+            or ``"onnx"`` (the port exported to ONNX and run by ONNX Runtime: as fast as
+            cv2.dnn on a CPU, and it runs trained weights).
         device: the torch engine's device.
-        weights: a pose-network weights file (:func:`shadowpose.pose.torch_openpose.save_weights`,
-            e.g. the film-adapted network) run by the torch engine instead of the graph's
-            original weights; or an already built network (a ``MobilenetThin``).
+        weights: other weights than the graph's: a pose-network weights file
+            (:func:`shadowpose.pose.torch_openpose.save_weights`, e.g. the film-adapted
+            network), an exported ``.onnx`` file, or a built network (a ``MobilenetThin``).
+            Runs with the torch or onnx engine (cv2 becomes torch).
+        name: the estimator's name in reports (default ``openpose``).
 
     ``predict(rgb)`` takes an HxWx3 uint8 RGB array and returns a list of
     :class:`~shadowpose.pose.keypoints.Person`, most confident first.
@@ -110,6 +116,7 @@ class OpenPoseEstimator:
         engine: str = "cv2",
         device: str = "cpu",
         weights=None,
+        name: str | None = None,
     ) -> None:
         self.net_resolution = parse_resolution(net_resolution)
         if upsample < 1 or upsample > NET_STRIDE:
@@ -118,14 +125,21 @@ class OpenPoseEstimator:
         self.paf = paf
         if threads is not None:
             cv2.setNumThreads(int(threads))
-        if engine not in ("cv2", "torch"):
-            raise ValueError(f"engine must be 'cv2' or 'torch', got {engine!r}")
-        if weights is not None:
-            engine = "torch"   # only the torch engine runs other weights than the graph's
+        if engine not in ENGINES:
+            raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+        if weights is not None and engine == "cv2":
+            engine = "torch"   # cv2.dnn runs only the graph's own weights
+        if weights is not None and str(weights).endswith(".onnx"):
+            engine = "onnx"
+        if name:
+            self.name = name
         self.engine = engine
-        self._torch = None
+        self._torch = self._onnx = None
         self.weights_path = None
-        if engine == "torch":
+        if engine == "onnx":
+            self._onnx, self.model_path = _onnx_network(weights, model_path, threads)
+            self.weights_path = Path(weights) if weights is not None and not hasattr(weights, "state_dict") else None
+        elif engine == "torch":
             import torch
 
             from .torch_openpose import MobilenetThin, load_weights
@@ -160,6 +174,8 @@ class OpenPoseEstimator:
 
     def _forward(self, blob: np.ndarray) -> np.ndarray:
         """(B, 3, h, w) blob → (B, 57, h/8, w/8) maps."""
+        if self._onnx is not None:
+            return self._onnx(blob)
         if self._torch is not None:
             import torch
 
@@ -190,7 +206,7 @@ class OpenPoseEstimator:
         input size together, ``batch_size`` at a time (cv2.dnn: one by one)."""
         blobs = [self._network_input(im) for im in images]
         results: list[list[Person] | None] = [None] * len(images)
-        step = batch_size if self._torch is not None else 1
+        step = batch_size if self.engine != "cv2" else 1
         by_size: dict[tuple[int, int], list[int]] = {}
         for i, (_, size) in enumerate(blobs):
             by_size.setdefault(size, []).append(i)
@@ -223,6 +239,32 @@ class OpenPoseEstimator:
         return people
 
     __call__ = predict
+
+
+def _onnx_network(weights, model_path, threads):
+    """The ONNX Runtime network of ``weights`` (an .onnx file, a pose weights file or a built
+    network; None: the graph's weights) and the file it came from. Weights that are not ONNX
+    yet are exported to a temporary file (weights, never images), removed at exit."""
+    import atexit
+    import shutil
+    import tempfile
+
+    import torch
+
+    from .torch_openpose import MobilenetThin, OnnxNetwork, export_onnx, load_weights
+
+    if weights is not None and str(weights).endswith(".onnx"):
+        return OnnxNetwork(weights, threads), Path(weights)
+    if isinstance(weights, torch.nn.Module):
+        net, source = weights, None
+    elif weights is not None:
+        (net, _), source = load_weights(weights), Path(weights)
+    else:
+        source = Path(model_path) if model_path else ensure_model(OPENPOSE_MOBILENET_THIN)
+        net = MobilenetThin.from_graph(source)
+    folder = tempfile.mkdtemp(prefix="shadowpose-pose-onnx-")
+    atexit.register(shutil.rmtree, folder, True)
+    return OnnxNetwork(export_onnx(net, Path(folder) / "pose.onnx"), threads), source
 
 
 def _resize_stack(maps: np.ndarray, w: int, h: int) -> np.ndarray:

@@ -49,7 +49,12 @@ class SameConv(nn.Conv2d):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         pads = []
         for size, k, s, d in zip(x.shape[-2:][::-1], self.kernel_size[::-1], self.stride[::-1], self.dilation[::-1]):
-            total = max((math.ceil(size / s) - 1) * s + (k - 1) * d + 1 - size, 0)
+            if s == 1 or int(size) % s == 0:
+                # a size that is a multiple of the stride (every network input here): the padding
+                # does not depend on the size, so an ONNX export keeps dynamic heights and widths
+                total = max((k - 1) * d + 1 - s, 0)
+            else:
+                total = max((math.ceil(size / s) - 1) * s + (k - 1) * d + 1 - size, 0)
             pads += [total // 2, total - total // 2]
         return F.conv2d(F.pad(x, pads), self.weight, self.bias, self.stride, 0, self.dilation, self.groups)
 
@@ -232,3 +237,44 @@ def load_weights(path: str | Path) -> tuple[MobilenetThin, dict]:
     for q in model.parameters():
         q.requires_grad_(False)
     return model, info
+
+
+def export_onnx(model: MobilenetThin, path: str | Path, opset: int = 17) -> Path:
+    """Write the network as ONNX (atomically) with dynamic batch, height and width: input
+    ``bgr`` (B, 3, H, W) BGR 0..255 with H, W multiples of 16, output ``maps`` (B, 57, H/8, W/8)."""
+    import warnings
+
+    from ..io import atomic_path
+
+    model = model.eval()
+    example = torch.zeros(1, 3, 192, 256)
+    with atomic_path(path) as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore")   # the tracer's notes on the padding's Python arithmetic
+        torch.onnx.export(model, example, str(tmp), input_names=["bgr"], output_names=["maps"], opset_version=opset,
+                          dynamo=False, dynamic_axes={"bgr": {0: "batch", 2: "height", 3: "width"},
+                                                      "maps": {0: "batch", 2: "map_height", 3: "map_width"}})
+    return Path(path)
+
+
+class OnnxNetwork:
+    """An exported pose network run by ONNX Runtime: ``(B, 3, H, W)`` BGR float32 → maps."""
+
+    def __init__(self, path: str | Path, threads: int | None = None) -> None:
+        import onnxruntime as ort
+
+        from ..errors import ModelError
+
+        options = ort.SessionOptions()
+        if threads:
+            options.intra_op_num_threads = int(threads)
+        try:
+            self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        except Exception as exc:   # ONNX Runtime raises its own exception types for bad files
+            raise ModelError(f"{path}: not an ONNX model ONNX Runtime can run ({str(exc).splitlines()[0]})") from None
+        inputs = self.session.get_inputs()
+        if [i.name for i in inputs] != ["bgr"] or len(inputs[0].shape) != 4:
+            raise ModelError(f"{path}: not a shadowpose pose network (expects one input 'bgr' of 4 dimensions)")
+        self.path = Path(path)
+
+    def __call__(self, blob):
+        return self.session.run(None, {"bgr": blob})[0]

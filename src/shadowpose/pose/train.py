@@ -57,7 +57,7 @@ Run folder, resume, SIGTERM and torchrun as :mod:`shadowpose.enhance.train`. The
     foreground = 20.0
     intermediate = 1.0            # weight of stages 1 … n − 1 (the last stage has 1)
     ground_truth = true
-    anchor = 1e-3
+    anchor = 0.02
 """
 
 from __future__ import annotations
@@ -68,20 +68,23 @@ import shutil
 import signal
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, field
 from pathlib import Path
+from typing import Annotated, Literal
 
 import numpy as np
 import torch
+from pydantic import Field, NonNegativeInt, PositiveInt
+from pydantic.dataclasses import dataclass as pydantic_dataclass
 from tqdm import tqdm
 
 from .. import __version__
 from ..errors import InputError
 from ..film import FILM_VERSION, SEVERITY_VERSION, simulate
 from ..io import write_json
-from ..runs import Checkpoints, CsvLog, EpochBatchSampler, init_distributed, raise_interrupt
+from ..runs import STRICT, Checkpoints, CsvLog, EpochBatchSampler, config_from_doc, init_distributed, raise_interrupt
 from .keypoints import NUM_COCO18
-from .torch_openpose import ARCH, MobilenetThin, save_weights
+from .torch_openpose import ARCH, NUM_STAGES, MobilenetThin, save_weights
 from .trainset import (
     PoseFilmSamples, Sample, coco_samples, folder_samples, load_samples, lspet_samples, video_samples,
 )
@@ -93,48 +96,70 @@ RESUMABLE_CHANGES = {"max_steps", "max_minutes", "checkpoint_every", "log_every"
                      "threads", "device"}
 
 
-@dataclass
+#: The sections of a pose config file and their settings.
+SECTIONS = {
+    "model": ("arch", "num_stages", "init"),
+    "data": ("coco_dirs", "lspet_dirs", "clear_dirs", "exclude_test_split", "videos", "video_every", "long_side",
+             "crop", "layers", "severity", "small_person_prob"),
+    "train": ("batch_size", "lr", "max_steps", "max_minutes", "checkpoint_every", "log_every", "val_every",
+              "val_photos", "seed", "num_workers", "threads", "device"),
+    "loss": ("foreground", "intermediate", "ground_truth", "anchor"),
+}
+Weight = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+
+
+@pydantic_dataclass(config=STRICT)
 class PoseTrainConfig:
-    arch: str = ARCH
-    num_stages: int = 6
+    """A pose training run's settings (the module docstring lists them); types and ranges are
+    checked on construction, rules across settings by :meth:`check`."""
+
+    arch: Literal["mobilenet-thin"] = ARCH
+    num_stages: Annotated[int, Field(ge=1, le=NUM_STAGES)] = NUM_STAGES
     init: str = ""
     coco_dirs: list[str] = field(default_factory=list)
     lspet_dirs: list[str] = field(default_factory=list)
     clear_dirs: list[str] = field(default_factory=list)
     exclude_test_split: list[str] = field(default_factory=list)
     videos: list[str] = field(default_factory=list)
-    video_every: int = 15
-    long_side: list[int] = field(default_factory=lambda: [320, 480])
-    crop: int = 224
-    layers: list[int] = field(default_factory=lambda: [0, 1, 2, 3])
-    severity: list[float] = field(default_factory=lambda: [1.0, 1.6])
-    small_person_prob: float = 0.25
-    batch_size: int = 8
-    lr: float = 2e-5
-    max_steps: int = 100000
-    max_minutes: float = 0.0
-    checkpoint_every: int = 100
-    log_every: int = 10
-    val_every: int = 200
-    val_photos: int = 60
-    seed: int = 0
-    num_workers: int = 1
-    threads: int = 2
-    device: str = "cpu"
-    foreground: float = 20.0
-    intermediate: float = 1.0
+    video_every: PositiveInt = 15
+    long_side: Annotated[list[PositiveInt], Field(min_length=2, max_length=2)] = field(default_factory=lambda: [320, 480])
+    crop: Annotated[int, Field(ge=16, multiple_of=16)] = 224
+    layers: Annotated[list[Annotated[int, Field(ge=0, le=3)]], Field(min_length=1)] = \
+        field(default_factory=lambda: [0, 1, 2, 3])
+    severity: Annotated[list[Annotated[float, Field(gt=0, le=4)]], Field(min_length=2, max_length=2)] = \
+        field(default_factory=lambda: [1.0, 1.6])
+    small_person_prob: Annotated[float, Field(ge=0, le=1)] = 0.25
+    batch_size: PositiveInt = 8
+    lr: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 2e-5
+    max_steps: PositiveInt = 100000
+    max_minutes: Weight = 0.0
+    checkpoint_every: PositiveInt = 100
+    log_every: PositiveInt = 10
+    val_every: NonNegativeInt = 200
+    val_photos: NonNegativeInt = 60
+    seed: NonNegativeInt = 0
+    num_workers: NonNegativeInt = 1
+    threads: PositiveInt = 2
+    device: Annotated[str, Field(pattern=r"^(cpu|cuda(:\d+)?)$")] = "cpu"
+    foreground: Weight = 20.0
+    intermediate: Weight = 1.0
     ground_truth: bool = True
-    anchor: float = 1e-3
+    anchor: Weight = 0.02
+
+    def check(self) -> None:
+        """Rules across settings; ``ValueError("key: message")``."""
+        if self.long_side[0] > self.long_side[1]:
+            raise ValueError("long_side: give [low, high] with low ≤ high")
+        if self.severity[0] > self.severity[1]:
+            raise ValueError("severity: give [low, high] with low ≤ high")
+        if self.crop > self.long_side[1]:
+            raise ValueError(f"crop: larger than the photos' long side ({self.long_side[1]})")
+        if not (self.coco_dirs or self.lspet_dirs or self.clear_dirs or self.videos):
+            raise ValueError("coco_dirs: no training photos (give coco_dirs, lspet_dirs, clear_dirs or videos)")
 
     @classmethod
     def from_dict(cls, doc: dict, source: str) -> "PoseTrainConfig":
-        flat: dict = {}
-        for section in ("model", "data", "train", "loss"):
-            flat.update(doc.get(section, {}))
-        unknown = set(flat) - set(cls.__dataclass_fields__)
-        if unknown:
-            raise InputError(f"{source}: unknown setting(s) {', '.join(sorted(unknown))}")
-        return cls(**flat)
+        return config_from_doc(cls, doc, source, SECTIONS)
 
 
 class DistillLoss(torch.nn.Module):
@@ -214,6 +239,10 @@ def _samples(cfg: PoseTrainConfig, progress: bool) -> tuple[list[Sample], list[S
 def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = False, progress: bool = True,
                config_path: str | os.PathLike | None = None) -> Path:
     """Train (or resume) a film-adapted pose network; returns the final weights' path."""
+    try:
+        cfg.check()
+    except ValueError as exc:
+        raise InputError(f"pose training config: {exc}") from None
     run = Path(run_dir)
     provenance = {"film_version": FILM_VERSION, "severity_version": SEVERITY_VERSION,
                   "severity": list(cfg.severity), "shadowpose_version": __version__}
@@ -279,7 +308,7 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
     t_start, seen, elapsed0 = time.perf_counter(), 0, state["elapsed_s"]
     bpe = sampler.batches_per_epoch()
     student.train()
-    interrupted = updating = False
+    interrupted, updating = None, False
     previous_sigterm = signal.signal(signal.SIGTERM, raise_interrupt) if rank == 0 else None
     try:
         for film, clear, gt, has_gt in loader:
@@ -326,8 +355,8 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
                     ckpts.save(student, optimizer, dict(state))
             if out_of_time:
                 break
-    except KeyboardInterrupt:
-        interrupted = True
+    except KeyboardInterrupt as stop:
+        interrupted = stop
         if rank == 0 and world == 1 and not updating:
             ckpts.save(student, optimizer, dict(state))
     finally:
@@ -335,7 +364,7 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
             signal.signal(signal.SIGTERM, previous_sigterm)
     bar.close()
     if interrupted:
-        raise KeyboardInterrupt
+        raise interrupted
     final = run / "model.safetensors"
     if rank == 0:
         if ckpts.latest()["step"] != state["step"]:

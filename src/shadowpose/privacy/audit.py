@@ -88,7 +88,7 @@ def privacy_audit(pair_dir: str | os.PathLike, out_dir: str | os.PathLike, cfg: 
     from ..enhance import create_enhancer
     from ..io.cache import ResultCache, file_sha256
     from ..io.reports import finite_or_none
-    from ..metrics.quality import psnr, ssim
+    from ..metrics.quality import SSIM_WINDOW, psnr, ssim
 
     folder = PairFolder(pair_dir, layers=cfg.layers)
     if not cfg.attacks:
@@ -109,6 +109,9 @@ def privacy_audit(pair_dir: str | os.PathLike, out_dir: str | os.PathLike, cfg: 
                    disable=not progress or None, file=sys.stderr)
         for pair in todo:
             clear, shadow = pair.load()
+            if min(clear.shape[:2]) < SSIM_WINDOW:
+                raise InputError(f"{pair.clear_path}: {clear.shape[1]}x{clear.shape[0]} is too small to compare "
+                                 f"(SSIM needs at least {SSIM_WINDOW}x{SSIM_WINDOW})")
             crec = cache.get(f"clear/{pair.name}")
             if crec is None:
                 crec = cache.put(f"clear/{pair.name}", {"faces": _faces_json(detector.detect(clear))})

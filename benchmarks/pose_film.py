@@ -1,0 +1,116 @@
+"""The film-adapted pose network against enhancement in front of the original, on the test split.
+
+Usage:
+    .venv/bin/python benchmarks/pose_film.py [--data ../shared/data/coco_person] [--out bench_out/pose_film]
+        [--severities 1.0 1.3 1.6] [--methods film default dcp openpose-film]
+
+For each film severity, the 40 test photos of the COCO folder through 1–3 layers (seed 0;
+severity 1 is the frozen default film, the test split of every other benchmark), and the
+paper's two distances at severity 1 (`reproduce`'s 2 m / 4 m pairs). Each method is one
+`shadowpose evaluate`, always counted against the **original network on the clear image**:
+
+- ``film``: the original network on the film image (``--backend openpose --enhancer none``);
+- ``default``, ``dcp``: the original network on the enhanced film image;
+- ``openpose-film``: the film-adapted network on the film image, no enhancement
+  (``--backend openpose-film --reference-backend openpose``).
+
+Prints the Markdown tables of docs/BENCHMARKS.md (KR / DR / SmAP, OKS AP and PCK@0.1 against
+the COCO ground truth) and writes OUT/severity.png (KR against layers × severity).
+Resumable: every evaluation caches its per-image results.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from shadowpose.experiments.conditions import build_condition_pairs
+from shadowpose.experiments.evaluate import EvalConfig, evaluate_pairs
+from shadowpose.film import severity_ranges
+from shadowpose.film.dataset import simulate_folder
+from shadowpose.io import iter_image_paths
+from shadowpose.io.reports import fmt, layer_labels, save_figure
+from shadowpose.pose.formats import CocoGroundTruth
+
+#: method → (pose backend, enhancer); the reference is always the original network on the clear image.
+METHODS = {
+    "film": ("openpose", "none"),
+    "default": ("openpose", "default"),
+    "dcp": ("openpose", "dcp"),
+    "openpose-film": ("openpose-film", "none"),
+}
+
+
+def evaluate(method: str, pairs: Path, out: Path, group_by=()) -> dict:
+    backend, enhancer = METHODS[method]
+    cfg = EvalConfig(enhancer=enhancer, backend=backend, reference_backend="openpose", group_by=list(group_by))
+    return evaluate_pairs(pairs, out, cfg, progress=False)
+
+
+def severity_figure(path: Path, results: dict, severities: list[float], methods: list[str]) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(severities), figsize=(3.2 * len(severities), 3.0), sharey=True)
+    axes = [axes] if len(severities) == 1 else axes
+    for ax, sev in zip(axes, severities):
+        for method in methods:
+            by = results[(method, sev)]["by_layers"]
+            layers = sorted(by, key=int)
+            ax.plot(range(len(layers)), [by[n]["kr"] for n in layers], marker="o", label=method)
+        ax.set_xticks(range(len(layers)), layer_labels(layers))
+        ax.set_title(f"film severity {sev:g}", fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("KR (vs the original network on the clear image)")
+    axes[-1].legend(fontsize=8)
+    return save_figure(fig, path, "Keypoints recovered through the film, test split")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", default="../shared/data/coco_person")
+    ap.add_argument("--out", default="bench_out/pose_film")
+    ap.add_argument("--severities", type=float, nargs="+", default=[1.0, 1.3, 1.6])
+    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    ap.add_argument("--no-distance", action="store_true", help="skip the 2 m / 4 m pairs")
+    args = ap.parse_args()
+    data, out = Path(args.data), Path(args.out)
+    gt = CocoGroundTruth(data / "person_keypoints.json")
+    photos = iter_image_paths([data / "images"])
+    t0 = time.time()
+    results = {}
+    for sev in args.severities:
+        pairs = out / f"pairs_severity_{sev:g}"
+        simulate_folder(photos, pairs, seed=0, gt=gt, split="test", ranges=severity_ranges(sev), progress=False)
+        for method in args.methods:
+            results[(method, sev)] = evaluate(method, pairs, out / f"severity_{sev:g}" / method)
+            print(f"severity {sev:g} {method}: {time.time() - t0:.0f} s", file=sys.stderr)
+    print("| film severity | method | layers | KR | DR | SmAP | OKS AP | PCK@0.1 |")
+    print("|---|---|---|---|---|---|---|---|")
+    for (method, sev), m in results.items():
+        for n, g in sorted(m["by_layers"].items(), key=lambda kv: int(kv[0])):
+            print(f"| {sev:g} | {method} | {n} | {fmt(g['kr'])} | {fmt(g['dr'])} | {fmt(g['smap'])} | "
+                  f"{fmt(g.get('oks_ap_test'))} | {fmt(g.get('pck_test'))} |")
+    first = results[(args.methods[0], args.severities[0])]["by_layers"]
+    g = next(iter(first.values()))
+    print(f"\nclear images, original network: OKS AP {fmt(g.get('oks_ap_clear'))}, PCK@0.1 {fmt(g.get('pck_clear'))}")
+    severity_figure(out / "severity.png", results, args.severities, args.methods)
+    if not args.no_distance:
+        conditions = build_condition_pairs(data, out / "conditions", split="test", progress=False)
+        print("\n| method | distance | layers | KR | DR | SmAP |")
+        print("|---|---|---|---|---|---|")
+        for method in args.methods:
+            m = evaluate(method, conditions, out / "conditions" / "eval" / method, group_by=["distance"])
+            for grp in m["groups"]:
+                print(f"| {method} | {grp['distance']} | {grp['layers']} | {fmt(grp['kr'])} | {fmt(grp['dr'])} | "
+                      f"{fmt(grp['smap'])} |")
+    print(f"\n{time.time() - t0:.0f} s; figure {out / 'severity.png'}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,38 @@
+"""Ship a film-adapted pose network: a run's latest checkpoint → the package's weights file.
+
+    python benchmarks/ship_pose_network.py training/openpose-film
+
+writes ``src/shadowpose/pose/models/openpose-film.safetensors`` (float16, 3.9 MB) with the
+run's provenance in its metadata (steps, minutes, film and severity versions, run folder)
+and prints its SHA-256 for ``FILM_SHA256`` in ``src/shadowpose/pose/__init__.py`` — the
+registry entry that checks it on every load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from shadowpose.io.files import sha256_of
+from shadowpose.pose import MODELS_DIR
+from shadowpose.pose.torch_openpose import load_weights, save_weights
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", type=Path, help="a pose training run folder (training/openpose-film)")
+    ap.add_argument("--out", type=Path, default=MODELS_DIR / "openpose-film.safetensors")
+    args = ap.parse_args()
+    state = json.loads((args.run / "ckpt" / "latest.json").read_text())
+    net, meta = load_weights(args.run / "ckpt" / f"step_{state['step']}.safetensors")
+    config = json.loads((args.run / "config.json").read_text())
+    provenance = {k: meta[k] for k in ("film_version", "severity_version", "severity", "shadowpose_version") if k in meta}
+    save_weights(args.out, net, half=True, **provenance, steps=state["step"],
+                 train_minutes=round(state["elapsed_s"] / 60, 2), batch_size=config["batch_size"],
+                 crop=config["crop"], seed=config["seed"], run=str(args.run))
+    print(f"{args.out}: step {state['step']}, {state['elapsed_s'] / 60:.1f} min; sha256 {sha256_of(args.out)}")
+
+
+if __name__ == "__main__":
+    main()
