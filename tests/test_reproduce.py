@@ -133,3 +133,17 @@ def test_retrain_trains_missing_runs_and_keeps_finished_ones(tmp_path, monkeypat
     assert calls == [("b.toml", "b", True), ("c.toml", "c", False)]
     with pytest.raises(InputError, match="no such experiment configuration"):
         retrain_runs(cfg, ["zzz"])
+
+
+def test_reproduce_without_the_sseq_model_fills_the_rest_and_says_how(tiny_run, tmp_path, monkeypatch):
+    cfg, _, _ = tiny_run
+    monkeypatch.delenv("SHADOWPOSE_SSEQ_MODEL", raising=False)
+    from dataclasses import replace
+
+    bare = replace(cfg, out=str(tmp_path / "out"), comparison=["film"], sseq_model=str(tmp_path / "absent.mat"),
+                   runs=str(tmp_path / "no-runs"))
+    results = reproduce(bare, progress=False)
+    report = (tmp_path / "out" / "report.md").read_text(encoding="utf-8")
+    assert "## Pose accuracy by distance and background" in report and "## Privacy audit" in report
+    assert "--sseq-model PATH" in report and "Shadow Ratio" in report
+    assert "sseq" not in results and results["calibration"] == {}

@@ -137,11 +137,19 @@ def reproduce(cfg: ReproduceConfig, progress: bool = True) -> dict:
     from ..privacy.audit import AuditConfig, privacy_audit
     from ..privacy.calibrate import calibrate
     from .evaluate import EvalConfig, evaluate_pairs
+    from ..errors import ShadowposeError
     from ..metrics.sseq import resolve_model_path
     from ..pose import create_estimator
 
     start = time.perf_counter()
-    sseq_model = resolve_model_path(cfg.sseq_model)   # fail before any work
+    try:
+        sseq_model = resolve_model_path(cfg.sseq_model)   # checked before any work
+        no_sseq = None
+    except ShadowposeError as exc:
+        sseq_model, no_sseq = None, (f"{exc}. Every other table is filled; give --sseq-model PATH (the LIVE "
+                                     "model.mat of github.com/utlive/SSEQ) or set SHADOWPOSE_SSEQ_MODEL and run "
+                                     "again to add the SSEQ / Shadow Ratio table and the calibration check "
+                                     "(the rest is reused from the cache)")
     out = Path(cfg.out)
     pairs = build_condition_pairs(cfg.data, cfg.out, cfg.split, cfg.limit or (QUICK_PHOTOS if cfg.quick else None),
                                   cfg.seed, progress)
@@ -158,6 +166,8 @@ def reproduce(cfg: ReproduceConfig, progress: bool = True) -> dict:
 
     results: dict = {"shadowpose_version": __version__, "config": asdict(cfg), "smoke_run": cfg.quick,
                      "pairs": str(pairs), "comparison": {}, "ablation": {}, "skipped": {}}
+    if no_sseq:
+        results["skipped"]["SSEQ, the Shadow Ratio and the calibration check"] = no_sseq
     for label in cfg.comparison:
         spec, _, *backend = COMPARISON[label]
         if "{ref}" in spec:
@@ -169,8 +179,9 @@ def reproduce(cfg: ReproduceConfig, progress: bool = True) -> dict:
         if why:
             results["skipped"][label] = why
             continue
-        results["comparison"][label] = run_eval(label, spec, sseq=(label == "film"), backend=(backend or ["openpose"])[0])
-        if label == "film":
+        with_sseq = label == "film" and sseq_model is not None
+        results["comparison"][label] = run_eval(label, spec, sseq=with_sseq, backend=(backend or ["openpose"])[0])
+        if with_sseq:
             results["sseq"] = sseq_by_distance(out / "eval" / label / "per_image.csv")
     runs = retrain_runs(cfg, list(ABLATION.values())) if cfg.retrain else Path(cfg.runs)
     results["ablation_runs"] = str(runs)
@@ -189,7 +200,7 @@ def reproduce(cfg: ReproduceConfig, progress: bool = True) -> dict:
     folder = PairFolder(pairs)
     results["calibration"] = {}
     near = [name for name in folder.names if name.endswith("_2m")]   # as the calibration photos: no padding
-    for n in folder.layers:
+    for n in folder.layers if sseq_model is not None else []:   # calibrate's statistics include SSEQ
         frames = [load_image(folder.shadow[n][name]) for name in near]
         c = calibrate(frames, sseq_model, source=f"pairs/shadow_L{n} (2m)")
         results["calibration"][str(n)] = {"layers": c.layers, "by_statistic": c.layers_by_statistic,
