@@ -149,3 +149,16 @@ def test_no_traceback_from_the_process_and_debug_shows_one(tmp_path):
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "batch_size = 0" in proc.stderr
     debug = subprocess.run(cmd[:3] + ["--debug"] + cmd[3:], capture_output=True, text=True)
     assert debug.returncode != 0 and "Traceback" in debug.stderr
+
+
+@pytest.mark.parametrize("damage", ["cut row", "unterminated quote"])
+def test_a_damaged_meta_csv_is_refused_before_any_work(tmp_path, photos, damage, capsys):
+    assert main(["simulate", str(photos), "--out", str(tmp_path / "pairs"), "--layers", "1", "-q"]) == 0
+    meta = tmp_path / "pairs" / "meta.csv"
+    lines = meta.read_text().splitlines()
+    lines[1] = lines[1][: len(lines[1]) // 2] if damage == "cut row" else lines[1] + ',"open'
+    meta.write_text("\n".join(lines) + "\n")
+    capsys.readouterr()
+    assert main(["evaluate", str(tmp_path / "pairs"), "--out", str(tmp_path / "eval")]) == 2
+    err = capsys.readouterr().err
+    assert "meta.csv" in err and err.count("\n") == 1 and not (tmp_path / "eval").exists()

@@ -20,3 +20,12 @@ def test_readme_names_the_two_setup_commands():
     assert "make demo" in text and "make test" in text
     makefile = (REPO / "Makefile").read_text()
     assert re.search(r"^demo:", makefile, re.M) and re.search(r"^test:", makefile, re.M)
+
+
+def test_the_film_network_example_in_pose_md_runs(openpose_model_path, capsys):
+    text = (REPO / "docs" / "POSE.md").read_text()
+    blocks = [b for b in re.findall(r"```python\n(.*?)```", text, flags=re.S) if "openpose-film" in b]
+    assert blocks
+    for code in blocks:
+        exec(compile(code, "docs/POSE.md", "exec"), {})
+    assert "keypoints through 3 layers of film" in capsys.readouterr().out

@@ -102,6 +102,19 @@ def _home(sections: dict[str, tuple[str, ...]], key: str) -> str:
     return next((s for s, keys in sections.items() if key in keys), "?")
 
 
+def read_run_config(run: Path) -> dict | None:
+    """The effective settings a run folder was started with (``config.json``), or None."""
+    from .io import read_json
+
+    path = Path(run) / "config.json"
+    if not path.exists():
+        return None
+    doc = read_json(path)
+    if not isinstance(doc, dict):
+        raise InputError(f"{path}: damaged (not the settings of a run); delete the run folder or choose another --out")
+    return doc
+
+
 def init_distributed() -> tuple[int, int]:
     """(rank, world size); initialises torch.distributed (gloo) under torchrun."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
@@ -118,11 +131,15 @@ class Checkpoints:
         run_dir: the run folder.
         save_model: writes a model's weights to a path (safetensors with the metadata
             that makes the file self-describing).
+        compact: store the optimiser's moment estimates as bfloat16 (half the size, for a
+            checkpoint that is committed; a resumed run is then exact up to that rounding).
     """
 
-    def __init__(self, run_dir: Path, save_model: Callable[[Path, torch.nn.Module], object]) -> None:
+    def __init__(self, run_dir: Path, save_model: Callable[[Path, torch.nn.Module], object],
+                 compact: bool = False) -> None:
         self.dir = Path(run_dir) / "ckpt"
         self.save_model = save_model
+        self.compact = compact
 
     def latest(self) -> dict | None:
         p = self.dir / "latest.json"
@@ -141,7 +158,7 @@ class Checkpoints:
         step = state["step"]
         self.save_model(self.dir / f"step_{step}.safetensors", model)
         with atomic_path(self.dir / f"step_{step}.optim.pt") as tmp:
-            torch.save(optimizer.state_dict(), tmp)
+            torch.save(compact_state(optimizer.state_dict()) if self.compact else optimizer.state_dict(), tmp)
         old = self.latest()
         write_json(self.dir / "latest.json", state)  # the switch to the new checkpoint
         if old and old["step"] != step:
@@ -162,6 +179,15 @@ class Checkpoints:
             raise InputError(f"{self.dir}: checkpoint of step {state['step']} cannot be loaded "
                              f"({str(exc).splitlines()[0]})") from None
         return state
+
+
+def compact_state(state: dict) -> dict:
+    """An optimiser state dict with its per-parameter tensors as bfloat16 (``load_state_dict``
+    casts them back to the parameters' dtype)."""
+    def small(t):
+        return t.to(torch.bfloat16) if torch.is_tensor(t) and t.is_floating_point() and t.dim() > 0 else t
+
+    return {**state, "state": {k: {n: small(t) for n, t in v.items()} for k, v in state["state"].items()}}
 
 
 class CsvLog:

@@ -120,11 +120,17 @@ class PairFolder:
             return {}
         try:
             with open(path, newline="", encoding="utf-8") as f:
-                rows = list(csv.DictReader(f))
+                # strict: an unterminated quote is an error, not a row that swallows the rest
+                reader = csv.DictReader(f, strict=True)
+                rows = list(reader)
+                columns = reader.fieldnames or []
         except (OSError, csv.Error, UnicodeDecodeError) as exc:
             raise InputError(f"{path}: cannot read ({exc})") from None
         out = {}
         for n, r in enumerate(rows):
+            if None in r or any(r.get(c) is None for c in columns):   # too many or too few fields
+                raise InputError(f"{path}: row {n + 2} does not have the header's {len(columns)} fields "
+                                 "(a cut or damaged row)")
             try:
                 out[(Path(r["name"]).stem, int(r["layers"]))] = r
             except (KeyError, ValueError):

@@ -50,7 +50,6 @@ The configuration (TOML; paths relative to the working directory)::
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import signal
@@ -69,7 +68,7 @@ from .. import __version__
 from ..errors import InputError
 from ..film import FILM_VERSION, MAX_LAYERS
 from ..io import write_json
-from ..runs import STRICT, Checkpoints, CsvLog, EpochBatchSampler, config_from_doc, init_distributed, raise_interrupt, \
+from ..runs import STRICT, Checkpoints, CsvLog, EpochBatchSampler, config_from_doc, init_distributed, raise_interrupt, read_run_config, \
     read_toml
 from .losses import LossWeights, PaperLoss
 from .nets import create_model
@@ -181,7 +180,7 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
         raise InputError(f"{run}: no checkpoint to resume from")
     effective = {**asdict(cfg), "world_size": world}
     if resume:
-        saved = json.loads((run / "config.json").read_text()) if (run / "config.json").exists() else None
+        saved = read_run_config(run)
         if saved is not None:
             # a setting added to shadowpose after the run started counts as its default
             defaults = {**asdict(TrainConfig()), "world_size": 1}

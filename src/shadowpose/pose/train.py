@@ -62,7 +62,6 @@ Run folder, resume, SIGTERM and torchrun as :mod:`shadowpose.enhance.train`. The
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import signal
@@ -82,7 +81,7 @@ from .. import __version__
 from ..errors import InputError
 from ..film import FILM_VERSION, SEVERITY_VERSION, simulate
 from ..io import write_json
-from ..runs import STRICT, Checkpoints, CsvLog, EpochBatchSampler, config_from_doc, init_distributed, raise_interrupt
+from ..runs import STRICT, Checkpoints, CsvLog, EpochBatchSampler, config_from_doc, init_distributed, raise_interrupt, read_run_config
 from .keypoints import NUM_COCO18
 from .torch_openpose import ARCH, NUM_STAGES, MobilenetThin, save_weights
 from .trainset import (
@@ -246,15 +245,15 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
     run = Path(run_dir)
     provenance = {"film_version": FILM_VERSION, "severity_version": SEVERITY_VERSION,
                   "severity": list(cfg.severity), "shadowpose_version": __version__}
-    ckpts = Checkpoints(run, lambda path, model: save_weights(path, model, **provenance))
+    ckpts = Checkpoints(run, lambda path, model: save_weights(path, model, **provenance), compact=True)
     rank, world = init_distributed()
     if ckpts.latest() is not None and not resume:
         raise InputError(f"{run}: already holds a run; pass --resume to continue it or choose another --out")
     if resume and ckpts.latest() is None:
         raise InputError(f"{run}: no checkpoint to resume from")
     effective = {**asdict(cfg), "world_size": world, "severity_version": SEVERITY_VERSION}
-    if resume and (run / "config.json").exists():
-        saved = json.loads((run / "config.json").read_text())
+    saved = read_run_config(run) if resume else None
+    if saved is not None:
         changed = sorted(k for k in set(saved) | set(effective)
                          if k not in RESUMABLE_CHANGES and saved.get(k) != effective.get(k))
         if changed:
