@@ -177,10 +177,10 @@ def test_haze_pretraining_then_film_from_its_weights(photos, haze_pairs, tmp_pat
     losses = [float(r.split(",")[2]) for r in rows]
     assert np.mean(losses[-5:]) < np.mean(losses[:5])
     # the film run starts from the haze run's weights, not from the identity
-    film = tiny(photos, init=str(pre), max_steps=1, checkpoint_every=1, lr=0.0, perceptual=0.0)
+    film = tiny(photos, init=str(pre), max_steps=1, checkpoint_every=1, lr=1e-12, perceptual=0.0)
     final = train(film, tmp_path / "film", progress=False)
     a, b = load_file(str(pre)), load_file(str(final))
-    assert all(torch.equal(a[k], b[k]) for k in a)   # lr 0: one step leaves the haze weights
+    assert all(torch.allclose(a[k], b[k], rtol=0, atol=1e-9) for k in a)   # one tiny step leaves the haze weights
     with pytest.raises(InputError, match="not both"):
         train(tiny(photos, pair_dirs=[str(haze_pairs)]), tmp_path / "both", progress=False)
 

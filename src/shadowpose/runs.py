@@ -12,6 +12,8 @@ from __future__ import annotations
 import csv
 import json
 import os
+import signal
+import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
@@ -248,3 +250,72 @@ class EpochBatchSampler(torch.utils.data.Sampler):
 
     def __len__(self) -> int:  # endless; DataLoader only needs this for its progress
         return 2**31
+
+
+def train_loop(loader, compute_loss: Callable, model: torch.nn.Module, optimizer: torch.optim.Optimizer,
+               ckpts: Checkpoints, log: CsvLog, state: dict, cfg, rank: int, world: int, bar,
+               batches_per_epoch: int, extra_row: Callable[[dict], dict | None] | None = None) -> None:
+    """The steps of a run, shared by both trainers: ``compute_loss(batch) -> (loss, parts,
+    images)``, then the update, the bookkeeping of ``state`` (step, epoch, batch, elapsed_s),
+    the CSV row every ``cfg.log_every`` steps (with ``extra_row(state)``'s columns when it
+    returns some), a checkpoint every ``cfg.checkpoint_every`` steps and at the end, and the
+    ``cfg.max_steps`` / ``cfg.max_minutes`` budget (the same stop on every torchrun process).
+    Ctrl-C or SIGTERM: a checkpoint of the last complete step, then the exception goes on."""
+    t_start, seen, elapsed0 = time.perf_counter(), 0, state["elapsed_s"]
+    updating = False
+    previous_sigterm = signal.signal(signal.SIGTERM, raise_interrupt) if rank == 0 else None
+    model.train()
+    try:
+        for batch in loader:
+            if state["step"] >= cfg.max_steps:
+                break
+            loss, parts, n_images = compute_loss(batch)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            updating = True   # weights and step counter disagree until the counter moves on
+            optimizer.step()
+            seen += n_images
+            state["batch"] += 1
+            if state["batch"] >= batches_per_epoch:
+                state["epoch"], state["batch"] = state["epoch"] + 1, 0
+            state["step"] += 1
+            state["elapsed_s"] = elapsed0 + time.perf_counter() - t_start
+            updating = False
+            bar.update(1)
+            row = None
+            if rank == 0 and state["step"] % cfg.log_every == 0:
+                row = {"step": state["step"], "epoch": state["epoch"], "loss": float(loss.detach()), **parts,
+                       "images_per_s": seen * world / max(1e-9, time.perf_counter() - t_start),
+                       "elapsed_s": state["elapsed_s"]}
+            extra = extra_row(state) if rank == 0 and extra_row is not None else None
+            if extra:
+                row = {**(row or {"step": state["step"], "epoch": state["epoch"], "elapsed_s": state["elapsed_s"]}),
+                       **extra}
+            if row is not None:
+                log.append(row)
+                bar.set_postfix(loss=f"{float(loss.detach()):.4f}",
+                                **{k: f"{v:.3f}" for k, v in (extra or {}).items()})
+            out_of_time = bool(cfg.max_minutes) and state["elapsed_s"] >= cfg.max_minutes * 60
+            if world > 1:  # every process must stop at the same step, or one waits forever
+                flag = torch.tensor([1 if out_of_time else 0])
+                torch.distributed.all_reduce(flag, op=torch.distributed.ReduceOp.MAX)
+                out_of_time = bool(flag.item())
+            if state["step"] % cfg.checkpoint_every == 0 or out_of_time or state["step"] >= cfg.max_steps:
+                if world > 1:
+                    torch.distributed.barrier()
+                if rank == 0:
+                    ckpts.save(model, optimizer, dict(state))
+            if out_of_time:
+                break
+    except KeyboardInterrupt:
+        # keep what was learnt since the last checkpoint, then stop
+        if rank == 0 and world == 1 and not updating:
+            ckpts.save(model, optimizer, dict(state))
+        raise
+    finally:
+        bar.close()
+        if previous_sigterm is not None:
+            signal.signal(signal.SIGTERM, previous_sigterm)
+    if rank == 0 and (ckpts.latest() is None or ckpts.latest()["step"] != state["step"]):
+        ckpts.save(model, optimizer, dict(state))
+

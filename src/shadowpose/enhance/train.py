@@ -52,9 +52,7 @@ from __future__ import annotations
 
 import os
 import shutil
-import signal
 import sys
-import time
 from dataclasses import asdict, field, replace
 from pathlib import Path
 from typing import Annotated, Any
@@ -68,7 +66,7 @@ from .. import __version__
 from ..errors import InputError
 from ..film import FILM_VERSION, MAX_LAYERS
 from ..io import write_json
-from ..runs import STRICT, Checkpoints, CsvLog, EpochBatchSampler, config_from_doc, init_distributed, raise_interrupt, read_run_config, \
+from ..runs import STRICT, Checkpoints, CsvLog, EpochBatchSampler, config_from_doc, init_distributed, read_run_config, train_loop, \
     read_toml
 from .losses import LossWeights, PaperLoss
 from .nets import create_model
@@ -230,65 +228,18 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
         log.truncate(state["step"])
     bar = tqdm(total=cfg.max_steps, initial=state["step"], desc=f"train {cfg.arch}", unit="step",
                disable=not progress or rank != 0 or None, file=sys.stderr)
-    t_start, seen = time.perf_counter(), 0
-    elapsed0 = state["elapsed_s"]
-    bpe = sampler.batches_per_epoch()
-    model.train()
-    interrupted, updating = None, False
-    previous_sigterm = signal.signal(signal.SIGTERM, raise_interrupt) if rank == 0 else None
-    try:
-        for shadow, clear in loader:
-            if state["step"] >= cfg.max_steps:
-                break
-            shadow, clear = shadow.to(device), clear.to(device)
-            # three-module networks return every module's output, each with its own loss
-            outputs = net(shadow, all_outputs=True) if hasattr(model, "forward_all") else net(shadow)
-            loss, parts = criterion(outputs, clear)
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            updating = True   # weights and step counter disagree until the counter moves on
-            optimizer.step()
-            seen += len(shadow)
-            state["batch"] += 1
-            if state["batch"] >= bpe:
-                state["epoch"], state["batch"] = state["epoch"] + 1, 0
-            state["step"] += 1
-            state["elapsed_s"] = elapsed0 + time.perf_counter() - t_start
-            updating = False
-            bar.update(1)
-            if rank == 0 and state["step"] % cfg.log_every == 0:
-                log.append({"step": state["step"], "epoch": state["epoch"], "loss": float(loss.detach()), **parts,
-                                "images_per_s": seen * world / max(1e-9, time.perf_counter() - t_start),
-                                "elapsed_s": state["elapsed_s"]})
-                bar.set_postfix(loss=f"{float(loss.detach()):.4f}")
-            out_of_time = bool(cfg.max_minutes) and state["elapsed_s"] >= cfg.max_minutes * 60
-            if world > 1:  # every process must stop at the same step, or one waits forever
-                flag = torch.tensor([1 if out_of_time else 0])
-                torch.distributed.all_reduce(flag, op=torch.distributed.ReduceOp.MAX)
-                out_of_time = bool(flag.item())
-            if state["step"] % cfg.checkpoint_every == 0 or out_of_time or state["step"] >= cfg.max_steps:
-                if world > 1:
-                    torch.distributed.barrier()
-                if rank == 0:
-                    ckpts.save(model, optimizer, dict(state))
-            if out_of_time:
-                break
-    except KeyboardInterrupt as stop:
-        # Ctrl-C or SIGTERM: keep what was learnt since the last checkpoint, then stop.
-        interrupted = stop
-        if rank == 0 and world == 1 and not updating:
-            ckpts.save(model, optimizer, dict(state))
-    finally:
-        if previous_sigterm is not None:
-            signal.signal(signal.SIGTERM, previous_sigterm)
-    if interrupted:
-        bar.close()
-        raise interrupted
-    bar.close()
+
+    def compute_loss(batch):
+        shadow, clear = (t.to(device) for t in batch)
+        # three-module networks return every module's output, each with its own loss
+        outputs = net(shadow, all_outputs=True) if hasattr(model, "forward_all") else net(shadow)
+        loss, parts = criterion(outputs, clear)
+        return loss, parts, len(shadow)
+
+    train_loop(loader, compute_loss, model, optimizer, ckpts, log, state, cfg, rank, world, bar,
+               sampler.batches_per_epoch())
     final = run / "model.safetensors"
     if rank == 0:
-        if ckpts.latest() is None or ckpts.latest()["step"] != state["step"]:
-            ckpts.save(model, optimizer, dict(state))
         save_weights(final, model, cfg.arch, cfg.kwargs, film_version=FILM_VERSION, steps=state["step"],
                      train_minutes=round(state["elapsed_s"] / 60, 2), batch_size=cfg.batch_size * world,
                      crop=cfg.crop, shadowpose_version=__version__, seed=cfg.seed)

@@ -64,9 +64,7 @@ from __future__ import annotations
 
 import os
 import shutil
-import signal
 import sys
-import time
 from dataclasses import asdict, field
 from pathlib import Path
 from typing import Annotated, Literal
@@ -81,7 +79,7 @@ from .. import __version__
 from ..errors import InputError
 from ..film import FILM_VERSION, SEVERITY_VERSION, simulate
 from ..io import write_json
-from ..runs import STRICT, Checkpoints, CsvLog, EpochBatchSampler, config_from_doc, init_distributed, raise_interrupt, read_run_config
+from ..runs import STRICT, Checkpoints, CsvLog, EpochBatchSampler, config_from_doc, init_distributed, read_run_config, train_loop
 from .keypoints import NUM_COCO18
 from .torch_openpose import ARCH, NUM_STAGES, MobilenetThin, save_weights
 from .trainset import (
@@ -304,70 +302,24 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
                         "elapsed_s": 0.0})
     bar = tqdm(total=cfg.max_steps, initial=state["step"], desc="train pose", unit="step",
                disable=not progress or rank != 0 or None, file=sys.stderr)
-    t_start, seen, elapsed0 = time.perf_counter(), 0, state["elapsed_s"]
-    bpe = sampler.batches_per_epoch()
-    student.train()
-    interrupted, updating = None, False
-    previous_sigterm = signal.signal(signal.SIGTERM, raise_interrupt) if rank == 0 else None
-    try:
-        for film, clear, gt, has_gt in loader:
-            if state["step"] >= cfg.max_steps:
-                break
-            film, clear, gt, has_gt = film.to(device), clear.to(device), gt.to(device), has_gt.to(device)
-            target = targets(teacher, clear, gt, has_gt, cfg.ground_truth)
-            stages = net(film.flip(1) * 255.0, all_stages=True)   # RGB [0, 1] → BGR 0..255
-            loss, parts = criterion(stages, target, student)
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            updating = True
-            optimizer.step()
-            seen += len(film)
-            state["batch"] += 1
-            if state["batch"] >= bpe:
-                state["epoch"], state["batch"] = state["epoch"] + 1, 0
-            state["step"] += 1
-            state["elapsed_s"] = elapsed0 + time.perf_counter() - t_start
-            updating = False
-            bar.update(1)
-            row = None
-            if rank == 0 and state["step"] % cfg.log_every == 0:
-                row = {"step": state["step"], "epoch": state["epoch"], "loss": float(loss.detach()), **parts,
-                       "images_per_s": seen * world / max(1e-9, time.perf_counter() - t_start),
-                       "elapsed_s": state["elapsed_s"]}
-                bar.set_postfix(loss=f"{float(loss.detach()):.4f}")
-            if rank == 0 and validation is not None and state["step"] % cfg.val_every == 0:
-                row = row or {"step": state["step"], "epoch": state["epoch"], "elapsed_s": state["elapsed_s"]}
-                row["val_clear_pck"], row["val_film2_pck"] = validation(student)
-                bar.set_postfix(loss=f"{float(loss.detach()):.4f}", clear=f"{row['val_clear_pck']:.3f}",
-                                film2=f"{row['val_film2_pck']:.3f}")
-            if row is not None:
-                log.append(row)
-            out_of_time = bool(cfg.max_minutes) and state["elapsed_s"] >= cfg.max_minutes * 60
-            if world > 1:
-                flag = torch.tensor([1 if out_of_time else 0])
-                torch.distributed.all_reduce(flag, op=torch.distributed.ReduceOp.MAX)
-                out_of_time = bool(flag.item())
-            if state["step"] % cfg.checkpoint_every == 0 or out_of_time or state["step"] >= cfg.max_steps:
-                if world > 1:
-                    torch.distributed.barrier()
-                if rank == 0:
-                    ckpts.save(student, optimizer, dict(state))
-            if out_of_time:
-                break
-    except KeyboardInterrupt as stop:
-        interrupted = stop
-        if rank == 0 and world == 1 and not updating:
-            ckpts.save(student, optimizer, dict(state))
-    finally:
-        if previous_sigterm is not None:
-            signal.signal(signal.SIGTERM, previous_sigterm)
-    bar.close()
-    if interrupted:
-        raise interrupted
+
+    def compute_loss(batch):
+        film, clear, gt, has_gt = (t.to(device) for t in batch)
+        target = targets(teacher, clear, gt, has_gt, cfg.ground_truth)
+        stages = net(film.flip(1) * 255.0, all_stages=True)   # RGB [0, 1] → BGR 0..255
+        loss, parts = criterion(stages, target, student)
+        return loss, parts, len(film)
+
+    def validate(state: dict) -> dict | None:
+        if validation is None or state["step"] % cfg.val_every:
+            return None
+        clear_pck, film_pck = validation(student)
+        return {"val_clear_pck": clear_pck, "val_film2_pck": film_pck}
+
+    train_loop(loader, compute_loss, student, optimizer, ckpts, log, state, cfg, rank, world, bar,
+               sampler.batches_per_epoch(), extra_row=validate)
     final = run / "model.safetensors"
     if rank == 0:
-        if ckpts.latest()["step"] != state["step"]:
-            ckpts.save(student, optimizer, dict(state))
         save_weights(final, student, **provenance, steps=state["step"],
                      train_minutes=round(state["elapsed_s"] / 60, 2), batch_size=cfg.batch_size * world,
                      crop=cfg.crop, seed=cfg.seed)
