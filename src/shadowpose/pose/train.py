@@ -16,10 +16,12 @@ AdvMix, CVPR 2021):
   heatmap`` at each pixel (plain MSE lets the peaks collapse: where the film hides a part
   the cheapest guess is a low, blurred map), plus ``anchor`` × Σ(θ − θ₀)² pulling the
   weights toward the original ones (L2-SP) so clear images keep working. The background
-  channel is not supervised (grouping does not read it).
+  channel is not supervised (grouping does not read it). ``symmetric`` (default) weights by
+  the larger of the target's and the student's strongest heatmap, so a false peak costs as
+  much as a missed one.
 - **watching**: every ``val_every`` steps the student's PCK@0.1 on held-out LSPET photos,
   clear and through 2-layer film, is logged beside the loss (the loss alone hides a
-  collapse).
+  collapse), and the best validated weights are kept as ``best.safetensors`` (``best.json``).
 
 Run folder, resume, SIGTERM and torchrun as :mod:`shadowpose.enhance.train`. The config
 (TOML; paths relative to the working directory)::
@@ -58,6 +60,7 @@ Run folder, resume, SIGTERM and torchrun as :mod:`shadowpose.enhance.train`. The
     intermediate = 1.0            # weight of stages 1 … n − 1 (the last stage has 1)
     ground_truth = true
     anchor = 0.02
+    symmetric = true
 """
 
 from __future__ import annotations
@@ -78,7 +81,7 @@ from tqdm import tqdm
 from .. import __version__
 from ..errors import InputError
 from ..film import FILM_VERSION, SEVERITY_VERSION, simulate
-from ..io import write_json
+from ..io import read_json, write_json
 from ..runs import STRICT, Checkpoints, CsvLog, EpochBatchSampler, config_from_doc, init_distributed, read_run_config, train_loop
 from .keypoints import NUM_COCO18
 from .torch_openpose import ARCH, NUM_STAGES, MobilenetThin, save_weights
@@ -100,7 +103,7 @@ SECTIONS = {
              "crop", "layers", "severity", "small_person_prob"),
     "train": ("batch_size", "lr", "max_steps", "max_minutes", "checkpoint_every", "log_every", "val_every",
               "val_photos", "seed", "num_workers", "threads", "device"),
-    "loss": ("foreground", "intermediate", "ground_truth", "anchor"),
+    "loss": ("foreground", "intermediate", "ground_truth", "anchor", "symmetric"),
 }
 Weight = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 
@@ -142,6 +145,7 @@ class PoseTrainConfig:
     intermediate: Weight = 1.0
     ground_truth: bool = True
     anchor: Weight = 0.02
+    symmetric: bool = True
 
     def check(self) -> None:
         """Rules across settings; ``ValueError("key: message")``."""
@@ -163,21 +167,29 @@ class DistillLoss(torch.nn.Module):
     """Foreground-weighted squared error of every stage's maps against the target, plus the
     L2-SP pull toward the original weights (see the module docstring)."""
 
-    def __init__(self, student: MobilenetThin, foreground: float, intermediate: float, anchor: float) -> None:
+    def __init__(self, student: MobilenetThin, foreground: float, intermediate: float, anchor: float,
+                 symmetric: bool = True) -> None:
         super().__init__()
         self.foreground, self.intermediate, self.anchor = float(foreground), float(intermediate), float(anchor)
+        self.symmetric = bool(symmetric)
         self.start = [p.detach().clone() for p in student.parameters()]
 
     def forward(self, stages: list[torch.Tensor], target: torch.Tensor, student: MobilenetThin
                 ) -> tuple[torch.Tensor, dict]:
         keep = [c for c in range(target.shape[1]) if c != NUM_COCO18]   # not the background
         t = target[:, keep]
-        weight = 1.0 + self.foreground * target[:, :NUM_COCO18].amax(dim=1, keepdim=True)
+        heat = target[:, :NUM_COCO18].amax(dim=1, keepdim=True)
         maps = 0.0
         for n, out in enumerate(stages):
             w_n = 1.0 if n == len(stages) - 1 else self.intermediate
-            if w_n:
-                maps = maps + w_n * (weight * (out[:, keep] - t) ** 2).mean()
+            if not w_n:
+                continue
+            # symmetric: a false peak costs as much as a missed one (weighting by the target
+            # alone made the student spray low-cost heat: more parts found, more of them wrong)
+            peak = torch.maximum(heat, out[:, :NUM_COCO18].detach().amax(dim=1, keepdim=True)) if self.symmetric \
+                else heat
+            weight = 1.0 + self.foreground * peak
+            maps = maps + w_n * (weight * (out[:, keep] - t) ** 2).mean()
         anchor = sum(((p - p0) ** 2).sum() for p, p0 in zip(student.parameters(), self.start))
         loss = maps + self.anchor * anchor
         return loss, {"maps": float(maps.detach()), "anchor": float(anchor.detach())}
@@ -282,7 +294,7 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
     student = student.to(device)
     for p in student.parameters():
         p.requires_grad_(True)
-    criterion = DistillLoss(student, cfg.foreground, cfg.intermediate, cfg.anchor)
+    criterion = DistillLoss(student, cfg.foreground, cfg.intermediate, cfg.anchor, cfg.symmetric)
     optimizer = torch.optim.Adam(student.parameters(), lr=cfg.lr)
     state = {"step": 0, "epoch": 0, "batch": 0, "elapsed_s": 0.0}
     if resume:
@@ -314,6 +326,11 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
         if validation is None or state["step"] % cfg.val_every:
             return None
         clear_pck, film_pck = validation(student)
+        best = read_json(run / "best.json") if (run / "best.json").is_file() else {"score": -1.0}
+        if clear_pck + film_pck > best["score"]:   # the loss alone hides a drift: keep the best validated step
+            save_weights(run / "best.safetensors", student, **provenance, steps=state["step"])
+            write_json(run / "best.json", {"score": clear_pck + film_pck, "step": state["step"],
+                                           "val_clear_pck": clear_pck, "val_film2_pck": film_pck})
         return {"val_clear_pck": clear_pck, "val_film2_pck": film_pck}
 
     train_loop(loader, compute_loss, student, optimizer, ckpts, log, state, cfg, rank, world, bar,
