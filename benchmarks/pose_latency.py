@@ -37,14 +37,34 @@ def timeit(fn, repeats: int, warmup: int = 3) -> tuple[float, float]:
     return statistics.median(times) * 1e3, times[0] * 1e3
 
 
+def film_network_latency(rgb: np.ndarray, args) -> int:
+    """openpose (cv2.dnn) beside openpose-film (ONNX Runtime) on a 640x480 frame."""
+    print(f"\n{platform.processor() or platform.machine()}, {args.threads} threads, 640x480 frame, "
+          f"median / minimum of {args.repeats} runs\n")
+    print("| backend (engine) | net resolution | network only (ms) | predict end to end (ms) |")
+    print("|---|---|---|---|")
+    for res in ("256x192", "320x240", "432x368"):
+        for backend in ("openpose", "openpose-film"):
+            est = create_estimator(backend, net_resolution=res, threads=args.threads)
+            net = timeit(lambda: est.infer_maps(rgb), args.repeats)
+            full = timeit(lambda: est.predict(rgb), args.repeats)
+            print(f"| {backend} ({est.engine}) | {res} | {net[0]:.1f} / {net[1]:.1f} | {full[0]:.1f} / {full[1]:.1f} |",
+                  flush=True)
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--film-only", action="store_true",
+                    help="only openpose (cv2.dnn) beside openpose-film (ONNX Runtime) at the pipeline's input sizes")
     args = ap.parse_args()
     cv2.setNumThreads(args.threads)
 
     photo = demo_image()
+    if args.film_only:
+        return film_network_latency(cv2.resize(photo, (640, 480), interpolation=cv2.INTER_LINEAR), args)
     images = {"256x256": cv2.resize(photo, (256, 256), interpolation=cv2.INTER_AREA),
               "640x480": cv2.resize(photo, (640, 480), interpolation=cv2.INTER_LINEAR)}
     rows = []

@@ -34,6 +34,10 @@ CONFIGS = [
     ("none", "openpose", "320x240", 1),
     ("default", "mediapipe", "-", 1),
     ("none", "mediapipe", "-", 1),
+    # the film-adapted network (ONNX Runtime), no enhancement
+    ("none", "openpose-film", "256x192", 1),
+    ("none", "openpose-film", "256x192", 2),
+    ("none", "openpose-film", "320x240", 1),
 ]
 
 
@@ -63,6 +67,7 @@ def main() -> int:
     ap.add_argument("--video", default="../shared/data/videos/indoor_1person.avi")
     ap.add_argument("--out", default="bench_out/stream")
     ap.add_argument("--passes", type=int, default=2, help="runs over the video per configuration (best is kept)")
+    ap.add_argument("--backends", nargs="+", help="only the configurations of these backends")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -72,9 +77,11 @@ def main() -> int:
           "track ms | frame latency ms | people found |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for enhancer, backend, res, threads in CONFIGS:
+        if args.backends and backend not in args.backends:
+            continue
         best = None
         for _ in range(args.passes):
-            kw = {"net_resolution": res} if backend == "openpose" else {}
+            kw = {"net_resolution": res} if backend.startswith("openpose") else {}
             pipe = Pipeline(enhancer=enhancer, backend=backend, threads=threads, **kw)
             stamps, rows = [], []
             for r in pipe.stream(str(film)):

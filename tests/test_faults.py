@@ -162,3 +162,19 @@ def test_a_damaged_meta_csv_is_refused_before_any_work(tmp_path, photos, damage,
     assert main(["evaluate", str(tmp_path / "pairs"), "--out", str(tmp_path / "eval")]) == 2
     err = capsys.readouterr().err
     assert "meta.csv" in err and err.count("\n") == 1 and not (tmp_path / "eval").exists()
+
+
+def test_more_bad_model_files(tmp_path, capsys):
+    from shadowpose.enhance.inference import OnnxEnhancer
+    from shadowpose.errors import ModelError, InputError
+    from shadowpose.pose.torch_openpose import MobilenetThin, export_onnx
+    from shadowpose.privacy.calibrate import load_calibration
+
+    garbage = _write(tmp_path / "garbage.bin", b"not a model at all")
+    assert main(["models", "fetch", "--from", str(garbage)]) == 2
+    assert str(garbage) in capsys.readouterr().err            # the user's file is named, not a copy
+    pose_onnx = export_onnx(MobilenetThin(num_stages=1), tmp_path / "pose.onnx")
+    with pytest.raises(ModelError, match="not an exported enhancer"):
+        OnnxEnhancer(pose_onnx)                                # an ONNX file of another architecture
+    with pytest.raises(InputError, match="not a calibration file"):
+        load_calibration(_write(tmp_path / "cal.json", '{"curves": []}'))

@@ -91,6 +91,11 @@ class OnnxEnhancer:
             self.session = ort.InferenceSession(str(p), opts, providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime raises its own exception types
             raise ModelError(f"{p}: cannot load ONNX model ({str(exc).splitlines()[0]})") from None
+        inputs, outputs = self.session.get_inputs(), self.session.get_outputs()
+        if [i.name for i in inputs] != ["image"] or len(inputs[0].shape) != 4 or inputs[0].shape[1] != 3 \
+                or len(outputs) < 1 or len(outputs[0].shape) != 4 or outputs[0].shape[1] != 3:
+            raise ModelError(f"{p}: not an exported enhancer (expects one input 'image' of (N, 3, H, W) and an "
+                             "(N, 3, H, W) output; `shadowpose export` writes one)")
         self.name = name
 
     def enhance_batch(self, images: Sequence[np.ndarray]) -> list[np.ndarray]:

@@ -107,6 +107,10 @@ def simulate_video(src: str | os.PathLike, out: str | os.PathLike, layers: int, 
                 raise InputError(f"{src}: no decodable frames")
     finally:
         cap.release()
+    if total and n < total and (max_frames is None or n < max_frames):
+        # a cut or damaged file: say so, the film video is shorter than the source claims
+        print(f"shadowpose: warning: {src}: decoded {n} of the {total} frames its header declares "
+              "(a truncated or damaged video)", file=sys.stderr)
     write_json(Path(str(out) + ".film.json"), {
         "source": str(src), "layers": layers, "seed": seed, "fps": fps, "frames": n, "drift": drift,
         "drift_phases": [round(float(p), 6) for p in phases], "film": params.to_row()}, indent=1)

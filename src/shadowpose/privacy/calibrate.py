@@ -76,9 +76,16 @@ def load_calibration(path: str | os.PathLike | None = None) -> dict:
     if path is None:
         return json.loads(resources.files("shadowpose.film").joinpath("calibration.json").read_text("utf-8"))
     try:
-        return json.loads(Path(path).read_text("utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
+        doc = json.loads(Path(path).read_text("utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputError(f"{path}: not a calibration file ({exc})") from None
+    curves = doc.get("curves") if isinstance(doc, dict) else None
+    if not isinstance(curves, dict) or not isinstance(doc.get("sseq_clear"), (int, float)) \
+            or not isinstance(doc.get("expected"), dict) \
+            or any(not isinstance(curves.get(s), dict) or not curves[s] for s in STATISTICS):
+        raise InputError(f"{path}: not a calibration file (needs sseq_clear, expected and curves for "
+                         f"{', '.join(STATISTICS)}, as benchmarks/calibrate_simulator.py writes)")
+    return doc
 
 
 def equivalent_layers(value: float, curve: dict) -> float:
