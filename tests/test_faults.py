@@ -178,3 +178,21 @@ def test_more_bad_model_files(tmp_path, capsys):
         OnnxEnhancer(pose_onnx)                                # an ONNX file of another architecture
     with pytest.raises(InputError, match="not a calibration file"):
         load_calibration(_write(tmp_path / "cal.json", '{"curves": []}'))
+
+
+def test_a_silent_server_costs_seconds_not_half_a_minute():
+    import socket
+    import threading
+    import time
+
+    from shadowpose.stream.sources import URL_TIMEOUT_MS, CaptureSource, SourceError
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(2)
+    threading.Thread(target=lambda: server.accept(), daemon=True).start()   # accepts, then says nothing
+    start = time.monotonic()
+    with pytest.raises(SourceError, match="cannot connect"):
+        CaptureSource(f"http://127.0.0.1:{server.getsockname()[1]}/stream.mjpg", live=True, retries=0)
+    assert time.monotonic() - start < URL_TIMEOUT_MS / 1000 + 10
+    server.close()

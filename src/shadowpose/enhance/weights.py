@@ -71,7 +71,7 @@ def load_model(path: str | os.PathLike, expected_arch: str | None = None) -> tup
         raise ModelError(f"{path}: damaged metadata (kwargs is {kwargs!r}, not a JSON object)")
     try:
         model = create_model(arch, **kwargs)
-    except (TypeError, ValueError, ShadowposeError) as exc:
+    except (TypeError, ValueError, RuntimeError, ShadowposeError) as exc:   # e.g. a negative width
         raise ModelError(f"{path}: its metadata describes no network shadowpose can build ({exc})") from None
     try:
         model.load_state_dict(load_file(str(path)))

@@ -112,6 +112,10 @@ class FolderSource(FrameSource):
             yield Frame(i, i / self.fps, rgb, p.stem, (now - t0) * 1e3, now)
 
 
+#: How long a URL may take to open, or to deliver a frame, before it counts as disconnected.
+URL_TIMEOUT_MS = 5000
+
+
 class CaptureSource(FrameSource):
     """OpenCV VideoCapture: video files, cameras and URLs."""
 
@@ -128,6 +132,16 @@ class CaptureSource(FrameSource):
 
     def _open(self) -> cv2.VideoCapture:
         target: int | str = int(self.spec) if self.spec.isdigit() else self.spec
+        if self.is_url:
+            # a server that accepts and stays silent would hold each attempt for FFmpeg's 30 s;
+            # OpenCV's own warnings are replaced by the retry log line and the final error
+            level = cv2.getLogLevel()
+            cv2.setLogLevel(1)   # fatal only
+            try:
+                return cv2.VideoCapture(target, cv2.CAP_FFMPEG, [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, URL_TIMEOUT_MS,
+                                                                 cv2.CAP_PROP_READ_TIMEOUT_MSEC, URL_TIMEOUT_MS])
+            finally:
+                cv2.setLogLevel(level)
         return cv2.VideoCapture(target)
 
     def _connect(self) -> cv2.VideoCapture:
