@@ -194,3 +194,13 @@ def test_the_shipped_film_network_loads_through_every_entry_point(tmp_path, astr
     assert main(["pose", str(photo), "--out", str(tmp_path / "kp3"), "--backend",
                  f"openpose-film:{photo}"]) == 2
     assert "not a safetensors weights file" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device on this machine (a GPU run is one "
+                    "`shadowpose train` with device = \"cuda\")")
+def test_a_training_step_on_the_gpu(tmp_path, coco_person, openpose_model_path):
+    from shadowpose.pose.train import PoseTrainConfig, train_pose
+
+    cfg = PoseTrainConfig(num_stages=2, coco_dirs=[str(coco_person)], crop=64, long_side=[96, 128], batch_size=2,
+                          max_steps=2, checkpoint_every=2, val_every=0, num_workers=0, device="cuda")
+    assert train_pose(cfg, tmp_path / "run", progress=False).is_file()

@@ -149,6 +149,7 @@ class OpenPoseEstimator:
             self._device = torch.device(device)
             if isinstance(weights, torch.nn.Module):
                 net, self.model_path = weights, None
+                self._device = next(net.parameters()).device   # a network in training stays where it is
             elif weights is not None:
                 self.weights_path = self.model_path = Path(weights)
                 net, _ = load_weights(weights)
