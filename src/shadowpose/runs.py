@@ -252,6 +252,17 @@ class EpochBatchSampler(torch.utils.data.Sampler):
         return 2**31
 
 
+def epoch_loader(data, cfg, rank: int, world: int, state: dict):
+    """A DataLoader over ``data`` in :class:`EpochBatchSampler` order from the run's position
+    (``state``'s epoch and batch), and the batches per epoch."""
+    sampler = EpochBatchSampler(len(data), cfg.batch_size, cfg.seed, rank, world, (state["epoch"], state["batch"]))
+    if sampler.batches_per_epoch() == 0:
+        raise InputError(f"{len(data)} training samples are fewer than one batch of {cfg.batch_size} per process")
+    loader = torch.utils.data.DataLoader(data, batch_sampler=sampler, num_workers=cfg.num_workers,
+                                         persistent_workers=cfg.num_workers > 0)
+    return loader, sampler.batches_per_epoch()
+
+
 def train_loop(loader, compute_loss: Callable, model: torch.nn.Module, optimizer: torch.optim.Optimizer,
                ckpts: Checkpoints, log: CsvLog, state: dict, cfg, rank: int, world: int, bar,
                batches_per_epoch: int, extra_row: Callable[[dict], dict | None] | None = None) -> None:

@@ -66,8 +66,9 @@ from .. import __version__
 from ..errors import InputError
 from ..film import FILM_VERSION, MAX_LAYERS
 from ..io import write_json
-from ..runs import STRICT, Checkpoints, CsvLog, EpochBatchSampler, config_from_doc, init_distributed, read_run_config, train_loop, \
-    read_toml
+from ..runs import (
+    STRICT, Checkpoints, CsvLog, config_from_doc, epoch_loader, init_distributed, read_run_config, read_toml, train_loop,
+)
 from .losses import LossWeights, PaperLoss
 from .nets import create_model
 from .trainset import FilmPairs, FixedPairs, training_images
@@ -217,11 +218,7 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
     if world > 1:
         net = torch.nn.parallel.DistributedDataParallel(model)
     criterion = PaperLoss(LossWeights(cfg.structural, cfg.perceptual, cfg.edge, cfg.pose), cfg.feature_net).to(device)
-    sampler = EpochBatchSampler(len(data), cfg.batch_size, cfg.seed, rank, world, (state["epoch"], state["batch"]))
-    if sampler.batches_per_epoch() == 0:
-        raise InputError(f"{len(data)} training images are fewer than one batch of {cfg.batch_size} per process")
-    loader = torch.utils.data.DataLoader(data, batch_sampler=sampler, num_workers=cfg.num_workers,
-                                         persistent_workers=cfg.num_workers > 0)
+    loader, batches_per_epoch = epoch_loader(data, cfg, rank, world, state)
 
     log = CsvLog(run / "metrics.csv", CSV_FIELDS)
     if rank == 0:
@@ -237,7 +234,7 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
         return loss, parts, len(shadow)
 
     train_loop(loader, compute_loss, model, optimizer, ckpts, log, state, cfg, rank, world, bar,
-               sampler.batches_per_epoch())
+               batches_per_epoch)
     final = run / "model.safetensors"
     if rank == 0:
         save_weights(final, model, cfg.arch, cfg.kwargs, film_version=FILM_VERSION, steps=state["step"],

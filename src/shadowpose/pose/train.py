@@ -82,7 +82,9 @@ from .. import __version__
 from ..errors import InputError
 from ..film import FILM_VERSION, SEVERITY_VERSION, simulate
 from ..io import read_json, write_json
-from ..runs import STRICT, Checkpoints, CsvLog, EpochBatchSampler, config_from_doc, init_distributed, read_run_config, train_loop
+from ..runs import (
+    STRICT, Checkpoints, CsvLog, config_from_doc, epoch_loader, init_distributed, read_run_config, train_loop,
+)
 from .keypoints import NUM_COCO18
 from .torch_openpose import ARCH, NUM_STAGES, MobilenetThin, save_weights
 from .trainset import (
@@ -300,11 +302,7 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
     if resume:
         state = ckpts.load(student, optimizer)
     net = torch.nn.parallel.DistributedDataParallel(student) if world > 1 else student
-    sampler = EpochBatchSampler(len(data), cfg.batch_size, cfg.seed, rank, world, (state["epoch"], state["batch"]))
-    if sampler.batches_per_epoch() == 0:
-        raise InputError(f"{len(data)} training photos are fewer than one batch of {cfg.batch_size} per process")
-    loader = torch.utils.data.DataLoader(data, batch_sampler=sampler, num_workers=cfg.num_workers,
-                                         persistent_workers=cfg.num_workers > 0)
+    loader, batches_per_epoch = epoch_loader(data, cfg, rank, world, state)
     log = CsvLog(run / "metrics.csv", CSV_FIELDS)
     if rank == 0:
         log.truncate(state["step"])
@@ -334,7 +332,7 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
         return {"val_clear_pck": clear_pck, "val_film2_pck": film_pck}
 
     train_loop(loader, compute_loss, student, optimizer, ckpts, log, state, cfg, rank, world, bar,
-               sampler.batches_per_epoch(), extra_row=validate)
+               batches_per_epoch, extra_row=validate)
     final = run / "model.safetensors"
     if rank == 0:
         save_weights(final, student, **provenance, steps=state["step"],
