@@ -1,9 +1,11 @@
 """Ship a film-adapted pose network: a run's latest checkpoint → the package's weights file.
 
-    python benchmarks/ship_pose_network.py training/openpose-film
+    python benchmarks/ship_pose_network.py training/openpose-film [--latest]
 
-writes ``src/shadowpose/pose/models/openpose-film.safetensors`` (float16, 3.9 MB) with the
-run's provenance in its metadata (steps, minutes, film and severity versions, run folder)
+writes ``src/shadowpose/pose/models/openpose-film.safetensors`` (float16, 3.9 MB) from the
+run's best validated weights (``best.safetensors``: chosen on held-out LSPET photos, never
+on the test split; ``--latest``: its last checkpoint) with the run's provenance in its
+metadata (steps, minutes, film and severity versions, run folder)
 and prints its SHA-256 for ``FILM_SHA256`` in ``src/shadowpose/pose/__init__.py`` — the
 registry entry that checks it on every load.
 """
@@ -23,13 +25,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run", type=Path, help="a pose training run folder (training/openpose-film)")
     ap.add_argument("--out", type=Path, default=MODELS_DIR / "openpose-film.safetensors")
+    ap.add_argument("--latest", action="store_true", help="the last checkpoint instead of the best validated step")
     args = ap.parse_args()
     state = json.loads((args.run / "ckpt" / "latest.json").read_text())
-    net, meta = load_weights(args.run / "ckpt" / f"step_{state['step']}.safetensors")
+    weights = args.run / "ckpt" / f"step_{state['step']}.safetensors"
+    if not args.latest and (args.run / "best.json").is_file():
+        best = json.loads((args.run / "best.json").read_text())
+        weights, state = args.run / "best.safetensors", {**state, "step": best["step"]}
+        print(f"best validated step {best['step']}: LSPET PCK clear {best['val_clear_pck']:.3f}, "
+              f"2-layer film {best['val_film2_pck']:.3f}")
+    net, meta = load_weights(weights)
     config = json.loads((args.run / "config.json").read_text())
     provenance = {k: meta[k] for k in ("film_version", "severity_version", "severity", "shadowpose_version") if k in meta}
     save_weights(args.out, net, half=True, **provenance, steps=state["step"],
-                 train_minutes=round(state["elapsed_s"] / 60, 2), batch_size=config["batch_size"],
+                 train_minutes=round(state["elapsed_s"] / 60, 2),   # of the whole run so far batch_size=config["batch_size"],
                  crop=config["crop"], seed=config["seed"], run=str(args.run))
     print(f"{args.out}: step {state['step']}, {state['elapsed_s'] / 60:.1f} min; sha256 {sha256_of(args.out)}")
 

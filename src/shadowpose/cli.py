@@ -155,6 +155,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .stream.sources import open_source
 
     source = open_source(args.source, fps=args.fps, retries=args.retries)
+    server = None
+    if args.serve:
+        from .stream.server import LiveServer, parse_serve
+
+        server = LiveServer(*parse_serve(args.serve)).start()
+        print(f"shadowpose run: live skeletons at {server.url} (records: {server.url}events)", file=sys.stderr)
     out = sys.stdout if args.jsonl == "-" else None
     if args.jsonl and out is None:
         Path(args.jsonl).parent.mkdir(parents=True, exist_ok=True)
@@ -168,6 +174,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             if out is None and args.jsonl:
                 # opened at the first result: a source with no decodable frame leaves an earlier file intact
                 out = open(args.jsonl, "w", encoding="utf-8")
+            if server is not None:
+                server.publish(rec)
             if out is not None:
                 out.write(json.dumps(rec) + "\n")
                 out.flush()   # a robot controller reads the lines as they come
@@ -180,6 +188,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                 if cv2.waitKey(1) & 0xFF in (ord("q"), 27):
                     break
     finally:   # Ctrl-C or SIGTERM too: close the outputs, print the summary, then exit 130 / 143
+        if server is not None:
+            server.stop()
         if out is not None and out is not sys.stdout:
             out.close()
         if args.show:
@@ -445,6 +455,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jsonl", metavar="PATH", help="write one JSON line per frame here ('-': standard output)")
     p.add_argument("--openpose-json", metavar="DIR", help="also write <source>_<frame:012d>_keypoints.json per frame")
     p.add_argument("--show", action="store_true", help="show the skeletons in a window (on a blank canvas)")
+    p.add_argument("--serve", metavar="[HOST:]PORT",
+                   help="serve a live skeleton viewer at http://HOST:PORT/ and the records as Server-Sent Events "
+                        "at /events (host 127.0.0.1 unless given; never an image)")
     p.add_argument("--show-image", action="store_true", help="with --show: draw on the enhanced frame instead")
     p.add_argument("--max-frames", type=POSITIVE_INT, default=None, metavar="N", help="stop after N frames")
     p.add_argument("--no-track", action="store_true", help="no persistent person ids (and no smoothing)")

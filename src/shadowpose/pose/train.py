@@ -306,10 +306,6 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
     log = CsvLog(run / "metrics.csv", CSV_FIELDS)
     if rank == 0:
         log.truncate(state["step"])
-        if validation is not None and state["step"] == 0:
-            clear_pck, film_pck = validation(student)
-            log.append({"step": 0, "epoch": 0, "val_clear_pck": clear_pck, "val_film2_pck": film_pck,
-                        "elapsed_s": 0.0})
     bar = tqdm(total=cfg.max_steps, initial=state["step"], desc="train pose", unit="step",
                disable=not progress or rank != 0 or None, file=sys.stderr)
 
@@ -320,8 +316,8 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
         loss, parts = criterion(stages, target, student)
         return loss, parts, len(film)
 
-    def validate(state: dict) -> dict | None:
-        if validation is None or state["step"] % cfg.val_every:
+    def validate(state: dict, every: int = cfg.val_every) -> dict | None:
+        if validation is None or state["step"] % every:
             return None
         clear_pck, film_pck = validation(student)
         best = read_json(run / "best.json") if (run / "best.json").is_file() else {"score": -1.0}
@@ -331,6 +327,8 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
                                            "val_clear_pck": clear_pck, "val_film2_pck": film_pck})
         return {"val_clear_pck": clear_pck, "val_film2_pck": film_pck}
 
+    if rank == 0 and validation is not None and state["step"] == 0:   # where the run starts: the first "best"
+        log.append({"step": 0, "epoch": 0, "elapsed_s": 0.0, **validate(state, every=1)})
     train_loop(loader, compute_loss, student, optimizer, ckpts, log, state, cfg, rank, world, bar,
                batches_per_epoch, extra_row=validate)
     final = run / "model.safetensors"
