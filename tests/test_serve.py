@@ -128,7 +128,7 @@ def test_a_real_browser_draws_skeletons_on_the_canvas(server, tmp_path):
     shot = tmp_path / "page.png"
     try:
         subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-                        "--window-size=1000,620", "--virtual-time-budget=4000", f"--screenshot={shot}", server.url],
+                        "--window-size=1000,620", "--timeout=5000", f"--screenshot={shot}", server.url],
                        capture_output=True, timeout=120)
     finally:
         stop.set()

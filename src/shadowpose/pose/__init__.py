@@ -36,8 +36,8 @@ class PoseEstimator(Protocol):
     def predict(self, rgb: np.ndarray) -> list[Person]: ...
 
 
-#: SHA-256 of the shipped film-adapted network (``training/openpose-film``).
-FILM_SHA256 = "bb8c036b0120ba6616014236dcce4372da4ffe8b868eb40e48a60a01e036bd58"
+#: SHA-256 of the shipped film-adapted network (the final weights of ``training/openpose-film-r1``).
+FILM_SHA256 = "9152a303bcf5518e5f966a1634f603a3a5a6fb1ece48b553468f436655e117e8"
 
 #: Every pose backend by name: ``factory(net_resolution, threads, multi_person, video_mode, engine, **kwargs)``.
 BACKENDS = Registry("pose backend")
@@ -65,7 +65,7 @@ def _mediapipe(net_resolution=None, threads=None, multi_person=False, video_mode
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 #: The trained pose networks that ship in the package (their runs are in the repository's training/).
 SHIPPED = {
-    "openpose-film": ShippedWeights(MODELS_DIR / "openpose-film.safetensors", FILM_SHA256, "training/openpose-film"),
+    "openpose-film": ShippedWeights(MODELS_DIR / "openpose-film.safetensors", FILM_SHA256, "training/openpose-film-r1"),
 }
 
 
