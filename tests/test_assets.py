@@ -48,7 +48,7 @@ def test_fetch_from_local_archive_verifies_and_caches(tmp_path, cache):
 def test_wrong_content_is_refused_and_not_cached(tmp_path):
     asset = _asset()
     arch = _archive(tmp_path / "x.tar.gz", asset.member, b"tampered")
-    with pytest.raises(ModelError, match="checksum mismatch"):
+    with pytest.raises(ModelError, match=r"x\.tar\.gz: neither the .* source archive nor the .* model file \(checksum"):
         fetch_model(asset, arch)
     assert not asset.cache_path.exists()
 

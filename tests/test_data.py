@@ -108,12 +108,16 @@ def test_simulate_split(inputs, tmp_path):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--layers", "4"], "--layers must be between 1 and 3"),
+    (["--layers", "4"], "argument --layers: 4 must be at most 3"),   # refused by the parser, before any work
     (["--split", "test"], "cannot tell its COCO image id"),
 ])
 def test_simulate_bad_arguments(tmp_path, astronaut, args, message, capsys):
     _write(tmp_path / "in" / "holiday.png", cv2.resize(astronaut, (64, 48)))
-    assert main(["simulate", str(tmp_path / "in"), "--out", str(tmp_path / "o"), "-q", *args]) == 2
+    try:
+        status = main(["simulate", str(tmp_path / "in"), "--out", str(tmp_path / "o"), "-q", *args])
+    except SystemExit as exc:   # argparse's exit
+        status = exc.code
+    assert status == 2
     assert message in capsys.readouterr().err
 
 
