@@ -65,9 +65,24 @@ def severity_figure(path: Path, results: dict, severities: list[float], methods:
         ax.set_xticks(range(len(layers)), layer_labels(layers))
         ax.set_title(f"film severity {sev:g}", fontsize=9)
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("KR (vs the original network on the clear image)")
+    axes[0].set_ylabel("KR (reference: original on clear)")
     axes[-1].legend(fontsize=8)
     return save_figure(fig, path, "Keypoints recovered through the film, test split")
+
+
+def clear_pck(gt: CocoGroundTruth, photos) -> int:
+    """PCK@0.1 against COCO of both OpenPose networks on the clear test photos."""
+    from shadowpose.data import in_split
+    from shadowpose.io import load_image
+    from shadowpose.metrics.groundtruth import pck
+    from shadowpose.pose import create_estimator
+
+    test = [p for p in photos if in_split(gt.image_id(p), "test")]
+    for backend in ("openpose", "openpose-film"):
+        est = create_estimator(backend)
+        found = {gt.image_id(p): est.predict(load_image(p)) for p in test}
+        print(f"{backend}: PCK@0.1 {pck(gt, found).pck:.3f} on {len(test)} clear test photos")
+    return 0
 
 
 def main() -> int:
@@ -77,10 +92,14 @@ def main() -> int:
     ap.add_argument("--severities", type=float, nargs="+", default=[1.0, 1.3, 1.6])
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
     ap.add_argument("--no-distance", action="store_true", help="skip the 2 m / 4 m pairs")
+    ap.add_argument("--clear-only", action="store_true",
+                    help="only PCK@0.1 of openpose and openpose-film on the clear test photos (the film taken off)")
     args = ap.parse_args()
     data, out = Path(args.data), Path(args.out)
     gt = CocoGroundTruth(data / "person_keypoints.json")
     photos = iter_image_paths([data / "images"])
+    if args.clear_only:
+        return clear_pck(gt, photos)
     t0 = time.time()
     results = {}
     for sev in args.severities:
