@@ -83,4 +83,4 @@ def test_torch_engine_finds_the_same_people_in_batches(openpose, openpose_model_
             found += int((a.keypoints[:, 2] > 0).sum())
     assert found >= 20
     with pytest.raises(ValueError, match="engine"):
-        OpenPoseEstimator(model_path=openpose_model_path, engine="onnx")
+        OpenPoseEstimator(model_path=openpose_model_path, engine="tensorrt")   # cv2, torch and onnx are the engines
