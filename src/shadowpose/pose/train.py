@@ -285,7 +285,7 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
                            cfg.small_person_prob, cfg.seed)
     validation = Validation(val_samples, cfg.seed) if val_samples and rank == 0 and cfg.val_every else None
     teacher = MobilenetThin.from_graph().to(device)
-    if cfg.init:
+    if cfg.init and not resume:   # a resumed run's weights come from its checkpoint
         from .torch_openpose import load_weights
 
         student, _ = load_weights(cfg.init)
