@@ -30,7 +30,7 @@ from ..enhance import create_enhancer, weights_fingerprint
 from ..errors import InputError
 from ..io import write_json
 from ..io.cache import ResultCache, file_sha256
-from ..io.reports import finite_or_none
+from ..io.files import json_safe
 from ..metrics.quality import shadow_ratio
 from ..metrics.pose import PAPER_FRAME_PX, PAPER_THRESHOLD_PX, TwinCounts, keypoint_threshold, twin_counts
 from ..pose import backend_weights, create_estimator
@@ -147,7 +147,7 @@ def evaluate_pairs(
             cache.put(f"twin/{pair.layers}/{pair.name}", {
                 "people": _people_to_json(estimator.predict(enhanced)),
                 **_quality(enhanced, cfg, sseq_model),
-                "psnr": finite_or_none(psnr(clear, enhanced)), "ssim": ssim(clear, enhanced),
+                "psnr": json_safe(psnr(clear, enhanced)), "ssim": ssim(clear, enhanced),
             })
             bar.update(1)
         bar.close()

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 from pathlib import Path
 
 from .files import atomic_path
@@ -17,11 +16,6 @@ def fmt(v, digits: int = 3, signed: bool = False) -> str:
     if isinstance(v, float):
         return f"{v:+.{digits}f}" if signed else f"{v:.{digits}f}"
     return str(v)
-
-
-def finite_or_none(v: float) -> float | None:
-    """JSON has no NaN or infinity: such a value (PSNR of identical images) is stored as None."""
-    return float(v) if math.isfinite(v) else None
 
 
 def write_csv(path: Path, rows: list[dict]) -> Path:

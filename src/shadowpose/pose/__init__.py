@@ -79,14 +79,10 @@ def _openpose_film(net_resolution=None, threads=None, multi_person=False, video_
                              "configs/openpose-film.toml`)")
         weights = shipped.verified()
     if engine is None:
-        engine = "onnx" if _has_onnx_runtime() else "torch"
+        from ..enhance.inference import onnx_available
+
+        engine = "onnx" if onnx_available() else "torch"
     return _openpose(net_resolution, threads, engine=engine, weights=weights, name="openpose-film", **kwargs)
-
-
-def _has_onnx_runtime() -> bool:
-    import importlib.util
-
-    return importlib.util.find_spec("onnxruntime") is not None
 
 
 BACKENDS.add("openpose", _openpose, "mobilenet_thin OpenPose (the paper's estimator; multi-person)")

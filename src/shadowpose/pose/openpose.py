@@ -135,10 +135,8 @@ class OpenPoseEstimator:
             self.name = name
         self.engine = engine
         self._torch = self._onnx = None
-        self.weights_path = None
         if engine == "onnx":
             self._onnx, self.model_path = _onnx_network(weights, model_path, threads)
-            self.weights_path = Path(weights) if weights is not None and not hasattr(weights, "state_dict") else None
         elif engine == "torch":
             import torch
 
@@ -151,7 +149,7 @@ class OpenPoseEstimator:
                 net, self.model_path = weights, None
                 self._device = next(net.parameters()).device   # a network in training stays where it is
             elif weights is not None:
-                self.weights_path = self.model_path = Path(weights)
+                self.model_path = Path(weights)
                 net, _ = load_weights(weights)
             else:
                 self.model_path = Path(model_path) if model_path else ensure_model(OPENPOSE_MOBILENET_THIN)

@@ -87,7 +87,7 @@ def privacy_audit(pair_dir: str | os.PathLike, out_dir: str | os.PathLike, cfg: 
     cfg = cfg or AuditConfig()
     from ..enhance import create_enhancer
     from ..io.cache import ResultCache, file_sha256
-    from ..io.reports import finite_or_none
+    from ..io.files import json_safe
     from ..metrics.quality import SSIM_WINDOW, psnr, ssim
 
     folder = PairFolder(pair_dir, layers=cfg.layers)
@@ -123,7 +123,7 @@ def privacy_audit(pair_dir: str | os.PathLike, out_dir: str | os.PathLike, cfg: 
                 if img.shape != clear.shape:
                     raise InputError(f"{name} changed the size of {pair.shadow_path}")
                 rec[name] = {"faces": _faces_json(detector.detect(img)),
-                             "psnr": finite_or_none(psnr(clear, img)), "ssim": ssim(clear, img)}
+                             "psnr": json_safe(psnr(clear, img)), "ssim": ssim(clear, img)}
             cache.put(f"twin/{pair.layers}/{pair.name}", rec)
             bar.update(1)
         bar.close()
