@@ -202,6 +202,38 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_ros(args: argparse.Namespace) -> int:
+    from .stream import ros
+    from .stream.pipeline import Pipeline
+    from .stream.sources import open_source
+
+    ros.check_master()   # a missing ROS or master is reported before the networks load
+    source = open_source(args.source, fps=args.fps) if args.source else None
+    pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
+                    smooth=not args.no_smooth, threads=args.threads, onnx=not args.no_onnx,
+                    multi_person=args.multi_person)
+    ros.init_node(args.node_name)
+    publisher = None
+    try:
+        source = source or ros.TopicSource(args.topic)
+        publisher = ros.BodyPublisher(frame_id=args.frame_id)
+        print(f"shadowpose ros: {source.spec} → {ros.TRACKED_TOPIC}, {ros.SKELETON_TOPIC.format(id='<id>')}, "
+              f"{publisher.markers.resolved_name} (no image is published)", file=sys.stderr)
+        stamps = getattr(source, "stamps", {})
+        for r in pipe.stream(source, max_frames=args.max_frames):
+            publisher.publish(r, *stamps.get(r.frame, (None, None)))
+    finally:   # Ctrl-C or SIGTERM too: leave the ROS graph, print the summary, then exit 130 / 143
+        if publisher is not None:
+            publisher.close()
+        if source is not None:
+            source.close()
+        ros.shutdown()
+        print(f"shadowpose ros: {pipe.stats.line()}", file=sys.stderr)
+    if pipe.stats.frames == 0 and args.source:
+        raise InputError(f"{args.source}: no frame could be decoded (nothing was published)")
+    return 0
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .film.dataset import film_figure, simulate_folder
     from .io import iter_image_paths, load_image
@@ -448,10 +480,10 @@ def build_parser() -> argparse.ArgumentParser:
                                    "No frame is written anywhere unless --save-enhanced/--save-annotated ask for it.")
     p.add_argument("--source", required=True, metavar="SRC",
                    help="camera index (0), video file, image folder, or rtsp://, http:// URL")
-    p.add_argument("--enhancer", default="default", metavar="SPEC", help=_enhancer_help("default") + "; none: off")
-    from .stream.pipeline import RUN_NET_RESOLUTION
+    from .stream.pipeline import RUN_BACKEND, RUN_ENHANCER, RUN_NET_RESOLUTION
 
-    _add_backend_args(p, net_resolution=RUN_NET_RESOLUTION)
+    p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=_enhancer_help(RUN_ENHANCER) + "; none: off")
+    _add_backend_args(p, default=RUN_BACKEND, net_resolution=RUN_NET_RESOLUTION)
     p.add_argument("--jsonl", metavar="PATH", help="write one JSON line per frame here ('-': standard output)")
     p.add_argument("--openpose-json", metavar="DIR", help="also write <source>_<frame:012d>_keypoints.json per frame")
     p.add_argument("--show", action="store_true", help="show the skeletons in a window (on a blank canvas)")
@@ -468,6 +500,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--retries", type=NON_NEGATIVE_INT, default=5, help="URL reconnection attempts before giving up (default 5)")
     p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("ros", help="a ROS 1 node: covered-camera frames in, ROS4HRI (REP-155) bodies out",
+                       description="Run the covered-camera pipeline as a ROS 1 node on a sensor_msgs/Image topic or "
+                                   "any `run` source and publish the tracked bodies: /humans/bodies/tracked "
+                                   "(hri_msgs/IdsList), /humans/bodies/<id>/skeleton2d (hri_msgs/Skeleton2D) and "
+                                   "~markers (visualization_msgs/MarkerArray, for rviz). No image is published "
+                                   "(docs/STREAM.md). Needs a running roscore (ROS_MASTER_URI).")
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("--topic", metavar="TOPIC", help="a sensor_msgs/Image topic: the covered camera")
+    where.add_argument("--source", metavar="SRC", help="or any `run` source: camera index, video, folder, URL")
+    p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=_enhancer_help(RUN_ENHANCER) + "; none: off")
+    _add_backend_args(p, default=RUN_BACKEND, net_resolution=RUN_NET_RESOLUTION)
+    p.add_argument("--node-name", default="shadowpose", help="the ROS node's name (default: shadowpose)")
+    p.add_argument("--frame-id", default="camera",
+                   help="the headers' frame_id for --source (a topic's images keep theirs; default: camera)")
+    p.add_argument("--max-frames", type=POSITIVE_INT, default=None, metavar="N", help="stop after N frames")
+    p.add_argument("--no-smooth", action="store_true", help="no One-Euro smoothing of keypoints")
+    p.add_argument("--fps", type=POSITIVE, default=30.0, help="stream time of an image folder (frames/s, default 30)")
+    p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
+    p.set_defaults(func=cmd_ros)
 
     p = sub.add_parser("simulate", help="make clear / film image pairs (or a film video) with the film simulator",
                        description="Images: write a pair folder: OUT/clear/<stem>.png, OUT/shadow_L<n>/<stem>.png, "

@@ -71,6 +71,16 @@ BLAZEPOSE_TO_COCO18_INDEX: tuple[int, ...] = (
 BLAZEPOSE_L_SHOULDER, BLAZEPOSE_R_SHOULDER = 11, 12
 NUM_BLAZEPOSE = 33
 
+#: ROS4HRI's joint names (REP-155, ``hri_msgs/Skeleton2D``'s constants), in their order. It is
+#: OpenPose's COCO layout except that the eyes and ears come left before right.
+REP155_NAMES: tuple[str, ...] = (
+    "NOSE", "NECK", "RIGHT_SHOULDER", "RIGHT_ELBOW", "RIGHT_WRIST", "LEFT_SHOULDER", "LEFT_ELBOW",
+    "LEFT_WRIST", "RIGHT_HIP", "RIGHT_KNEE", "RIGHT_ANKLE", "LEFT_HIP", "LEFT_KNEE", "LEFT_ANKLE",
+    "LEFT_EYE", "RIGHT_EYE", "LEFT_EAR", "RIGHT_EAR",
+)
+#: The COCO-18 index of each REP-155 joint, in REP-155 order (eyes and ears swapped).
+REP155_TO_COCO18_INDEX: tuple[int, ...] = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 15, 14, 17, 16)
+
 
 @dataclass
 class Person:

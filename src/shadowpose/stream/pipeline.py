@@ -40,6 +40,9 @@ STREAM_SCHEMA = 1
 SCHEMA_PATH = Path(__file__).with_name("schema.json")
 #: default pose network input box of the pipeline (see docs/STREAM.md for its cost in accuracy)
 RUN_NET_RESOLUTION = "256x192"
+#: the pipeline's default pose backend and enhancer (`shadowpose run` and `shadowpose ros` too)
+RUN_BACKEND = "openpose"
+RUN_ENHANCER = "default"
 STAGES = ("decode", "enhance", "pose", "track")
 
 
@@ -147,7 +150,7 @@ class Pipeline:
         multi_person: a one-person backend (mediapipe) runs once per openpose box.
     """
 
-    def __init__(self, enhancer="default", backend="openpose", net_resolution: str = RUN_NET_RESOLUTION,
+    def __init__(self, enhancer=RUN_ENHANCER, backend=RUN_BACKEND, net_resolution: str = RUN_NET_RESOLUTION,
                  work_size: tuple[int, int] | None = None, track: bool = True, smooth: bool = True,
                  max_age: int = 15, min_cutoff: float = 1.0, beta: float = 0.05, queue_size: int = 2,
                  threads: int | None = None, save_enhanced: str | Path | None = None,

@@ -1,0 +1,354 @@
+"""A ROS 1 node: covered-camera frames in, ROS4HRI (REP-155) bodies out — never an image.
+
+    shadowpose ros --topic /camera/image_raw      # frames from a sensor_msgs/Image topic
+    shadowpose ros --source covered.mp4           # or from any `shadowpose run` source
+
+Published (REP-155 where it has a topic for it):
+
+- ``/humans/bodies/tracked`` (``hri_msgs/IdsList``): the ids of the bodies in the last frame;
+- ``/humans/bodies/<id>/skeleton2d`` (``hri_msgs/Skeleton2D``): that body's 18 joints in
+  REP-155's order (:data:`~shadowpose.pose.keypoints.REP155_TO_COCO18_INDEX`: COCO-18 with
+  the eyes and ears swapped), x / y divided by the image's width / height, c the confidence
+  (0, with x = y = 0: not found);
+- ``~markers`` (``visualization_msgs/MarkerArray``, ``/shadowpose/markers`` for the default
+  node name): limbs, joints and ids for rviz, drawn on a plane 1 m in front of the camera's
+  frame (optical axes: x right, y down, z forward; focal length = image width, about a 53°
+  field of view) — a picture of the keypoints, not a 3-D estimate.
+
+A body id is the pipeline's track number behind a random prefix drawn at start (``kqzt3``),
+so ids stay unique across restarts, as REP-155 asks; a body's skeleton topic is unadvertised
+after it has been gone for ``linger`` frames. Each header carries the acquisition time of
+the image (the input message's stamp and frame_id on a topic). The node advertises no
+image topic: the film image is read, never republished.
+
+ROS comes from Debian (``apt install ros-core python3-rospy python3-genpy python3-sensor-msgs
+python3-visualization-msgs``) or a ROS distribution under /opt/ros; :func:`import_rospy`
+finds it from a virtual environment. ``hri_msgs`` comes from its package when one is
+installed, else its classes are generated at start with genpy from the definitions shipped in
+``ros_msgs/`` (the same fields and constants, so the same md5sums: nodes built against
+ROS4HRI's package read these messages).
+"""
+
+from __future__ import annotations
+
+import functools
+import glob
+import queue
+import random
+import re
+import string
+import sys
+import time
+from collections import OrderedDict
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+from ..errors import InputError
+from ..pose.keypoints import DRAWN_LIMBS, REP155_TO_COCO18_INDEX
+from .sources import Frame, FrameSource
+
+INSTALL_HINT = ("apt install ros-core python3-rospy python3-genpy python3-sensor-msgs "
+                "python3-visualization-msgs (docs/STREAM.md)")
+#: where Debian's python3-rospy and ROS distributions put their Python packages
+ROS_PYTHON_DIRS = ("/usr/lib/python3/dist-packages", "/opt/ros/*/lib/python3/dist-packages")
+MSG_DIR = Path(__file__).with_name("ros_msgs")
+TRACKED_TOPIC = "/humans/bodies/tracked"
+SKELETON_TOPIC = "/humans/bodies/{id}/skeleton2d"
+MARKER_TOPIC = "~markers"
+#: 8-bit sensor_msgs/Image encodings read: channels, and the channel order that makes RGB
+ENCODINGS = {"rgb8": (3, (0, 1, 2)), "bgr8": (3, (2, 1, 0)), "rgba8": (4, (0, 1, 2)),
+             "bgra8": (4, (2, 1, 0)), "mono8": (1, (0, 0, 0))}
+
+
+def import_rospy():
+    """``rospy``, from the environment or else from Debian's / a ROS distribution's Python
+    folder (appended to ``sys.path``, so the environment's own packages keep precedence).
+
+    Raises:
+        InputError: ROS 1 is not installed (the message says what to install).
+    """
+    try:
+        import rospy
+    except ImportError:
+        for pattern in ROS_PYTHON_DIRS:
+            for folder in sorted(glob.glob(pattern)):
+                if (Path(folder) / "rospy").is_dir() and folder not in sys.path:
+                    sys.path.append(folder)
+        try:
+            import rospy
+        except ImportError:
+            raise InputError(f"ROS 1 (rospy) is not installed: {INSTALL_HINT}") from None
+    return rospy
+
+
+@functools.cache
+def hri_msgs() -> SimpleNamespace:
+    """The ``hri_msgs`` classes this node publishes: ``IdsList``, ``Skeleton2D``,
+    ``NormalizedPointOfInterest2D`` — the installed package's, or generated with genpy."""
+    import_rospy()
+    try:
+        from hri_msgs.msg import IdsList, NormalizedPointOfInterest2D, Skeleton2D
+    except ImportError:
+        pass
+    else:
+        return SimpleNamespace(IdsList=IdsList, Skeleton2D=Skeleton2D,
+                               NormalizedPointOfInterest2D=NormalizedPointOfInterest2D)
+    try:
+        import genpy.dynamic
+        from std_msgs.msg import Header
+    except ImportError:
+        raise InputError(f"genpy or std_msgs is missing: {INSTALL_HINT}") from None
+
+    def definition(name: str) -> str:
+        return (MSG_DIR / f"{name}.msg").read_text(encoding="utf-8")
+
+    # genpy's input is the message followed by each type it uses ("gendeps --cat")
+    separator = "\n" + "=" * 80 + "\n"
+    header = "MSG: std_msgs/Header\n" + Header._full_text
+    point = "MSG: hri_msgs/NormalizedPointOfInterest2D\n" + definition("NormalizedPointOfInterest2D")
+    skeleton = genpy.dynamic.generate_dynamic("hri_msgs/Skeleton2D",
+                                              separator.join([definition("Skeleton2D"), header, point]))
+    ids = genpy.dynamic.generate_dynamic("hri_msgs/IdsList", separator.join([definition("IdsList"), header]))
+    return SimpleNamespace(IdsList=ids["hri_msgs/IdsList"], Skeleton2D=skeleton["hri_msgs/Skeleton2D"],
+                           NormalizedPointOfInterest2D=skeleton["hri_msgs/NormalizedPointOfInterest2D"])
+
+
+def check_master() -> None:
+    """Raises ``InputError`` unless ROS is installed and a master answers at ``ROS_MASTER_URI``."""
+    import_rospy()
+    import rosgraph
+
+    if not rosgraph.is_master_online():
+        raise InputError(f"no ROS master at {rosgraph.get_master_uri()}: start roscore, or set ROS_MASTER_URI")
+
+
+def init_node(name: str = "shadowpose") -> None:
+    """Register this process with the ROS master as node ``name``; Ctrl-C and SIGTERM stay
+    the command's (rospy's signal handlers are off). Raises ``InputError`` as :func:`check_master`."""
+    check_master()
+    import_rospy().init_node(name, anonymous=False, disable_signals=True)
+
+
+def shutdown(reason: str = "done") -> None:
+    """Leave the ROS graph (publishers and subscribers are unregistered)."""
+    import_rospy().signal_shutdown(reason)
+
+
+def image_to_rgb(msg) -> np.ndarray:
+    """A ``sensor_msgs/Image`` as an HxWx3 uint8 RGB array.
+
+    Reads the 8-bit encodings of :data:`ENCODINGS` (rgb8, bgr8, rgba8, bgra8, mono8) and rows
+    padded to ``step`` bytes. Raises ``InputError`` for another encoding or sizes that do not
+    add up.
+    """
+    encoding = msg.encoding.lower()
+    if encoding not in ENCODINGS:
+        raise InputError(f"image encoding {msg.encoding!r} is not supported ({', '.join(ENCODINGS)})")
+    channels, order = ENCODINGS[encoding]
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    data = msg.data if isinstance(msg.data, (bytes, bytearray)) else bytes(msg.data)
+    if h < 1 or w < 1 or step < w * channels or len(data) < step * h:
+        raise InputError(f"a {w}x{h} {encoding} image with step {step} needs {step * h} bytes, has {len(data)}")
+    rows = np.frombuffer(data, np.uint8, count=step * h).reshape(h, step)
+    pixels = rows[:, : w * channels].reshape(h, w, channels)
+    return np.ascontiguousarray(pixels[:, :, list(order)])
+
+
+class TopicSource(FrameSource):
+    """The frames of a ``sensor_msgs/Image`` topic (call :func:`init_node` first).
+
+    A live source: the subscriber keeps only the newest image, and so does the pipeline.
+    ``stamps`` maps a frame's index to its message's (stamp, frame_id) for the last 256
+    frames, so results are published with their image's acquisition time. An image that
+    cannot be read stops the stream with an ``InputError`` naming the topic.
+    """
+
+    live = True
+    KEEP_STAMPS = 256
+
+    def __init__(self, topic: str) -> None:
+        super().__init__(topic)
+        rospy = import_rospy()
+        from sensor_msgs.msg import Image
+
+        self._rospy = rospy
+        self._images: queue.Queue = queue.Queue(maxsize=1)
+        self._error: str | None = None
+        self._closed = False
+        self.stamps: OrderedDict[int, tuple] = OrderedDict()
+        # a large buffer: rospy's default (64 KiB) makes a subscriber lag behind big images
+        self._sub = rospy.Subscriber(topic, Image, self._on_image, queue_size=1, buff_size=2 ** 24)
+
+    @property
+    def stem(self) -> str:
+        return re.sub(r"[^A-Za-z0-9_.-]", "_", self.spec.strip("/")) or "topic"
+
+    def _on_image(self, msg) -> None:
+        start = time.perf_counter()
+        try:
+            rgb = image_to_rgb(msg)
+        except InputError as exc:
+            self._error = f"{self.spec}: {exc}"
+            return
+        item = (rgb, msg.header.stamp, msg.header.frame_id, (time.perf_counter() - start) * 1000, start)
+        try:
+            self._images.put_nowait(item)
+        except queue.Full:   # the pipeline is busy: keep the newest image
+            try:
+                self._images.get_nowait()
+            except queue.Empty:
+                pass
+            self._images.put_nowait(item)
+
+    def __iter__(self):
+        start = time.perf_counter()
+        index = 0
+        while not (self._closed or self._rospy.is_shutdown()):
+            if self._error:
+                raise InputError(self._error)
+            try:
+                rgb, stamp, frame_id, decode_ms, received = self._images.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            self.stamps[index] = (stamp, frame_id)
+            while len(self.stamps) > self.KEEP_STAMPS:
+                self.stamps.popitem(last=False)
+            yield Frame(index, received - start, rgb, None, decode_ms, received)
+            index += 1
+
+    def close(self) -> None:
+        self._closed = True
+        self._sub.unregister()
+
+
+def skeleton_points(keypoints: np.ndarray, width: int, height: int) -> np.ndarray:
+    """(18, 3) COCO-18 keypoints in pixels → (18, 3) REP-155 joints: x / width, y / height
+    (clipped to [0, 1]) and the confidence; a missing joint is (0, 0, 0)."""
+    kp = np.asarray(keypoints, np.float64)[list(REP155_TO_COCO18_INDEX)]
+    out = np.zeros_like(kp)
+    found = kp[:, 2] > 0
+    out[found, 0] = np.clip(kp[found, 0] / width, 0.0, 1.0)
+    out[found, 1] = np.clip(kp[found, 1] / height, 0.0, 1.0)
+    out[found, 2] = np.clip(kp[found, 2], 0.0, 1.0)
+    return out
+
+
+def skeleton_message(keypoints: np.ndarray, width: int, height: int, header):
+    """An ``hri_msgs/Skeleton2D`` of one person (see :func:`skeleton_points`)."""
+    msgs = hri_msgs()
+    points = [msgs.NormalizedPointOfInterest2D(x=float(x), y=float(y), c=float(c))
+              for x, y, c in skeleton_points(keypoints, width, height)]
+    return msgs.Skeleton2D(header=header, skeleton=points)
+
+
+def track_colour(track_id: int) -> tuple[float, float, float]:
+    """A distinct, stable RGB colour per track (hues a golden angle apart)."""
+    import colorsys
+
+    return colorsys.hsv_to_rgb((track_id * 0.618034) % 1.0, 0.75, 1.0)
+
+
+def marker_array(people, track_ids, body_ids, width: int, height: int, header, lifetime_s: float = 1.0):
+    """``visualization_msgs/MarkerArray``: a DELETEALL, then per body its limbs (LINE_LIST),
+    joints (SPHERE_LIST) and id (TEXT_VIEW_FACING) on the plane z = 1 m of the header's frame."""
+    rospy = import_rospy()
+    from geometry_msgs.msg import Point
+    from std_msgs.msg import ColorRGBA
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    focal = float(width)
+
+    def point(x: float, y: float) -> Point:
+        return Point(x=(x - width / 2) / focal, y=(y - height / 2) / focal, z=1.0)
+
+    markers = [Marker(header=header, ns="shadowpose", action=Marker.DELETEALL)]
+    for person, track_id, body_id in zip(people, track_ids, body_ids):
+        kp = person.keypoints
+        r, g, b = track_colour(track_id)
+        colour = ColorRGBA(r=r, g=g, b=b, a=1.0)
+
+        def marker(ns: str, kind: int, size: float) -> Marker:
+            m = Marker(header=header, ns=ns, id=int(track_id), type=kind, action=Marker.ADD, color=colour,
+                       lifetime=rospy.Duration(lifetime_s))
+            m.pose.orientation.w = 1.0
+            m.scale.x = m.scale.y = m.scale.z = size
+            return m
+
+        limbs = marker("shadowpose/limbs", Marker.LINE_LIST, 0.008)
+        for a, b_ in DRAWN_LIMBS:
+            if kp[a, 2] > 0 and kp[b_, 2] > 0:
+                limbs.points += [point(kp[a, 0], kp[a, 1]), point(kp[b_, 0], kp[b_, 1])]
+        joints = marker("shadowpose/joints", Marker.SPHERE_LIST, 0.02)
+        joints.points = [point(x, y) for x, y, c in kp if c > 0]
+        label = marker("shadowpose/ids", Marker.TEXT_VIEW_FACING, 0.05)
+        label.text = body_id
+        found = kp[kp[:, 2] > 0]
+        if len(found):
+            top = found[np.argmin(found[:, 1])]
+            label.pose.position = point(top[0], top[1] - 0.04 * height)
+        markers += [limbs, joints, label]
+    return MarkerArray(markers=markers)
+
+
+class BodyPublisher:
+    """Publishes pipeline results (:class:`~shadowpose.stream.pipeline.FrameResult`) as
+    REP-155 bodies and rviz markers (call :func:`init_node` first).
+
+    Args:
+        frame_id: the camera's frame, for results without a source message.
+        linger: frames a vanished body's skeleton topic stays advertised (a person lost for
+            a moment keeps the id and the subscribers keep their connection).
+        prefix: the body ids' prefix (default: 4 random lowercase letters).
+    """
+
+    def __init__(self, frame_id: str = "camera", linger: int = 30, prefix: str | None = None) -> None:
+        rospy = import_rospy()
+        from visualization_msgs.msg import MarkerArray
+
+        self._rospy, self._msgs = rospy, hri_msgs()
+        self.frame_id, self.linger = frame_id, int(linger)
+        self.prefix = prefix or "".join(random.choices(string.ascii_lowercase, k=4))
+        self.tracked = rospy.Publisher(TRACKED_TOPIC, self._msgs.IdsList, queue_size=1)
+        self.markers = rospy.Publisher(MARKER_TOPIC, MarkerArray, queue_size=1)
+        self._skeletons: dict[str, list] = {}   # body id → [publisher, last frame published]
+        self._count = 0
+
+    def body_id(self, track_id: int) -> str:
+        return f"{self.prefix}{int(track_id)}"
+
+    def header(self, stamp=None, frame_id: str | None = None):
+        from std_msgs.msg import Header
+
+        return Header(stamp=stamp if stamp is not None else self._rospy.Time.now(),
+                      frame_id=frame_id or self.frame_id)
+
+    def publish(self, result, stamp=None, frame_id: str | None = None) -> list[str]:
+        """Publish one result; ``stamp`` (a ``rospy.Time``) defaults to when its frame was read.
+        Returns the body ids published."""
+        if stamp is None:   # the frame's acquisition: now minus the pipeline's latency
+            stamp = self._rospy.Time.from_sec(time.time() - result.latency_ms.get("total", 0.0) / 1000)
+        header = self.header(stamp, frame_id)
+        self._count += 1
+        ids = [self.body_id(i) for i in result.ids]
+        self.tracked.publish(self._msgs.IdsList(header=header, ids=ids))
+        for body_id, person in zip(ids, result.people):
+            entry = self._skeletons.get(body_id)
+            if entry is None:
+                topic = SKELETON_TOPIC.format(id=body_id)
+                entry = self._skeletons[body_id] = [
+                    self._rospy.Publisher(topic, self._msgs.Skeleton2D, queue_size=1), self._count]
+            entry[0].publish(skeleton_message(person.keypoints, result.width, result.height, header))
+            entry[1] = self._count
+        for body_id in [b for b, (_, last) in self._skeletons.items() if self._count - last > self.linger]:
+            self._skeletons.pop(body_id)[0].unregister()
+        self.markers.publish(marker_array(result.people, result.ids, ids, result.width, result.height, header))
+        return ids
+
+    def close(self) -> None:
+        for publisher, _ in self._skeletons.values():
+            publisher.unregister()
+        self._skeletons.clear()
+        self.tracked.unregister()
+        self.markers.unregister()

@@ -1,0 +1,242 @@
+"""The ROS 1 node (`shadowpose ros`, shadowpose.stream.ros).
+
+The message and conversion tests need no ROS; the ones that build messages need genpy, and
+the integration test a real roscore (Debian: ros-core python3-rospy python3-genpy
+python3-sensor-msgs python3-visualization-msgs; `.ci/run` installs them). They skip with the
+reason where ROS is absent.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from shadowpose.errors import InputError
+from shadowpose.pose.keypoints import COCO18_NAMES, REP155_NAMES, REP155_TO_COCO18_INDEX
+from shadowpose.stream import ros
+
+#: md5sums of ROS4HRI's hri_msgs 0.9.0 (github.com/ros4hri/hri_msgs, ROS 1 branch), computed
+#: with genpy from its .msg files: the shipped definitions must give the same, or nodes
+#: built against the real package refuse the connection.
+ROS4HRI_MD5 = {"IdsList": "84a63f55b5676f78b625e8a8bb809fe5", "Skeleton2D": "efedc2dc59671380a1d9b497f0740be4",
+               "NormalizedPointOfInterest2D": "eb224da30b2d872f41cf40e039cdb0d6"}
+
+
+def _ros_missing() -> str | None:
+    if shutil.which("roscore") is None:
+        return "ROS 1 is not installed (no roscore; Debian: apt install ros-core python3-rospy python3-genpy)"
+    try:
+        ros.import_rospy()
+        import genpy  # noqa: F401
+        import visualization_msgs.msg  # noqa: F401
+    except (InputError, ImportError) as exc:
+        return f"ROS 1's Python packages are missing: {exc}"
+    return None
+
+
+needs_ros = pytest.mark.skipif(_ros_missing() is not None, reason=str(_ros_missing()))
+
+
+def _coco18_name(rep155: str) -> str:
+    side, _, part = rep155.partition("_")
+    if side in ("LEFT", "RIGHT"):
+        return side[0] + part.title()
+    return rep155.title()
+
+
+def test_rep155_joints_are_the_coco18_parts_of_the_same_name():
+    assert len(REP155_TO_COCO18_INDEX) == len(REP155_NAMES) == 18
+    assert sorted(REP155_TO_COCO18_INDEX) == list(range(18))
+    for rep, coco in zip(REP155_NAMES, REP155_TO_COCO18_INDEX):
+        assert COCO18_NAMES[coco] == _coco18_name(rep), rep
+    # the difference that matters: REP-155 puts the left eye / ear first
+    assert REP155_NAMES[14] == "LEFT_EYE" and COCO18_NAMES[14] == "REye"
+
+
+def test_the_shipped_skeleton_definition_has_the_joint_codes_of_the_table():
+    text = (ros.MSG_DIR / "Skeleton2D.msg").read_text()
+    codes = {name: int(value) for name, value in re.findall(r"^uint8 (\w+) = (\d+)$", text, re.M)}
+    assert codes == {name: i for i, name in enumerate(REP155_NAMES)}
+
+
+def _image(rgb: np.ndarray, encoding: str, pad: int = 0) -> SimpleNamespace:
+    if encoding == "mono8":
+        px = rgb[:, :, :1]
+    elif encoding.startswith("bgr"):
+        px = rgb[:, :, ::-1]
+    else:
+        px = rgb
+    if encoding.endswith("a8"):
+        px = np.concatenate([px, np.full(px.shape[:2] + (1,), 255, np.uint8)], axis=2)
+    h, w, c = px.shape
+    rows = np.zeros((h, w * c + pad), np.uint8)
+    rows[:, : w * c] = px.reshape(h, w * c)
+    return SimpleNamespace(height=h, width=w, step=w * c + pad, encoding=encoding, data=rows.tobytes())
+
+
+@pytest.mark.parametrize("encoding", ["rgb8", "bgr8", "rgba8", "bgra8", "mono8"])
+def test_images_of_every_8bit_encoding_read_as_rgb(encoding):
+    rgb = np.random.default_rng(0).integers(0, 256, (5, 7, 3), dtype=np.uint8)
+    out = ros.image_to_rgb(_image(rgb, encoding, pad=3))
+    expected = np.repeat(rgb[:, :, :1], 3, axis=2) if encoding == "mono8" else rgb
+    assert out.dtype == np.uint8 and out.shape == (5, 7, 3)
+    np.testing.assert_array_equal(out, expected)
+
+
+def test_an_unreadable_image_is_one_clear_error():
+    rgb = np.zeros((4, 4, 3), np.uint8)
+    bayer = _image(rgb, "bgr8")
+    bayer.encoding = "bayer_rggb8"
+    with pytest.raises(InputError, match="encoding 'bayer_rggb8' is not supported"):
+        ros.image_to_rgb(bayer)
+    short = _image(rgb, "rgb8")
+    short.data = short.data[:-5]
+    with pytest.raises(InputError, match="needs 48 bytes, has 43"):
+        ros.image_to_rgb(short)
+
+
+def test_skeleton_points_are_normalised_in_rep155_order():
+    kp = np.zeros((18, 3), np.float32)
+    kp[0] = (320, 120, 0.9)     # nose
+    kp[14] = (300, 100, 0.8)    # REye (COCO-18 14) → RIGHT_EYE (REP-155 15)
+    kp[15] = (340, 100, 0.7)    # LEye → LEFT_EYE (14)
+    kp[4] = (700, -5, 0.5)      # outside the image: clipped
+    pts = ros.skeleton_points(kp, 640, 480)
+    np.testing.assert_allclose(pts[0], (0.5, 0.25, 0.9), atol=1e-6)
+    np.testing.assert_allclose(pts[14], (340 / 640, 100 / 480, 0.7), atol=1e-6)
+    np.testing.assert_allclose(pts[15], (300 / 640, 100 / 480, 0.8), atol=1e-6)
+    np.testing.assert_allclose(pts[4], (1.0, 0.0, 0.5), atol=1e-6)
+    assert not pts[1].any()   # missing: (0, 0, 0)
+
+
+def test_without_ros_or_a_master_the_node_says_so_in_one_line(tmp_path, capsys):
+    from shadowpose.cli import main
+
+    with socket.socket() as s:   # a port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    old = os.environ.get("ROS_MASTER_URI")
+    os.environ["ROS_MASTER_URI"] = f"http://127.0.0.1:{port}"
+    try:
+        assert main(["ros", "--topic", "/camera/image_raw"]) == 2
+    finally:
+        if old is None:
+            os.environ.pop("ROS_MASTER_URI")
+        else:
+            os.environ["ROS_MASTER_URI"] = old
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    expected = "no ROS master at" if _ros_missing() is None else "ROS 1 (rospy) is not installed"
+    assert expected in err[0] and "Traceback" not in err[0]
+
+
+@needs_ros
+def test_the_generated_hri_msgs_are_ros4hri_s():
+    msgs = ros.hri_msgs()
+    for name, md5 in ROS4HRI_MD5.items():
+        cls = getattr(msgs, name)
+        assert cls._type == f"hri_msgs/{name}" and cls._md5sum == md5
+    from std_msgs.msg import Header
+
+    kp = np.zeros((18, 3), np.float32)
+    kp[1] = (10, 20, 1.0)
+    msg = ros.skeleton_message(kp, 100, 100, Header(frame_id="cam"))
+    assert len(msg.skeleton) == 18 and msg.skeleton[1].x == pytest.approx(0.1) and msg.skeleton[0].c == 0
+    assert msgs.Skeleton2D.LEFT_EYE == 14 and msgs.Skeleton2D.RIGHT_EAR == 17
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def roscore(tmp_path):
+    port = _free_port()
+    env = {**os.environ, "ROS_MASTER_URI": f"http://127.0.0.1:{port}", "ROS_HOSTNAME": "127.0.0.1",
+           "ROS_HOME": str(tmp_path / "ros_home")}
+    core = subprocess.Popen(["roscore", "-p", str(port)], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    import xmlrpc.client
+
+    deadline = time.monotonic() + 30
+    while True:
+        try:
+            xmlrpc.client.ServerProxy(env["ROS_MASTER_URI"]).getPid("/test")
+            break
+        except OSError:
+            if time.monotonic() > deadline or core.poll() is not None:
+                os.killpg(core.pid, signal.SIGKILL)
+                pytest.fail("roscore did not start within 30 s")
+            time.sleep(0.3)
+    yield env
+    os.killpg(core.pid, signal.SIGINT)
+    try:
+        core.wait(timeout=15)
+    except subprocess.TimeoutExpired:
+        os.killpg(core.pid, signal.SIGKILL)
+
+
+@needs_ros
+def test_the_node_publishes_ros4hri_bodies_from_a_covered_camera_topic(roscore, tmp_path):
+    from shadowpose.demo import demo_image
+    from shadowpose.film import simulate
+    from shadowpose.stream.pipeline import Pipeline
+
+    frame = simulate(demo_image(), layers=2, rng=0)
+    np.save(tmp_path / "frames.npy", frame[None])
+    node = subprocess.Popen([sys.executable, "-m", "shadowpose.cli", "ros", "--topic", "/camera/image_raw",
+                             "--no-smooth"], env=roscore, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        probe = subprocess.run([sys.executable, str(Path(__file__).with_name("ros_probe.py")),
+                                str(tmp_path / "frames.npy"), str(tmp_path / "got.json"), "--timeout", "120"],
+                               env=roscore, capture_output=True, text=True, timeout=200)
+        assert probe.returncode == 0, probe.stderr[-2000:]
+    finally:
+        node.send_signal(signal.SIGINT)   # Ctrl-C: the node leaves the graph and prints its summary
+        out, err = node.communicate(timeout=60)
+    assert node.returncode == 130, err[-2000:]
+    assert "Traceback" not in err and "shadowpose ros: " in err and "frames in" in err
+    got = json.loads((tmp_path / "got.json").read_text())
+
+    # the node advertises bodies and markers, and no image of any kind
+    topics = got["node_topics"]
+    assert topics.get(ros.TRACKED_TOPIC) == "hri_msgs/IdsList"
+    assert topics.get("/shadowpose/markers") == "visualization_msgs/MarkerArray"
+    assert any(t.endswith("/skeleton2d") and v == "hri_msgs/Skeleton2D" for t, v in topics.items())
+    assert not set(topics.values()) & set(got["image_types"])
+    assert set(topics.values()) <= {"hri_msgs/IdsList", "hri_msgs/Skeleton2D", "visualization_msgs/MarkerArray",
+                                    "rosgraph_msgs/Log"}
+
+    # one person, tracked under one id, on its skeleton topic, stamped with its image's time
+    ids = [t["ids"] for t in got["tracked"] if t["ids"]]
+    assert ids and all(len(i) == 1 for i in ids) and len({i[0] for i in ids}) == 1
+    skeletons = got["skeletons"]
+    assert len(skeletons) >= 3
+    first = skeletons[0]
+    assert first["topic"] == ros.SKELETON_TOPIC.format(id=ids[0][0]) and first["frame_id"] == "film_camera"
+    assert all(s["stamp"] in got["sent_stamps"] for s in skeletons)
+
+    # the joints are the pipeline's keypoints, normalised, in REP-155's order
+    result = next(iter(Pipeline(smooth=False).stream([frame])))
+    expected = ros.skeleton_points(result.people[0].keypoints, frame.shape[1], frame.shape[0])
+    np.testing.assert_allclose(np.array(first["points"]), expected, atol=2e-3)
+    assert (expected[:, 2] > 0).sum() >= 10
+
+    # rviz: a DELETEALL, then limbs (LINE_LIST), joints (SPHERE_LIST) and the id as text
+    drawn = [m for m in got["markers"] if 5 in m["types"]]
+    assert drawn and drawn[0]["types"] == [0, 5, 7, 9] and drawn[0]["points"][1] >= 2 * 9
+    assert drawn[0]["texts"][3] == ids[0][0]
