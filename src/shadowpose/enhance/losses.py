@@ -22,7 +22,10 @@ Beyond the paper, an optional pose-consistency term (weight ``pose``, 0 = off):
   backend's own network (:class:`shadowpose.pose.torch_openpose.MobilenetThin`, frozen),
   so the enhancer is trained for exactly what the pose estimator reads. The background
   channel is left out (it is nearly 1 everywhere and would dominate the energy). For
-  three-module networks the term applies to the last module's output.
+  three-module networks the term applies to the last module's output. With ``pose_weights``
+  the maps of the enhanced image come from that network instead (e.g. the film-adapted
+  ``openpose-film``), still compared with the original network's maps of the clear image:
+  the enhancer is then trained end to end in front of that network.
 """
 
 from __future__ import annotations
@@ -148,14 +151,19 @@ class PoseConsistencyLoss(nn.Module):
     """Relative squared error of the pose network's heatmaps and PAFs (see the module doc).
 
     ``forward(pred, target)``: (B, 3, H, W) RGB in [0, 1] each → a scalar; gradients flow
-    into ``pred`` only. ``graph``: the mobilenet_thin graph file (default: the fetched one).
+    into ``pred`` only. ``graph``: the mobilenet_thin graph file (default: the fetched one);
+    ``weights``: pose weights (safetensors) of the network that reads ``pred`` (default: the
+    original, which always reads ``target``). Both networks are frozen.
     """
 
-    def __init__(self, graph: str | None = None) -> None:
+    def __init__(self, graph: str | None = None, weights: str | None = None) -> None:
         super().__init__()
-        from ..pose.torch_openpose import HEATMAP_CHANNELS, PAF_CHANNELS, MobilenetThin
+        from ..pose.torch_openpose import HEATMAP_CHANNELS, PAF_CHANNELS, MobilenetThin, load_weights
 
         self.net = MobilenetThin.from_graph(graph)
+        self.reader = load_weights(weights)[0] if weights else self.net
+        for p in self.reader.parameters():
+            p.requires_grad_(False)
         background = HEATMAP_CHANNELS - 1
         keep = [c for c in range(HEATMAP_CHANNELS + PAF_CHANNELS) if c != background]
         self.register_buffer("keep", torch.tensor(keep), persistent=False)
@@ -166,7 +174,7 @@ class PoseConsistencyLoss(nn.Module):
     def forward(self, pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         with torch.no_grad():
             mt = self.net.forward_rgb(target).index_select(1, self.keep)
-        mp = self.net.forward_rgb(pred).index_select(1, self.keep)
+        mp = self.reader.forward_rgb(pred).index_select(1, self.keep)
         return F.mse_loss(mp, mt) / (mt.pow(2).mean() + 1e-6)
 
 
@@ -178,11 +186,11 @@ class PaperLoss(nn.Module):
     """
 
     def __init__(self, weights: LossWeights = LossWeights(), feature_net: str = "efficientnet-lite0",
-                 pose_graph: str | None = None) -> None:
+                 pose_graph: str | None = None, pose_weights: str | None = None) -> None:
         super().__init__()
         self.weights = weights
         self.features = create_feature_net(feature_net) if weights.perceptual > 0 else None
-        self.pose = PoseConsistencyLoss(pose_graph) if weights.pose > 0 else None
+        self.pose = PoseConsistencyLoss(pose_graph, pose_weights) if weights.pose > 0 else None
 
     def perceptual(self, pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         loss = F.mse_loss(pred, target) + 2.0 * F.l1_loss(pred, target)

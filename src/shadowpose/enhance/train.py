@@ -29,6 +29,7 @@ The configuration (TOML; paths relative to the working directory)::
     long_side = 480               # photos are kept at most this large
     crop = 256
     layers = [1, 2, 3]
+    severity = [1.0, 1.0]         # film severity drawn from this range (film.severity_ranges; 1 = default)
     [train]
     batch_size = 8
     lr = 1e-4                     # Adam
@@ -46,6 +47,7 @@ The configuration (TOML; paths relative to the working directory)::
     edge = 1.0
     feature_net = "efficientnet-lite0"   # or "resnet50:PATH" (torchvision state dict), or "none"
     pose = 0.0                    # pose-consistency weight (losses.py; 0 = the paper's loss)
+    pose_weights = ""             # the pose network the pose term trains for ("" = the original)
 """
 
 from __future__ import annotations
@@ -80,10 +82,10 @@ CSV_FIELDS = ["step", "epoch", "loss", "structural", "perceptual", "edge", "pose
 #: The sections of a config file and their settings.
 SECTIONS = {
     "model": ("arch", "kwargs", "init"),
-    "data": ("clear_dirs", "exclude_test_split", "pair_dirs", "long_side", "crop", "layers"),
+    "data": ("clear_dirs", "exclude_test_split", "pair_dirs", "long_side", "crop", "layers", "severity"),
     "train": ("batch_size", "lr", "max_steps", "max_minutes", "checkpoint_every", "log_every", "seed",
               "num_workers", "threads", "device"),
-    "loss": ("structural", "perceptual", "edge", "feature_net", "pose"),
+    "loss": ("structural", "perceptual", "edge", "feature_net", "pose", "pose_weights"),
 }
 Layers = Annotated[list[Annotated[int, Field(ge=0, le=MAX_LAYERS)]], Field(min_length=1)]
 Device = Annotated[str, Field(pattern=r"^(cpu|cuda(:\d+)?)$")]
@@ -104,6 +106,8 @@ class TrainConfig:
     long_side: PositiveInt = 480
     crop: PositiveInt = 256
     layers: Layers = field(default_factory=lambda: [1, 2, 3])
+    severity: Annotated[list[Annotated[float, Field(gt=0, le=4)]], Field(min_length=2, max_length=2)] = \
+        field(default_factory=lambda: [1.0, 1.0])
     batch_size: PositiveInt = 8
     lr: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 1e-4
     max_steps: PositiveInt = 20000
@@ -119,6 +123,7 @@ class TrainConfig:
     edge: Weight = 1.0
     feature_net: str = "efficientnet-lite0"
     pose: Weight = 0.0
+    pose_weights: str = ""
 
     def check(self) -> None:
         """Rules across settings; ``ValueError("key: message")``."""
@@ -203,7 +208,8 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
         data = FixedPairs(cfg.pair_dirs, cfg.long_side, cfg.crop, cfg.seed, progress=progress and rank == 0)
     else:
         paths = training_images(cfg.clear_dirs, cfg.exclude_test_split)
-        data = FilmPairs(paths, cfg.long_side, cfg.crop, cfg.layers, cfg.seed, progress=progress and rank == 0)
+        data = FilmPairs(paths, cfg.long_side, cfg.crop, cfg.layers, cfg.seed, progress=progress and rank == 0,
+                         severity=tuple(cfg.severity))
     model = create_model(cfg.arch, **cfg.kwargs).to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     state = {"step": 0, "epoch": 0, "batch": 0, "elapsed_s": 0.0}
@@ -217,7 +223,8 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
     net = model
     if world > 1:
         net = torch.nn.parallel.DistributedDataParallel(model)
-    criterion = PaperLoss(LossWeights(cfg.structural, cfg.perceptual, cfg.edge, cfg.pose), cfg.feature_net).to(device)
+    criterion = PaperLoss(LossWeights(cfg.structural, cfg.perceptual, cfg.edge, cfg.pose), cfg.feature_net,
+                          pose_weights=cfg.pose_weights or None).to(device)
     loader, batches_per_epoch = epoch_loader(data, cfg, rank, world, state)
 
     log = CsvLog(run / "metrics.csv", CSV_FIELDS)

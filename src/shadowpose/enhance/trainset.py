@@ -18,7 +18,7 @@ from tqdm import tqdm
 
 from ..data import coco_id_from_name, in_split
 from ..errors import InputError
-from ..film import DEFAULT_RANGES, FilmRanges, simulate
+from ..film import DEFAULT_RANGES, FilmRanges, severity_ranges, simulate
 from ..io import iter_image_paths, load_image
 
 
@@ -85,16 +85,19 @@ class FilmPairs(torch.utils.data.Dataset):
 
     Images are kept in memory at ``long_side`` at most. An item: a random scale (so the
     shorter side still covers the crop), a random flip, a film of a random number of
-    ``layers`` sampled within ``ranges`` on the whole scaled image (the film acts on the
-    camera's full frame), then the same random crop of both.
+    ``layers`` sampled within ``ranges`` — or, with ``severity`` (low, high), within the
+    ranges of a severity drawn uniformly from it (:func:`shadowpose.film.severity_ranges`) —
+    on the whole scaled image (the film acts on the camera's full frame), then the same
+    random crop of both.
 
     Index with ``(epoch, i)`` (see :class:`shadowpose.runs.EpochBatchSampler`).
     """
 
     def __init__(self, paths: Sequence[Path], long_side: int = 480, crop: int = 256,
                  layers: Sequence[int] = (1, 2, 3), seed: int = 0, ranges: FilmRanges = DEFAULT_RANGES,
-                 progress: bool = False) -> None:
+                 progress: bool = False, severity: tuple[float, float] | None = None) -> None:
         self.crop, self.layers, self.seed, self.ranges = int(crop), tuple(layers), int(seed), ranges
+        self.severity = tuple(severity) if severity and tuple(severity) != (1.0, 1.0) else None
         self.images = []
         for p in tqdm(paths, desc="loading images", disable=not progress or None, file=sys.stderr):
             self.images.append(_prepare(load_image(p), long_side, crop))
@@ -106,7 +109,9 @@ class FilmPairs(torch.utils.data.Dataset):
         epoch, i = key
         rng = np.random.default_rng([self.seed, int(epoch), int(i)])
         (img,) = _scale_and_flip(rng, [self.images[i]], self.crop)
-        shadow = simulate(img, int(rng.choice(self.layers)), rng, ranges=self.ranges)
+        layers = int(rng.choice(self.layers))
+        ranges = severity_ranges(float(rng.uniform(*self.severity)), self.ranges) if self.severity else self.ranges
+        shadow = simulate(img, layers, rng, ranges=ranges)
         shadow_t, clear_t = _crop_tensors(rng, [shadow, img], self.crop)
         return shadow_t, clear_t
 

@@ -18,7 +18,10 @@ AdvMix, CVPR 2021):
   weights toward the original ones (L2-SP) so clear images keep working. The background
   channel is not supervised (grouping does not read it). ``symmetric`` (default) weights by
   the larger of the target's and the student's strongest heatmap, so a false peak costs as
-  much as a missed one.
+  much as a missed one; ``false_peaks = "background"`` does so only away from people (more
+  than ``PERSON_MARGIN`` map pixels from where the target's heatmaps or PAFs show one), so
+  the student may still guess a hidden part of a person it sees — the guess the ground truth
+  rewards — but not spray peaks on empty walls.
 - **watching**: every ``val_every`` steps the student's PCK@0.1 on held-out LSPET photos,
   clear and through 2-layer film, is logged beside the loss (the loss alone hides a
   collapse), and the best validated weights are kept as ``best.safetensors`` (``best.json``).
@@ -61,6 +64,7 @@ Run folder, resume, SIGTERM and torchrun as :mod:`shadowpose.enhance.train`. The
     ground_truth = true
     anchor = 0.02
     symmetric = true
+    false_peaks = "everywhere"    # with symmetric: or "background" (away from people only)
 """
 
 from __future__ import annotations
@@ -74,6 +78,7 @@ from typing import Annotated, Literal
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from pydantic import Field, NonNegativeInt, PositiveInt
 from pydantic.dataclasses import dataclass as pydantic_dataclass
 from tqdm import tqdm
@@ -94,6 +99,10 @@ from .trainset import (
 CSV_FIELDS = ["step", "epoch", "loss", "maps", "anchor", "val_clear_pck", "val_film2_pck", "images_per_s",
               "elapsed_s"]
 #: Settings a resumed run may change (they do not change what is learnt at each step).
+#: false_peaks = "background": a pixel counts as near a person within this many map pixels
+#: (stride 8: 32 image pixels) of a target heatmap or PAF above PERSON_EVIDENCE
+PERSON_MARGIN = 4
+PERSON_EVIDENCE = 0.05
 RESUMABLE_CHANGES = {"max_steps", "max_minutes", "checkpoint_every", "log_every", "val_every", "num_workers",
                      "threads", "device"}
 
@@ -105,7 +114,7 @@ SECTIONS = {
              "crop", "layers", "severity", "small_person_prob"),
     "train": ("batch_size", "lr", "max_steps", "max_minutes", "checkpoint_every", "log_every", "val_every",
               "val_photos", "seed", "num_workers", "threads", "device"),
-    "loss": ("foreground", "intermediate", "ground_truth", "anchor", "symmetric"),
+    "loss": ("foreground", "intermediate", "ground_truth", "anchor", "symmetric", "false_peaks"),
 }
 Weight = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 
@@ -148,6 +157,7 @@ class PoseTrainConfig:
     ground_truth: bool = True
     anchor: Weight = 0.02
     symmetric: bool = True
+    false_peaks: Literal["everywhere", "background"] = "everywhere"
 
     def check(self) -> None:
         """Rules across settings; ``ValueError("key: message")``."""
@@ -170,10 +180,11 @@ class DistillLoss(torch.nn.Module):
     L2-SP pull toward the original weights (see the module docstring)."""
 
     def __init__(self, student: MobilenetThin, foreground: float, intermediate: float, anchor: float,
-                 symmetric: bool = True) -> None:
+                 symmetric: bool = True, false_peaks: str = "everywhere") -> None:
         super().__init__()
         self.foreground, self.intermediate, self.anchor = float(foreground), float(intermediate), float(anchor)
         self.symmetric = bool(symmetric)
+        self.background_only = false_peaks == "background"
         self.start = [p.detach().clone() for p in student.parameters()]
 
     def forward(self, stages: list[torch.Tensor], target: torch.Tensor, student: MobilenetThin
@@ -181,6 +192,11 @@ class DistillLoss(torch.nn.Module):
         keep = [c for c in range(target.shape[1]) if c != NUM_COCO18]   # not the background
         t = target[:, keep]
         heat = target[:, :NUM_COCO18].amax(dim=1, keepdim=True)
+        away = None
+        if self.symmetric and self.background_only:   # 1 where no person is near in the target
+            evidence = torch.maximum(heat, target[:, NUM_COCO18 + 1:].abs().amax(dim=1, keepdim=True))
+            near = F.max_pool2d(evidence, 2 * PERSON_MARGIN + 1, stride=1, padding=PERSON_MARGIN)
+            away = (near < PERSON_EVIDENCE).to(heat.dtype)
         maps = 0.0
         for n, out in enumerate(stages):
             w_n = 1.0 if n == len(stages) - 1 else self.intermediate
@@ -188,8 +204,10 @@ class DistillLoss(torch.nn.Module):
                 continue
             # symmetric: a false peak costs as much as a missed one (weighting by the target
             # alone made the student spray low-cost heat: more parts found, more of them wrong)
-            peak = torch.maximum(heat, out[:, :NUM_COCO18].detach().amax(dim=1, keepdim=True)) if self.symmetric \
-                else heat
+            peak = heat
+            if self.symmetric:
+                student_peak = out[:, :NUM_COCO18].detach().amax(dim=1, keepdim=True)
+                peak = torch.maximum(heat, student_peak if away is None else student_peak * away)
             weight = 1.0 + self.foreground * peak
             maps = maps + w_n * (weight * (out[:, keep] - t) ** 2).mean()
         anchor = sum(((p - p0) ** 2).sum() for p, p0 in zip(student.parameters(), self.start))
@@ -266,8 +284,9 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
     effective = {**asdict(cfg), "world_size": world, "severity_version": SEVERITY_VERSION}
     saved = read_run_config(run) if resume else None
     if saved is not None:
+        defaults = asdict(PoseTrainConfig())   # a setting added after the run started counts as its default
         changed = sorted(k for k in set(saved) | set(effective)
-                         if k not in RESUMABLE_CHANGES and saved.get(k) != effective.get(k))
+                         if k not in RESUMABLE_CHANGES and saved.get(k, defaults.get(k)) != effective.get(k))
         if changed:
             raise InputError(f"{run}: was started with other settings ({', '.join(changed)}); "
                              f"resume with the same ones (see {run / 'config.json'})")
@@ -296,7 +315,7 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
     student = student.to(device)
     for p in student.parameters():
         p.requires_grad_(True)
-    criterion = DistillLoss(student, cfg.foreground, cfg.intermediate, cfg.anchor, cfg.symmetric)
+    criterion = DistillLoss(student, cfg.foreground, cfg.intermediate, cfg.anchor, cfg.symmetric, cfg.false_peaks)
     optimizer = torch.optim.Adam(student.parameters(), lr=cfg.lr)
     state = {"step": 0, "epoch": 0, "batch": 0, "elapsed_s": 0.0}
     if resume:
