@@ -26,6 +26,15 @@ def test_severity_scale_is_the_default_at_one_and_heavier_above():
     assert light.params.ballistic_fraction() > film.params.ballistic_fraction()
 
 
+def test_every_severity_of_the_scale_gives_valid_ranges():
+    from dataclasses import astuple
+
+    for s in (0.25, 0.5, 0.9, 1.0, 1.6, 2.5, 4.0):
+        r = severity_ranges(s)
+        assert all(v[0] <= v[1] for v in astuple(r) if isinstance(v, tuple)), s
+        simulate_film(np.zeros((32, 32, 3), np.uint8), 2, np.random.default_rng(0), ranges=r)
+
+
 def test_flip_swaps_left_and_right():
     names = [COCO18_NAMES[i] for i in FLIP_COCO18_INDEX]
     assert names[2] == "LShoulder" and names[5] == "RShoulder" and names[0] == "Nose" and names[14] == "LEye"
@@ -124,6 +133,26 @@ def test_before_training_the_student_is_the_original_and_a_step_lowers_the_loss(
         losses.append(float(loss))
     assert losses[-1] < losses[0] and parts["anchor"] > 0
     assert all(not p.requires_grad for p in teacher.parameters())
+
+
+def test_false_peaks_cost_everywhere_or_only_away_from_people():
+    """A peak the target does not have costs more under the symmetric weighting; with
+    false_peaks = "background" only where no person is near in the target."""
+    from shadowpose.pose.torch_openpose import MobilenetThin
+    from shadowpose.pose.train import PERSON_MARGIN, DistillLoss
+
+    student = MobilenetThin.from_graph(num_stages=1)
+    target = torch.zeros(1, 57, 32, 32)
+    target[0, 0, 5, 5] = 1.0                         # a person's nose at the top left
+    near, far = (5, 5 + PERSON_MARGIN - 1), (28, 28)
+    for where in (near, far):
+        out = target.clone()
+        out[0, 0, where[0], where[1]] = 0.8          # the student's extra peak
+        cost = {mode if sym else False: float(DistillLoss(student, 20, 1, 0, sym, mode)([out], target, student)[0])
+                for sym, mode in ((False, "everywhere"), (True, "everywhere"), (True, "background"))}
+        plain = cost[False]
+        assert cost["everywhere"] == pytest.approx(17 * plain, rel=1e-4)   # 1 + 20 × the false peak's 0.8
+        assert cost["background"] == pytest.approx(plain if where == near else 17 * plain, rel=1e-4)
 
 
 def test_train_and_resume_a_tiny_run(tmp_path, coco_person, openpose_model_path):

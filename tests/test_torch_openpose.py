@@ -67,6 +67,43 @@ def test_pose_consistency_loss(openpose_model_path, astronaut):
     assert parts["pose"] == pytest.approx(float(value), rel=1e-4) and float(total) >= 2 * parts["pose"]
 
 
+def test_pose_consistency_loss_for_another_pose_network(openpose_model_path, astronaut, tmp_path):
+    """pose_weights: the enhanced image is read by that network, the clear one by the original."""
+    import cv2
+
+    from shadowpose.enhance.losses import PoseConsistencyLoss
+    from shadowpose.pose.torch_openpose import MobilenetThin, save_weights
+
+    rgb = cv2.resize(astronaut, (128, 128), interpolation=cv2.INTER_AREA)
+    clear = torch.from_numpy(rgb.transpose(2, 0, 1).astype(np.float32) / 255)[None]
+    other = MobilenetThin.from_graph(str(openpose_model_path))
+    with torch.no_grad():
+        for p in other.parameters():
+            p.mul_(1.05)
+    save_weights(tmp_path / "other.safetensors", other)
+    same = PoseConsistencyLoss(str(openpose_model_path))
+    loss = PoseConsistencyLoss(str(openpose_model_path), str(tmp_path / "other.safetensors"))
+    assert float(same(clear, clear)) < 1e-8 < float(loss(clear, clear))   # the readers differ
+    pred = clear.clone().requires_grad_(True)
+    loss(pred, clear).backward()
+    assert float(pred.grad.abs().sum()) > 0 and all(p.grad is None for p in loss.parameters())
+
+
+def test_enhancer_film_pairs_cover_a_severity_range(coco_person):
+    from shadowpose.enhance.trainset import FilmPairs
+    from shadowpose.io import iter_image_paths
+
+    paths = iter_image_paths([coco_person / "images"])[:2]
+    default = FilmPairs(paths, 160, 64, [2], seed=0)
+    same = FilmPairs(paths, 160, 64, [2], seed=0, severity=(1.0, 1.0))
+    light = FilmPairs(paths, 160, 64, [2], seed=0, severity=(0.5, 0.5))
+    heavy = FilmPairs(paths, 160, 64, [2], seed=0, severity=(2.0, 2.0))
+    assert torch.equal(default[(0, 0)][0], same[(0, 0)][0])               # severity 1 is the old default
+    (light_film, clear), (heavy_film, clear_too) = light[(0, 0)], heavy[(0, 0)]
+    assert torch.equal(clear, clear_too)                                  # the same crop …
+    assert float((heavy_film - clear).abs().mean()) > float((light_film - clear).abs().mean())  # … heavier film
+
+
 def test_torch_engine_finds_the_same_people_in_batches(openpose, openpose_model_path, coco_person):
     from shadowpose.pose.openpose import OpenPoseEstimator
 

@@ -124,7 +124,8 @@ def severity_ranges(severity: float, base: FilmRanges = DEFAULT_RANGES) -> FilmR
         stray_light=times(base.stray_light),
         shot_noise=times(base.shot_noise),
         read_noise=times(base.read_noise),
-        exposure=(base.exposure[0] / math.sqrt(s), base.exposure[1]),
+        # lighter film (s < 1) raises the darker end, never past the brighter one
+        exposure=(min(base.exposure[0] / math.sqrt(s), base.exposure[1]), base.exposure[1]),
         jpeg_quality=(max(30.0, lo_q), base.jpeg_quality[1]),
         severity=s,
     )
