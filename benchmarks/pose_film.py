@@ -3,6 +3,7 @@
 Usage:
     .venv/bin/python benchmarks/pose_film.py [--data ../shared/data/coco_person] [--out bench_out/pose_film]
         [--severities 1.0 1.3 1.6] [--methods film default dcp openpose-film]
+        [--candidate NAME=BACKEND,ENHANCER ...] [--negatives ../shared/data/sots_indoor/clear]
 
 For each film severity, the 40 test photos of the COCO folder through 1–3 layers (seed 0;
 severity 1 is the frozen default film, the test split of every other benchmark), and the
@@ -12,7 +13,14 @@ paper's two distances at severity 1 (`reproduce`'s 2 m / 4 m pairs). Each method
 - ``film``: the original network on the film image (``--backend openpose --enhancer none``);
 - ``default``, ``dcp``: the original network on the enhanced film image;
 - ``openpose-film``: the film-adapted network on the film image, no enhancement
-  (``--backend openpose-film --reference-backend openpose``).
+  (``--backend openpose-film --reference-backend openpose``);
+- ``--candidate NAME=BACKEND,ENHANCER``: any other pair, e.g. a training run's weights
+  (``r3=openpose-film:training/openpose-film-r3/model.safetensors,none``).
+
+Precision is the share of the keypoints a matched detection reports where its person is
+labelled that are within the PCK threshold (``metrics.groundtruth.pck``). With
+``--negatives DIR`` (photos without people, RESIDE SOTS indoor by default), each method also
+counts the people it reports on them through 2-layer film: false people per photo.
 
 Prints the Markdown tables of docs/BENCHMARKS.md (KR / DR / SmAP, OKS AP and PCK@0.1 against
 the COCO ground truth) and writes OUT/severity.png (KR against layers × severity).
@@ -70,19 +78,38 @@ def severity_figure(path: Path, results: dict, severities: list[float], methods:
     return save_figure(fig, path, "Keypoints recovered through the film, test split")
 
 
-def clear_pck(gt: CocoGroundTruth, photos) -> int:
-    """PCK@0.1 against COCO of both OpenPose networks on the clear test photos."""
+def clear_pck(gt: CocoGroundTruth, photos, backends=("openpose", "openpose-film")) -> int:
+    """PCK@0.1 and precision against COCO of pose backends on the clear test photos."""
     from shadowpose.data import in_split
     from shadowpose.io import load_image
     from shadowpose.metrics.groundtruth import pck
     from shadowpose.pose import create_estimator
 
     test = [p for p in photos if in_split(gt.image_id(p), "test")]
-    for backend in ("openpose", "openpose-film"):
+    for backend in backends:
         est = create_estimator(backend)
         found = {gt.image_id(p): est.predict(load_image(p)) for p in test}
-        print(f"{backend}: PCK@0.1 {pck(gt, found).pck:.3f} on {len(test)} clear test photos")
+        res = pck(gt, found)
+        print(f"{backend}: PCK@0.1 {res.pck:.3f}, precision {res.precision:.3f} on {len(test)} clear test photos")
     return 0
+
+
+def false_people(folder: Path, methods: list[str], layers: int = 2) -> dict[str, float]:
+    """People reported per photo on photos without people, through ``layers`` of film (seed 0)."""
+    from shadowpose.enhance import create_enhancer
+    from shadowpose.film import simulate
+    from shadowpose.io import load_image
+    from shadowpose.pose import create_estimator
+
+    photos = [load_image(p) for p in iter_image_paths([folder])]
+    films = [simulate(im, layers, rng=[0, i]) for i, im in enumerate(photos)]
+    counts = {"original network on the clear photo": sum(len(create_estimator("openpose").predict(im))
+                                                          for im in photos) / len(photos)}
+    for method in methods:
+        backend, enhancer = METHODS[method]
+        est, enh = create_estimator(backend), create_enhancer(enhancer)
+        counts[method] = sum(len(est.predict(enh.enhance(im))) for im in films) / len(films)
+    return counts
 
 
 def main() -> int:
@@ -91,15 +118,27 @@ def main() -> int:
     ap.add_argument("--out", default="bench_out/pose_film")
     ap.add_argument("--severities", type=float, nargs="+", default=[1.0, 1.3, 1.6])
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    ap.add_argument("--candidate", action="append", default=[], metavar="NAME=BACKEND,ENHANCER",
+                    help="one more method, e.g. r3=openpose-film:training/openpose-film-r3/model.safetensors,none")
+    ap.add_argument("--negatives", default="../shared/data/sots_indoor/clear",
+                    help="photos without people: false people per photo through 2 layers ('' to skip)")
     ap.add_argument("--no-distance", action="store_true", help="skip the 2 m / 4 m pairs")
     ap.add_argument("--clear-only", action="store_true",
                     help="only PCK@0.1 of openpose and openpose-film on the clear test photos (the film taken off)")
     args = ap.parse_args()
+    for spec in args.candidate:
+        name, _, pair = spec.partition("=")
+        backend, _, enhancer = pair.partition(",")
+        if not name or not backend:
+            ap.error(f"--candidate {spec!r}: give NAME=BACKEND[,ENHANCER]")
+        METHODS[name] = (backend, enhancer or "none")
+        args.methods.append(name)
     data, out = Path(args.data), Path(args.out)
     gt = CocoGroundTruth(data / "person_keypoints.json")
     photos = iter_image_paths([data / "images"])
     if args.clear_only:
-        return clear_pck(gt, photos)
+        return clear_pck(gt, photos, ["openpose"] + list(dict.fromkeys(
+            METHODS[m][0] for m in args.methods if METHODS[m][0] != "openpose")))
     t0 = time.time()
     results = {}
     for sev in args.severities:
@@ -108,16 +147,20 @@ def main() -> int:
         for method in args.methods:
             results[(method, sev)] = evaluate(method, pairs, out / f"severity_{sev:g}" / method)
             print(f"severity {sev:g} {method}: {time.time() - t0:.0f} s", file=sys.stderr)
-    print("| film severity | method | layers | KR | DR | SmAP | OKS AP | PCK@0.1 |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| film severity | method | layers | KR | DR | SmAP | OKS AP | PCK@0.1 | precision |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for (method, sev), m in results.items():
         for n, g in sorted(m["by_layers"].items(), key=lambda kv: int(kv[0])):
             print(f"| {sev:g} | {method} | {n} | {fmt(g['kr'])} | {fmt(g['dr'])} | {fmt(g['smap'])} | "
-                  f"{fmt(g.get('oks_ap_test'))} | {fmt(g.get('pck_test'))} |")
+                  f"{fmt(g.get('oks_ap_test'))} | {fmt(g.get('pck_test'))} | {fmt(g.get('pck_precision_test'))} |")
     first = results[(args.methods[0], args.severities[0])]["by_layers"]
     g = next(iter(first.values()))
     print(f"\nclear images, original network: OKS AP {fmt(g.get('oks_ap_clear'))}, PCK@0.1 {fmt(g.get('pck_clear'))}")
     severity_figure(out / "severity.png", results, args.severities, args.methods)
+    if args.negatives and Path(args.negatives).is_dir():
+        print("\n| method | people reported per photo without people (2 layers) |\n|---|---|")
+        for method, n in false_people(Path(args.negatives), args.methods).items():
+            print(f"| {method} | {n:.2f} |")
     if not args.no_distance:
         conditions = build_condition_pairs(data, out / "conditions", split="test", progress=False)
         print("\n| method | distance | layers | KR | DR | SmAP |")

@@ -61,3 +61,21 @@ def test_pck_on_coco_sample(openpose, coco_person):
     # Full-set PCK@0.1 is about 0.79 (docs/BENCHMARKS.md); a broken mapping or grouping falls far below.
     assert res.pck > 0.65
     assert abs(res.mean_offset[0]) < 3 and abs(res.mean_offset[1]) < 3
+
+
+def test_pck_precision_counts_the_wrong_reports_of_matched_people():
+    from shadowpose.metrics.groundtruth import PckGroundTruth
+    from shadowpose.pose.keypoints import Person
+
+    labelled = np.zeros((18, 3), np.float32)
+    for part, xy in {0: (100, 40), 2: (80, 80), 5: (120, 80), 8: (85, 160), 11: (115, 160), 9: (85, 220)}.items():
+        labelled[part] = (*xy, 2)
+    gt = PckGroundTruth({0: labelled[None]})
+    found = labelled.copy()
+    found[:, 2] = (labelled[:, 2] > 0).astype(np.float32)
+    found[9, :2] = (160, 100)          # a knee reported far from the labelled one
+    found[0, 2] = 0                    # the nose not reported
+    found[14] = (95, 35, 1.0)          # an eye: not labelled, so neither right nor wrong
+    res = pck(gt, {0: [Person(found, 1.0)]}, min_keypoints=1, min_box_height=10)
+    assert (res.n_correct, res.n_labelled, res.n_reported) == (4, 6, 5)
+    assert res.pck == pytest.approx(4 / 6) and res.precision == pytest.approx(4 / 5)

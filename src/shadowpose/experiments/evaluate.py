@@ -228,5 +228,7 @@ def aggregate(rows: list[dict], gt: CocoGroundTruth | None = None, per_layer_ap:
             twin_people = {i: r["_twin_people"] for i, r in zip(ids, rows)}
             out["oks_ap_clear"] = coco_oks_ap(gt, clear_people)["ap"]
             out["oks_ap_test"] = coco_oks_ap(gt, twin_people)["ap"]
-            out["pck_clear"], out["pck_test"] = pck(gt, clear_people).pck, pck(gt, twin_people).pck
+            scored = pck(gt, clear_people), pck(gt, twin_people)
+            out["pck_clear"], out["pck_test"] = scored[0].pck, scored[1].pck
+            out["pck_precision_clear"], out["pck_precision_test"] = scored[0].precision, scored[1].precision
     return out

@@ -64,6 +64,9 @@ class PckResult:
         n_correct: labelled keypoints found within the threshold.
         n_labelled: labelled keypoints of the scored people.
         n_people: scored people; n_matched: of them matched to a detection.
+        n_reported: keypoints the matched detections report where their person has a label;
+            precision = n_correct / n_reported (the share of those reports that are right: a
+            network that guesses parts it cannot see loses precision, not PCK).
         mean_offset: mean (x, y) of detection − ground truth over the correct keypoints
             (a systematic offset shows a coordinate-mapping error).
     """
@@ -74,6 +77,8 @@ class PckResult:
     n_people: int
     n_matched: int
     mean_offset: tuple[float, float]
+    n_reported: int = 0
+    precision: float = 0.0
 
 
 class PckGroundTruth:
@@ -114,7 +119,7 @@ def pck(
     least ``min_box_height`` px high are scored; the threshold of each person is
     ``alpha`` × max(box width, box height). Keypoints are compared in COCO-17.
     """
-    n_correct = n_labelled = n_people = n_matched = 0
+    n_correct = n_labelled = n_people = n_matched = n_reported = 0
     offsets: list[np.ndarray] = []
     for image_id, dets in predictions.items():
         targets = []
@@ -129,10 +134,12 @@ def pck(
         det17 = [coco18_to_coco17(d.keypoints) for d in dets]
         # correct[i, j, k]: keypoint k of target i is found by detection j within threshold.
         correct = np.zeros((len(targets), len(det17), 17), bool)
+        reported = np.zeros_like(correct)
         for i, (kp, thr) in enumerate(targets):
             for j, d in enumerate(det17):
                 dist = np.hypot(d[:, 0] - kp[:, 0], d[:, 1] - kp[:, 1])
-                correct[i, j] = (kp[:, 2] > 0) & (d[:, 2] > 0) & (dist <= thr)
+                reported[i, j] = (kp[:, 2] > 0) & (d[:, 2] > 0)
+                correct[i, j] = reported[i, j] & (dist <= thr)
         n_people += len(targets)
         n_labelled += int(sum((kp[:, 2] > 0).sum() for kp, _ in targets))
         if det17:
@@ -142,10 +149,12 @@ def pck(
                 if hits.any():
                     n_matched += 1
                     n_correct += int(hits.sum())
+                    n_reported += int(reported[i, j].sum())
                     offsets.append((det17[j][hits, :2] - targets[i][0][hits, :2]))
     off = np.concatenate(offsets).mean(axis=0) if offsets else np.zeros(2)
     return PckResult(
         pck=n_correct / n_labelled if n_labelled else 0.0,
         n_correct=n_correct, n_labelled=n_labelled, n_people=n_people, n_matched=n_matched,
+        n_reported=n_reported, precision=n_correct / n_reported if n_reported else 0.0,
         mean_offset=(float(off[0]), float(off[1])),
     )
