@@ -5,7 +5,7 @@ topic, subscribes to what shadowpose publishes, and writes what it received as J
     python tests/ros_probe.py FRAMES.npy OUT.json [--timeout S]
 
 FRAMES.npy: (N, H, W, 3) uint8 RGB frames, published in turn as bgr8 images, 5 per second,
-until three skeletons and a marker array with limbs came back (or the timeout).
+until three skeletons, a box and a marker array with limbs came back (or the timeout).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ def main() -> None:
     msgs = ros.hri_msgs()
     rospy.init_node("probe", disable_signals=True)
     frames = np.load(args.frames)
-    got = {"tracked": [], "skeletons": [], "markers": [], "sent_stamps": [], "md5": {
+    got = {"tracked": [], "skeletons": [], "rois": [], "markers": [], "sent_stamps": [], "md5": {
         "IdsList": msgs.IdsList._md5sum, "Skeleton2D": msgs.Skeleton2D._md5sum}}
     subscribed: dict[str, object] = {}
 
@@ -47,12 +47,20 @@ def main() -> None:
                                      "points": [[p.x, p.y, p.c] for p in msg.skeleton]})
         return callback
 
+    def on_roi(topic):
+        def callback(msg):
+            got["rois"].append({"topic": topic, "stamp": msg.header.stamp.to_nsec(),
+                                "box": [msg.xmin, msg.ymin, msg.xmax, msg.ymax, msg.c]})
+        return callback
+
     def on_tracked(msg):
         got["tracked"].append({"ids": list(msg.ids), "stamp": msg.header.stamp.to_nsec()})
         for body_id in msg.ids:
             topic = ros.SKELETON_TOPIC.format(id=body_id)
             if topic not in subscribed:
                 subscribed[topic] = rospy.Subscriber(topic, msgs.Skeleton2D, on_skeleton(topic))
+                roi = ros.ROI_TOPIC.format(id=body_id)
+                subscribed[roi] = rospy.Subscriber(roi, msgs.NormalizedRegionOfInterest2D, on_roi(roi))
 
     def on_markers(msg):
         got["markers"].append({"types": [m.type for m in msg.markers],
@@ -75,7 +83,7 @@ def main() -> None:
         camera.publish(msg)
         i += 1
         time.sleep(0.2)
-        if len(got["skeletons"]) >= 3 and any(5 in m["types"] for m in got["markers"]):
+        if len(got["skeletons"]) >= 3 and got["rois"] and any(5 in m["types"] for m in got["markers"]):
             break
     # what the shadowpose node advertises, with the types the master knows
     publishers, _, _ = master.getSystemState()

@@ -31,7 +31,8 @@ from shadowpose.stream import ros
 #: with genpy from its .msg files: the shipped definitions must give the same, or nodes
 #: built against the real package refuse the connection.
 ROS4HRI_MD5 = {"IdsList": "84a63f55b5676f78b625e8a8bb809fe5", "Skeleton2D": "efedc2dc59671380a1d9b497f0740be4",
-               "NormalizedPointOfInterest2D": "eb224da30b2d872f41cf40e039cdb0d6"}
+               "NormalizedPointOfInterest2D": "eb224da30b2d872f41cf40e039cdb0d6",
+               "NormalizedRegionOfInterest2D": "33eb96af02d4b1dd1457132b5c2149c2"}
 
 
 def _ros_missing() -> str | None:
@@ -119,6 +120,8 @@ def test_skeleton_points_are_normalised_in_rep155_order():
     np.testing.assert_allclose(pts[15], (300 / 640, 100 / 480, 0.8), atol=1e-6)
     np.testing.assert_allclose(pts[4], (1.0, 0.0, 0.5), atol=1e-6)
     assert not pts[1].any()   # missing: (0, 0, 0)
+    assert ros.body_box(kp, 640, 480) == pytest.approx((300 / 640, 0.0, 1.0, 120 / 480, (0.9 + 0.8 + 0.7 + 0.5) / 4))
+    assert ros.body_box(np.zeros((18, 3)), 640, 480) == (0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def test_without_ros_or_a_master_the_node_says_so_in_one_line(tmp_path, capsys):
@@ -217,9 +220,10 @@ def test_the_node_publishes_ros4hri_bodies_from_a_covered_camera_topic(roscore, 
     assert topics.get(ros.TRACKED_TOPIC) == "hri_msgs/IdsList"
     assert topics.get("/shadowpose/markers") == "visualization_msgs/MarkerArray"
     assert any(t.endswith("/skeleton2d") and v == "hri_msgs/Skeleton2D" for t, v in topics.items())
+    assert any(t.endswith("/roi") and v == "hri_msgs/NormalizedRegionOfInterest2D" for t, v in topics.items())
     assert not set(topics.values()) & set(got["image_types"])
-    assert set(topics.values()) <= {"hri_msgs/IdsList", "hri_msgs/Skeleton2D", "visualization_msgs/MarkerArray",
-                                    "rosgraph_msgs/Log"}
+    assert set(topics.values()) <= {"hri_msgs/IdsList", "hri_msgs/Skeleton2D", "hri_msgs/NormalizedRegionOfInterest2D",
+                                    "visualization_msgs/MarkerArray", "rosgraph_msgs/Log"}
 
     # one person, tracked under one id, on its skeleton topic, stamped with its image's time
     ids = [t["ids"] for t in got["tracked"] if t["ids"]]
@@ -235,6 +239,10 @@ def test_the_node_publishes_ros4hri_bodies_from_a_covered_camera_topic(roscore, 
     expected = ros.skeleton_points(result.people[0].keypoints, frame.shape[1], frame.shape[0])
     np.testing.assert_allclose(np.array(first["points"]), expected, atol=2e-3)
     assert (expected[:, 2] > 0).sum() >= 10
+    roi = got["rois"][0]
+    assert roi["topic"] == ros.ROI_TOPIC.format(id=ids[0][0])
+    np.testing.assert_allclose(roi["box"], ros.body_box(result.people[0].keypoints, frame.shape[1], frame.shape[0]),
+                               atol=2e-3)
 
     # rviz: a DELETEALL, then limbs (LINE_LIST), joints (SPHERE_LIST) and the id as text
     drawn = [m for m in got["markers"] if 5 in m["types"]]

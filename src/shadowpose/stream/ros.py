@@ -10,13 +10,15 @@ Published (REP-155 where it has a topic for it):
   REP-155's order (:data:`~shadowpose.pose.keypoints.REP155_TO_COCO18_INDEX`: COCO-18 with
   the eyes and ears swapped), x / y divided by the image's width / height, c the confidence
   (0, with x = y = 0: not found);
+- ``/humans/bodies/<id>/roi`` (``hri_msgs/NormalizedRegionOfInterest2D``): the box around
+  its joints, normalised the same way, c their mean confidence;
 - ``~markers`` (``visualization_msgs/MarkerArray``, ``/shadowpose/markers`` for the default
   node name): limbs, joints and ids for rviz, drawn on a plane 1 m in front of the camera's
   frame (optical axes: x right, y down, z forward; focal length = image width, about a 53°
   field of view) — a picture of the keypoints, not a 3-D estimate.
 
 A body id is the pipeline's track number behind a random prefix drawn at start (``kqzt3``),
-so ids stay unique across restarts, as REP-155 asks; a body's skeleton topic is unadvertised
+so ids stay unique across restarts, as REP-155 asks; a body's topics are unadvertised
 after it has been gone for ``linger`` frames. Each header carries the acquisition time of
 the image (the input message's stamp and frame_id on a topic). The node advertises no
 image topic: the film image is read, never republished.
@@ -56,6 +58,7 @@ ROS_PYTHON_DIRS = ("/usr/lib/python3/dist-packages", "/opt/ros/*/lib/python3/dis
 MSG_DIR = Path(__file__).with_name("ros_msgs")
 TRACKED_TOPIC = "/humans/bodies/tracked"
 SKELETON_TOPIC = "/humans/bodies/{id}/skeleton2d"
+ROI_TOPIC = "/humans/bodies/{id}/roi"
 MARKER_TOPIC = "~markers"
 #: 8-bit sensor_msgs/Image encodings read: channels, and the channel order that makes RGB
 ENCODINGS = {"rgb8": (3, (0, 1, 2)), "bgr8": (3, (2, 1, 0)), "rgba8": (4, (0, 1, 2)),
@@ -86,15 +89,16 @@ def import_rospy():
 @functools.cache
 def hri_msgs() -> SimpleNamespace:
     """The ``hri_msgs`` classes this node publishes: ``IdsList``, ``Skeleton2D``,
-    ``NormalizedPointOfInterest2D`` — the installed package's, or generated with genpy."""
+    ``NormalizedPointOfInterest2D``, ``NormalizedRegionOfInterest2D`` — the installed
+    package's, or generated with genpy."""
     import_rospy()
     try:
-        from hri_msgs.msg import IdsList, NormalizedPointOfInterest2D, Skeleton2D
+        from hri_msgs.msg import IdsList, NormalizedPointOfInterest2D, NormalizedRegionOfInterest2D, Skeleton2D
     except ImportError:
         pass
     else:
-        return SimpleNamespace(IdsList=IdsList, Skeleton2D=Skeleton2D,
-                               NormalizedPointOfInterest2D=NormalizedPointOfInterest2D)
+        return SimpleNamespace(IdsList=IdsList, Skeleton2D=Skeleton2D, NormalizedPointOfInterest2D=NormalizedPointOfInterest2D,
+                               NormalizedRegionOfInterest2D=NormalizedRegionOfInterest2D)
     try:
         import genpy.dynamic
         from std_msgs.msg import Header
@@ -111,8 +115,11 @@ def hri_msgs() -> SimpleNamespace:
     skeleton = genpy.dynamic.generate_dynamic("hri_msgs/Skeleton2D",
                                               separator.join([definition("Skeleton2D"), header, point]))
     ids = genpy.dynamic.generate_dynamic("hri_msgs/IdsList", separator.join([definition("IdsList"), header]))
+    roi = genpy.dynamic.generate_dynamic("hri_msgs/NormalizedRegionOfInterest2D",
+                                         separator.join([definition("NormalizedRegionOfInterest2D"), header]))
     return SimpleNamespace(IdsList=ids["hri_msgs/IdsList"], Skeleton2D=skeleton["hri_msgs/Skeleton2D"],
-                           NormalizedPointOfInterest2D=skeleton["hri_msgs/NormalizedPointOfInterest2D"])
+                           NormalizedPointOfInterest2D=skeleton["hri_msgs/NormalizedPointOfInterest2D"],
+                           NormalizedRegionOfInterest2D=roi["hri_msgs/NormalizedRegionOfInterest2D"])
 
 
 def check_master() -> None:
@@ -243,6 +250,17 @@ def skeleton_message(keypoints: np.ndarray, width: int, height: int, header):
     return msgs.Skeleton2D(header=header, skeleton=points)
 
 
+def body_box(keypoints: np.ndarray, width: int, height: int) -> tuple[float, float, float, float, float]:
+    """(xmin, ymin, xmax, ymax, c): the box around the found joints divided by the image's
+    width / height (clipped to [0, 1]), c their mean confidence; all 0 without a joint."""
+    pts = skeleton_points(keypoints, width, height)
+    found = pts[pts[:, 2] > 0]
+    if not len(found):
+        return (0.0, 0.0, 0.0, 0.0, 0.0)
+    (x0, y0), (x1, y1) = found[:, :2].min(axis=0), found[:, :2].max(axis=0)
+    return (float(x0), float(y0), float(x1), float(y1), float(found[:, 2].mean()))
+
+
 def track_colour(track_id: int) -> tuple[float, float, float]:
     """A distinct, stable RGB colour per track (hues a golden angle apart)."""
     import colorsys
@@ -312,7 +330,7 @@ class BodyPublisher:
         self.prefix = prefix or "".join(random.choices(string.ascii_lowercase, k=4))
         self.tracked = rospy.Publisher(TRACKED_TOPIC, self._msgs.IdsList, queue_size=1)
         self.markers = rospy.Publisher(MARKER_TOPIC, MarkerArray, queue_size=1)
-        self._skeletons: dict[str, list] = {}   # body id → [publisher, last frame published]
+        self._bodies: dict[str, list] = {}   # body id → [skeleton publisher, roi publisher, last frame published]
         self._count = 0
 
     def body_id(self, track_id: int) -> str:
@@ -334,21 +352,27 @@ class BodyPublisher:
         ids = [self.body_id(i) for i in result.ids]
         self.tracked.publish(self._msgs.IdsList(header=header, ids=ids))
         for body_id, person in zip(ids, result.people):
-            entry = self._skeletons.get(body_id)
+            entry = self._bodies.get(body_id)
             if entry is None:
-                topic = SKELETON_TOPIC.format(id=body_id)
-                entry = self._skeletons[body_id] = [
-                    self._rospy.Publisher(topic, self._msgs.Skeleton2D, queue_size=1), self._count]
+                entry = self._bodies[body_id] = [
+                    self._rospy.Publisher(SKELETON_TOPIC.format(id=body_id), self._msgs.Skeleton2D, queue_size=1),
+                    self._rospy.Publisher(ROI_TOPIC.format(id=body_id), self._msgs.NormalizedRegionOfInterest2D,
+                                          queue_size=1), self._count]
             entry[0].publish(skeleton_message(person.keypoints, result.width, result.height, header))
-            entry[1] = self._count
-        for body_id in [b for b, (_, last) in self._skeletons.items() if self._count - last > self.linger]:
-            self._skeletons.pop(body_id)[0].unregister()
+            x0, y0, x1, y1, c = body_box(person.keypoints, result.width, result.height)
+            entry[1].publish(self._msgs.NormalizedRegionOfInterest2D(header=header, xmin=x0, ymin=y0, xmax=x1,
+                                                                     ymax=y1, c=c))
+            entry[2] = self._count
+        for body_id in [b for b, entry in self._bodies.items() if self._count - entry[2] > self.linger]:
+            for publisher in self._bodies.pop(body_id)[:2]:
+                publisher.unregister()
         self.markers.publish(marker_array(result.people, result.ids, ids, result.width, result.height, header))
         return ids
 
     def close(self) -> None:
-        for publisher, _ in self._skeletons.values():
-            publisher.unregister()
-        self._skeletons.clear()
+        for skeleton, roi, _ in self._bodies.values():
+            skeleton.unregister()
+            roi.unregister()
+        self._bodies.clear()
         self.tracked.unregister()
         self.markers.unregister()
