@@ -1,10 +1,12 @@
 """Validation curves of the film-adapted pose network's runs: held-out LSPET PCK@0.1 by step.
 
-    .venv/bin/python benchmarks/plot_pose_runs.py training/openpose-film-r1 training/openpose-film \\
-        --out docs/figures/openpose_film_training.png
+    .venv/bin/python benchmarks/plot_pose_runs.py training/openpose-film-r1 \\
+        training/openpose-film@openpose-film-r1 training/openpose-film-r3@openpose-film-r1 \\
+        training/openpose-film-2stage --out docs/figures/openpose_film_training.png
 
-Runs given in order continue one another (a run's steps count on from the previous run's
-last); the curves are the clear photos and the same photos through a fixed 2-layer film.
+``RUN@START``: the run continues the run named START (its steps count on from START's last
+step); a run without ``@`` starts at step 0 from the original network. Two panels: the
+held-out photos clear, and the same photos through a fixed 2-layer film; one colour per run.
 """
 
 from __future__ import annotations
@@ -16,9 +18,14 @@ from pathlib import Path
 from shadowpose.io.reports import save_figure
 
 
+def read_rows(run: Path) -> list[dict]:
+    with open(run / "metrics.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("runs", nargs="+", type=Path)
+    ap.add_argument("runs", nargs="+", metavar="RUN[@START]")
     ap.add_argument("--out", type=Path, default=Path("docs/figures/openpose_film_training.png"))
     args = ap.parse_args()
     import matplotlib
@@ -26,25 +33,25 @@ def main() -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 3.4))
-    offset = 0
-    for run in args.runs:
-        with open(run / "metrics.csv", newline="") as f:
-            every = list(csv.DictReader(f))
+    fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.4), sharey=True)
+    last_step: dict[str, int] = {}
+    for k, spec in enumerate(args.runs):
+        path, _, start = spec.partition("@")
+        run = Path(path)
+        every = read_rows(run)
+        offset = last_step[start] if start else 0
+        last_step[run.name] = offset + (int(every[-1]["step"]) if every else 0)
         rows = [r for r in every if r.get("val_clear_pck")]
         steps = [offset + int(r["step"]) for r in rows]
-        ax.plot(steps, [float(r["val_clear_pck"]) for r in rows], "o-", color="tab:blue",
-                label="clear" if offset == 0 else None)
-        ax.plot(steps, [float(r["val_film2_pck"]) for r in rows], "s-", color="tab:orange",
-                label="2-layer film" if offset == 0 else None)
-        ax.axvline(offset, color="grey", lw=0.6, ls=":")
-        ax.text(offset, ax.get_ylim()[0], f" {run.name}", fontsize=7, va="bottom")
-        offset += int(every[-1]["step"]) if every else 0
-    ax.set_xlabel("training step (batch 8)")
-    ax.set_ylabel("PCK@0.1, 60 held-out LSPET photos")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    print(save_figure(fig, args.out, "openpose-film: validation during training (step 0 = the original network)"))
+        for ax, key in zip(axes, ("val_clear_pck", "val_film2_pck")):
+            ax.plot(steps, [float(r[key]) for r in rows], "o-", ms=3, color=f"C{k}", label=run.name)
+    for ax, title in zip(axes, ("clear photos", "through 2-layer film")):
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("training step (batch 8; step 0 = the original network)")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("PCK@0.1, 60 held-out LSPET photos")
+    axes[1].legend(fontsize=7)
+    print(save_figure(fig, args.out, "openpose-film runs: validation during training"))
 
 
 if __name__ == "__main__":

@@ -63,8 +63,11 @@ def severity_figure(path: Path, results: dict, severities: list[float], methods:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(severities), figsize=(3.2 * len(severities), 3.0), sharey=True)
-    axes = [axes] if len(severities) == 1 else axes
+    fig, panels = plt.subplots(1, len(severities) + 1, figsize=(3.2 * len(severities) + 1.6, 3.0),
+                               gridspec_kw={"width_ratios": [1] * len(severities) + [0.5]})
+    axes, key = list(panels[:-1]), panels[-1]
+    for ax in axes[1:]:
+        ax.sharey(axes[0])
     for ax, sev in zip(axes, severities):
         for method in methods:
             by = results[(method, sev)]["by_layers"]
@@ -74,7 +77,9 @@ def severity_figure(path: Path, results: dict, severities: list[float], methods:
         ax.set_title(f"film severity {sev:g}", fontsize=9)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("KR (reference: original on clear)")
-    axes[-1].legend(fontsize=8)
+    handles, labels = axes[0].get_legend_handles_labels()
+    key.axis("off")   # the legend in a panel of its own: inside a plot it hides the curves
+    key.legend(handles, labels, fontsize=8, loc="center left")
     return save_figure(fig, path, "Keypoints recovered through the film, test split")
 
 

@@ -68,7 +68,16 @@ def main() -> int:
     ap.add_argument("--out", default="bench_out/stream")
     ap.add_argument("--passes", type=int, default=2, help="runs over the video per configuration (best is kept)")
     ap.add_argument("--backends", nargs="+", help="only the configurations of these backends")
+    ap.add_argument("--config", action="append", default=[], metavar="ENHANCER,BACKEND,WxH,THREADS",
+                    help="one more configuration, e.g. none,openpose-film:training/openpose-film-2stage/"
+                         "model.safetensors,256x192,1 (run even when --backends leaves it out)")
     args = ap.parse_args()
+    extra = []
+    for spec in args.config:
+        parts = spec.split(",")
+        if len(parts) != 4 or not parts[3].isdigit():
+            ap.error(f"--config {spec!r}: give ENHANCER,BACKEND,WxH,THREADS")
+        extra.append((parts[0], parts[1], parts[2], int(parts[3])))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     film = film_video_640(Path(args.video), out)
@@ -76,8 +85,8 @@ def main() -> int:
     print("| enhancer | backend | pose input | threads/stage | frames/s | decode ms | enhance ms | pose ms | "
           "track ms | frame latency ms | people found |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
-    for enhancer, backend, res, threads in CONFIGS:
-        if args.backends and backend not in args.backends:
+    for enhancer, backend, res, threads in CONFIGS + [c for c in extra if c not in CONFIGS]:
+        if args.backends and backend not in args.backends and (enhancer, backend, res, threads) not in extra:
             continue
         best = None
         for _ in range(args.passes):
