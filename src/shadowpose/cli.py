@@ -218,7 +218,8 @@ def cmd_ros(args: argparse.Namespace) -> int:
         source = source or ros.TopicSource(args.topic)
         publisher = ros.BodyPublisher(frame_id=args.frame_id)
         print(f"shadowpose ros: {source.spec} → {ros.TRACKED_TOPIC}, {ros.SKELETON_TOPIC.format(id='<id>')}, "
-              f"{publisher.markers.resolved_name} (no image is published)", file=sys.stderr)
+              f"{ros.ROI_TOPIC.format(id='<id>')}, {publisher.markers.resolved_name} (no image is published)",
+              file=sys.stderr)
         stamps = getattr(source, "stamps", {})
         for r in pipe.stream(source, max_frames=args.max_frames):
             publisher.publish(r, *stamps.get(r.frame, (None, None)))
