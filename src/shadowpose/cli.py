@@ -220,9 +220,8 @@ def cmd_ros(args: argparse.Namespace) -> int:
         print(f"shadowpose ros: {source.spec} → {ros.TRACKED_TOPIC}, {ros.SKELETON_TOPIC.format(id='<id>')}, "
               f"{ros.ROI_TOPIC.format(id='<id>')}, {publisher.markers.resolved_name} (no image is published)",
               file=sys.stderr)
-        stamps = getattr(source, "stamps", {})
         for r in pipe.stream(source, max_frames=args.max_frames):
-            publisher.publish(r, *stamps.get(r.frame, (None, None)))
+            publisher.publish(r, *(r.source_meta or (None, None)))   # a topic's image: its stamp and frame_id
     finally:   # Ctrl-C or SIGTERM too: leave the ROS graph, print the summary, then exit 130 / 143
         if publisher is not None:
             publisher.close()

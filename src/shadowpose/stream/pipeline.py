@@ -32,7 +32,7 @@ import numpy as np
 
 from ..io import write_image
 from ..pose.keypoints import Person
-from .sources import ArraySource, Frame, FrameSource, open_source
+from .sources import ArraySource, Frame, FrameSource, open_source, put_newest
 from .tracking import KeypointSmoother, Tracker
 
 #: JSON-lines schema version (docs/STREAM.md; the JSON Schema is :data:`SCHEMA_PATH`)
@@ -68,6 +68,7 @@ class FrameResult:
     name: str | None = None
     work_scale: float = 1.0
     image: np.ndarray | None = None   # the enhanced work-size frame, only with keep_images
+    source_meta: object = None        # the frame's Frame.source_meta (not in the JSON record)
 
     def to_json(self) -> dict:
         """The JSON-lines record (docs/STREAM.md)."""
@@ -259,17 +260,8 @@ class Pipeline:
             for frame in src:
                 if stop.is_set():
                     return
-                if src.live:
-                    # keep only the newest frame: drop the waiting one, count it
-                    try:
-                        q_in.put_nowait(frame)
-                    except queue.Full:
-                        try:
-                            q_in.get_nowait()
-                            stats.dropped += 1
-                        except queue.Empty:
-                            pass
-                        q_in.put_nowait(frame)
+                if src.live:   # keep only the newest frame: drop the waiting one, count it
+                    stats.dropped += put_newest(q_in, frame)
                 else:
                     put(q_in, frame)
             put(q_in, _END)
@@ -360,7 +352,7 @@ class Pipeline:
             smoother.forget(tracker.live_ids())
         h, w = frame.rgb.shape[:2]
         return FrameResult(frame.index, frame.time, w, h, out, ids, {}, 0, frame.name, scale,
-                           enhanced if self.keep_images else None)
+                           enhanced if self.keep_images else None, frame.source_meta)
 
 
 def show_canvas(result: FrameResult, show_image: bool = False) -> np.ndarray:

@@ -41,7 +41,7 @@ import re
 import string
 import sys
 import time
-from collections import OrderedDict
+from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -49,7 +49,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..pose.keypoints import DRAWN_LIMBS, REP155_TO_COCO18_INDEX
-from .sources import Frame, FrameSource
+from .sources import Frame, FrameSource, put_newest
 
 INSTALL_HINT = ("apt install ros-core python3-rospy python3-genpy python3-sensor-msgs "
                 "python3-visualization-msgs (docs/STREAM.md)")
@@ -108,18 +108,13 @@ def hri_msgs() -> SimpleNamespace:
     def definition(name: str) -> str:
         return (MSG_DIR / f"{name}.msg").read_text(encoding="utf-8")
 
-    # genpy's input is the message followed by each type it uses ("gendeps --cat")
-    separator = "\n" + "=" * 80 + "\n"
-    header = "MSG: std_msgs/Header\n" + Header._full_text
-    point = "MSG: hri_msgs/NormalizedPointOfInterest2D\n" + definition("NormalizedPointOfInterest2D")
-    skeleton = genpy.dynamic.generate_dynamic("hri_msgs/Skeleton2D",
-                                              separator.join([definition("Skeleton2D"), header, point]))
-    ids = genpy.dynamic.generate_dynamic("hri_msgs/IdsList", separator.join([definition("IdsList"), header]))
-    roi = genpy.dynamic.generate_dynamic("hri_msgs/NormalizedRegionOfInterest2D",
-                                         separator.join([definition("NormalizedRegionOfInterest2D"), header]))
-    return SimpleNamespace(IdsList=ids["hri_msgs/IdsList"], Skeleton2D=skeleton["hri_msgs/Skeleton2D"],
-                           NormalizedPointOfInterest2D=skeleton["hri_msgs/NormalizedPointOfInterest2D"],
-                           NormalizedRegionOfInterest2D=roi["hri_msgs/NormalizedRegionOfInterest2D"])
+    # genpy's input is one message followed by the other types ("gendeps --cat"); it makes a
+    # class for each, so one call builds all four (and the Header they share)
+    names = ("Skeleton2D", "NormalizedPointOfInterest2D", "IdsList", "NormalizedRegionOfInterest2D")
+    texts = [definition(names[0]), "MSG: std_msgs/Header\n" + Header._full_text]
+    texts += [f"MSG: hri_msgs/{name}\n" + definition(name) for name in names[1:]]
+    classes = genpy.dynamic.generate_dynamic(f"hri_msgs/{names[0]}", ("\n" + "=" * 80 + "\n").join(texts))
+    return SimpleNamespace(**{name: classes[f"hri_msgs/{name}"] for name in names})
 
 
 def check_master() -> None:
@@ -167,13 +162,12 @@ class TopicSource(FrameSource):
     """The frames of a ``sensor_msgs/Image`` topic (call :func:`init_node` first).
 
     A live source: the subscriber keeps only the newest image, and so does the pipeline.
-    ``stamps`` maps a frame's index to its message's (stamp, frame_id) for the last 256
-    frames, so results are published with their image's acquisition time. An image that
-    cannot be read stops the stream with an ``InputError`` naming the topic.
+    Each frame's ``source_meta`` is its message's (stamp, frame_id), so results are published
+    with their image's acquisition time. An image that cannot be read stops the stream with
+    an ``InputError`` naming the topic.
     """
 
     live = True
-    KEEP_STAMPS = 256
 
     def __init__(self, topic: str) -> None:
         super().__init__(topic)
@@ -184,7 +178,6 @@ class TopicSource(FrameSource):
         self._images: queue.Queue = queue.Queue(maxsize=1)
         self._error: str | None = None
         self._closed = False
-        self.stamps: OrderedDict[int, tuple] = OrderedDict()
         # a large buffer: rospy's default (64 KiB) makes a subscriber lag behind big images
         self._sub = rospy.Subscriber(topic, Image, self._on_image, queue_size=1, buff_size=2 ** 24)
 
@@ -199,15 +192,9 @@ class TopicSource(FrameSource):
         except InputError as exc:
             self._error = f"{self.spec}: {exc}"
             return
-        item = (rgb, msg.header.stamp, msg.header.frame_id, (time.perf_counter() - start) * 1000, start)
-        try:
-            self._images.put_nowait(item)
-        except queue.Full:   # the pipeline is busy: keep the newest image
-            try:
-                self._images.get_nowait()
-            except queue.Empty:
-                pass
-            self._images.put_nowait(item)
+        # the pipeline is busy: keep the newest image
+        put_newest(self._images, (rgb, (msg.header.stamp, msg.header.frame_id),
+                                  (time.perf_counter() - start) * 1000, start))
 
     def __iter__(self):
         start = time.perf_counter()
@@ -216,13 +203,10 @@ class TopicSource(FrameSource):
             if self._error:
                 raise InputError(self._error)
             try:
-                rgb, stamp, frame_id, decode_ms, received = self._images.get(timeout=0.1)
+                rgb, meta, decode_ms, received = self._images.get(timeout=0.1)
             except queue.Empty:
                 continue
-            self.stamps[index] = (stamp, frame_id)
-            while len(self.stamps) > self.KEEP_STAMPS:
-                self.stamps.popitem(last=False)
-            yield Frame(index, received - start, rgb, None, decode_ms, received)
+            yield Frame(index, received - start, rgb, None, decode_ms, received, source_meta=meta)
             index += 1
 
     def close(self) -> None:
@@ -310,13 +294,26 @@ def marker_array(people, track_ids, body_ids, width: int, height: int, header, l
     return MarkerArray(markers=markers)
 
 
+@dataclass
+class _Body:
+    """One body's publishers and the publish count when it was last seen."""
+
+    skeleton: object
+    roi: object
+    last_seen: int
+
+    def unregister(self) -> None:
+        self.skeleton.unregister()
+        self.roi.unregister()
+
+
 class BodyPublisher:
     """Publishes pipeline results (:class:`~shadowpose.stream.pipeline.FrameResult`) as
     REP-155 bodies and rviz markers (call :func:`init_node` first).
 
     Args:
         frame_id: the camera's frame, for results without a source message.
-        linger: frames a vanished body's skeleton topic stays advertised (a person lost for
+        linger: frames a vanished body's topics stay advertised (a person lost for
             a moment keeps the id and the subscribers keep their connection).
         prefix: the body ids' prefix (default: 4 random lowercase letters).
     """
@@ -330,49 +327,43 @@ class BodyPublisher:
         self.prefix = prefix or "".join(random.choices(string.ascii_lowercase, k=4))
         self.tracked = rospy.Publisher(TRACKED_TOPIC, self._msgs.IdsList, queue_size=1)
         self.markers = rospy.Publisher(MARKER_TOPIC, MarkerArray, queue_size=1)
-        self._bodies: dict[str, list] = {}   # body id → [skeleton publisher, roi publisher, last frame published]
+        self._bodies: dict[str, _Body] = {}
         self._count = 0
 
     def body_id(self, track_id: int) -> str:
         return f"{self.prefix}{int(track_id)}"
-
-    def header(self, stamp=None, frame_id: str | None = None):
-        from std_msgs.msg import Header
-
-        return Header(stamp=stamp if stamp is not None else self._rospy.Time.now(),
-                      frame_id=frame_id or self.frame_id)
 
     def publish(self, result, stamp=None, frame_id: str | None = None) -> list[str]:
         """Publish one result; ``stamp`` (a ``rospy.Time``) defaults to when its frame was read.
         Returns the body ids published."""
         if stamp is None:   # the frame's acquisition: now minus the pipeline's latency
             stamp = self._rospy.Time.from_sec(time.time() - result.latency_ms.get("total", 0.0) / 1000)
-        header = self.header(stamp, frame_id)
+        from std_msgs.msg import Header
+
+        header = Header(stamp=stamp, frame_id=frame_id or self.frame_id)
         self._count += 1
         ids = [self.body_id(i) for i in result.ids]
         self.tracked.publish(self._msgs.IdsList(header=header, ids=ids))
         for body_id, person in zip(ids, result.people):
-            entry = self._bodies.get(body_id)
-            if entry is None:
-                entry = self._bodies[body_id] = [
+            body = self._bodies.get(body_id)
+            if body is None:
+                body = self._bodies[body_id] = _Body(
                     self._rospy.Publisher(SKELETON_TOPIC.format(id=body_id), self._msgs.Skeleton2D, queue_size=1),
                     self._rospy.Publisher(ROI_TOPIC.format(id=body_id), self._msgs.NormalizedRegionOfInterest2D,
-                                          queue_size=1), self._count]
-            entry[0].publish(skeleton_message(person.keypoints, result.width, result.height, header))
+                                          queue_size=1), self._count)
+            body.skeleton.publish(skeleton_message(person.keypoints, result.width, result.height, header))
             x0, y0, x1, y1, c = body_box(person.keypoints, result.width, result.height)
-            entry[1].publish(self._msgs.NormalizedRegionOfInterest2D(header=header, xmin=x0, ymin=y0, xmax=x1,
+            body.roi.publish(self._msgs.NormalizedRegionOfInterest2D(header=header, xmin=x0, ymin=y0, xmax=x1,
                                                                      ymax=y1, c=c))
-            entry[2] = self._count
-        for body_id in [b for b, entry in self._bodies.items() if self._count - entry[2] > self.linger]:
-            for publisher in self._bodies.pop(body_id)[:2]:
-                publisher.unregister()
+            body.last_seen = self._count
+        for body_id in [b for b, body in self._bodies.items() if self._count - body.last_seen > self.linger]:
+            self._bodies.pop(body_id).unregister()
         self.markers.publish(marker_array(result.people, result.ids, ids, result.width, result.height, header))
         return ids
 
     def close(self) -> None:
-        for skeleton, roi, _ in self._bodies.values():
-            skeleton.unregister()
-            roi.unregister()
+        for body in self._bodies.values():
+            body.unregister()
         self._bodies.clear()
         self.tracked.unregister()
         self.markers.unregister()

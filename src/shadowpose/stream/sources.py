@@ -18,11 +18,13 @@ from __future__ import annotations
 
 import logging
 import os
+import queue
 import re
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -55,6 +57,8 @@ class Frame:
         name: the image's file stem (folders), else None.
         decode_ms: time spent reading and decoding it.
         captured: ``time.perf_counter()`` when it was decoded (for end-to-end latency).
+        source_meta: what the source knows of the frame beyond its pixels (a ROS image's
+            (stamp, frame_id)); the pipeline hands it on in ``FrameResult.source_meta``.
     """
 
     index: int
@@ -63,6 +67,23 @@ class Frame:
     name: str | None = None
     decode_ms: float = 0.0
     captured: float = 0.0
+    source_meta: Any = None
+
+
+def put_newest(q: queue.Queue, item) -> bool:
+    """Put ``item`` without waiting; a full queue first loses its oldest item (a live source
+    keeps only the newest frame). Returns True if an item was lost. For one producer."""
+    try:
+        q.put_nowait(item)
+        return False
+    except queue.Full:
+        try:
+            q.get_nowait()
+            lost = True
+        except queue.Empty:   # the consumer took it meanwhile
+            lost = False
+        q.put_nowait(item)
+        return lost
 
 
 class FrameSource:
