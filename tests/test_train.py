@@ -185,6 +185,12 @@ def test_haze_pretraining_then_film_from_its_weights(photos, haze_pairs, tmp_pat
         train(tiny(photos, pair_dirs=[str(haze_pairs)]), tmp_path / "both", progress=False)
 
 
+def test_a_severity_range_must_go_from_low_to_high(photos, tmp_path):
+    with pytest.raises(InputError, match="severity: give \\[low, high\\] with low ≤ high"):
+        train(tiny(photos, severity=[1.6, 1.0]), tmp_path / "bad", progress=False)
+    assert not (tmp_path / "bad").exists()
+
+
 def test_pose_consistency_term_is_logged(photos, tmp_path, openpose_model_path):
     train(tiny(photos, max_steps=2, checkpoint_every=2, perceptual=0.0, pose=1.0), tmp_path / "pose", progress=False)
     import csv

@@ -66,7 +66,7 @@ from tqdm import tqdm
 
 from .. import __version__
 from ..errors import InputError
-from ..film import FILM_VERSION, MAX_LAYERS
+from ..film import FILM_VERSION, MAX_LAYERS, MAX_SEVERITY
 from ..io import write_json
 from ..runs import (
     STRICT, Checkpoints, CsvLog, config_from_doc, epoch_loader, init_distributed, read_run_config, read_toml, train_loop,
@@ -106,7 +106,7 @@ class TrainConfig:
     long_side: PositiveInt = 480
     crop: PositiveInt = 256
     layers: Layers = field(default_factory=lambda: [1, 2, 3])
-    severity: Annotated[list[Annotated[float, Field(gt=0, le=4)]], Field(min_length=2, max_length=2)] = \
+    severity: Annotated[list[Annotated[float, Field(gt=0, le=MAX_SEVERITY)]], Field(min_length=2, max_length=2)] = \
         field(default_factory=lambda: [1.0, 1.0])
     batch_size: PositiveInt = 8
     lr: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 1e-4
@@ -143,6 +143,8 @@ class TrainConfig:
             raise ValueError(f"feature_net: unknown perceptual network (choose from {', '.join(FEATURE_NETS.names())})")
         if not (self.structural or self.perceptual or self.edge or self.pose):
             raise ValueError("structural: every loss weight is 0 (structural, perceptual, edge, pose): nothing to learn")
+        if self.severity[0] > self.severity[1]:
+            raise ValueError("severity: give [low, high] with low ≤ high")
         if self.crop > self.long_side:
             raise ValueError(f"crop: larger than long_side = {self.long_side} (a crop must fit in the photo)")
         if self.pair_dirs and self.clear_dirs:

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .params import (
-    DEFAULT_RANGES, FILM_VERSION, MAX_LAYERS, SEVERITY_VERSION, FilmParams, FilmRanges, LayerParams, NoiseFields,
-    sample_fields, sample_params, severity_ranges,
+    DEFAULT_RANGES, FILM_VERSION, MAX_LAYERS, MAX_SEVERITY, SEVERITY_VERSION, FilmParams, FilmRanges, LayerParams,
+    NoiseFields, sample_fields, sample_params, severity_ranges,
 )
 from .forward import render
 
@@ -68,6 +68,6 @@ def simulate(image: np.ndarray, layers: int, rng: np.random.Generator | int | No
 
 __all__ = [
     "DEFAULT_RANGES", "FILM_VERSION", "MAX_LAYERS", "FilmParams", "FilmRanges", "LayerParams", "NoiseFields",
-    "SEVERITY_VERSION", "Simulation", "as_rng", "render", "sample_fields", "sample_params", "severity_ranges",
+    "MAX_SEVERITY", "SEVERITY_VERSION", "Simulation", "as_rng", "render", "sample_fields", "sample_params", "severity_ranges",
     "simulate", "simulate_film",
 ]

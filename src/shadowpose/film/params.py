@@ -92,6 +92,10 @@ SEVERITY_VERSION = "1"
 MAX_HAZE = 0.75
 
 
+#: The heaviest film of the severity scale (severities are in (0, MAX_SEVERITY]).
+MAX_SEVERITY = 4.0
+
+
 def severity_ranges(severity: float, base: FilmRanges = DEFAULT_RANGES) -> FilmRanges:
     """The film ranges at a severity scale: 1 is ``base``, above 1 heavier film, below lighter.
 
@@ -108,8 +112,8 @@ def severity_ranges(severity: float, base: FilmRanges = DEFAULT_RANGES) -> FilmR
     (0.3, 0.75)
     """
     s = float(severity)
-    if not (math.isfinite(s) and 0 < s <= 4):
-        raise ValueError(f"film severity must be in (0, 4], got {severity!r}")
+    if not (math.isfinite(s) and 0 < s <= MAX_SEVERITY):
+        raise ValueError(f"film severity must be in (0, {MAX_SEVERITY:g}], got {severity!r}")
     if s == 1.0:
         return replace(base, severity=1.0)
 

@@ -85,7 +85,7 @@ from tqdm import tqdm
 
 from .. import __version__
 from ..errors import InputError
-from ..film import FILM_VERSION, SEVERITY_VERSION, simulate
+from ..film import FILM_VERSION, MAX_SEVERITY, SEVERITY_VERSION, simulate
 from ..io import read_json, write_json
 from ..runs import (
     STRICT, Checkpoints, CsvLog, config_from_doc, epoch_loader, init_distributed, read_run_config, train_loop,
@@ -137,7 +137,7 @@ class PoseTrainConfig:
     crop: Annotated[int, Field(ge=16, multiple_of=16)] = 224
     layers: Annotated[list[Annotated[int, Field(ge=0, le=3)]], Field(min_length=1)] = \
         field(default_factory=lambda: [0, 1, 2, 3])
-    severity: Annotated[list[Annotated[float, Field(gt=0, le=4)]], Field(min_length=2, max_length=2)] = \
+    severity: Annotated[list[Annotated[float, Field(gt=0, le=MAX_SEVERITY)]], Field(min_length=2, max_length=2)] = \
         field(default_factory=lambda: [1.0, 1.6])
     small_person_prob: Annotated[float, Field(ge=0, le=1)] = 0.25
     batch_size: PositiveInt = 8
