@@ -161,9 +161,7 @@ class PoseConsistencyLoss(nn.Module):
         from ..pose.torch_openpose import HEATMAP_CHANNELS, PAF_CHANNELS, MobilenetThin, load_weights
 
         self.net = MobilenetThin.from_graph(graph)
-        self.reader = load_weights(weights)[0] if weights else self.net
-        for p in self.reader.parameters():
-            p.requires_grad_(False)
+        self.reader = load_weights(weights)[0] if weights else self.net   # both frozen as loaded
         background = HEATMAP_CHANNELS - 1
         keep = [c for c in range(HEATMAP_CHANNELS + PAF_CHANNELS) if c != background]
         self.register_buffer("keep", torch.tensor(keep), persistent=False)

@@ -97,6 +97,7 @@ class FilmPairs(torch.utils.data.Dataset):
                  layers: Sequence[int] = (1, 2, 3), seed: int = 0, ranges: FilmRanges = DEFAULT_RANGES,
                  progress: bool = False, severity: tuple[float, float] | None = None) -> None:
         self.crop, self.layers, self.seed, self.ranges = int(crop), tuple(layers), int(seed), ranges
+        # severity (1, 1) draws nothing extra, so existing configs keep their random streams
         self.severity = tuple(severity) if severity and tuple(severity) != (1.0, 1.0) else None
         self.images = []
         for p in tqdm(paths, desc="loading images", disable=not progress or None, file=sys.stderr):
