@@ -38,6 +38,8 @@ Run folder, resume, SIGTERM and torchrun as :mod:`shadowpose.enhance.train`. The
     lspet_dirs = ["../shared/data/lspet"]        # images/ + joints.json (val photos left out)
     clear_dirs = ["../shared/data/coco_extra"]   # unlabelled photos
     exclude_test_split = []                      # clear_dirs whose COCO test ids are dropped
+    negative_dirs = []                           # photos without people (numbered ids % 5 == 0 left out)
+    negative_repeat = 1                          # … each drawn this many times per epoch
     videos = []                                  # unlabelled frames of these videos …
     video_every = 15                             # … every n-th frame
     long_side = [320, 480]
@@ -93,7 +95,8 @@ from ..runs import (
 from .keypoints import NUM_COCO18
 from .torch_openpose import ARCH, NUM_STAGES, MobilenetThin, save_weights
 from .trainset import (
-    PoseFilmSamples, Sample, coco_samples, folder_samples, load_samples, lspet_samples, video_samples,
+    PoseFilmSamples, Sample, coco_samples, folder_samples, load_samples, lspet_samples, negative_samples,
+    video_samples,
 )
 
 CSV_FIELDS = ["step", "epoch", "loss", "maps", "anchor", "val_clear_pck", "val_film2_pck", "images_per_s",
@@ -110,7 +113,8 @@ RESUMABLE_CHANGES = {"max_steps", "max_minutes", "checkpoint_every", "log_every"
 #: The sections of a pose config file and their settings.
 SECTIONS = {
     "model": ("arch", "num_stages", "init"),
-    "data": ("coco_dirs", "lspet_dirs", "clear_dirs", "exclude_test_split", "videos", "video_every", "long_side",
+    "data": ("coco_dirs", "lspet_dirs", "clear_dirs", "exclude_test_split", "negative_dirs",
+             "negative_repeat", "videos", "video_every", "long_side",
              "crop", "layers", "severity", "small_person_prob"),
     "train": ("batch_size", "lr", "max_steps", "max_minutes", "checkpoint_every", "log_every", "val_every",
               "val_photos", "seed", "num_workers", "threads", "device"),
@@ -131,6 +135,8 @@ class PoseTrainConfig:
     lspet_dirs: list[str] = field(default_factory=list)
     clear_dirs: list[str] = field(default_factory=list)
     exclude_test_split: list[str] = field(default_factory=list)
+    negative_dirs: list[str] = field(default_factory=list)
+    negative_repeat: PositiveInt = 1
     videos: list[str] = field(default_factory=list)
     video_every: PositiveInt = 15
     long_side: Annotated[list[PositiveInt], Field(min_length=2, max_length=2)] = field(default_factory=lambda: [320, 480])
@@ -258,6 +264,8 @@ def _samples(cfg: PoseTrainConfig, progress: bool) -> tuple[list[Sample], list[S
     loaders += [lambda d=d: lspet_samples(d, hi) for d in cfg.lspet_dirs]
     if cfg.clear_dirs:
         loaders.append(lambda: folder_samples(cfg.clear_dirs, hi, cfg.exclude_test_split))
+    if cfg.negative_dirs:
+        loaders.append(lambda: negative_samples(cfg.negative_dirs, hi, cfg.negative_repeat))
     if cfg.videos:
         loaders.append(lambda: video_samples(cfg.videos, hi, cfg.video_every))
     train_set = load_samples("loading photos", loaders, progress)

@@ -141,6 +141,21 @@ def folder_samples(dirs: Sequence[str | Path], long_side: int, exclude_test_spli
     return out
 
 
+def negative_samples(dirs: Sequence[str | Path], long_side: int, repeat: int = 1) -> list[Sample]:
+    """Photos without people (hard negatives: a false peak there is never a guessed part),
+    labelled as holding no one, each ``repeat`` times; a photo whose file name is a number
+    divisible by 5 (RESIDE's scene ids, COCO's ids) is left out, for evaluation as in the
+    COCO split (:mod:`shadowpose.data.split`)."""
+    out = []
+    for p in iter_image_paths(dirs):
+        image_id = coco_id_from_name(p)
+        if image_id is not None and not in_split(image_id, "train"):
+            continue
+        sample = Sample(_fit(load_image(p), long_side)[0], np.zeros((0, NUM_COCO18, 3), np.float32), p.name)
+        out.extend([sample] * repeat)
+    return out
+
+
 def video_samples(paths: Sequence[str | Path], long_side: int, every: int = 15) -> list[Sample]:
     """Every ``every``-th frame of each video, unlabelled."""
     out = []
