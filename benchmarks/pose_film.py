@@ -4,6 +4,7 @@ Usage:
     .venv/bin/python benchmarks/pose_film.py [--data ../shared/data/coco_person] [--out bench_out/pose_film]
         [--severities 1.0 1.3 1.6] [--methods film default dcp openpose-film]
         [--candidate NAME=BACKEND,ENHANCER ...] [--negatives ../shared/data/sots_indoor/clear]
+        [--negatives-only] [--clear-only] [--no-distance]
 
 For each film severity, the 40 test photos of the COCO folder through 1–3 layers (seed 0;
 severity 1 is the frozen default film, the test split of every other benchmark), and the
@@ -20,7 +21,9 @@ paper's two distances at severity 1 (`reproduce`'s 2 m / 4 m pairs). Each method
 Precision is the share of the keypoints a matched detection reports where its person is
 labelled that are within the PCK threshold (``metrics.groundtruth.pck``). With
 ``--negatives DIR`` (photos without people, RESIDE SOTS indoor by default), each method also
-counts the people it reports on them through 2-layer film: false people per photo.
+counts the people it reports on its held-out photos (ids divisible by 5: 10 scenes, five
+films each; the other 40 may be training negatives) through 2-layer film: false people per
+photo.
 
 Prints the Markdown tables of docs/BENCHMARKS.md (KR / DR / SmAP, OKS AP and PCK@0.1 against
 the COCO ground truth) and writes OUT/severity.png (KR against layers × severity).
@@ -99,15 +102,22 @@ def clear_pck(gt: CocoGroundTruth, photos, backends=("openpose", "openpose-film"
     return 0
 
 
-def false_people(folder: Path, methods: list[str], layers: int = 2) -> dict[str, float]:
-    """People reported per photo on photos without people, through ``layers`` of film (seed 0)."""
+def false_people(folder: Path, methods: list[str], layers: int = 2, films_per_photo: int = 5) -> dict[str, float]:
+    """People reported per photo on photos without people, through ``layers`` of film: the
+    held-out photos only (a file name divisible by 5, as the COCO split; the pose trainer's
+    ``negative_dirs`` trains on the others), each through ``films_per_photo`` films (seeds
+    [k, i])."""
+    from shadowpose.data import coco_id_from_name, in_split
     from shadowpose.enhance import create_enhancer
     from shadowpose.film import simulate
     from shadowpose.io import load_image
     from shadowpose.pose import create_estimator
 
-    photos = [load_image(p) for p in iter_image_paths([folder])]
-    films = [simulate(im, layers, rng=[0, i]) for i, im in enumerate(photos)]
+    held_out = [p for p in iter_image_paths([folder])
+                if coco_id_from_name(p) is not None and in_split(coco_id_from_name(p), "test")]
+    photos = [load_image(p) for p in held_out]
+    films = [simulate(im, layers, rng=[k, i]) for i, im in enumerate(photos) for k in range(films_per_photo)]
+    print(f"false people: {len(photos)} held-out photos x {films_per_photo} films", file=sys.stderr)
     counts = {"original network on the clear photo": sum(len(create_estimator("openpose").predict(im))
                                                           for im in photos) / len(photos)}
     for method in methods:
@@ -127,6 +137,7 @@ def main() -> int:
                     help="one more method, e.g. r3=openpose-film:training/openpose-film-r3/model.safetensors,none")
     ap.add_argument("--negatives", default="../shared/data/sots_indoor/clear",
                     help="photos without people: false people per photo through 2 layers ('' to skip)")
+    ap.add_argument("--negatives-only", action="store_true", help="only the false people on --negatives")
     ap.add_argument("--no-distance", action="store_true", help="skip the 2 m / 4 m pairs")
     ap.add_argument("--clear-only", action="store_true",
                     help="only PCK@0.1 of openpose and openpose-film on the clear test photos (the film taken off)")
@@ -144,6 +155,8 @@ def main() -> int:
     if args.clear_only:
         return clear_pck(gt, photos, ["openpose"] + list(dict.fromkeys(
             METHODS[m][0] for m in args.methods if METHODS[m][0] != "openpose")))
+    if args.negatives_only:
+        args.severities, args.no_distance = [], True
     t0 = time.time()
     results = {}
     for sev in args.severities:
@@ -158,10 +171,12 @@ def main() -> int:
         for n, g in sorted(m["by_layers"].items(), key=lambda kv: int(kv[0])):
             print(f"| {sev:g} | {method} | {n} | {fmt(g['kr'])} | {fmt(g['dr'])} | {fmt(g['smap'])} | "
                   f"{fmt(g.get('oks_ap_test'))} | {fmt(g.get('pck_test'))} | {fmt(g.get('pck_precision_test'))} |")
-    first = results[(args.methods[0], args.severities[0])]["by_layers"]
-    g = next(iter(first.values()))
-    print(f"\nclear images, original network: OKS AP {fmt(g.get('oks_ap_clear'))}, PCK@0.1 {fmt(g.get('pck_clear'))}")
-    severity_figure(out / "severity.png", results, args.severities, args.methods)
+    if results:
+        first = results[(args.methods[0], args.severities[0])]["by_layers"]
+        g = next(iter(first.values()))
+        print(f"\nclear images, original network: OKS AP {fmt(g.get('oks_ap_clear'))}, "
+              f"PCK@0.1 {fmt(g.get('pck_clear'))}")
+        severity_figure(out / "severity.png", results, args.severities, args.methods)
     if args.negatives and Path(args.negatives).is_dir():
         print("\n| method | people reported per photo without people (2 layers) |\n|---|---|")
         for method, n in false_people(Path(args.negatives), args.methods).items():

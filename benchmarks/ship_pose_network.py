@@ -1,10 +1,10 @@
 """Ship a film-adapted pose network: a run's latest checkpoint → the package's weights file.
 
-    python benchmarks/ship_pose_network.py training/openpose-film [--latest]
+    python benchmarks/ship_pose_network.py training/openpose-film [--latest] [--out FILE]
 
 writes ``src/shadowpose/pose/models/openpose-film.safetensors`` (float16, 3.9 MB) from the
 run's best validated weights (``best.safetensors``: chosen on held-out LSPET photos, never
-on the test split; ``--latest``: its last checkpoint) with the run's provenance in its
+on the test split; ``--latest``: its last checkpoint, or a record run's ``model.safetensors``) with the run's provenance in its
 metadata (steps, minutes, film and severity versions, run folder)
 and prints its SHA-256 for ``FILM_SHA256`` in ``src/shadowpose/pose/__init__.py`` — the
 registry entry that checks it on every load.
@@ -27,8 +27,13 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=MODELS_DIR / "openpose-film.safetensors")
     ap.add_argument("--latest", action="store_true", help="the last checkpoint instead of the best validated step")
     args = ap.parse_args()
-    state = json.loads((args.run / "ckpt" / "latest.json").read_text())
-    weights = args.run / "ckpt" / f"step_{state['step']}.safetensors"
+    if (args.run / "ckpt" / "latest.json").is_file():
+        state = json.loads((args.run / "ckpt" / "latest.json").read_text())
+        weights = args.run / "ckpt" / f"step_{state['step']}.safetensors"
+    else:   # a record run: its final weights, with the steps and minutes in their metadata
+        weights = args.run / "model.safetensors"
+        meta = load_weights(weights)[1]
+        state = {"step": int(meta["steps"]), "elapsed_s": float(meta["train_minutes"]) * 60}
     if not args.latest and (args.run / "best.json").is_file():
         best = json.loads((args.run / "best.json").read_text())
         weights, state = args.run / "best.safetensors", {**state, "step": best["step"]}
@@ -38,7 +43,8 @@ def main() -> None:
     config = json.loads((args.run / "config.json").read_text())
     provenance = {k: meta[k] for k in ("film_version", "severity_version", "severity", "shadowpose_version") if k in meta}
     save_weights(args.out, net, half=True, **provenance, steps=state["step"],
-                 train_minutes=round(state["elapsed_s"] / 60, 2),   # of the whole run so far batch_size=config["batch_size"],
+                 train_minutes=round(state["elapsed_s"] / 60, 2),   # of the whole run so far
+                 batch_size=config["batch_size"],
                  crop=config["crop"], seed=config["seed"], run=str(args.run))
     print(f"{args.out}: step {state['step']}, {state['elapsed_s'] / 60:.1f} min; sha256 {sha256_of(args.out)}")
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import cv2
 import numpy as np
 import pytest
@@ -70,6 +72,20 @@ def test_samples_are_deterministic_and_keep_labels_in_the_crop():
     assert film.shape == clear.shape == (3, 64, 64) and gt.shape == (18, 8, 8) and bool(has_gt)
     assert torch.equal(film, again[0]) and torch.equal(gt, again[2])
     assert not torch.equal(film, data[(1, 0)][0])
+
+
+def test_negatives_are_labelled_empty_repeated_and_keep_the_held_out_ids_out(tmp_path):
+    from shadowpose.io import write_image
+    from shadowpose.pose.trainset import negative_samples
+
+    room = np.random.default_rng(1).integers(0, 255, (120, 160, 3), dtype=np.uint8)
+    for name in ("1400.jpg", "1401.jpg", "1402.png", "kitchen.jpg"):   # 1400: a held-out id
+        write_image(tmp_path / name, room)
+    samples = negative_samples([tmp_path], long_side=100, repeat=3)
+    assert sorted({s.name for s in samples}) == ["1401.jpg", "1402.png", "kitchen.jpg"] and len(samples) == 9
+    assert max(samples[0].image.shape[:2]) == 100
+    film, clear, gt, has_gt = PoseFilmSamples(samples, crop=64, long_side=(80, 100))[(0, 0)]
+    assert bool(has_gt) and float(gt.max()) == 0.0   # labelled: nobody there
 
 
 @pytest.fixture(scope="module")
@@ -223,6 +239,25 @@ def test_the_shipped_film_network_loads_through_every_entry_point(tmp_path, astr
     assert main(["pose", str(photo), "--out", str(tmp_path / "kp3"), "--backend",
                  f"openpose-film:{photo}"]) == 2
     assert "not a safetensors weights file" in capsys.readouterr().err
+
+
+def test_run_defaults_to_the_fast_film_network_and_no_enhanced_image(astronaut):
+    from shadowpose import create_estimator
+    from shadowpose.film import simulate
+    from shadowpose.pose import SHIPPED
+    from shadowpose.pose.torch_openpose import load_weights
+    from shadowpose.stream.pipeline import RUN_BACKEND, RUN_ENHANCER, Pipeline
+
+    assert (RUN_BACKEND, RUN_ENHANCER) == ("openpose-film-fast", "none")
+    net, meta = load_weights(SHIPPED["openpose-film-fast"].verified())
+    assert len(net.stages) == 2 and SHIPPED["openpose-film-fast"].file.stat().st_size < 4e6
+    est = create_estimator("openpose-film-fast", net_resolution="256x192")
+    assert est.name == "openpose-film-fast" and est.predict(simulate(astronaut, 2, rng=0))
+    pipe = Pipeline()
+    assert pipe.enhancer.name == "none" and pipe.estimator.name == "openpose-film-fast"
+    if (os.cpu_count() or 1) <= 2:   # no enhancer: the pose network gets every core
+        assert pipe.threads == os.cpu_count()
+        assert Pipeline(enhancer="clahe", backend="openpose").threads == 1
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device on this machine (a GPU run is one "

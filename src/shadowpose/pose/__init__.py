@@ -38,6 +38,8 @@ class PoseEstimator(Protocol):
 
 #: SHA-256 of the shipped film-adapted network (the final weights of ``training/openpose-film-r1``).
 FILM_SHA256 = "9152a303bcf5518e5f966a1634f603a3a5a6fb1ece48b553468f436655e117e8"
+#: SHA-256 of the shipped 2-stage film-adapted network (``openpose-film-fast``, `shadowpose run`'s default).
+FILM_FAST_SHA256 = "783fcf108f3aed4d340abcc7db91ec7957ac118bf87bc34dfdc22d69151c31d2"
 
 #: Every pose backend by name: ``factory(net_resolution, threads, multi_person, video_mode, engine, **kwargs)``.
 BACKENDS = Registry("pose backend")
@@ -66,29 +68,38 @@ MODELS_DIR = Path(__file__).resolve().parent / "models"
 #: The trained pose networks that ship in the package (their runs are in the repository's training/).
 SHIPPED = {
     "openpose-film": ShippedWeights(MODELS_DIR / "openpose-film.safetensors", FILM_SHA256, "training/openpose-film-r1"),
+    "openpose-film-fast": ShippedWeights(MODELS_DIR / "openpose-film-fast.safetensors", FILM_FAST_SHA256,
+                                         "training/openpose-film-2stage"),
 }
 
 
-def _openpose_film(net_resolution=None, threads=None, multi_person=False, video_mode=False, engine=None,
-                   weights=None, **kwargs):
-    if weights is None:
-        shipped = SHIPPED["openpose-film"]
-        if not shipped.file.is_file():
-            raise ModelError("pose backend 'openpose-film' has no weights installed with the package: "
-                             "--backend openpose-film:PATH (train them with `shadowpose train --config "
-                             "configs/openpose-film.toml`)")
-        weights = shipped.verified()
-    if engine is None:
-        from ..enhance.inference import onnx_available
+def _film_backend(backend: str, config: str):
+    """The factory of a film-adapted backend whose shipped weights are ``SHIPPED[backend]``."""
 
-        engine = "onnx" if onnx_available() else "torch"
-    return _openpose(net_resolution, threads, engine=engine, weights=weights, name="openpose-film", **kwargs)
+    def factory(net_resolution=None, threads=None, multi_person=False, video_mode=False, engine=None,
+                weights=None, **kwargs):
+        if weights is None:
+            shipped = SHIPPED[backend]
+            if not shipped.file.is_file():
+                raise ModelError(f"pose backend {backend!r} has no weights installed with the package: "
+                                 f"--backend {backend}:PATH (train them with `shadowpose train --config {config}`)")
+            weights = shipped.verified()
+        if engine is None:
+            from ..enhance.inference import onnx_available
+
+            engine = "onnx" if onnx_available() else "torch"
+        return _openpose(net_resolution, threads, engine=engine, weights=weights, name=backend, **kwargs)
+
+    return factory
 
 
 BACKENDS.add("openpose", _openpose, "mobilenet_thin OpenPose (the paper's estimator; multi-person)")
-BACKENDS.add("openpose-film", _openpose_film, "mobilenet_thin OpenPose trained on film images, distilled from the "
-             "original on the clear twin (docs/POSE.md); NAME:WEIGHTS for other weights",
-             weights=SHIPPED["openpose-film"])
+BACKENDS.add("openpose-film", _film_backend("openpose-film", "configs/openpose-film.toml"),
+             "mobilenet_thin OpenPose trained on film images, distilled from the original on the clear twin "
+             "(docs/POSE.md); NAME:WEIGHTS for other weights", weights=SHIPPED["openpose-film"])
+BACKENDS.add("openpose-film-fast", _film_backend("openpose-film-fast", "configs/openpose-film-2stage.toml"),
+             "the film-adapted network with 2 stages instead of 6: 2x faster, `shadowpose run`'s default "
+             "(docs/POSE.md)", weights=SHIPPED["openpose-film-fast"])
 BACKENDS.add("mediapipe", _mediapipe, "MediaPipe BlazePose (one person per image; per OpenPose box with "
              "--multi-person)")
 

@@ -40,9 +40,12 @@ STREAM_SCHEMA = 1
 SCHEMA_PATH = Path(__file__).with_name("schema.json")
 #: default pose network input box of the pipeline (see docs/STREAM.md for its cost in accuracy)
 RUN_NET_RESOLUTION = "256x192"
-#: the pipeline's default pose backend and enhancer (`shadowpose run` and `shadowpose ros` too)
-RUN_BACKEND = "openpose"
-RUN_ENHANCER = "default"
+#: the pipeline's default pose backend and enhancer (`shadowpose run` and `shadowpose ros` too): the
+#: 2-stage film-adapted network on the film image itself — no enhanced image ever exists. On covered
+#: one-person videos it finds the person in 84 % of 2-layer frames where the paper's pipeline
+#: (`--backend openpose --enhancer default`) finds 39 % (docs/BENCHMARKS.md, benchmarks/video_people.py).
+RUN_BACKEND = "openpose-film-fast"
+RUN_ENHANCER = "none"
 STAGES = ("decode", "enhance", "pose", "track")
 
 
@@ -139,8 +142,9 @@ class Pipeline:
         max_age: frames a lost person keeps the id.
         min_cutoff, beta: One-Euro parameters (Hz, and per px/s).
         queue_size: frames buffered between stages.
-        threads: CPU threads per network stage (None: 1 each when there are ≤ 2 cores,
-            so the two stages do not fight over them; else the libraries' default).
+        threads: CPU threads per network stage (None: on ≤ 2 cores 1 each, so the two
+            network stages do not fight over them, or all of them for the pose network when
+            no enhancer runs; else the libraries' default).
         save_enhanced, save_annotated: folders that receive each enhanced frame, or it
             with the skeletons drawn, as ``<stem>_<frame:012d>.png`` — images of people,
             written only when asked.
@@ -161,15 +165,17 @@ class Pipeline:
 
         from ..enhance import create_enhancer
         from ..pose import create_estimator
+        self.enhancer = create_enhancer(enhancer) if isinstance(enhancer, str) else enhancer
         if threads is None and (os.cpu_count() or 1) <= 2:
-            threads = 1
+            # two network stages share the cores one each; without an enhancer the pose
+            # network has them all (19.9 against 17.9 frames/s on 2 cores: docs/BENCHMARKS.md)
+            threads = (os.cpu_count() or 1) if getattr(self.enhancer, "name", None) == "none" else 1
         self.threads = threads
         if threads:
             import torch
 
             torch.set_num_threads(int(threads))
             cv2.setNumThreads(int(threads))
-        self.enhancer = create_enhancer(enhancer) if isinstance(enhancer, str) else enhancer
         self._onnx_dir = None
         if onnx:
             from ..enhance.inference import with_onnx_runtime
