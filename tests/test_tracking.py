@@ -81,3 +81,34 @@ def test_smoother_restarts_a_keypoint_after_a_gap():
     assert np.all(out[:, 2] == back[:, 2])
     s.forget([])
     assert s.filters == {}
+
+
+def test_min_hits_hides_a_flickering_person_and_reports_a_steady_one_from_its_nth_frame():
+    from shadowpose.stream.pipeline import Pipeline
+
+    steady, ghost = person_at(100, 100), person_at(250, 120)
+    frames = [[steady, ghost], [steady], [steady, ghost], [steady], [steady]]   # the ghost never twice in a row
+    tracker = Tracker(min_hits=3)
+    shown = []
+    for people in frames:
+        ids = tracker.update(people)
+        shown.append([i for i in ids if tracker.confirmed(i)])
+    steady_id = shown[2][0]
+    assert shown == [[], [], [steady_id], [steady_id], [steady_id]]
+
+    class Fixed:   # the same detections each frame, through the pipeline
+        name = "fixed"
+
+        def __init__(self):
+            self.k = 0
+
+        def predict(self, rgb):
+            self.k += 1
+            return [steady, ghost] if self.k % 2 else [steady]
+
+    blank = [np.zeros((240, 320, 3), np.uint8)] * 5
+    counts = [len(r.people) for r in Pipeline(enhancer="none", backend=Fixed(), min_hits=3, smooth=False,
+                                               work_size=(320, 240)).stream(blank)]
+    assert counts == [0, 0, 1, 1, 1]
+    assert [len(r.people) for r in Pipeline(enhancer="none", backend=Fixed(), smooth=False,
+                                            work_size=(320, 240)).stream(blank)] == [2, 1, 2, 1, 2]

@@ -149,8 +149,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                                                                or os.environ.get("WAYLAND_DISPLAY")):
         raise InputError("--show needs a display (DISPLAY is not set); use --jsonl to see the keypoints")
     pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
-                    track=not args.no_track, smooth=not args.no_smooth, threads=args.threads,
-                    save_enhanced=args.save_enhanced, save_annotated=args.save_annotated,
+                    track=not args.no_track, smooth=not args.no_smooth, min_hits=args.min_hits,
+                    threads=args.threads, save_enhanced=args.save_enhanced, save_annotated=args.save_annotated,
                     keep_images=args.show_image, onnx=not args.no_onnx, multi_person=args.multi_person)
     from .stream.sources import open_source
 
@@ -210,8 +210,8 @@ def cmd_ros(args: argparse.Namespace) -> int:
     ros.check_master()   # a missing ROS or master is reported before the networks load
     source = open_source(args.source, fps=args.fps) if args.source else None
     pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
-                    smooth=not args.no_smooth, threads=args.threads, onnx=not args.no_onnx,
-                    multi_person=args.multi_person)
+                    smooth=not args.no_smooth, min_hits=args.min_hits, threads=args.threads,
+                    onnx=not args.no_onnx, multi_person=args.multi_person)
     ros.init_node(args.node_name)
     publisher = None
     try:
@@ -446,6 +446,13 @@ def cmd_models(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_min_hits(p: argparse.ArgumentParser) -> None:
+    """``--min-hits`` of `run` and `ros` (the tracker's confirmation, :class:`~shadowpose.stream.tracking.Tracker`)."""
+    p.add_argument("--min-hits", type=POSITIVE_INT, default=1, metavar="N",
+                   help="report a person only from their N-th consecutive frame (fewer flickering false people; "
+                        "default 1: at once)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .pose.openpose import ENGINES
 
@@ -494,6 +501,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-frames", type=POSITIVE_INT, default=None, metavar="N", help="stop after N frames")
     p.add_argument("--no-track", action="store_true", help="no persistent person ids (and no smoothing)")
     p.add_argument("--no-smooth", action="store_true", help="no One-Euro smoothing of keypoints")
+    _add_min_hits(p)
     p.add_argument("--save-enhanced", metavar="DIR", help="write each enhanced frame (images of people: only if you need them)")
     p.add_argument("--save-annotated", metavar="DIR", help="write each enhanced frame with skeletons drawn")
     p.add_argument("--fps", type=POSITIVE, default=30.0, help="stream time of an image folder (frames/s, default 30)")
@@ -517,6 +525,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the headers' frame_id for --source (a topic's images keep theirs; default: camera)")
     p.add_argument("--max-frames", type=POSITIVE_INT, default=None, metavar="N", help="stop after N frames")
     p.add_argument("--no-smooth", action="store_true", help="no One-Euro smoothing of keypoints")
+    _add_min_hits(p)
     p.add_argument("--fps", type=POSITIVE, default=30.0, help="stream time of an image folder (frames/s, default 30)")
     p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
     p.set_defaults(func=cmd_ros)

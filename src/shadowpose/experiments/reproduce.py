@@ -57,6 +57,7 @@ COMPARISON = {
     "mbllen": ("mbllen", "mbllen"),
     # beyond the paper: no enhancement, the pose network that learned the film (docs/POSE.md)
     "openpose-film": ("none", None, "openpose-film"),
+    "openpose-film-fast": ("none", None, "openpose-film-fast"),   # `shadowpose run`'s default
 }
 #: label → run folder of configs/experiments (the default architecture, 20 CPU minutes each).
 ABLATION = {

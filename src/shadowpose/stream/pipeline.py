@@ -140,6 +140,8 @@ class Pipeline:
         track: give people persistent ids (:class:`~shadowpose.stream.tracking.Tracker`).
         smooth: One-Euro smoothing of tracked keypoints (needs ``track``).
         max_age: frames a lost person keeps the id.
+        min_hits: report a tracked person only from their ``min_hits``-th consecutive frame
+            (fewer flickering false people, a new person that much later; needs ``track``).
         min_cutoff, beta: One-Euro parameters (Hz, and per px/s).
         queue_size: frames buffered between stages.
         threads: CPU threads per network stage (None: on ≤ 2 cores 1 each, so the two
@@ -157,7 +159,7 @@ class Pipeline:
 
     def __init__(self, enhancer=RUN_ENHANCER, backend=RUN_BACKEND, net_resolution: str = RUN_NET_RESOLUTION,
                  work_size: tuple[int, int] | None = None, track: bool = True, smooth: bool = True,
-                 max_age: int = 15, min_cutoff: float = 1.0, beta: float = 0.05, queue_size: int = 2,
+                 max_age: int = 15, min_hits: int = 1, min_cutoff: float = 1.0, beta: float = 0.05, queue_size: int = 2,
                  threads: int | None = None, save_enhanced: str | Path | None = None,
                  save_annotated: str | Path | None = None, keep_images: bool = False, onnx: bool = True,
                  multi_person: bool = False) -> None:
@@ -192,6 +194,9 @@ class Pipeline:
         self.work_size = (box[0] if box[0] > 0 else 10**6, box[1] if box[1] > 0 else 10**6)
         self.track, self.smooth = bool(track), bool(smooth) and bool(track)
         self.max_age = int(max_age)
+        if int(min_hits) < 1:
+            raise ValueError(f"min_hits must be at least 1, got {min_hits}")
+        self.min_hits = int(min_hits)
         self.one_euro = (float(min_cutoff), float(beta))
         self.queue_size = max(1, int(queue_size))
         self.save_enhanced = Path(save_enhanced) if save_enhanced else None
@@ -298,7 +303,7 @@ class Pipeline:
                                     daemon=True),
                    threading.Thread(target=guarded(stage), args=(q_enh, q_out, pose), name="shadowpose-pose",
                                     daemon=True)]
-        tracker = Tracker(max_age=self.max_age) if self.track else None
+        tracker = Tracker(max_age=self.max_age, min_hits=self.min_hits) if self.track else None
         smoother = KeypointSmoother(*self.one_euro) if self.smooth else None
         t_start = time.perf_counter()
         for t in threads:
@@ -356,6 +361,9 @@ class Pipeline:
         if smoother is not None:
             out = [Person(smoother(i, p.keypoints, frame.time), p.score) for i, p in zip(ids, out)]
             smoother.forget(tracker.live_ids())
+        if tracker is not None and tracker.min_hits > 1:   # not yet seen long enough to report
+            kept = [k for k, i in enumerate(ids) if tracker.confirmed(i)]
+            out, ids = [out[k] for k in kept], [ids[k] for k in kept]
         h, w = frame.rgb.shape[:2]
         return FrameResult(frame.index, frame.time, w, h, out, ids, {}, 0, frame.name, scale,
                            enhanced if self.keep_images else None, frame.source_meta)

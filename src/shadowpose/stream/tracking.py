@@ -52,6 +52,7 @@ class Track:
     keypoints: np.ndarray
     age: int = 0        # frames since last matched
     hits: int = 1
+    streak: int = 1     # consecutive frames matched, this one included
 
 
 @dataclass
@@ -62,10 +63,15 @@ class Tracker:
         max_cost: a pair costing more than this is not a match (see :func:`match_cost`;
             1.0 ≈ boxes that barely overlap, or keypoints a whole body-size apart).
         max_age: frames a track survives unmatched (a person briefly lost keeps the id).
+        min_hits: a track counts (:meth:`confirmed`) only from its ``min_hits``-th consecutive
+            matched frame, as SORT's ``min_hits`` (Bewley et al., ICIP 2016): a false person
+            that flickers is never reported, at the price of a real one appearing
+            ``min_hits − 1`` frames late. 1 (the default) reports every person at once.
     """
 
     max_cost: float = 1.0
     max_age: int = 15
+    min_hits: int = 1
     tracks: list[Track] = field(default_factory=list)
     next_id: int = 1
 
@@ -79,6 +85,7 @@ class Tracker:
             for r, c in zip(rows, cols):
                 if cost[r, c] <= self.max_cost:
                     t = self.tracks[r]
+                    t.streak = t.streak + 1 if t.age == 0 else 1
                     t.keypoints, t.age, t.hits = people[c].keypoints.copy(), -1, t.hits + 1
                     ids[c] = t.id
         for i, p in enumerate(people):
@@ -94,6 +101,10 @@ class Tracker:
 
     def live_ids(self) -> list[int]:
         return [t.id for t in self.tracks]
+
+    def confirmed(self, track_id: int) -> bool:
+        """Whether the track ``track_id`` has been matched in its last ``min_hits`` frames."""
+        return any(t.id == track_id and t.age == 0 and t.streak >= self.min_hits for t in self.tracks)
 
 
 class OneEuroFilter:
