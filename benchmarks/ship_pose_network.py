@@ -34,7 +34,7 @@ def main() -> None:
         weights = args.run / "model.safetensors"
         meta = load_weights(weights)[1]
         state = {"step": int(meta["steps"]), "elapsed_s": float(meta["train_minutes"]) * 60}
-    if not args.latest and (args.run / "best.json").is_file():
+    if not args.latest and (args.run / "best.safetensors").is_file():
         best = json.loads((args.run / "best.json").read_text())
         weights, state = args.run / "best.safetensors", {**state, "step": best["step"]}
         print(f"best validated step {best['step']}: LSPET PCK clear {best['val_clear_pck']:.3f}, "

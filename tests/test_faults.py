@@ -70,6 +70,8 @@ CASES = {
     "threshold 0": (lambda t, p: ["evaluate", str(p), "--out", str(t / "e"), "--threshold-rel", "0"],
                     "--threshold-rel"),
     "fps 0": (lambda t, p: ["run", "--source", str(p), "--fps", "0"], "--fps"),
+    "--min-hits without tracking": (lambda t, p: ["run", "--source", str(p), "--no-track", "--min-hits", "3"],
+                                    "--min-hits needs the tracker"),
     "huge network input": (lambda t, p: ["pose", str(p), "--out", str(t / "k"), "--net-resolution", "20000x20000"],
                            "--net-resolution"),
     # 6. hostile images

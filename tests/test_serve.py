@@ -125,15 +125,21 @@ def test_a_real_browser_draws_skeletons_on_the_canvas(server, tmp_path):
 
     stop = threading.Event()
     threading.Thread(target=publish_until, args=(server, stop, 2), daemon=True).start()
-    shot = tmp_path / "page.png"
+    coloured = 0
     try:
-        subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-                        "--window-size=1000,620", "--timeout=5000", f"--screenshot={shot}", server.url],
-                       capture_output=True, timeout=120)
+        # chromium takes its screenshot after --timeout ms whether the page has drawn or not;
+        # on a busy 2-core machine its start alone can take seconds, so wait longer on a retry
+        for attempt, wait_ms in enumerate((5000, 10000, 20000)):
+            shot = tmp_path / f"page{attempt}.png"
+            subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
+                            "--window-size=1000,620", f"--timeout={wait_ms}", f"--screenshot={shot}", server.url],
+                           capture_output=True, timeout=120)
+            image = cv2.imread(str(shot))
+            assert image is not None, "chromium wrote no screenshot"
+            hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
+            coloured = int(((hsv[..., 1] > 120) & (hsv[..., 2] > 120)).sum())   # the skeletons' colours
+            if coloured > 500:
+                break
     finally:
         stop.set()
-    image = cv2.imread(str(shot))
-    assert image is not None, "chromium wrote no screenshot"
-    hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
-    coloured = (hsv[..., 1] > 120) & (hsv[..., 2] > 120)     # the skeletons' saturated colours
-    assert coloured.sum() > 500, "no skeleton pixels on the page"
+    assert coloured > 500, "no skeleton pixels on the page"

@@ -101,7 +101,7 @@ def _add_backend_args(p: argparse.ArgumentParser, default: str = "openpose",
     p.add_argument("--multi-person", action="store_true",
                    help="mediapipe: run BlazePose on each person box found by openpose "
                         "(BlazePose alone finds one person per image)")
-    p.add_argument("--threads", type=POSITIVE_INT, default=None, help="CPU threads of the pose network (default: the libraries' choice; run: 1 per stage on ≤ 2 cores)")
+    p.add_argument("--threads", type=POSITIVE_INT, default=None, help="CPU threads of the pose network (default: the libraries' choice; run on ≤ 2 cores: 1 per network stage, all for the pose network with --enhancer none)")
 
 
 def _estimator_options(args: argparse.Namespace) -> dict:
@@ -148,6 +148,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.show and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
                                                                or os.environ.get("WAYLAND_DISPLAY")):
         raise InputError("--show needs a display (DISPLAY is not set); use --jsonl to see the keypoints")
+    if args.no_track and args.min_hits > 1:
+        raise InputError("--min-hits needs the tracker: drop --no-track")
     pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
                     track=not args.no_track, smooth=not args.no_smooth, min_hits=args.min_hits,
                     threads=args.threads, save_enhanced=args.save_enhanced, save_annotated=args.save_annotated,
@@ -481,7 +483,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "(the default of openpose-film); the same maps")
     p.set_defaults(func=cmd_pose)
 
-    p = sub.add_parser("run", help="real-time pipeline: film camera → enhancement → pose → keypoint stream",
+    p = sub.add_parser("run", help="real-time pipeline: film camera → pose (→ enhancement first, if asked) → keypoint stream",
                        description="Run the covered-camera pipeline on a camera, video, image folder or URL and "
                                    "write one JSON line of tracked keypoints per frame (docs/STREAM.md). "
                                    "No frame is written anywhere unless --save-enhanced/--save-annotated ask for it.")

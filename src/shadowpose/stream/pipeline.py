@@ -1,7 +1,7 @@
-"""The real-time covered-camera pipeline: frames → enhancement → pose → tracked keypoints.
+"""The real-time covered-camera pipeline: frames → (enhancement) → pose → tracked keypoints.
 
 >>> from shadowpose import Pipeline
->>> for result in Pipeline(enhancer="default").stream("film_video.mp4"):   # doctest: +SKIP
+>>> for result in Pipeline().stream("film_video.mp4"):   # doctest: +SKIP
 ...     print(result.frame, [(p["id"], p["keypoints"][0]) for p in result.to_json()["people"]])
 
 Three stages run in their own threads with bounded queues between them, so decoding,
@@ -343,14 +343,6 @@ class Pipeline:
 
     def _finish(self, frame: Frame, enhanced: np.ndarray, scale: float, people: list[Person],
                 tracker: Tracker | None, smoother: KeypointSmoother | None, stem: str) -> FrameResult:
-        if self.save_enhanced or self.save_annotated:
-            name = f"{stem}_{frame.index:012d}.png"
-            if self.save_enhanced:
-                write_image(self.save_enhanced / name, enhanced)
-            if self.save_annotated:
-                from ..pose.draw import draw_people
-
-                write_image(self.save_annotated / name, draw_people(enhanced, people))
         out = []
         for p in people:
             kp = p.keypoints.copy()
@@ -363,7 +355,15 @@ class Pipeline:
             smoother.forget(tracker.live_ids())
         if tracker is not None and tracker.min_hits > 1:   # not yet seen long enough to report
             kept = [k for k, i in enumerate(ids) if tracker.confirmed(i)]
-            out, ids = [out[k] for k in kept], [ids[k] for k in kept]
+            out, ids, people = [out[k] for k in kept], [ids[k] for k in kept], [people[k] for k in kept]
+        if self.save_enhanced or self.save_annotated:
+            name = f"{stem}_{frame.index:012d}.png"
+            if self.save_enhanced:
+                write_image(self.save_enhanced / name, enhanced)
+            if self.save_annotated:
+                from ..pose.draw import draw_people
+
+                write_image(self.save_annotated / name, draw_people(enhanced, people))
         h, w = frame.rgb.shape[:2]
         return FrameResult(frame.index, frame.time, w, h, out, ids, {}, 0, frame.name, scale,
                            enhanced if self.keep_images else None, frame.source_meta)
