@@ -54,6 +54,15 @@ METHODS = {
 }
 
 
+def method_spec(spec: str) -> tuple[str, tuple[str, str]]:
+    """An argparse type: ``NAME=BACKEND[,ENHANCER]`` → (name, (backend, enhancer or "none"))."""
+    name, _, pair = spec.partition("=")
+    backend, _, enhancer = pair.partition(",")
+    if not name or not backend:
+        raise argparse.ArgumentTypeError(f"{spec!r}: give NAME=BACKEND[,ENHANCER]")
+    return name, (backend, enhancer or "none")
+
+
 def evaluate(method: str, pairs: Path, out: Path, group_by=()) -> dict:
     backend, enhancer = METHODS[method]
     cfg = EvalConfig(enhancer=enhancer, backend=backend, reference_backend="openpose", group_by=list(group_by))
@@ -133,7 +142,7 @@ def main() -> int:
     ap.add_argument("--out", default="bench_out/pose_film")
     ap.add_argument("--severities", type=float, nargs="+", default=[1.0, 1.3, 1.6])
     ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
-    ap.add_argument("--candidate", action="append", default=[], metavar="NAME=BACKEND,ENHANCER",
+    ap.add_argument("--candidate", action="append", default=[], type=method_spec, metavar="NAME=BACKEND,ENHANCER",
                     help="one more method, e.g. r3=openpose-film:training/openpose-film-r3/model.safetensors,none")
     ap.add_argument("--negatives", default="../shared/data/sots_indoor/clear",
                     help="photos without people: false people per photo through 2 layers ('' to skip)")
@@ -142,12 +151,8 @@ def main() -> int:
     ap.add_argument("--clear-only", action="store_true",
                     help="only PCK@0.1 of openpose and openpose-film on the clear test photos (the film taken off)")
     args = ap.parse_args()
-    for spec in args.candidate:
-        name, _, pair = spec.partition("=")
-        backend, _, enhancer = pair.partition(",")
-        if not name or not backend:
-            ap.error(f"--candidate {spec!r}: give NAME=BACKEND[,ENHANCER]")
-        METHODS[name] = (backend, enhancer or "none")
+    for name, pair in args.candidate:
+        METHODS[name] = pair
         args.methods.append(name)
     data, out = Path(args.data), Path(args.out)
     gt = CocoGroundTruth(data / "person_keypoints.json")

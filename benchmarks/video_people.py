@@ -21,6 +21,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from pose_film import method_spec   # a sibling script (benchmarks/ is the script's folder on sys.path)
 from shadowpose.film import severity_ranges
 from shadowpose.film.video import simulate_video
 from shadowpose.stream.pipeline import Pipeline
@@ -32,7 +33,9 @@ MIN_HITS = 3
 
 
 def confirmed(ids_per_frame: list[list[int]], min_hits: int = MIN_HITS) -> list[int]:
-    """People per frame when a track counts only from its ``min_hits``-th consecutive frame."""
+    """People per frame when a track counts only from its ``min_hits``-th consecutive frame:
+    ``Tracker.confirmed``'s rule (`run --min-hits`) replayed on recorded ids, so one pass of
+    the pipeline gives both columns."""
     run: dict[int, int] = {}
     counts = []
     for ids in ids_per_frame:
@@ -53,16 +56,10 @@ def main() -> int:
     ap.add_argument("--out", default="bench_out/video_people")
     ap.add_argument("--layers", type=int, nargs="+", default=[0, 1, 2, 3], help="0: the camera alone (once)")
     ap.add_argument("--severities", type=float, nargs="+", default=[1.0, 1.6])
-    ap.add_argument("--method", action="append", default=[], metavar="NAME=BACKEND,ENHANCER",
+    ap.add_argument("--method", action="append", default=[], type=method_spec, metavar="NAME=BACKEND,ENHANCER",
                     help="a method beside paper (openpose, default) and openpose-film (openpose-film, none)")
     args = ap.parse_args()
-    methods = dict(METHODS)
-    for spec in args.method:
-        name, _, pair = spec.partition("=")
-        backend, _, enhancer = pair.partition(",")
-        if not name or not backend:
-            ap.error(f"--method {spec!r}: give NAME=BACKEND[,ENHANCER]")
-        methods[name] = (backend, enhancer or "none")
+    methods = {**METHODS, **dict(args.method)}
     out = Path(args.out)
     films = []
     for sev in args.severities:
