@@ -107,6 +107,15 @@ def test_a_client_that_stops_reading_never_stalls_the_pipeline(server):
         assert read_events(live, 3)
     finally:
         stop.set()
+    # the kernel buffers a stalled socket's first megabytes (loopback: up to 4 MB sent + 32 MB
+    # received), so keep publishing until they are full; the client's queue must then drop
+    deadline = time.perf_counter() + 60
+    frame = 3000
+    while server.dropped == 0 and time.perf_counter() < deadline:
+        for _ in range(1000):
+            server.publish(record(frame, people=10))
+            frame += 1
+        time.sleep(0.05)
     assert server.dropped > 0                    # the slow client lost its oldest records
     stalled.close(), conn.close()
 
