@@ -95,20 +95,27 @@ def severity_figure(path: Path, results: dict, severities: list[float], methods:
     return save_figure(fig, path, "Keypoints recovered through the film, test split")
 
 
-def clear_pck(gt: CocoGroundTruth, photos, backends=("openpose", "openpose-film")) -> int:
-    """PCK@0.1 and precision against COCO of pose backends on the clear test photos."""
+def clear_pck(gt: CocoGroundTruth, photos, backends=("openpose", "openpose-film")) -> dict:
+    """PCK@0.1 against COCO of pose backends on the clear test photos: backend → ``PckResult``."""
     from shadowpose.data import in_split
     from shadowpose.io import load_image
     from shadowpose.metrics.groundtruth import pck
     from shadowpose.pose import create_estimator
 
     test = [p for p in photos if in_split(gt.image_id(p), "test")]
+    images = {gt.image_id(p): load_image(p) for p in test}
+    scores = {}
     for backend in backends:
         est = create_estimator(backend)
-        found = {gt.image_id(p): est.predict(load_image(p)) for p in test}
-        res = pck(gt, found)
-        print(f"{backend}: PCK@0.1 {res.pck:.3f}, precision {res.precision:.3f} on {len(test)} clear test photos")
-    return 0
+        scores[backend] = pck(gt, {i: est.predict(im) for i, im in images.items()})
+    return scores
+
+
+def film_pairs(photos, gt: CocoGroundTruth, out: Path, severity: float) -> Path:
+    """The test photos through 1–3 layers of film of ``severity`` (seed 0), made once."""
+    pairs = out / f"pairs_severity_{severity:g}"
+    simulate_folder(photos, pairs, seed=0, gt=gt, split="test", ranges=severity_ranges(severity), progress=False)
+    return pairs
 
 
 def false_people(folder: Path, methods: list[str], layers: int = 2, films_per_photo: int = 5) -> dict[str, float]:
@@ -158,15 +165,16 @@ def main() -> int:
     gt = CocoGroundTruth(data / "person_keypoints.json")
     photos = iter_image_paths([data / "images"])
     if args.clear_only:
-        return clear_pck(gt, photos, ["openpose"] + list(dict.fromkeys(
-            METHODS[m][0] for m in args.methods if METHODS[m][0] != "openpose")))
+        backends = ["openpose"] + list(dict.fromkeys(METHODS[m][0] for m in args.methods if METHODS[m][0] != "openpose"))
+        for backend, res in clear_pck(gt, photos, backends).items():
+            print(f"{backend}: PCK@0.1 {res.pck:.3f}, precision {res.precision:.3f} on the clear test photos")
+        return 0
     if args.negatives_only:
         args.severities, args.no_distance = [], True
     t0 = time.time()
     results = {}
     for sev in args.severities:
-        pairs = out / f"pairs_severity_{sev:g}"
-        simulate_folder(photos, pairs, seed=0, gt=gt, split="test", ranges=severity_ranges(sev), progress=False)
+        pairs = film_pairs(photos, gt, out, sev)
         for method in args.methods:
             results[(method, sev)] = evaluate(method, pairs, out / f"severity_{sev:g}" / method)
             print(f"severity {sev:g} {method}: {time.time() - t0:.0f} s", file=sys.stderr)

@@ -1,18 +1,30 @@
-"""People counted through the film on one-person videos: misses and false people, as `run` reports them.
+"""People counted through the film on indoor videos: misses and false people, as `run` reports them.
 
 Usage (nothing else running):
     .venv/bin/python benchmarks/video_people.py [--out bench_out/video_people] [--layers 1 2 3]
-        [--severities 1.0 1.6] [--method NAME=BACKEND,ENHANCER ...] [--videos V ...]
+        [--severities 1.0 1.6] [--methods paper openpose-film] [--method NAME=BACKEND,ENHANCER ...]
+        [--videos PATH=PEOPLE ...] [--two-people]
 
-Every shared video shows exactly one person in every frame, so a frame's count of people is
-its truth: 0 is a miss, more than 1 a false person. The default videos are the ones no
-pose training run saw (`lab_1person_cam2/cam4`: other views of the lab; `indoor_1person.avi`);
-each goes through one film per layer count and severity (`shadowpose simulate --video`:
-fixed film, per-frame noise, seed 0) and through `shadowpose run`'s pipeline (tracking and
-smoothing on, every frame) of each method. Per method and film it prints the share of
-frames with exactly one person, with none, and with more than one, and the people per
-frame; and the same when a track is reported only from its 3rd consecutive frame (the
-``min_hits`` of SORT-style trackers), computed from the same results' track ids.
+Every shared video shows the same people in every frame, so a frame's count of people is
+checked against that number: fewer is a miss, more a false person. The default videos are
+the ones no pose training run saw: `lab_1person_cam2` and `cam4` (other views of the lab)
+and `indoor_1person.avi`. They show one person each, except `cam2`, where a second one (a
+researcher, about a fifth of the frame high) stands in the background of every frame: its
+truth is 2. Each video goes through one film per layer count and severity (`shadowpose
+simulate --video`: fixed film, per-frame noise, seed 0) and through `shadowpose run`'s
+pipeline (tracking and smoothing on, every frame) of each method. Per method and film it
+prints the share of frames with the right count of people, with fewer, and with more, and
+the people per frame; and the same when a track is reported only from its 3rd consecutive
+frame (the ``min_hits`` of SORT-style trackers), computed from the same results' track ids;
+and the distinct track ids per person in the video (1 when the tracker never loses or swaps
+anyone).
+
+``--two-people``: several people at once, as `run` will meet them. No shared video shows
+several people moving, so each lab view is put side by side with ``indoor_1person.avi``
+(both 720 px high, the landscape one cut to its centre 9:16, which holds its person; as long
+as the shorter: 100 frames; 810x720, about the shape of a camera's frame) — two people
+moving in different rooms, at different sizes (three with ``cam2``'s researcher) — and the
+film goes over the whole composite.
 """
 
 from __future__ import annotations
@@ -26,8 +38,9 @@ from shadowpose.film import severity_ranges
 from shadowpose.film.video import simulate_video
 from shadowpose.stream.pipeline import Pipeline
 
-VIDEOS = ["../shared/data/videos/lab_1person_cam2.mp4", "../shared/data/videos/lab_1person_cam4.mp4",
-          "../shared/data/videos/indoor_1person.avi"]
+#: the test videos and the people each shows in every frame
+VIDEOS = {"../shared/data/videos/lab_1person_cam2.mp4": 2, "../shared/data/videos/lab_1person_cam4.mp4": 1,
+          "../shared/data/videos/indoor_1person.avi": 1}
 METHODS = {"paper": ("openpose", "default"), "openpose-film": ("openpose-film", "none")}
 MIN_HITS = 3
 
@@ -44,52 +57,102 @@ def confirmed(ids_per_frame: list[list[int]], min_hits: int = MIN_HITS) -> list[
     return counts
 
 
-def shares(counts: list[int]) -> tuple[float, float, float, float]:
+def shares(counts: list[int], truth: list[int]) -> tuple[float, float, float, float]:
+    """Shares of frames with the right count of people (``truth``, per frame), fewer, more;
+    and the people per frame."""
     n = len(counts)
-    return (sum(c == 1 for c in counts) / n, sum(c == 0 for c in counts) / n, sum(c > 1 for c in counts) / n,
-            sum(counts) / n)
+    return (sum(c == t for c, t in zip(counts, truth)) / n, sum(c < t for c, t in zip(counts, truth)) / n,
+            sum(c > t for c, t in zip(counts, truth)) / n, sum(counts) / n)
+
+
+def video_spec(spec: str) -> tuple[str, int]:
+    """An argparse type: ``PATH[=PEOPLE]`` (default 1 person)."""
+    path, _, people = spec.rpartition("=") if "=" in spec else (spec, "", "1")
+    if not people.isdigit():
+        raise argparse.ArgumentTypeError(f"{spec!r}: give PATH[=PEOPLE]")
+    return path, int(people)
+
+
+def side_by_side(left: str, right: str, out: Path, height: int = 720, aspect: float = 9 / 16) -> Path:
+    """A video of ``left`` and ``right`` next to each other, both ``height`` px high and cut to
+    the centre ``aspect`` (width / height) when wider, as long as the shorter one (made once)."""
+    import cv2
+    import numpy as np
+
+    if out.is_file():
+        return out
+    a, b = cv2.VideoCapture(left), cv2.VideoCapture(right)
+    fps = a.get(cv2.CAP_PROP_FPS) or 30.0
+    frames = []
+    while True:
+        ok_a, fa = a.read()
+        ok_b, fb = b.read()
+        if not (ok_a and ok_b):
+            break
+        halves = []
+        for f in (fa, fb):
+            h, w = f.shape[:2]
+            cut = min(w, round(h * aspect))
+            f = f[:, (w - cut) // 2:(w - cut) // 2 + cut]
+            halves.append(cv2.resize(f, (round(cut * height / h), height), interpolation=cv2.INTER_AREA))
+        frames.append(np.hstack(halves))
+    a.release(), b.release()
+    if not frames:
+        raise SystemExit(f"{left} / {right}: no frames to put side by side")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    w = cv2.VideoWriter(str(out), cv2.VideoWriter_fourcc(*"mp4v"), fps, (frames[0].shape[1], height))
+    for f in frames:
+        w.write(f)
+    w.release()
+    return out
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--videos", nargs="+", default=VIDEOS)
+    ap.add_argument("--videos", nargs="+", type=video_spec, default=list(VIDEOS.items()), metavar="PATH[=PEOPLE]")
     ap.add_argument("--out", default="bench_out/video_people")
     ap.add_argument("--layers", type=int, nargs="+", default=[0, 1, 2, 3], help="0: the camera alone (once)")
     ap.add_argument("--severities", type=float, nargs="+", default=[1.0, 1.6])
+    ap.add_argument("--methods", nargs="*", default=list(METHODS), choices=list(METHODS),
+                    help="which of the built-in methods run (none: only --method's)")
     ap.add_argument("--method", action="append", default=[], type=method_spec, metavar="NAME=BACKEND,ENHANCER",
                     help="a method beside paper (openpose, default) and openpose-film (openpose-film, none)")
+    ap.add_argument("--two-people", action="store_true",
+                    help="each video beside the last one (indoor_1person.avi): several people per frame")
     args = ap.parse_args()
-    methods = {**METHODS, **dict(args.method)}
+    methods = {**{k: METHODS[k] for k in args.methods}, **dict(args.method)}
     out = Path(args.out)
-    films = []
-    for sev in args.severities:
-        for n in args.layers:
-            if n == 0 and sev != args.severities[0]:
-                continue
-            for video in args.videos:
-                path = out / "films" / f"{Path(video).stem}_L{n}_s{sev:g}.mp4"
-                if not path.is_file():
-                    simulate_video(video, path, n, seed=0, ranges=severity_ranges(sev), progress=False)
-                films.append((sev, n, path))
-    print(f"| film severity | layers | method | frames | exactly one | none | more than one | people / frame | "
-          f"exactly one (min_hits {MIN_HITS}) | more than one (min_hits {MIN_HITS}) |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    for sev in args.severities:
-        for n in args.layers:
-            if n == 0 and sev != args.severities[0]:
-                continue
-            for name, (backend, enhancer) in methods.items():
-                ids, kept = [], []   # per frame; confirmation runs within each video
-                for s, m, path in films:
-                    if (s, m) == (sev, n):
-                        pipe = Pipeline(enhancer=enhancer, backend=backend)
-                        video_ids = [list(r.ids) for r in pipe.stream(str(path))]
-                        ids += video_ids
-                        kept += confirmed(video_ids)
-                one, none, more, per = shares([len(i) for i in ids])
-                c_one, _, c_more, _ = shares(kept)
-                print(f"| {sev:g} | {n} | {name} | {len(ids)} | {one:.3f} | {none:.3f} | {more:.3f} | {per:.2f} | "
-                      f"{c_one:.3f} | {c_more:.3f} |", flush=True)
+    videos = args.videos
+    if args.two_people:
+        (right, n_right), videos = videos[-1], []
+        for left, n_left in args.videos[:-1]:
+            both = out / "two_people" / f"{Path(left).stem}+{Path(right).stem}.mp4"
+            videos.append((str(side_by_side(left, right, both)), n_left + n_right))
+    conditions = [(sev, n) for sev in args.severities for n in args.layers if n > 0 or sev == args.severities[0]]
+    films = {}
+    for sev, n in conditions:
+        for video, people in videos:
+            path = out / "films" / f"{Path(video).stem}_L{n}_s{sev:g}.mp4"
+            if not path.is_file():
+                simulate_video(video, path, n, seed=0, ranges=severity_ranges(sev), progress=False)
+            films.setdefault((sev, n), []).append((path, people))
+    print(f"| film severity | layers | method | frames | right count | fewer | more | people / frame | "
+          f"right count (min_hits {MIN_HITS}) | more (min_hits {MIN_HITS}) | track ids / person |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for sev, n in conditions:
+        for name, (backend, enhancer) in methods.items():
+            ids, kept, truth, per_person = [], [], [], []   # per frame; confirmation runs within each video
+            for path, people in films[(sev, n)]:
+                pipe = Pipeline(enhancer=enhancer, backend=backend)
+                video_ids = [list(r.ids) for r in pipe.stream(str(path))]
+                ids += video_ids
+                kept += confirmed(video_ids)
+                truth += [people] * len(video_ids)
+                per_person.append(len({i for frame in video_ids for i in frame}) / people)
+            right, fewer, more, per = shares([len(i) for i in ids], truth)
+            c_right, _, c_more, _ = shares(kept, truth)
+            print(f"| {sev:g} | {n} | {name} | {len(ids)} | {right:.3f} | {fewer:.3f} | {more:.3f} | {per:.2f} | "
+                  f"{c_right:.3f} | {c_more:.3f} | {sum(per_person) / len(per_person):.1f} |", flush=True)
     return 0
 
 

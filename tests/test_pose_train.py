@@ -121,6 +121,23 @@ def test_weights_files_round_trip_and_refuse_other_files(teacher, tmp_path, astr
         load_weights(tmp_path / "fast.safetensors")
 
 
+def test_weight_space_ensemble_runs_from_the_original_to_the_tuned_network(teacher):
+    from shadowpose.pose.torch_openpose import MobilenetThin, interpolate_with_original
+
+    torch.manual_seed(0)
+    tuned = MobilenetThin(num_stages=2)   # a "fine-tuned" 2-stage student: random weights
+    x = torch.rand(1, 3, 64, 48) * 255
+    with torch.no_grad():
+        original = MobilenetThin.from_graph(num_stages=2)(x)
+        ends = [interpolate_with_original(tuned, a)(x) for a in (0.0, 1.0)]
+        mid = interpolate_with_original(tuned, 0.5).state_dict()
+    assert torch.allclose(ends[0], original, atol=1e-5) and torch.allclose(ends[1], tuned(x), atol=1e-5)
+    w0, w1 = teacher.state_dict()["conv0.weight"], tuned.state_dict()["conv0.weight"]
+    assert torch.allclose(mid["conv0.weight"], (w0 + w1) / 2)
+    with pytest.raises(ValueError, match="alpha must be in"):
+        interpolate_with_original(tuned, 1.5)
+
+
 def test_before_training_the_student_is_the_original_and_a_step_lowers_the_loss(teacher, astronaut):
     from shadowpose.pose.torch_openpose import MobilenetThin
     from shadowpose.pose.train import DistillLoss, targets

@@ -613,7 +613,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Simulate 1/2/3-layer film over the photos of a COCO-style folder at the paper's "
                                    "two distances (4 m = half size on a padded canvas) with a background-clutter "
                                    "label, evaluate the film image, the default enhancer, the authors' MiniRes, "
-                                   "minires, aodnet, mbllen and the committed loss-ablation runs, audit privacy, "
+                                   "minires, aodnet, mbllen, the committed loss-ablation runs and the film-adapted pose networks "
+                                   "(openpose-film, openpose-film-fast; no enhancer), audit privacy, "
                                    "check the calibration, and write OUT_DIR/report.md with figures and "
                                    "results.json. Resumable.")
     p.add_argument("--data", required=True, metavar="DIR", help="a COCO-style folder: images/ and person_keypoints.json")

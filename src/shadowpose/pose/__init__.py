@@ -36,10 +36,12 @@ class PoseEstimator(Protocol):
     def predict(self, rgb: np.ndarray) -> list[Person]: ...
 
 
-#: SHA-256 of the shipped film-adapted network (the final weights of ``training/openpose-film-r1``).
-FILM_SHA256 = "9152a303bcf5518e5f966a1634f603a3a5a6fb1ece48b553468f436655e117e8"
-#: SHA-256 of the shipped 2-stage film-adapted network (``openpose-film-fast``, `shadowpose run`'s default).
-FILM_FAST_SHA256 = "783fcf108f3aed4d340abcc7db91ec7957ac118bf87bc34dfdc22d69151c31d2"
+#: SHA-256 of the shipped film-adapted network: 0.6 x the original + 0.4 x the final weights of
+#: ``training/openpose-film-r1`` (a weight-space ensemble, WiSE-FT; docs/POSE.md).
+FILM_SHA256 = "0803f0bdaecf5dbfe2ad33a74fd8612b9c1c5e8e5a932f90a3676721c498ecd3"
+#: SHA-256 of the shipped 2-stage film-adapted network (``openpose-film-fast``, `shadowpose run`'s default):
+#: 0.5 x the original's first two stages + 0.5 x ``training/openpose-film-2stage``.
+FILM_FAST_SHA256 = "51685fcd569b3235517fa0efe6a1b0a53423e6350ae36f32f19a7156fc8104bc"
 
 #: Every pose backend by name: ``factory(net_resolution, threads, multi_person, video_mode, engine, **kwargs)``.
 BACKENDS = Registry("pose backend")

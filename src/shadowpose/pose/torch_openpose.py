@@ -166,6 +166,27 @@ class MobilenetThin(nn.Module):
         return model
 
 
+def interpolate_with_original(tuned: MobilenetThin, alpha: float) -> MobilenetThin:
+    """The weight-space ensemble θ = (1 − α)·θ_original + α·θ_tuned (frozen, eval mode).
+
+    WiSE-FT (Wortsman et al., "Robust fine-tuning of zero-shot models", CVPR 2022): mixing a
+    fine-tuned network's weights with those it started from keeps much of the gain on the new
+    distribution (the film) and much of the original's accuracy on the old one (the clear
+    image). ``θ_original`` is the graph's, its first ``tuned.num_stages`` stages for a
+    student with fewer. ``alpha`` in [0, 1]: 0 is the original, 1 the tuned network.
+    """
+    if not 0.0 <= alpha <= 1.0:
+        raise ValueError(f"alpha must be in [0, 1], got {alpha}")
+    theta0 = MobilenetThin.from_graph(num_stages=tuned.num_stages).state_dict()
+    theta1 = tuned.state_dict()
+    mixed = MobilenetThin(tuned.num_stages)
+    mixed.load_state_dict({k: (1 - alpha) * theta0[k] + alpha * theta1[k].to(theta0[k]) for k in theta1})
+    mixed.eval()
+    for p in mixed.parameters():
+        p.requires_grad_(False)
+    return mixed
+
+
 def _copy(param: torch.Tensor, value: torch.Tensor) -> None:
     if tuple(param.shape) != tuple(value.shape):
         raise ValueError(f"graph blob of shape {tuple(value.shape)} where the port expects {tuple(param.shape)}")

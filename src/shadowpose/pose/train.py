@@ -107,7 +107,8 @@ CSV_FIELDS = ["step", "epoch", "loss", "maps", "anchor", "val_clear_pck", "val_f
 PERSON_MARGIN = 4
 PERSON_EVIDENCE = 0.05
 RESUMABLE_CHANGES = {"max_steps", "max_minutes", "checkpoint_every", "log_every", "val_every", "num_workers",
-                     "threads", "device"}
+                     "threads", "device",
+                     "init"}   # a resumed run's weights come from its checkpoint, never from init
 
 
 #: The sections of a pose config file and their settings.
