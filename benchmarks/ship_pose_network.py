@@ -1,13 +1,15 @@
-"""Ship a film-adapted pose network: a run's latest checkpoint → the package's weights file.
+"""Ship a film-adapted pose network: a run's weights → the package's weights file.
 
     python benchmarks/ship_pose_network.py training/openpose-film [--latest] [--out FILE] [--alpha A]
 
-writes ``src/shadowpose/pose/models/openpose-film.safetensors`` (float16, 3.9 MB) from the
-run's best validated weights (``best.safetensors``: chosen on held-out LSPET photos, never
-on the test split; ``--latest``: its last checkpoint, or a record run's ``model.safetensors``) with the run's provenance in its
-metadata (steps, minutes, film and severity versions, run folder)
+writes ``src/shadowpose/pose/models/openpose-film.safetensors`` (float16, 3.9 MB; ``--out``
+for ``openpose-film-fast.safetensors``) from the run's best validated weights
+(``best.safetensors``: chosen on held-out LSPET photos, never on the test split;
+``--latest``: its last checkpoint, or a record run's ``model.safetensors``), with the run's
+provenance in its metadata (steps, minutes, film and severity versions, run folder, α).
 ``--alpha A`` ships the weight-space ensemble (1 − A)·original + A·run (WiSE-FT;
-``benchmarks/weight_interpolation.py`` measures the choice). Prints its SHA-256 for ``FILM_SHA256`` in ``src/shadowpose/pose/__init__.py`` — the
+``benchmarks/weight_interpolation.py`` measures the choice). Prints the file's SHA-256 for
+``FILM_SHA256`` (or ``FILM_FAST_SHA256``) in ``src/shadowpose/pose/__init__.py``: the
 registry entry that checks it on every load.
 """
 
@@ -30,6 +32,8 @@ def main() -> None:
     ap.add_argument("--alpha", type=float, default=1.0,
                     help="ship (1 - ALPHA) x the original network + ALPHA x the run's weights (WiSE-FT)")
     args = ap.parse_args()
+    if not 0.0 <= args.alpha <= 1.0:
+        ap.error(f"--alpha must be in [0, 1], got {args.alpha}")
     if (args.run / "ckpt" / "latest.json").is_file():
         state = json.loads((args.run / "ckpt" / "latest.json").read_text())
         weights = args.run / "ckpt" / f"step_{state['step']}.safetensors"

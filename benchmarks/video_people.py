@@ -16,15 +16,16 @@ pipeline (tracking and smoothing on, every frame) of each method. Per method and
 prints the share of frames with the right count of people, with fewer, and with more, and
 the people per frame; and the same when a track is reported only from its 3rd consecutive
 frame (the ``min_hits`` of SORT-style trackers), computed from the same results' track ids;
-and the distinct track ids per person in the video (1 when the tracker never loses or swaps
-anyone).
+and the distinct track ids per person in the video (1 when each person is one track for the
+whole video; below 1 when someone is never found).
 
 ``--two-people``: several people at once, as `run` will meet them. No shared video shows
 several people moving, so each lab view is put side by side with ``indoor_1person.avi``
 (both 720 px high, the landscape one cut to its centre 9:16, which holds its person; as long
 as the shorter: 100 frames; 810x720, about the shape of a camera's frame) — two people
 moving in different rooms, at different sizes (three with ``cam2``'s researcher) — and the
-film goes over the whole composite.
+film goes over the whole composite. The composite runs at the left video's frame rate (the
+lab's 60 frames/s beside a 30 frames/s video: the right-hand person moves at twice the speed).
 """
 
 from __future__ import annotations
@@ -66,10 +67,13 @@ def shares(counts: list[int], truth: list[int]) -> tuple[float, float, float, fl
 
 
 def video_spec(spec: str) -> tuple[str, int]:
-    """An argparse type: ``PATH[=PEOPLE]`` (default 1 person)."""
-    path, _, people = spec.rpartition("=") if "=" in spec else (spec, "", "1")
-    if not people.isdigit():
-        raise argparse.ArgumentTypeError(f"{spec!r}: give PATH[=PEOPLE]")
+    """An argparse type: ``PATH[=PEOPLE]``; without ``=PEOPLE``, :data:`VIDEOS`' count for a
+    default video, else 1."""
+    if "=" not in spec:
+        return spec, VIDEOS.get(spec, 1)
+    path, _, people = spec.rpartition("=")
+    if not people.isdigit() or int(people) < 1:
+        raise argparse.ArgumentTypeError(f"{spec!r}: give PATH[=PEOPLE] with PEOPLE at least 1")
     return path, int(people)
 
 
@@ -118,16 +122,18 @@ def main() -> int:
     ap.add_argument("--method", action="append", default=[], type=method_spec, metavar="NAME=BACKEND,ENHANCER",
                     help="a method beside paper (openpose, default) and openpose-film (openpose-film, none)")
     ap.add_argument("--two-people", action="store_true",
-                    help="each video beside the last one (indoor_1person.avi): several people per frame")
+                    help="each video beside the last one given (by default indoor_1person.avi): several people per frame")
     args = ap.parse_args()
     methods = {**{k: METHODS[k] for k in args.methods}, **dict(args.method)}
     out = Path(args.out)
     videos = args.videos
     if args.two_people:
-        (right, n_right), videos = videos[-1], []
+        if len(videos) < 2:
+            ap.error("--two-people puts each video beside the last one: give at least two")
+        (beside, n_beside), videos = videos[-1], []
         for left, n_left in args.videos[:-1]:
-            both = out / "two_people" / f"{Path(left).stem}+{Path(right).stem}.mp4"
-            videos.append((str(side_by_side(left, right, both)), n_left + n_right))
+            both = out / "two_people" / f"{Path(left).stem}+{Path(beside).stem}.mp4"
+            videos.append((str(side_by_side(left, beside, both)), n_left + n_beside))
     conditions = [(sev, n) for sev in args.severities for n in args.layers if n > 0 or sev == args.severities[0]]
     films = {}
     for sev, n in conditions:

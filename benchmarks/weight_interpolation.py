@@ -14,7 +14,8 @@ with its provenance (NAME: the weights file's stem). α is chosen on the pose tr
 validation photos (the held-out LSPET photos, never the test split): PCK@0.1 clear and
 through 2-layer film, for α = 0, the given ones and 1. Among the α within 0.02 of the
 original's clear PCK (all of them when none is), the choice is the smallest α whose film PCK
-is within 0.02 of the best one's: 0.02 is about one standard error of a PCK on 60 photos, and
+is within 0.02 of the best one's: 0.02 is about one binomial standard error of a PCK over the
+~800 joints of 60 photos, and
 of α's that score alike the one nearest the original keeps more of its clear-image accuracy
 and precision. Every α is then scored as ``benchmarks/pose_film.py`` scores a method (test
 split, severity 1: KR / PCK@0.1 / precision by layers; PCK on the clear test photos; false
@@ -31,20 +32,25 @@ from pathlib import Path
 
 import pose_film   # a sibling script (benchmarks/ is the script's folder on sys.path)
 
+from shadowpose.io.files import sha256_of
 from shadowpose.pose.torch_openpose import MobilenetThin, interpolate_with_original, load_weights, save_weights
 
 #: the clear-image PCK an α may give up against the original network (issue 17's target)
 CLEAR_MARGIN = 0.02
-#: validation film PCKs this close count as a tie (about one standard error on 60 photos)
+#: validation film PCKs this close count as a tie (about one binomial standard error over ~800 joints)
 FILM_TIE = 0.02
 
 
 def interpolate(weights: Path, alpha: float, out: Path) -> Path:
-    """The α-mix of ``weights`` and the original network's weights, written to ``out``."""
+    """The α-mix of ``weights`` and the original network's weights at ``out``: made once, and
+    again when ``weights`` changed (its checksum is in the mix's metadata)."""
+    source = sha256_of(weights)
+    if out.is_file() and load_weights(out)[1].get("interpolated_from_sha256") == source:
+        return out
     tuned, meta = load_weights(weights)
     keep = {k: v for k, v in meta.items() if k not in ("format", "arch", "num_stages")}
     return save_weights(out, interpolate_with_original(tuned, alpha), **keep, interpolated_from=str(weights),
-                        alpha=alpha)
+                        interpolated_from_sha256=source, alpha=alpha)
 
 
 def validate(weights: dict[float, Path], lspet: str, photos: int = 60, long_side: int = 480) -> tuple[float, dict]:
@@ -66,12 +72,12 @@ def validate(weights: dict[float, Path], lspet: str, photos: int = 60, long_side
     return chosen, scores
 
 
-def test_scores(weights: dict[float, Path], name: str, backend: str, evaluations: Path, negatives: str) -> dict:
+def test_scores(weights: dict[float, Path], name: str, backend: str, data: Path, evaluations: Path,
+                negatives: str) -> dict:
     """α → {"by_layers": pose_film's per-layer scores, "clear": PckResult, "false_people": float}."""
     from shadowpose.io import iter_image_paths
     from shadowpose.pose.formats import CocoGroundTruth
 
-    data = Path("../shared/data/coco_person")
     gt = CocoGroundTruth(data / "person_keypoints.json")
     photos = iter_image_paths([data / "images"])
     pairs = pose_film.film_pairs(photos, gt, evaluations, 1.0)
@@ -125,27 +131,28 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--weights", type=Path, default=Path("training/openpose-film-r1/model.safetensors"),
                     help="the trained network (a run's weights, not a shipped mix)")
-    ap.add_argument("--name", help="the rows' name (default: the run folder of a model.safetensors, else the stem)")
+    ap.add_argument("--name", help="the rows' name (default: the run folder of a model.safetensors, "
+                                   "RUN-best of a best.safetensors, else the file's stem)")
     ap.add_argument("--backend", default="openpose-film", help="the backend the weights run under")
     ap.add_argument("--alphas", type=float, nargs="+", default=[0.3, 0.4, 0.5, 0.6, 0.75])
     ap.add_argument("--out", type=Path, default=Path("bench_out/interpolation"))
     ap.add_argument("--validation-only", action="store_true", help="choose α; skip the test-split scores")
     ap.add_argument("--lspet", default="../shared/data/lspet", help="the validation photos' LSPET folder")
+    ap.add_argument("--data", type=Path, default=Path("../shared/data/coco_person"), help="pose_film.py's --data")
     ap.add_argument("--evaluations", type=Path, default=Path("bench_out/pose_film"), help="pose_film.py's --out")
     ap.add_argument("--negatives", default="../shared/data/sots_indoor/clear")
     args = ap.parse_args()
-    name = args.name or (args.weights.parent.name if args.weights.stem == "model" else args.weights.stem)
+    stem, run = args.weights.stem, args.weights.parent.name
+    name = args.name or {"model": run, "best": f"{run}-best"}.get(stem, stem)
     args.out.mkdir(parents=True, exist_ok=True)
     weights = {1.0: args.weights}
     for alpha in sorted({0.0, *args.alphas} - {1.0}):
-        weights[alpha] = args.out / f"{name}-a{alpha:g}.safetensors"
-        if not weights[alpha].is_file():
-            interpolate(args.weights, alpha, weights[alpha])
+        weights[alpha] = interpolate(args.weights, alpha, args.out / f"{name}-a{alpha:g}.safetensors")
     chosen, val = validate(weights, args.lspet)
     print(f"chosen on the validation photos: alpha {chosen:g}\n", flush=True)
     if args.validation_only:
         return 0
-    test = test_scores(weights, name, args.backend, args.evaluations, args.negatives)
+    test = test_scores(weights, name, args.backend, args.data, args.evaluations, args.negatives)
     print("| α | KR 1 / 2 / 3 layers | PCK@0.1 1 / 2 / 3 | precision 2 layers | PCK clear | false people / empty room |")
     print("|---|---|---|---|---|---|")
     for alpha, t in test.items():

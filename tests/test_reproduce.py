@@ -58,7 +58,8 @@ def tiny_run(coco_person, openpose_model_path, tmp_path_factory):
     runs = root / "runs"
     (runs / "fast-20min").mkdir(parents=True)
     shutil.copy(shipped_weights("fast"), runs / "fast-20min" / "model.safetensors")
-    cfg = ReproduceConfig(data=str(data), out=str(root / "out"), runs=str(runs), comparison=["film", "default", "minires-ref"],
+    cfg = ReproduceConfig(data=str(data), out=str(root / "out"), runs=str(runs), comparison=["film", "default", "minires-ref",
+                                                                                  "openpose-film-fast"],
                           sseq_model=str(SSEQ_MODEL))
     return cfg, reproduce(cfg, progress=False), doc
 
@@ -75,7 +76,11 @@ def test_tiny_reproduction_fills_every_table(tiny_run):
     assert "| 0.368 |" in report                                       # the paper's SR beside ours
     assert "| all three losses |" in report and "without perceptual: " in report   # present and missing runs
     assert "minires-ref: no --reference-weights" in report
-    assert set(results["comparison"]) == {"film", "default"}
+    assert set(results["comparison"]) == {"film", "default", "openpose-film-fast"}
+    from shadowpose.pose import FILM_FAST_SHA256   # a film network's rows name its weights and how they were made
+
+    film_rows = [line for line in report.splitlines() if line.startswith("| openpose-film-fast |")]
+    assert len(film_rows) == 3 and all(f"`{FILM_FAST_SHA256[:12]}`" in r and "0.5 × the run" in r for r in film_rows)
     groups = results["comparison"]["default"]["groups"]
     assert {(g["distance"], g["clutter"]) for g in groups} == {("2m", "plain"), ("2m", "cluttered"),
                                                                ("4m", "plain"), ("4m", "cluttered")}

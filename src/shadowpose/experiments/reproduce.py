@@ -105,6 +105,20 @@ def _weights_info(spec: str) -> dict:
     return info
 
 
+def _pose_weights_info(backend: str) -> dict | None:
+    """Checksum and training budget of a pose backend's weights file (None: the graph's)."""
+    from ..enhance.weights import read_metadata
+    from ..io.files import sha256_of
+    from ..pose import backend_weights
+
+    path = backend_weights(backend)
+    if path is None:
+        return None
+    meta = read_metadata(path)
+    return {"spec": backend, "weights": str(path), "sha256": sha256_of(path),
+            **{k: meta[k] for k in ("steps", "train_minutes", "crop", "alpha", "run") if k in meta}}
+
+
 def _available(spec: str) -> str | None:
     """Why an enhancer cannot run here (None if it can)."""
     from ..enhance import create_enhancer
@@ -163,7 +177,8 @@ def reproduce(cfg: ReproduceConfig, progress: bool = True) -> dict:
         m = evaluate_pairs(pairs, out / "eval" / label, ecfg, sseq_model=sseq_model, progress=progress,
                            estimator=estimator if backend == "openpose" else None)
         return {"by_layers": m["by_layers"], "groups": m["groups"], "overall": m["overall"],
-                "enhancer": _weights_info(spec), "backend": backend, "config": m["config"]}
+                "enhancer": _weights_info(spec), "backend": backend, "pose": _pose_weights_info(backend),
+                "config": m["config"]}
 
     results: dict = {"shadowpose_version": __version__, "config": asdict(cfg), "smoke_run": cfg.quick,
                      "pairs": str(pairs), "comparison": {}, "ablation": {}, "skipped": {}}
@@ -244,6 +259,8 @@ def _budget(info: dict) -> str:
         bits.append(f"{info['crop']}² crops")
     if info.get("init"):
         bits.append(f"from {info['init']}")
+    if "alpha" in info:   # a weight-space ensemble with the original network (docs/POSE.md)
+        bits.append(f"{info['alpha']:g} × the run + {1 - info['alpha']:g} × the original")
     return ", ".join(bits) or "—"
 
 
@@ -285,8 +302,9 @@ def comparison_chart(path: Path, comparison: dict) -> Path:
 
     labels = list(comparison)
     layers = sorted({int(n) for r in comparison.values() for n in r["by_layers"]})
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.3))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.9))
     width = 0.8 / max(1, len(labels))
+    top = max([1.0] + [g.get("dr") or 0.0 for r in comparison.values() for g in r["by_layers"].values()])
     for ax, (key, idx) in zip(axes, (("dr", 0), ("smap", 1))):
         for i, label in enumerate(labels):
             xs = [j + (i - (len(labels) - 1) / 2) * width for j in range(len(layers))]
@@ -297,9 +315,10 @@ def comparison_chart(path: Path, comparison: dict) -> Path:
                 if n in ref:
                     ax.plot([x - width / 2, x + width / 2], [ref[n][idx]] * 2, color="black", lw=2)
         ax.set_xticks(range(len(layers)), layer_labels(layers))
-        ax.set_ylim(0, 1.05)
+        ax.set_ylim(0, 1.05 * top)   # a film network finds more parts than the reference: DR above 1
         ax.set_title(f"{'detection rate DR' if key == 'dr' else 'SmAP'} (black: the paper's)", fontsize=9)
-    axes[0].legend(fontsize=7, ncol=2)
+    # below both panels, where it covers no bar
+    axes[0].legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.12))
     return save_figure(fig, path)
 
 
@@ -373,9 +392,10 @@ def write_report(out: Path, results: dict) -> Path:
               "|---|---|---|---|---|---|---|---|---|"]
     for label, r in comp.items():
         ref = paper.POSE.get(COMPARISON[label][1] or "", {})
+        info = r.get("pose") or r["enhancer"]   # a film network's rows: its weights, no enhancer's
         for n, g in r["by_layers"].items():
             p = ref.get(int(n), (None, None))
-            lines.append(f"| {label} | {_sha(r['enhancer'])} | {_budget(r['enhancer'])} | {n} | {fmt(g['dr'])} | "
+            lines.append(f"| {label} | {_sha(info)} | {_budget(info)} | {n} | {fmt(g['dr'])} | "
                          f"{fmt(g['smap'])} | {fmt(g['kr'])} | {fmt(p[0])} | {fmt(p[1])} |")
     if comp:
         comparison_chart(out / "comparison.png", comp)
