@@ -125,8 +125,6 @@ def figure(path: Path, name: str, test: dict, val: dict, chosen: float) -> Path:
     return save_figure(fig, path, f"{name}: (1 − α)·original + α·trained, test split, film severity 1")
 
 
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--weights", type=Path, default=Path("training/openpose-film-r1/model.safetensors"),
