@@ -87,36 +87,34 @@ class ReproduceConfig:
 
 # --- the evaluations -------------------------------------------------------------------------
 
-def _weights_info(spec: str) -> dict:
-    """Checksum and training budget of an enhancer spec's weights (from their metadata)."""
-    from ..io.files import sha256_of
+def _file_info(spec: str, path: Path | None, keys: tuple[str, ...]) -> dict:
+    """``spec``, and for a weights file its path, checksum and the metadata ``keys`` it has."""
     from ..enhance.weights import read_metadata
-    from ..enhance import weights_path
+    from ..io.files import sha256_of
 
-    path = weights_path(spec)
     info = {"spec": spec}
     if path is not None:
         info["weights"] = str(path)
         info["sha256"] = sha256_of(path)
         if path.suffix == ".safetensors":
             meta = read_metadata(path)
-            info.update({k: meta[k] for k in ("arch", "steps", "train_minutes", "crop", "seed", "init")
-                         if k in meta})
+            info.update({k: meta[k] for k in keys if k in meta})
     return info
+
+
+def _weights_info(spec: str) -> dict:
+    """Checksum and training budget of an enhancer spec's weights (from their metadata)."""
+    from ..enhance import weights_path
+
+    return _file_info(spec, weights_path(spec), ("arch", "steps", "train_minutes", "crop", "seed", "init"))
 
 
 def _pose_weights_info(backend: str) -> dict | None:
     """Checksum and training budget of a pose backend's weights file (None: the graph's)."""
-    from ..enhance.weights import read_metadata
-    from ..io.files import sha256_of
     from ..pose import backend_weights
 
     path = backend_weights(backend)
-    if path is None:
-        return None
-    meta = read_metadata(path)
-    return {"spec": backend, "weights": str(path), "sha256": sha256_of(path),
-            **{k: meta[k] for k in ("steps", "train_minutes", "crop", "alpha", "run") if k in meta}}
+    return None if path is None else _file_info(backend, path, ("steps", "train_minutes", "crop", "alpha", "run"))
 
 
 def _available(spec: str) -> str | None:
