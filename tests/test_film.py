@@ -162,3 +162,28 @@ def test_ranges_are_frozen():
     assert FILM_VERSION == "1.0"
     assert DEFAULT_RANGES == FilmRanges()
     assert DEFAULT_RANGES.haze == (0.15, 0.40) and DEFAULT_RANGES.transmittance == (0.86, 0.92)
+
+
+def test_second_film_model(photos):
+    """The second, independent model (evaluation only): deterministic, nested layers, and
+    fine detail and contrast fall with every layer."""
+    from shadowpose.film.second import sample_second, simulate_second
+
+    img = photos[0]
+    a, film = simulate_second(img, 2, seed=5)
+    assert a.shape == img.shape and a.dtype == np.uint8
+    assert np.array_equal(a, simulate_second(img, 2, seed=5)[0])
+    assert not np.array_equal(a, simulate_second(img, 2, seed=6)[0])
+    assert simulate_second(img, 3, seed=5)[1].scatter[:2] == film.scatter   # layers added to one film
+    assert set(film.to_row()) >= {"scatter", "glow_width", "jpeg_quality"}
+    with pytest.raises(ValueError):
+        sample_second(np.random.default_rng(0), 4)
+    for img in photos:
+        for seed in range(3):
+            hf, contrast = [], []
+            for n in range(4):
+                out = luminance(simulate_second(img, n, seed)[0])
+                contrast.append(out.std())
+                hf.append(np.var(cv2.GaussianBlur(out, (0, 0), 1.0) - cv2.GaussianBlur(out, (0, 0), 3.0)))
+            assert all(x > y for x, y in zip(hf, hf[1:])), hf
+            assert contrast[0] > contrast[3], contrast

@@ -74,6 +74,21 @@ def test_samples_are_deterministic_and_keep_labels_in_the_crop():
     assert not torch.equal(film, data[(1, 0)][0])
 
 
+def test_camera_degradation_changes_only_the_film_image_and_is_deterministic(astronaut):
+    from shadowpose.pose.trainset import degrade_camera
+
+    img = cv2.resize(astronaut, (160, 120), interpolation=cv2.INTER_AREA)
+    out = degrade_camera(img, np.random.default_rng(1))
+    assert out.shape == img.shape and out.dtype == np.uint8
+    assert np.array_equal(out, degrade_camera(img, np.random.default_rng(1)))
+    assert np.abs(out.astype(int) - img).mean() > 1   # it degrades
+    people = np.zeros((0, 18, 3), np.float32)
+    plain = PoseFilmSamples([Sample(img, people, "a")], crop=64, long_side=(120, 160))
+    always = PoseFilmSamples([Sample(img, people, "a")], crop=64, long_side=(120, 160), camera_degrade=1.0)
+    (f0, c0, g0, _), (f1, c1, g1, _) = plain[(0, 0)], always[(0, 0)]
+    assert torch.equal(c0, c1) and torch.equal(g0, g1) and not torch.equal(f0, f1)
+
+
 def test_negatives_are_labelled_empty_repeated_and_keep_the_held_out_ids_out(tmp_path):
     from shadowpose.io import write_image
     from shadowpose.pose.trainset import negative_samples

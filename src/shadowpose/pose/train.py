@@ -47,6 +47,7 @@ Run folder, resume, SIGTERM and torchrun as :mod:`shadowpose.enhance.train`. The
     layers = [0, 1, 2, 3]
     severity = [1.0, 1.6]         # film severity scale (shadowpose.film.severity_ranges)
     small_person_prob = 0.25
+    camera_degrade = 0.0          # share of film images also put through a generic camera (trainset.degrade_camera)
     [train]
     batch_size = 8
     lr = 2e-5
@@ -116,7 +117,7 @@ SECTIONS = {
     "model": ("arch", "num_stages", "init"),
     "data": ("coco_dirs", "lspet_dirs", "clear_dirs", "exclude_test_split", "negative_dirs",
              "negative_repeat", "videos", "video_every", "long_side",
-             "crop", "layers", "severity", "small_person_prob"),
+             "crop", "layers", "severity", "small_person_prob", "camera_degrade"),
     "train": ("batch_size", "lr", "max_steps", "max_minutes", "checkpoint_every", "log_every", "val_every",
               "val_photos", "seed", "num_workers", "threads", "device"),
     "loss": ("foreground", "intermediate", "ground_truth", "anchor", "symmetric", "false_peaks"),
@@ -147,6 +148,7 @@ class PoseTrainConfig:
     severity: Annotated[list[Annotated[float, Field(gt=0, le=MAX_SEVERITY)]], Field(min_length=2, max_length=2)] = \
         field(default_factory=lambda: [1.0, 1.6])
     small_person_prob: Annotated[float, Field(ge=0, le=1)] = 0.25
+    camera_degrade: Annotated[float, Field(ge=0, le=1)] = 0.0
     batch_size: PositiveInt = 8
     lr: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 2e-5
     max_steps: PositiveInt = 100000
@@ -310,7 +312,7 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
 
     train_samples, val_samples = _samples(cfg, progress and rank == 0)
     data = PoseFilmSamples(train_samples, cfg.crop, tuple(cfg.long_side), cfg.layers, tuple(cfg.severity),
-                           cfg.small_person_prob, cfg.seed)
+                           cfg.small_person_prob, cfg.seed, cfg.camera_degrade)
     validation = Validation(val_samples, cfg.seed) if val_samples and rank == 0 and cfg.val_every else None
     teacher = MobilenetThin.from_graph().to(device)
     if cfg.init and not resume:   # a resumed run's weights come from its checkpoint

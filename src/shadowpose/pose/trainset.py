@@ -11,7 +11,11 @@ resumption, as in :mod:`shadowpose.enhance.trainset`:
 3. a film of ``layers`` (0 = the camera alone) at a severity drawn from ``severity``
    (:func:`shadowpose.film.severity_ranges`), rendered on the whole canvas, as a camera
    would see it;
-4. the same random ``crop`` x ``crop`` window of the film and the clear image, and the
+4. with probability ``camera_degrade``, the film image once more through a generic camera
+   (:func:`degrade_camera`: blur, lost resolution, noise, JPEG at random strengths) —
+   domain randomisation beyond the film model, so the network does not learn the
+   simulator's own habits;
+5. the same random ``crop`` x ``crop`` window of the film and the clear image, and the
    ground-truth heatmaps of the labelled keypoints in it at the network's stride.
 """
 
@@ -48,6 +52,35 @@ LSP_JOINT_NAMES = ("right_ankle", "right_knee", "right_hip", "left_hip", "left_k
 FLIP_COCO18_INDEX: tuple[int, ...] = tuple(
     COCO18_NAMES.index(n.replace("R", "#").replace("L", "R").replace("#", "L")) if n[0] in "RL" else i
     for i, n in enumerate(COCO18_NAMES))
+
+
+#: :func:`degrade_camera`'s ranges: Gaussian blur σ (px), down-scaling factor, noise σ (8-bit
+#: code values), JPEG quality. Generic camera degradations in the manner of Real-ESRGAN's
+#: synthetic pipeline (Wang et al., ICCVW 2021), drawn uniformly.
+CAMERA_BLUR_SIGMA = (0.0, 1.5)
+CAMERA_DOWNSCALE = (1.0, 2.0)
+CAMERA_NOISE = (0.0, 4.0)
+CAMERA_JPEG_QUALITY = (40, 95)
+
+
+def degrade_camera(rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """``rgb`` (HxWx3 uint8) through a random generic camera: a Gaussian blur, a down- and
+    up-scaling (lost resolution), Gaussian noise on the 8-bit signal and JPEG, each at a
+    strength drawn from the ``CAMERA_*`` ranges. Returns HxWx3 uint8 of the same size."""
+    h, w = rgb.shape[:2]
+    out = rgb
+    sigma = rng.uniform(*CAMERA_BLUR_SIGMA)
+    if sigma > 0.3:
+        out = cv2.GaussianBlur(out, (0, 0), sigma)
+    factor = rng.uniform(*CAMERA_DOWNSCALE)
+    if factor > 1.05:
+        small = cv2.resize(out, (max(8, round(w / factor)), max(8, round(h / factor))), interpolation=cv2.INTER_AREA)
+        out = cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR)
+    noise = rng.normal(0.0, rng.uniform(*CAMERA_NOISE), out.shape)
+    out = np.clip(out + noise, 0, 255).astype(np.uint8)
+    quality = int(rng.integers(CAMERA_JPEG_QUALITY[0], CAMERA_JPEG_QUALITY[1] + 1))
+    ok, buf = cv2.imencode(".jpg", out[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, quality])
+    return np.ascontiguousarray(cv2.imdecode(buf, cv2.IMREAD_COLOR)[..., ::-1])
 
 
 @dataclass
@@ -203,12 +236,13 @@ class PoseFilmSamples(torch.utils.data.Dataset):
 
     def __init__(self, samples: Sequence[Sample], crop: int = 224, long_side: tuple[int, int] = (320, 480),
                  layers: Sequence[int] = (0, 1, 2, 3), severity: tuple[float, float] = (1.0, 1.0),
-                 small_person_prob: float = 0.25, seed: int = 0) -> None:
+                 small_person_prob: float = 0.25, seed: int = 0, camera_degrade: float = 0.0) -> None:
         if crop % 16:
             raise ValueError(f"crop must be a multiple of 16, got {crop}")
         self.samples = list(samples)
         self.crop, self.long_side, self.layers = int(crop), tuple(long_side), tuple(layers)
         self.severity, self.small_person_prob, self.seed = tuple(severity), float(small_person_prob), int(seed)
+        self.camera_degrade = float(camera_degrade)
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -245,7 +279,12 @@ class PoseFilmSamples(torch.utils.data.Dataset):
         n_layers = int(rng.choice(self.layers))
         severity = float(rng.uniform(*self.severity))
         film = simulate(canvas, n_layers, rng, ranges=severity_ranges(severity))
-        # 4. crop
+        # 4. a generic camera on top, from a generator of its own: the other draws (and the
+        # samples of runs without it) stay as they were
+        camera = np.random.default_rng([self.seed, 7919, int(epoch), int(i)])
+        if self.camera_degrade and camera.uniform() < self.camera_degrade:
+            film = degrade_camera(film, camera)
+        # 5. crop
         y0 = int(rng.integers(0, canvas.shape[0] - self.crop + 1))
         x0 = int(rng.integers(0, canvas.shape[1] - self.crop + 1))
         people[..., 0] -= x0
