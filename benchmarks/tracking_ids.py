@@ -13,6 +13,9 @@ crosses the middle has switched people). Per tracker:
 
 - **ids / person**: distinct ids given to the people of a video (1 is ideal: each person one
   track throughout);
+- **id changes / person**: how often the id of a person's largest detection (most parts) in a
+  frame differs from the one of the frame they were last seen in (0 is ideal; a fragment
+  that steals a person's track counts here);
 - **switches**: tracks that were on both sides of the composite (an id handed to the other
   person);
 - **longest track**: the mean share of a person's frames covered by their longest track.
@@ -28,15 +31,17 @@ import numpy as np
 
 from shadowpose.pose.keypoints import Person
 from shadowpose.stream.pipeline import Pipeline
-from shadowpose.stream.tracking import Tracker, keypoint_box
+from scipy.optimize import linear_sum_assignment
+
+from shadowpose.stream.tracking import Track, Tracker, keypoint_box, match_cost
 
 #: (film video stem prefix, truth) — "one": one person; "sides": one person per half of the frame
 VIDEOS = {"lab_1person_cam4": "one", "indoor_1person": "one", "lab_1person_cam4+indoor_1person": "sides"}
 
 
-def record(film: Path, backend: str, cache: Path) -> tuple[list[list[np.ndarray]], int]:
-    """Per frame, the (18, 3) keypoints of each person `run`'s pipeline reports untracked; and
-    the frame width."""
+def record(film: Path, backend: str, cache: Path) -> tuple[list[list[np.ndarray]], list[float], int]:
+    """Per frame, the (18, 3) keypoints of each person `run`'s pipeline reports untracked, and
+    the frame's time (s); and the frame width. Cached in ``cache`` (.npz)."""
     if cache.is_file():
         data = np.load(cache, allow_pickle=False)
         kps, counts = data["keypoints"], data["counts"]
@@ -44,17 +49,43 @@ def record(film: Path, backend: str, cache: Path) -> tuple[list[list[np.ndarray]
         for c in counts:
             frames.append([kps[at + i] for i in range(c)])
             at += c
-        return frames, int(data["width"])
+        return frames, data["times"].tolist(), int(data["width"])
     pipe = Pipeline(enhancer="none", backend=backend, track=False, smooth=False)
-    frames, width = [], 0
+    frames, times, width = [], [], 0
     for r in pipe.stream(str(film)):
         frames.append([p.keypoints for p in r.people])
+        times.append(r.time)
         width = r.width
     cache.parent.mkdir(parents=True, exist_ok=True)
     flat = [k for f in frames for k in f]
     np.savez(cache, keypoints=np.array(flat, np.float32).reshape(-1, 18, 3),
-             counts=np.array([len(f) for f in frames]), width=width)
-    return frames, width
+             counts=np.array([len(f) for f in frames]), times=np.array(times), width=width)
+    return frames, times, width
+
+
+class OneShotTracker(Tracker):
+    """The tracker before the matching cascade: one Hungarian assignment over all live tracks."""
+
+    def update(self, people, t=None):
+        now = self.frames / 30.0 if t is None else float(t)
+        self.frames += 1
+        self._retire(now)
+        ids = [0] * len(people)
+        if self.tracks and people:
+            cost = np.array([[match_cost(tr.keypoints, p.keypoints) for p in people] for tr in self.tracks])
+            for r, c in zip(*linear_sum_assignment(np.where(np.isfinite(cost), cost, 1e6))):
+                if cost[r, c] <= self.max_cost:
+                    tr = self.tracks[r]
+                    tr.keypoints, tr.age, tr.last_t = people[c].keypoints.copy(), -1, now
+                    ids[c] = tr.id
+        for i, p in enumerate(people):
+            if ids[i] == 0:
+                self.tracks.append(Track(self.next_id, p.keypoints.copy(), age=-1, last_t=now))
+                ids[i], self.next_id = self.next_id, self.next_id + 1
+        for tr in self.tracks:
+            tr.age += 1
+        self._retire(now)
+        return ids
 
 
 def side(kp: np.ndarray, width: int) -> int:
@@ -62,22 +93,29 @@ def side(kp: np.ndarray, width: int) -> int:
     return -1 if box is None else int((box[0] + box[2]) / 2 >= width / 2)
 
 
-def score(frames: list[list[np.ndarray]], width: int, truth: str, make_tracker) -> dict:
+def score(frames: list[list[np.ndarray]], times: list[float], width: int, truth: str, make_tracker) -> dict:
     tracker = make_tracker()
     per_person: dict[int, dict[int, int]] = {}   # person (side, or 0) → id → frames
     sides: dict[int, set[int]] = {}
-    for people in frames:
-        ids = tracker.update([Person(k, 1.0) for k in people])
+    main_ids: dict[int, list[int]] = {}          # person → the id of their largest detection, per frame seen
+    for people, t in zip(frames, times):
+        ids = tracker.update([Person(k, 1.0) for k in people], t)
+        largest: dict[int, tuple[int, int]] = {}
         for i, k in zip(ids, people):
             who = side(k, width) if truth == "sides" else 0
             per_person.setdefault(who, {}).setdefault(i, 0)
             per_person[who][i] += 1
             sides.setdefault(i, set()).add(who)
+            parts = int((k[:, 2] > 0).sum())
+            if parts > largest.get(who, (-1, 0))[0]:
+                largest[who] = (parts, i)
+        for who, (_, i) in largest.items():
+            main_ids.setdefault(who, []).append(i)
     people_n = 2 if truth == "sides" else 1
-    ids_per_person = sum(len(v) for v in per_person.values()) / people_n
-    longest = np.mean([max(v.values()) / len(frames) for v in per_person.values()]) if per_person else 0.0
-    switches = sum(1 for s in sides.values() if len(s) > 1)
-    return {"ids": ids_per_person, "switches": switches, "longest": float(longest)}
+    return {"ids": sum(len(v) for v in per_person.values()) / people_n,
+            "changes": sum(sum(a != b for a, b in zip(v, v[1:])) for v in main_ids.values()) / people_n,
+            "switches": sum(1 for s in sides.values() if len(s) > 1),
+            "longest": float(np.mean([max(v.values()) / len(frames) for v in per_person.values()])) if per_person else 0.0}
 
 
 def main() -> int:
@@ -88,24 +126,24 @@ def main() -> int:
     ap.add_argument("--out", default="bench_out/tracking")
     args = ap.parse_args()
     films = Path(args.films)
-    trackers = {
-        "current (max_age 15)": lambda: Tracker(max_age=15),
-        "max_age 45": lambda: Tracker(max_age=45),
-        "max_cost 1.5": lambda: Tracker(max_cost=1.5),
-        "max_age 45, max_cost 1.5": lambda: Tracker(max_age=45, max_cost=1.5),
-    }
-    print("| layers | video | tracker | ids / person | switches | longest track |")
-    print("|---|---|---|---|---|---|")
+    trackers = {   # before: 15 frames (0.25 s at 60 frames/s) and one assignment over all tracks
+        "before (0.25 s, one assignment)": lambda: OneShotTracker(max_age_s=0.25),
+        "1 s, one assignment": lambda: OneShotTracker(max_age_s=1.0),
+        **{f"{a:g} s, cascade": (lambda a=a: Tracker(max_age_s=a)) for a in (0.25, 0.5, 1.0, 2.0)},
+        "1 s, cascade, max_cost 1.5": lambda: Tracker(max_age_s=1.0, max_cost=1.5)}
+    print("| layers | video | tracker | ids / person | id changes / person | switches | longest track |")
+    print("|---|---|---|---|---|---|---|")
     for n in args.layers:
         for stem, truth in VIDEOS.items():
             film = films / "films" / f"{stem}_L{n}_s1.mp4"
             if not film.is_file():
                 print(f"{film}: missing (run video_people.py first)", file=sys.stderr)
                 continue
-            frames, width = record(film, args.backend, Path(args.out) / args.backend / f"{film.stem}.npz")
+            frames, times, width = record(film, args.backend, Path(args.out) / args.backend / f"{film.stem}.npz")
             for name, make in trackers.items():
-                s = score(frames, width, truth, make)
-                print(f"| {n} | {stem} | {name} | {s['ids']:.1f} | {s['switches']} | {s['longest']:.2f} |", flush=True)
+                s = score(frames, times, width, truth, make)
+                print(f"| {n} | {stem} | {name} | {s['ids']:.1f} | {s['changes']:.1f} | {s['switches']} | "
+                      f"{s['longest']:.2f} |", flush=True)
     return 0
 
 

@@ -3,7 +3,7 @@
 Usage (nothing else running):
     .venv/bin/python benchmarks/video_people.py [--out bench_out/video_people] [--layers 1 2 3]
         [--severities 1.0 1.6] [--methods paper openpose-film] [--method NAME=BACKEND,ENHANCER ...]
-        [--videos PATH=PEOPLE ...] [--two-people]
+        [--videos PATH=PEOPLE ...] [--two-people] [--film second]
 
 Every shared video shows the same people in every frame, so a frame's count of people is
 checked against that number: fewer is a miss, more a false person. The default videos are
@@ -26,6 +26,11 @@ as the shorter: 100 frames; 810x720, about the shape of a camera's frame) — tw
 moving in different rooms, at different sizes (three with ``cam2``'s researcher) — and the
 film goes over the whole composite. The composite runs at the left video's frame rate (the
 lab's 60 frames/s beside a 30 frames/s video: the right-hand person moves at twice the speed).
+
+``--film second``: the films come from the second, independent film model
+(:mod:`shadowpose.film.second`, which no network here trained on) instead of the simulator:
+one film per video and layer count (seed 0), the noise drawn afresh for every frame; the
+severities are then not used.
 """
 
 from __future__ import annotations
@@ -77,6 +82,37 @@ def video_spec(spec: str) -> tuple[str, int]:
     return path, int(people)
 
 
+def second_video(src: str, out: Path, layers: int, seed: int = 0) -> Path:
+    """``src`` through one film of the second model (noise per frame), as mp4v (made once)."""
+    import cv2
+    import numpy as np
+
+    from shadowpose.film.second import render_second, sample_second
+    from shadowpose.io import atomic_path
+
+    if out.is_file():
+        return out
+    cap = cv2.VideoCapture(src)
+    fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
+    g = np.random.default_rng([seed, layers])
+    film = sample_second(g, layers)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out) as tmp:
+        writer = None
+        while True:
+            ok, bgr = cap.read()
+            if not ok:
+                break
+            if writer is None:
+                writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (bgr.shape[1], bgr.shape[0]))
+            writer.write(np.ascontiguousarray(render_second(np.ascontiguousarray(bgr[:, :, ::-1]), film, g)[:, :, ::-1]))
+        cap.release()
+        if writer is None:
+            raise SystemExit(f"{src}: no frames")
+        writer.release()
+    return out
+
+
 def side_by_side(left: str, right: str, out: Path, height: int = 720, aspect: float = 9 / 16) -> Path:
     """A video of ``left`` and ``right`` next to each other, both ``height`` px high and cut to
     the centre ``aspect`` (width / height) when wider, as long as the shorter one (made once)."""
@@ -121,6 +157,8 @@ def main() -> int:
                     help="which of the built-in methods run (none: only --method's)")
     ap.add_argument("--method", action="append", default=[], type=method_spec, metavar="NAME=BACKEND,ENHANCER",
                     help="a method beside paper (openpose, default) and openpose-film (openpose-film, none)")
+    ap.add_argument("--film", choices=["first", "second"], default="first",
+                    help="the simulator (first) or the second, independent film model (no network trained on it)")
     ap.add_argument("--two-people", action="store_true",
                     help="each video beside the last one given (by default indoor_1person.avi): several people per frame")
     args = ap.parse_args()
@@ -134,13 +172,18 @@ def main() -> int:
         for left, n_left in args.videos[:-1]:
             both = out / "two_people" / f"{Path(left).stem}+{Path(beside).stem}.mp4"
             videos.append((str(side_by_side(left, beside, both)), n_left + n_beside))
+    if args.film == "second":
+        args.severities = [1.0]   # not used: the label of the table's rows
     conditions = [(sev, n) for sev in args.severities for n in args.layers if n > 0 or sev == args.severities[0]]
     films = {}
     for sev, n in conditions:
         for video, people in videos:
-            path = out / "films" / f"{Path(video).stem}_L{n}_s{sev:g}.mp4"
-            if not path.is_file():
-                simulate_video(video, path, n, seed=0, ranges=severity_ranges(sev), progress=False)
+            if args.film == "second":
+                path = second_video(video, out / "films_second" / f"{Path(video).stem}_L{n}.mp4", n)
+            else:
+                path = out / "films" / f"{Path(video).stem}_L{n}_s{sev:g}.mp4"
+                if not path.is_file():
+                    simulate_video(video, path, n, seed=0, ranges=severity_ranges(sev), progress=False)
             films.setdefault((sev, n), []).append((path, people))
     print(f"| film severity | layers | method | frames | right count | fewer | more | people / frame | "
           f"right count (min_hits {MIN_HITS}) | more (min_hits {MIN_HITS}) | track ids / person |")

@@ -29,3 +29,12 @@ def test_the_film_network_example_in_pose_md_runs(openpose_model_path, capsys):
     for code in blocks:
         exec(compile(code, "docs/POSE.md", "exec"), {})
     assert "keypoints through 3 layers of film" in capsys.readouterr().out
+
+
+def test_the_python_examples_in_film_md_run(capsys):
+    text = (REPO / "docs" / "FILM.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert blocks
+    for code in blocks:
+        exec(compile(code, "docs/FILM.md", "exec"), {})
+    assert re.search(r"\(\d+, \d+, 3\) \d+", capsys.readouterr().out)   # the second model's image and JPEG quality

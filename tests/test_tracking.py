@@ -35,7 +35,7 @@ def test_two_people_crossing_keep_their_ids():
 
 
 def test_a_briefly_lost_person_keeps_the_id_and_a_long_gone_one_does_not():
-    tracker = Tracker(max_age=5)
+    tracker = Tracker(max_age_s=5 / 30)    # without times, frames count as 1/30 s
     assert tracker.update([person_at(100, 100)]) == [1]
     for _ in range(4):
         assert tracker.update([]) == []
@@ -44,6 +44,18 @@ def test_a_briefly_lost_person_keeps_the_id_and_a_long_gone_one_does_not():
         tracker.update([])
     assert tracker.live_ids() == []
     assert tracker.update([person_at(104, 101)]) == [2]    # a new id, never a reused one
+
+
+def test_the_age_limit_is_in_seconds_whatever_the_frame_rate():
+    for fps in (15, 60):
+        tracker = Tracker(max_age_s=1.0)
+        assert tracker.update([person_at(100, 100)], 0.0) == [1]
+        for k in range(1, int(0.9 * fps)):                  # lost for 0.9 s: kept
+            tracker.update([], k / fps)
+        assert tracker.update([person_at(102, 100)], 0.9) == [1]
+        for k in range(1, int(1.2 * fps)):                  # then for 1.2 s: retired
+            tracker.update([], 0.9 + k / fps)
+        assert tracker.update([person_at(102, 100)], 2.1) == [2]
 
 
 def test_match_cost_prefers_the_same_person():
@@ -112,3 +124,17 @@ def test_min_hits_hides_a_flickering_person_and_reports_a_steady_one_from_its_nt
     assert counts == [0, 0, 1, 1, 1]
     assert [len(r.people) for r in Pipeline(enhancer="none", backend=Fixed(), smooth=False,
                                             work_size=(320, 240)).stream(blank)] == [2, 1, 2, 1, 2]
+
+
+def test_a_stale_fragment_track_cannot_take_the_person_from_their_own_track():
+    # frame 0: the person and a fragment of them (hips and knees the grouping left apart) get
+    # ids 1 and 2; at frame 20 the person splits again, their upper body a second detection.
+    # One assignment over all tracks would hand the person to the fragment's stale track
+    # (their upper body has no part in common with it) and their own track to the upper body.
+    tracker = Tracker(max_age_s=1.0)
+    fragment = person_at(100, 100, missing=[k for k in range(18) if k not in (8, 9, 11, 12)])
+    assert tracker.update([person_at(100, 100), fragment], 0.0) == [1, 2]
+    for f in range(1, 20):
+        assert tracker.update([person_at(100 + f, 100)], f / 30) == [1]
+    ids = tracker.update([person_at(120, 100), person_at(120, 100, missing=range(8, 18))], 20 / 30)
+    assert ids[0] == 1

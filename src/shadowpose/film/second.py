@@ -58,6 +58,7 @@ class SecondFilm:
     noise: float                      # σ of the 8-bit noise, in code values
     softening: float                  # down-scaling factor of the camera's processing
     jpeg_quality: int
+    field_seed: int                   # seeds the unevenness field: one film, one field, whatever the frame
 
     def to_row(self) -> dict:
         """Flat meta.csv columns (tuples joined by ``;``)."""
@@ -90,6 +91,7 @@ def sample_second(rng: np.random.Generator, layers: int) -> SecondFilm:
         noise=float(rng.uniform(1.0, 4.0)),
         softening=float(rng.uniform(1.0, 1.8)),
         jpeg_quality=int(rng.integers(45, 81)),
+        field_seed=int(rng.integers(2**31)),
     )
 
 
@@ -120,14 +122,15 @@ def smooth_field(rng: np.random.Generator, height: int, width: int, cells: tuple
 def render_second(rgb: np.ndarray, film: SecondFilm, rng: np.random.Generator) -> np.ndarray:
     """``rgb`` (HxWx3 uint8) as a camera under ``film`` sees it (HxWx3 uint8).
 
-    ``rng`` draws the image's own randomness (the unevenness field, the noise), so the same
-    film and seed give the same image.
+    ``rng`` draws the image's noise (a video's frames each draw their own through one film);
+    the unevenness field comes from ``film.field_seed``. The same film and seed give the
+    same image.
     """
     check_image(rgb, "rgb", min_size=8)
     h, w = rgb.shape[:2]
     scale = w / 640.0
     lin = (rgb.astype(np.float32) / 255.0) ** 2.2
-    uneven = 1.0 + film.unevenness * smooth_field(rng, h, w)
+    uneven = 1.0 + film.unevenness * smooth_field(np.random.default_rng(film.field_seed), h, w)
     out = lin
     if film.layers:
         unscattered = float(np.prod([1.0 - s for s in film.scatter]))

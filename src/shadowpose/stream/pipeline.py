@@ -139,7 +139,7 @@ class Pipeline:
             openpose box; 480x360 for mediapipe). Never enlarges.
         track: give people persistent ids (:class:`~shadowpose.stream.tracking.Tracker`).
         smooth: One-Euro smoothing of tracked keypoints (needs ``track``).
-        max_age: frames a lost person keeps the id.
+        max_age_s: seconds a lost person keeps the id.
         min_hits: report a tracked person only from their ``min_hits``-th consecutive frame
             (fewer flickering false people, a new person that much later; needs ``track``).
         min_cutoff, beta: One-Euro parameters (Hz, and per px/s).
@@ -159,7 +159,7 @@ class Pipeline:
 
     def __init__(self, enhancer=RUN_ENHANCER, backend=RUN_BACKEND, net_resolution: str = RUN_NET_RESOLUTION,
                  work_size: tuple[int, int] | None = None, track: bool = True, smooth: bool = True,
-                 max_age: int = 15, min_hits: int = 1, min_cutoff: float = 1.0, beta: float = 0.05, queue_size: int = 2,
+                 max_age_s: float = 1.0, min_hits: int = 1, min_cutoff: float = 1.0, beta: float = 0.05, queue_size: int = 2,
                  threads: int | None = None, save_enhanced: str | Path | None = None,
                  save_annotated: str | Path | None = None, keep_images: bool = False, onnx: bool = True,
                  multi_person: bool = False) -> None:
@@ -193,7 +193,9 @@ class Pipeline:
         box = work_size or getattr(self.estimator, "net_resolution", (480, 360))
         self.work_size = (box[0] if box[0] > 0 else 10**6, box[1] if box[1] > 0 else 10**6)
         self.track, self.smooth = bool(track), bool(smooth) and bool(track)
-        self.max_age = int(max_age)
+        if not max_age_s >= 0:
+            raise ValueError(f"max_age_s must be at least 0, got {max_age_s}")
+        self.max_age_s = float(max_age_s)
         if int(min_hits) < 1:
             raise ValueError(f"min_hits must be at least 1, got {min_hits}")
         self.min_hits = int(min_hits)
@@ -303,7 +305,7 @@ class Pipeline:
                                     daemon=True),
                    threading.Thread(target=guarded(stage), args=(q_enh, q_out, pose), name="shadowpose-pose",
                                     daemon=True)]
-        tracker = Tracker(max_age=self.max_age, min_hits=self.min_hits) if self.track else None
+        tracker = Tracker(max_age_s=self.max_age_s, min_hits=self.min_hits) if self.track else None
         smoother = KeypointSmoother(*self.one_euro) if self.smooth else None
         t_start = time.perf_counter()
         for t in threads:
@@ -349,7 +351,7 @@ class Pipeline:
             present = kp[:, 2] > 0
             kp[present, :2] = (kp[present, :2] + 0.5) * scale - 0.5   # work image → frame pixels
             out.append(Person(kp, p.score))
-        ids = tracker.update(out) if tracker is not None else [0] * len(out)
+        ids = tracker.update(out, frame.time) if tracker is not None else [0] * len(out)
         if smoother is not None:
             out = [Person(smoother(i, p.keypoints, frame.time), p.score) for i, p in zip(ids, out)]
             smoother.forget(tracker.live_ids())

@@ -1,9 +1,12 @@
 """Persistent person ids across frames, and temporal smoothing of keypoints.
 
 - :class:`Tracker`: Hungarian matching (``scipy.optimize.linear_sum_assignment``) of the
-  people of a frame to the live tracks, on a cost that mixes the mean keypoint distance
+  people of a frame to the live tracks, the most recently seen tracks first (DeepSORT's
+  matching cascade), on a cost that mixes the mean keypoint distance
   (relative to the person's size) and 1 − IoU of the keypoint boxes; a track lives
-  ``max_age`` frames without a match before its id is retired. Ids are never reused.
+  ``max_age_s`` seconds without a match before its id is retired (seconds, not frames: a
+  60 frames/s camera then keeps a lost person as long as a 30 frames/s one). Ids are never
+  reused.
 - :class:`OneEuroFilter`: Casiez, Roussel & Vogel, "1€ Filter: A Simple Speed-based
   Low-pass Filter for Noisy Input in Interactive Systems", CHI 2012 — a low-pass filter
   whose cut-off rises with the speed of the signal: steady keypoints stop jittering, fast
@@ -22,6 +25,9 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from ..pose.keypoints import Person, box_iou
+
+#: frames per second assumed when :meth:`Tracker.update` is given no times
+FALLBACK_FPS = 30.0
 
 
 def keypoint_box(kp: np.ndarray) -> np.ndarray | None:
@@ -51,6 +57,7 @@ class Track:
     id: int
     keypoints: np.ndarray
     age: int = 0        # frames since last matched
+    last_t: float = 0.0  # time (s) it was last matched
     hits: int = 1
     streak: int = 1     # consecutive frames matched, this one included
 
@@ -62,7 +69,9 @@ class Tracker:
     Args:
         max_cost: a pair costing more than this is not a match (see :func:`match_cost`;
             1.0 ≈ boxes that barely overlap, or keypoints a whole body-size apart).
-        max_age: frames a track survives unmatched (a person briefly lost keeps the id).
+        max_age_s: seconds a track survives unmatched (a person briefly lost keeps the id).
+            1 s: on the covered indoor videos people the network loses for a moment
+            come back as the same track (``benchmarks/tracking_ids.py``).
         min_hits: a track counts (:meth:`confirmed`) only from its ``min_hits``-th consecutive
             matched frame, as SORT's ``min_hits`` (Bewley et al., ICIP 2016): a false person
             that flickers is never reported, at the price of a real one appearing
@@ -70,34 +79,51 @@ class Tracker:
     """
 
     max_cost: float = 1.0
-    max_age: int = 15
+    max_age_s: float = 1.0
     min_hits: int = 1
     tracks: list[Track] = field(default_factory=list)
     next_id: int = 1
+    frames: int = 0
 
-    def update(self, people: list[Person]) -> list[int]:
-        """Match this frame's people to the tracks; returns one id per person (in order)."""
+    def update(self, people: list[Person], t: float | None = None) -> list[int]:
+        """Match the people of the frame taken at ``t`` (seconds, increasing; None: frames
+        count as 1/30 s) to the tracks; returns one id per person (in order)."""
+        now = self.frames / FALLBACK_FPS if t is None else float(t)
+        self.frames += 1
+        self._retire(now)   # before matching: a frame after a long pause meets no stale track
         ids = [0] * len(people)
-        if self.tracks and people:
-            cost = np.array([[match_cost(t.keypoints, p.keypoints) for p in people] for t in self.tracks])
-            finite = np.where(np.isfinite(cost), cost, 1e6)
-            rows, cols = linear_sum_assignment(finite)
+        # DeepSORT's matching cascade (Wojke et al., ICIP 2017): the tracks seen most recently
+        # choose first, so a stale track (a fragment of a person, seen once a while ago) cannot
+        # take a person from the track that followed them into this frame
+        free = list(range(len(people)))
+        for age in sorted({tr.age for tr in self.tracks}):
+            if not free:
+                break
+            level = [tr for tr in self.tracks if tr.age == age]
+            cost = np.array([[match_cost(tr.keypoints, people[c].keypoints) for c in free] for tr in level])
+            rows, cols = linear_sum_assignment(np.where(np.isfinite(cost), cost, 1e6))
+            taken = set()
             for r, c in zip(rows, cols):
                 if cost[r, c] <= self.max_cost:
-                    t = self.tracks[r]
-                    t.streak = t.streak + 1 if t.age == 0 else 1
-                    t.keypoints, t.age, t.hits = people[c].keypoints.copy(), -1, t.hits + 1
-                    ids[c] = t.id
+                    tr, person = level[r], free[c]
+                    tr.streak = tr.streak + 1 if tr.age == 0 else 1
+                    tr.keypoints, tr.age, tr.hits, tr.last_t = people[person].keypoints.copy(), -1, tr.hits + 1, now
+                    ids[person] = tr.id
+                    taken.add(person)
+            free = [c for c in free if c not in taken]
         for i, p in enumerate(people):
             if ids[i] == 0:
-                t = Track(self.next_id, p.keypoints.copy(), age=-1)
+                tr = Track(self.next_id, p.keypoints.copy(), age=-1, last_t=now)
                 self.next_id += 1
-                self.tracks.append(t)
-                ids[i] = t.id
-        for t in self.tracks:
-            t.age += 1
-        self.tracks = [t for t in self.tracks if t.age <= self.max_age]
+                self.tracks.append(tr)
+                ids[i] = tr.id
+        for tr in self.tracks:
+            tr.age += 1
+        self._retire(now)
         return ids
+
+    def _retire(self, now: float) -> None:
+        self.tracks = [tr for tr in self.tracks if now - tr.last_t <= self.max_age_s]
 
     def live_ids(self) -> list[int]:
         return [t.id for t in self.tracks]
