@@ -38,6 +38,8 @@ LAYERS = (1, 2, 3)
 def second_pairs(photos, gt: CocoGroundTruth, out: Path) -> Path:
     """A pair folder of the test photos through the second model (made once, then reused)."""
     test = [p for p in photos if in_split(gt.image_id(p), "test")]
+    if not test:
+        raise SystemExit(f"{out}: no test-split photos to put through the second model")
     rows = []
     for path in test:
         clear = None
@@ -58,6 +60,29 @@ def second_pairs(photos, gt: CocoGroundTruth, out: Path) -> Path:
         w.writerows(rows)
     write_json(out / "annotations.json", rekey_annotations(gt, test))
     return out
+
+
+def rms_contrast_kept(pairs: Path) -> dict[int, float]:
+    """Per layer count, the mean over photos of the film image's RMS contrast (the standard
+    deviation of its luminance) over the clear image's."""
+    import cv2
+    import numpy as np
+
+    def rms(path: Path) -> float:
+        return float(cv2.cvtColor(load_image(path), cv2.COLOR_RGB2GRAY).astype(np.float64).std())
+
+    clear = {p.name: rms(p) for p in sorted((pairs / "clear").glob("*.png"))}
+    return {n: float(np.mean([rms(pairs / f"shadow_L{n}" / name) / c for name, c in clear.items()])) for n in LAYERS}
+
+
+def print_contrast(second: Path, first: Path) -> None:
+    kept = {"the second model": rms_contrast_kept(second)}
+    if (first / "clear").is_dir():
+        kept["the simulator (severity 1)"] = rms_contrast_kept(first)
+    print("| film model | RMS contrast kept, 1 / 2 / 3 layers |\n|---|---|")
+    for name, k in kept.items():
+        print(f"| {name} | {' / '.join(f'{k[n]:.2f}' for n in LAYERS)} |")
+    print()
 
 
 def figure(path: Path, second: dict, first: dict) -> Path:
@@ -95,8 +120,11 @@ def main() -> int:
     data, out = Path(args.data), Path(args.out)
     gt = CocoGroundTruth(data / "person_keypoints.json")
     t0 = time.time()
-    pairs = second_pairs(iter_image_paths([data / "images"]), gt, out / "pairs")
+    # the model's version names the folder: a changed model makes new images, never mixes them with old ones
+    pairs = second_pairs(iter_image_paths([data / "images"]), gt, out / f"pairs_v{SECOND_FILM_VERSION}")
     print(f"pairs: {time.time() - t0:.0f} s", file=sys.stderr)
+    if args.first:
+        print_contrast(pairs, Path(args.first).parent / "pairs_severity_1")
     second, first = {}, {}
     for method in args.methods:
         backend, enhancer = METHODS[method]

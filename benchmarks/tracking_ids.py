@@ -18,7 +18,9 @@ crosses the middle has switched people). Per tracker:
   that steals a person's track counts here);
 - **switches**: tracks that were on both sides of the composite (an id handed to the other
   person);
-- **longest track**: the mean share of a person's frames covered by their longest track.
+- **longest track**: the share of the video's frames covered by a person's longest track
+  (the mean over people; a person the network misses in some frames scores below 1 however
+  well they are tracked).
 """
 
 from __future__ import annotations
@@ -42,7 +44,8 @@ VIDEOS = {"lab_1person_cam4": "one", "indoor_1person": "one", "lab_1person_cam4+
 def record(film: Path, backend: str, cache: Path) -> tuple[list[list[np.ndarray]], list[float], int]:
     """Per frame, the (18, 3) keypoints of each person `run`'s pipeline reports untracked, and
     the frame's time (s); and the frame width. Cached in ``cache`` (.npz)."""
-    if cache.is_file():
+    stamp = f"{film.stat().st_size}-{film.stat().st_mtime_ns}"   # a remade film is recorded again
+    if cache.is_file() and str(np.load(cache, allow_pickle=False)["film"]) == stamp:
         data = np.load(cache, allow_pickle=False)
         kps, counts = data["keypoints"], data["counts"]
         frames, at = [], 0
@@ -59,17 +62,22 @@ def record(film: Path, backend: str, cache: Path) -> tuple[list[list[np.ndarray]
     cache.parent.mkdir(parents=True, exist_ok=True)
     flat = [k for f in frames for k in f]
     np.savez(cache, keypoints=np.array(flat, np.float32).reshape(-1, 18, 3),
-             counts=np.array([len(f) for f in frames]), times=np.array(times), width=width)
+             counts=np.array([len(f) for f in frames]), times=np.array(times), width=width, film=stamp)
     return frames, times, width
 
 
-class OneShotTracker(Tracker):
-    """The tracker before the matching cascade: one Hungarian assignment over all live tracks."""
+class FramesTracker(Tracker):
+    """The tracker before this release, for the comparison: one Hungarian assignment over all
+    live tracks, and a track kept while at most ``max_frames`` frames unmatched (15). With
+    ``max_frames=None`` the same assignment with the age limit in seconds."""
+
+    def __init__(self, max_frames: int | None = 15, max_age_s: float = 1.0) -> None:
+        super().__init__(max_age_s=max_age_s)
+        self.max_frames = max_frames
 
     def update(self, people, t=None):
-        now = self.frames / 30.0 if t is None else float(t)
+        now = self.frames / FALLBACK_FPS if t is None else float(t)
         self.frames += 1
-        self._retire(now)
         ids = [0] * len(people)
         if self.tracks and people:
             cost = np.array([[match_cost(tr.keypoints, p.keypoints) for p in people] for tr in self.tracks])
@@ -84,7 +92,9 @@ class OneShotTracker(Tracker):
                 ids[i], self.next_id = self.next_id, self.next_id + 1
         for tr in self.tracks:
             tr.age += 1
-        self._retire(now)
+        self.tracks = [tr for tr in self.tracks
+                       if (tr.age <= self.max_frames if self.max_frames is not None
+                           else tr.age == 0 or now - tr.last_t <= self.max_age_s + 1e-9)]
         return ids
 
 
@@ -103,6 +113,8 @@ def score(frames: list[list[np.ndarray]], times: list[float], width: int, truth:
         largest: dict[int, tuple[int, int]] = {}
         for i, k in zip(ids, people):
             who = side(k, width) if truth == "sides" else 0
+            if who < 0:   # fewer than 2 parts: on no side
+                continue
             per_person.setdefault(who, {}).setdefault(i, 0)
             per_person[who][i] += 1
             sides.setdefault(i, set()).add(who)
@@ -126,9 +138,9 @@ def main() -> int:
     ap.add_argument("--out", default="bench_out/tracking")
     args = ap.parse_args()
     films = Path(args.films)
-    trackers = {   # before: 15 frames (0.25 s at 60 frames/s) and one assignment over all tracks
-        "before (0.25 s, one assignment)": lambda: OneShotTracker(max_age_s=0.25),
-        "1 s, one assignment": lambda: OneShotTracker(max_age_s=1.0),
+    trackers = {   # before: 15 frames (0.25 s at 60 frames/s, 0.5 s at 30) and one assignment over all tracks
+        "before (15 frames, one assignment)": lambda: FramesTracker(15),
+        "1 s, one assignment": lambda: FramesTracker(None, 1.0),
         **{f"{a:g} s, cascade": (lambda a=a: Tracker(max_age_s=a)) for a in (0.25, 0.5, 1.0, 2.0)},
         "1 s, cascade, max_cost 1.5": lambda: Tracker(max_age_s=1.0, max_cost=1.5)}
     print("| layers | video | tracker | ids / person | id changes / person | switches | longest track |")

@@ -41,6 +41,7 @@ from pathlib import Path
 
 from pose_film import method_spec   # a sibling script (benchmarks/ is the script's folder on sys.path)
 from shadowpose.film import severity_ranges
+from shadowpose.film.second import SECOND_FILM_VERSION
 from shadowpose.film.video import simulate_video
 from shadowpose.stream.pipeline import Pipeline
 
@@ -179,7 +180,7 @@ def main() -> int:
     for sev, n in conditions:
         for video, people in videos:
             if args.film == "second":
-                path = second_video(video, out / "films_second" / f"{Path(video).stem}_L{n}.mp4", n)
+                path = second_video(video, out / f"films_second_v{SECOND_FILM_VERSION}" / f"{Path(video).stem}_L{n}.mp4", n)
             else:
                 path = out / "films" / f"{Path(video).stem}_L{n}_s{sev:g}.mp4"
                 if not path.is_file():

@@ -138,3 +138,19 @@ def test_a_stale_fragment_track_cannot_take_the_person_from_their_own_track():
         assert tracker.update([person_at(100 + f, 100)], f / 30) == [1]
     ids = tracker.update([person_at(120, 100), person_at(120, 100, missing=range(8, 18))], 20 / 30)
     assert ids[0] == 1
+
+
+def test_a_slow_source_keeps_its_ids_and_bad_settings_or_times_are_refused_or_tamed():
+    import pytest
+
+    tracker = Tracker(max_age_s=1.0)
+    for k in range(5):   # a frame every 2 s: each track was matched in the frame before
+        assert tracker.update([person_at(100 + k, 100)], 2.0 * k) == [1]
+    back = Tracker(max_age_s=1.0)
+    back.update([person_at(100, 100)], 10.0)
+    back.update([], 11.0)
+    back.update([], 3.0)          # time went back: counts as 11.0, the track is not revived
+    assert back.update([], 12.5) == [] and back.live_ids() == []
+    for bad in ({"max_age_s": 0}, {"min_hits": 0}):
+        with pytest.raises(ValueError):
+            Tracker(**bad)

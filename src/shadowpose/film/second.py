@@ -73,7 +73,10 @@ def sample_second(rng: np.random.Generator, layers: int) -> SecondFilm:
     """
     if not 0 <= layers <= MAX_LAYERS:
         raise ValueError(f"layers must be 0..{MAX_LAYERS}, got {layers}")
-    per_layer = lambda lo, hi: tuple(float(x) for x in rng.uniform(lo, hi, MAX_LAYERS)[:layers])  # noqa: E731
+
+    def per_layer(lo: float, hi: float) -> tuple[float, ...]:
+        return tuple(float(x) for x in rng.uniform(lo, hi, MAX_LAYERS)[:layers])
+
     return SecondFilm(
         layers=layers,
         scatter=per_layer(0.30, 0.55),
@@ -156,6 +159,8 @@ def render_second(rgb: np.ndarray, film: SecondFilm, rng: np.random.Generator) -
                            interpolation=cv2.INTER_AREA)
         code = cv2.resize(small, (w, h), interpolation=cv2.INTER_CUBIC)
     ok, buf = cv2.imencode(".jpg", code[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, film.jpeg_quality])
+    if not ok:
+        raise RuntimeError("OpenCV could not JPEG-encode the image")
     return np.ascontiguousarray(cv2.imdecode(buf, cv2.IMREAD_COLOR)[..., ::-1])
 
 

@@ -31,6 +31,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from ..checks import check_image
 from ..data import coco_id_from_name, in_split
 from ..errors import InputError
 from ..film import simulate, severity_ranges
@@ -67,6 +68,7 @@ def degrade_camera(rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """``rgb`` (HxWx3 uint8) through a random generic camera: a Gaussian blur, a down- and
     up-scaling (lost resolution), Gaussian noise on the 8-bit signal and JPEG, each at a
     strength drawn from the ``CAMERA_*`` ranges. Returns HxWx3 uint8 of the same size."""
+    check_image(rgb, "rgb", min_size=8)
     h, w = rgb.shape[:2]
     out = rgb
     sigma = rng.uniform(*CAMERA_BLUR_SIGMA)
@@ -80,7 +82,16 @@ def degrade_camera(rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     out = np.clip(out + noise, 0, 255).astype(np.uint8)
     quality = int(rng.integers(CAMERA_JPEG_QUALITY[0], CAMERA_JPEG_QUALITY[1] + 1))
     ok, buf = cv2.imencode(".jpg", out[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, quality])
+    if not ok:
+        raise RuntimeError("OpenCV could not JPEG-encode the image")
     return np.ascontiguousarray(cv2.imdecode(buf, cv2.IMREAD_COLOR)[..., ::-1])
+
+
+#: tags of a sample's two random streams ([seed, tag, epoch, index]): the sample itself, and
+#: the generic camera, which has its own so that runs without it draw what they always drew.
+#: (The epoch sampler's [seed, 7919, epoch] is a different stream: its seed has 3 entries.)
+SAMPLE_STREAM = 104729
+CAMERA_STREAM = 7919
 
 
 @dataclass
@@ -249,7 +260,7 @@ class PoseFilmSamples(torch.utils.data.Dataset):
 
     def __getitem__(self, key: tuple[int, int]):
         epoch, i = key
-        rng = np.random.default_rng([self.seed, 104729, int(epoch), int(i)])
+        rng = np.random.default_rng([self.seed, SAMPLE_STREAM, int(epoch), int(i)])
         sample = self.samples[i]
         img = sample.image
         people = sample.people.copy() if sample.people is not None else np.zeros((0, NUM_COCO18, 3), np.float32)
@@ -281,7 +292,7 @@ class PoseFilmSamples(torch.utils.data.Dataset):
         film = simulate(canvas, n_layers, rng, ranges=severity_ranges(severity))
         # 4. a generic camera on top, from a generator of its own: the other draws (and the
         # samples of runs without it) stay as they were
-        camera = np.random.default_rng([self.seed, 7919, int(epoch), int(i)])
+        camera = np.random.default_rng([self.seed, CAMERA_STREAM, int(epoch), int(i)])
         if self.camera_degrade and camera.uniform() < self.camera_degrade:
             film = degrade_camera(film, camera)
         # 5. crop

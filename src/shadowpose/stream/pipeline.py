@@ -193,8 +193,8 @@ class Pipeline:
         box = work_size or getattr(self.estimator, "net_resolution", (480, 360))
         self.work_size = (box[0] if box[0] > 0 else 10**6, box[1] if box[1] > 0 else 10**6)
         self.track, self.smooth = bool(track), bool(smooth) and bool(track)
-        if not max_age_s >= 0:
-            raise ValueError(f"max_age_s must be at least 0, got {max_age_s}")
+        if not max_age_s > 0:
+            raise ValueError(f"max_age_s must be above 0, got {max_age_s}")
         self.max_age_s = float(max_age_s)
         if int(min_hits) < 1:
             raise ValueError(f"min_hits must be at least 1, got {min_hits}")

@@ -19,7 +19,8 @@ Published (REP-155 where it has a topic for it):
 
 A body id is the pipeline's track number behind a random prefix drawn at start (``kqzt3``),
 so ids stay unique across restarts, as REP-155 asks; a body's topics are unadvertised
-after it has been gone for ``linger`` frames. Each header carries the acquisition time of
+after it has been gone for ``linger_s`` seconds of stream time (longer than the tracker
+keeps a lost person's id, so a person who comes back finds their topics still there). Each header carries the acquisition time of
 the image (the input message's stamp and frame_id on a topic). The node advertises no
 image topic: the film image is read, never republished.
 
@@ -296,11 +297,11 @@ def marker_array(people, track_ids, body_ids, width: int, height: int, header, l
 
 @dataclass
 class _Body:
-    """One body's publishers and the publish count when it was last seen."""
+    """One body's publishers and the stream time (s) it was last seen."""
 
     skeleton: object
     roi: object
-    last_seen: int
+    last_seen: float
 
     def unregister(self) -> None:
         self.skeleton.unregister()
@@ -313,22 +314,22 @@ class BodyPublisher:
 
     Args:
         frame_id: the camera's frame, for results without a source message.
-        linger: frames a vanished body's topics stay advertised (a person lost for
-            a moment keeps the id and the subscribers keep their connection).
+        linger_s: seconds of stream time a vanished body's topics stay advertised (a
+            person lost for a moment keeps the id and the subscribers keep their
+            connection); at least the tracker's ``max_age_s``.
         prefix: the body ids' prefix (default: 4 random lowercase letters).
     """
 
-    def __init__(self, frame_id: str = "camera", linger: int = 30, prefix: str | None = None) -> None:
+    def __init__(self, frame_id: str = "camera", linger_s: float = 2.0, prefix: str | None = None) -> None:
         rospy = import_rospy()
         from visualization_msgs.msg import MarkerArray
 
         self._rospy, self._msgs = rospy, hri_msgs()
-        self.frame_id, self.linger = frame_id, int(linger)
+        self.frame_id, self.linger_s = frame_id, float(linger_s)
         self.prefix = prefix or "".join(random.choices(string.ascii_lowercase, k=4))
         self.tracked = rospy.Publisher(TRACKED_TOPIC, self._msgs.IdsList, queue_size=1)
         self.markers = rospy.Publisher(MARKER_TOPIC, MarkerArray, queue_size=1)
         self._bodies: dict[str, _Body] = {}
-        self._count = 0
 
     def body_id(self, track_id: int) -> str:
         return f"{self.prefix}{int(track_id)}"
@@ -341,7 +342,6 @@ class BodyPublisher:
         from std_msgs.msg import Header
 
         header = Header(stamp=stamp, frame_id=frame_id or self.frame_id)
-        self._count += 1
         ids = [self.body_id(i) for i in result.ids]
         self.tracked.publish(self._msgs.IdsList(header=header, ids=ids))
         for body_id, person in zip(ids, result.people):
@@ -350,13 +350,13 @@ class BodyPublisher:
                 body = self._bodies[body_id] = _Body(
                     self._rospy.Publisher(SKELETON_TOPIC.format(id=body_id), self._msgs.Skeleton2D, queue_size=1),
                     self._rospy.Publisher(ROI_TOPIC.format(id=body_id), self._msgs.NormalizedRegionOfInterest2D,
-                                          queue_size=1), self._count)
+                                          queue_size=1), result.time)
             body.skeleton.publish(skeleton_message(person.keypoints, result.width, result.height, header))
             x0, y0, x1, y1, c = body_box(person.keypoints, result.width, result.height)
             body.roi.publish(self._msgs.NormalizedRegionOfInterest2D(header=header, xmin=x0, ymin=y0, xmax=x1,
                                                                      ymax=y1, c=c))
-            body.last_seen = self._count
-        for body_id in [b for b, body in self._bodies.items() if self._count - body.last_seen > self.linger]:
+            body.last_seen = result.time
+        for body_id in [b for b, body in self._bodies.items() if result.time - body.last_seen > self.linger_s]:
             self._bodies.pop(body_id).unregister()
         self.markers.publish(marker_array(result.people, result.ids, ids, result.width, result.height, header))
         return ids

@@ -69,9 +69,11 @@ class Tracker:
     Args:
         max_cost: a pair costing more than this is not a match (see :func:`match_cost`;
             1.0 ≈ boxes that barely overlap, or keypoints a whole body-size apart).
-        max_age_s: seconds a track survives unmatched (a person briefly lost keeps the id).
-            1 s: on the covered indoor videos people the network loses for a moment
-            come back as the same track (``benchmarks/tracking_ids.py``).
+        max_age_s: seconds a track survives unmatched (a person briefly lost keeps the id;
+            > 0). 1 s: on the covered indoor videos people the network loses for a moment
+            come back as the same track (``benchmarks/tracking_ids.py``). A track matched in
+            the previous frame may always match the next one, however long the gap (a slow
+            source, a paused stream).
         min_hits: a track counts (:meth:`confirmed`) only from its ``min_hits``-th consecutive
             matched frame, as SORT's ``min_hits`` (Bewley et al., ICIP 2016): a false person
             that flickers is never reported, at the price of a real one appearing
@@ -83,14 +85,26 @@ class Tracker:
     min_hits: int = 1
     tracks: list[Track] = field(default_factory=list)
     next_id: int = 1
-    frames: int = 0
+    frames: int = 0        # frames seen (the clock when no times are given)
+    last_t: float = -math.inf   # the latest frame's time (s)
+
+    def __post_init__(self) -> None:
+        if not self.max_age_s > 0:
+            raise ValueError(f"max_age_s must be above 0, got {self.max_age_s}")
+        if self.min_hits < 1:
+            raise ValueError(f"min_hits must be at least 1, got {self.min_hits}")
 
     def update(self, people: list[Person], t: float | None = None) -> list[int]:
-        """Match the people of the frame taken at ``t`` (seconds, increasing; None: frames
-        count as 1/30 s) to the tracks; returns one id per person (in order)."""
+        """Match the people of the frame taken at ``t`` (seconds; None: frames count as
+        1 / :data:`FALLBACK_FPS` s) to the tracks; returns one id per person (in order).
+        A time earlier than the last one counts as the last one."""
         now = self.frames / FALLBACK_FPS if t is None else float(t)
-        self.frames += 1
-        self._retire(now)   # before matching: a frame after a long pause meets no stale track
+        now = max(now, self.last_t)
+        self.frames, self.last_t = self.frames + 1, now
+        # before matching: a track that missed a frame and was last seen longer ago than
+        # max_age_s is gone (the tolerance keeps frame times like k / fps from rounding a
+        # gap of exactly max_age_s either way)
+        self.tracks = [tr for tr in self.tracks if tr.age == 0 or now - tr.last_t <= self.max_age_s + 1e-9]
         ids = [0] * len(people)
         # DeepSORT's matching cascade (Wojke et al., ICIP 2017): the tracks seen most recently
         # choose first, so a stale track (a fragment of a person, seen once a while ago) cannot
@@ -119,11 +133,7 @@ class Tracker:
                 ids[i] = tr.id
         for tr in self.tracks:
             tr.age += 1
-        self._retire(now)
         return ids
-
-    def _retire(self, now: float) -> None:
-        self.tracks = [tr for tr in self.tracks if now - tr.last_t <= self.max_age_s]
 
     def live_ids(self) -> list[int]:
         return [t.id for t in self.tracks]
