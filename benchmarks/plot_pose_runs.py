@@ -33,7 +33,9 @@ def main() -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.4), sharey=True)
+    fig, panels = plt.subplots(1, 3, figsize=(10.5, 3.4), gridspec_kw={"width_ratios": [1, 1, 0.45]})
+    axes, key = list(panels[:2]), panels[2]
+    axes[1].sharey(axes[0])
     last_step: dict[str, int] = {}
     for k, spec in enumerate(args.runs):
         path, _, start = spec.partition("@")
@@ -43,14 +45,16 @@ def main() -> None:
         last_step[run.name] = offset + (int(every[-1]["step"]) if every else 0)
         rows = [r for r in every if r.get("val_clear_pck")]
         steps = [offset + int(r["step"]) for r in rows]
-        for ax, key in zip(axes, ("val_clear_pck", "val_film2_pck")):
-            ax.plot(steps, [float(r[key]) for r in rows], "o-", ms=3, color=f"C{k}", label=run.name)
+        for ax, column in zip(axes, ("val_clear_pck", "val_film2_pck")):
+            ax.plot(steps, [float(r[column]) for r in rows], "o-", ms=3, color=f"C{k}", label=run.name)
     for ax, title in zip(axes, ("clear photos", "through 2-layer film")):
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("training step (batch 8; step 0 = the original network)")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("PCK@0.1, 60 held-out LSPET photos")
-    axes[1].legend(fontsize=7)
+    handles, labels = axes[0].get_legend_handles_labels()
+    key.axis("off")   # the legend in a panel of its own: inside a plot it hides the curves
+    key.legend(handles, labels, fontsize=7, loc="center left")
     print(save_figure(fig, args.out, "openpose-film runs: validation during training"))
 
 
