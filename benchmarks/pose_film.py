@@ -63,6 +63,14 @@ def method_spec(spec: str) -> tuple[str, tuple[str, str]]:
     return name, (backend, enhancer or "none")
 
 
+def add_candidates(args: argparse.Namespace) -> None:
+    """Register ``--candidate NAME=BACKEND,ENHANCER`` methods in :data:`METHODS` and
+    ``args.methods``."""
+    for name, pair in args.candidate:
+        METHODS[name] = pair
+        args.methods.append(name)
+
+
 def evaluate(method: str, pairs: Path, out: Path, group_by=()) -> dict:
     backend, enhancer = METHODS[method]
     cfg = EvalConfig(enhancer=enhancer, backend=backend, reference_backend="openpose", group_by=list(group_by))
@@ -158,9 +166,7 @@ def main() -> int:
     ap.add_argument("--clear-only", action="store_true",
                     help="only PCK@0.1 of openpose and openpose-film on the clear test photos (the film taken off)")
     args = ap.parse_args()
-    for name, pair in args.candidate:
-        METHODS[name] = pair
-        args.methods.append(name)
+    add_candidates(args)
     data, out = Path(args.data), Path(args.out)
     gt = CocoGroundTruth(data / "person_keypoints.json")
     photos = iter_image_paths([data / "images"])

@@ -22,16 +22,17 @@ import time
 from pathlib import Path
 
 
-from pose_film import METHODS, method_spec   # benchmarks/ is the script's folder, so on sys.path
+import numpy as np
+
+from pose_film import METHODS, add_candidates, evaluate, method_spec   # benchmarks/ is on sys.path
 from shadowpose.data import in_split
-from shadowpose.experiments.evaluate import EvalConfig, evaluate_pairs
 from shadowpose.film.dataset import rekey_annotations
-from shadowpose.film.second import SECOND_FILM_VERSION, simulate_second
+from shadowpose.film.second import SECOND_FILM_VERSION, sample_second, simulate_second
 from shadowpose.io import atomic_path, iter_image_paths, load_image, write_image, write_json
 from shadowpose.io.reports import fmt, layer_labels, save_figure
 from shadowpose.pose.formats import CocoGroundTruth
 
-METHODS = {**METHODS, "openpose-film-fast": ("openpose-film-fast", "none")}
+METHODS.setdefault("openpose-film-fast", ("openpose-film-fast", "none"))
 LAYERS = (1, 2, 3)
 
 
@@ -46,14 +47,14 @@ def second_pairs(photos, gt: CocoGroundTruth, out: Path) -> Path:
         image_id = gt.image_id(path)
         for n in LAYERS:
             target = out / f"shadow_L{n}" / f"{path.stem}.png"
-            clear = clear if clear is not None else load_image(path)
-            image, film = simulate_second(clear, n, seed=image_id)   # the draw is cheap: the row needs it
-            if not target.exists():
-                write_image(target, image)
+            film = sample_second(np.random.default_rng(image_id), n)   # simulate_second's draw: the row needs it
+            if not target.exists():   # rendering is the slow part: only for images not made yet
+                clear = clear if clear is not None else load_image(path)
+                write_image(target, simulate_second(clear, n, seed=image_id)[0])
             rows.append({"name": f"{path.stem}.png", "layers": n, "model": f"second-{SECOND_FILM_VERSION}",
                          **{k: v for k, v in film.to_row().items() if k != "layers"}})
         if not (out / "clear" / f"{path.stem}.png").exists():
-            write_image(out / "clear" / f"{path.stem}.png", clear)
+            write_image(out / "clear" / f"{path.stem}.png", clear if clear is not None else load_image(path))
     with atomic_path(out / "meta.csv") as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]), lineterminator="\n")
         w.writeheader()
@@ -114,9 +115,7 @@ def main() -> int:
     ap.add_argument("--first", default="bench_out/pose_film/severity_1",
                     help="pose_film.py's severity-1 results (METHOD/ folders) for the side-by-side figure ('' to skip)")
     args = ap.parse_args()
-    for name, pair in args.candidate:
-        METHODS[name] = pair
-        args.methods.append(name)
+    add_candidates(args)
     data, out = Path(args.data), Path(args.out)
     gt = CocoGroundTruth(data / "person_keypoints.json")
     t0 = time.time()
@@ -127,14 +126,12 @@ def main() -> int:
         print_contrast(pairs, Path(args.first).parent / "pairs_severity_1")
     second, first = {}, {}
     for method in args.methods:
-        backend, enhancer = METHODS[method]
-        cfg = EvalConfig(enhancer=enhancer, backend=backend, reference_backend="openpose")
-        second[method] = evaluate_pairs(pairs, out / method, cfg, progress=False)
+        second[method] = evaluate(method, pairs, out / method)
         print(f"{method}: {time.time() - t0:.0f} s", file=sys.stderr)
         if args.first and (Path(args.first) / method).is_dir():
             # pose_film.py's folder: its cache answers without new work when the config matches
             first_pairs = Path(args.first).parent / "pairs_severity_1"
-            first[method] = evaluate_pairs(first_pairs, Path(args.first) / method, cfg, progress=False)
+            first[method] = evaluate(method, first_pairs, Path(args.first) / method)
     print("| method | layers | KR | DR | SmAP | OKS AP | PCK@0.1 | precision | KR on the first model |")
     print("|---|---|---|---|---|---|---|---|---|")
     for method, m in second.items():
