@@ -231,6 +231,10 @@ threads = 1
     assert main(["train", "--config", str(config), "--out", str(run), "--resume", "-q"]) == 0
     rows = (run / "metrics.csv").read_text().splitlines()
     assert [r.split(",")[0] for r in rows[1:]] == ["1", "2", "3"]
+    from shadowpose.pose.torch_openpose import load_weights
+
+    _, meta = load_weights(run / "model.safetensors")
+    assert meta["steps"] == 3 and meta["stopped"] is False
 
 
 def test_onnx_export_equals_pytorch_at_any_input_size(teacher, tmp_path):

@@ -139,6 +139,10 @@ def test_sigterm_saves_a_resumable_checkpoint(photos, tmp_path):
 
     state = json.loads((tmp_path / "run" / "ckpt" / "latest.json").read_text())
     assert state["step"] >= 5
+    from shadowpose.enhance.weights import read_metadata
+
+    meta = read_metadata(tmp_path / "run" / "model.safetensors")   # a stopped run is usable as it stands
+    assert meta["stopped"] is True and meta["steps"] == state["step"]
 
 
 @pytest.fixture(scope="module")

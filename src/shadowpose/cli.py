@@ -394,6 +394,8 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    from functools import partial
+
     from .pose.torch_openpose import ARCH as POSE_ARCH
     from .runs import read_toml
 
@@ -402,11 +404,17 @@ def cmd_train(args: argparse.Namespace) -> int:
         from .pose.train import PoseTrainConfig, train_pose
 
         cfg = PoseTrainConfig.from_dict(doc, args.config)
-        final = train_pose(cfg, args.out, resume=args.resume, progress=not args.quiet, config_path=args.config)
+        run = partial(train_pose, cfg, config_path=args.config)
     else:
         from .enhance.train import train
 
-        final = train(args.config, args.out, resume=args.resume, progress=not args.quiet, arch=args.enhancer)
+        run = partial(train, args.config, arch=args.enhancer)
+    try:
+        final = run(args.out, resume=args.resume, progress=not args.quiet)
+    except KeyboardInterrupt:
+        # the weights of the last complete step are in OUT/model.safetensors (metadata stopped: true)
+        print(f"shadowpose: stopped; --resume goes on from {args.out}'s last checkpoint", file=sys.stderr)
+        raise
     print(f"weights: {final}")
     return 0
 

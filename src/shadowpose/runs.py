@@ -265,13 +265,17 @@ def epoch_loader(data, cfg, rank: int, world: int, state: dict):
 
 def train_loop(loader, compute_loss: Callable, model: torch.nn.Module, optimizer: torch.optim.Optimizer,
                ckpts: Checkpoints, log: CsvLog, state: dict, cfg, rank: int, world: int, bar,
-               batches_per_epoch: int, extra_row: Callable[[dict], dict | None] | None = None) -> None:
+               batches_per_epoch: int, extra_row: Callable[[dict], dict | None] | None = None,
+               save_final: Callable[[dict, bool], None] | None = None) -> None:
     """The steps of a run, shared by both trainers: ``compute_loss(batch) -> (loss, parts,
     images)``, then the update, the bookkeeping of ``state`` (step, epoch, batch, elapsed_s),
     the CSV row every ``cfg.log_every`` steps (with ``extra_row(state)``'s columns when it
     returns some), a checkpoint every ``cfg.checkpoint_every`` steps and at the end, and the
-    ``cfg.max_steps`` / ``cfg.max_minutes`` budget (the same stop on every torchrun process).
-    Ctrl-C or SIGTERM: a checkpoint of the last complete step, then the exception goes on."""
+    ``cfg.max_steps`` / ``cfg.max_minutes`` budget (the same stop on every torchrun process),
+    then ``save_final(state, stopped=False)`` on rank 0 (the run's weights file).
+    Ctrl-C or SIGTERM: a checkpoint of the last complete step and ``save_final(state,
+    stopped=True)`` (a stopped run is usable as it stands; ``--resume`` goes on and
+    overwrites it), then the exception goes on."""
     t_start, seen, elapsed0 = time.perf_counter(), 0, state["elapsed_s"]
     updating = False
     previous_sigterm = signal.signal(signal.SIGTERM, raise_interrupt) if rank == 0 else None
@@ -322,6 +326,8 @@ def train_loop(loader, compute_loss: Callable, model: torch.nn.Module, optimizer
         # keep what was learnt since the last checkpoint, then stop
         if rank == 0 and world == 1 and not updating:
             ckpts.save(model, optimizer, dict(state))
+            if save_final is not None:
+                save_final(dict(state), True)
         raise
     finally:
         bar.close()
@@ -329,4 +335,6 @@ def train_loop(loader, compute_loss: Callable, model: torch.nn.Module, optimizer
             signal.signal(signal.SIGTERM, previous_sigterm)
     if rank == 0 and (ckpts.latest() is None or ckpts.latest()["step"] != state["step"]):
         ckpts.save(model, optimizer, dict(state))
+    if rank == 0 and save_final is not None:
+        save_final(dict(state), False)
 

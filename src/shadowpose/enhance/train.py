@@ -242,13 +242,15 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
         loss, parts = criterion(outputs, clear)
         return loss, parts, len(shadow)
 
-    train_loop(loader, compute_loss, model, optimizer, ckpts, log, state, cfg, rank, world, bar,
-               batches_per_epoch)
     final = run / "model.safetensors"
-    if rank == 0:
+
+    def save_final(state: dict, stopped: bool) -> None:
         save_weights(final, model, cfg.arch, cfg.kwargs, film_version=FILM_VERSION, steps=state["step"],
                      train_minutes=round(state["elapsed_s"] / 60, 2), batch_size=cfg.batch_size * world,
-                     crop=cfg.crop, shadowpose_version=__version__, seed=cfg.seed)
+                     crop=cfg.crop, shadowpose_version=__version__, seed=cfg.seed, stopped=stopped)
+
+    train_loop(loader, compute_loss, model, optimizer, ckpts, log, state, cfg, rank, world, bar,
+               batches_per_epoch, save_final=save_final)
     if world > 1:
         torch.distributed.barrier()
     return final

@@ -359,13 +359,15 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
 
     if rank == 0 and validation is not None and state["step"] == 0:   # where the run starts: the first "best"
         log.append({"step": 0, "epoch": 0, "elapsed_s": 0.0, **validate(state, every=1)})
-    train_loop(loader, compute_loss, student, optimizer, ckpts, log, state, cfg, rank, world, bar,
-               batches_per_epoch, extra_row=validate)
     final = run / "model.safetensors"
-    if rank == 0:
+
+    def save_final(state: dict, stopped: bool) -> None:
         save_weights(final, student, **provenance, steps=state["step"],
                      train_minutes=round(state["elapsed_s"] / 60, 2), batch_size=cfg.batch_size * world,
-                     crop=cfg.crop, seed=cfg.seed)
+                     crop=cfg.crop, seed=cfg.seed, init=cfg.init, stopped=stopped)
+
+    train_loop(loader, compute_loss, student, optimizer, ckpts, log, state, cfg, rank, world, bar,
+               batches_per_epoch, extra_row=validate, save_final=save_final)
     if world > 1:
         torch.distributed.barrier()
     return final
