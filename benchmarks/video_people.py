@@ -85,32 +85,17 @@ def video_spec(spec: str) -> tuple[str, int]:
 
 def second_video(src: str, out: Path, layers: int, seed: int = 0) -> Path:
     """``src`` through one film of the second model (noise per frame), as mp4v (made once)."""
-    import cv2
     import numpy as np
 
     from shadowpose.film.second import render_second, sample_second
-    from shadowpose.io import atomic_path
+    from shadowpose.film.video import render_video
 
     if out.is_file():
         return out
-    cap = cv2.VideoCapture(src)
-    fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
     g = np.random.default_rng([seed, layers])
     film = sample_second(g, layers)
     out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out) as tmp:
-        writer = None
-        while True:
-            ok, bgr = cap.read()
-            if not ok:
-                break
-            if writer is None:
-                writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (bgr.shape[1], bgr.shape[0]))
-            writer.write(np.ascontiguousarray(render_second(np.ascontiguousarray(bgr[:, :, ::-1]), film, g)[:, :, ::-1]))
-        cap.release()
-        if writer is None:
-            raise SystemExit(f"{src}: no frames")
-        writer.release()
+    render_video(src, out, lambda rgb, n, fps: render_second(rgb, film, g), progress=False)
     return out
 
 

@@ -17,6 +17,7 @@ import os
 import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Callable
 
 import cv2
 import numpy as np
@@ -52,13 +53,16 @@ def drifted(params: FilmParams, t: float, phases: np.ndarray, drift: float = 0.1
                    veil_direction=params.veil_direction + 2 * drift * math.sin(2 * math.pi * t / 37.0 + phases[3]))
 
 
-def simulate_video(src: str | os.PathLike, out: str | os.PathLike, layers: int, seed: int = 0,
-                   ranges: FilmRanges = DEFAULT_RANGES, drift: float = 0.15, max_frames: int | None = None,
-                   progress: bool = True) -> VideoResult:
-    """Render every frame of the video ``src`` through one film of ``layers`` layers.
+def render_video(src: str | os.PathLike, out: str | os.PathLike, render_frame: Callable[[np.ndarray, int, float], np.ndarray],
+                 desc: str = "film video", max_frames: int | None = None, progress: bool = True
+                 ) -> tuple[int, float, tuple[int, int]]:
+    """Write ``render_frame(rgb, index, fps)`` of every frame of the video ``src`` to ``out``
+    (mp4v at the source's rate, atomically; RGB uint8 HxWx3 in and out, the same size);
+    returns (frames, fps, (width, height)). Any film model's video goes through this loop.
 
     Raises:
-        InputError: ``src`` cannot be opened or decoded as a video, or has no frames.
+        InputError: ``src`` cannot be opened or decoded as a video, has no frames, or changes
+            size; ``out`` is not *.mp4 or cannot be written.
     """
     src, out = Path(src), Path(out)
     if not src.is_file():
@@ -70,32 +74,27 @@ def simulate_video(src: str | os.PathLike, out: str | os.PathLike, layers: int, 
         raise InputError(f"{src}: cannot open as a video")
     fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
     total = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) or None
-    rng = np.random.default_rng(seed)
-    params = sample_params(rng, layers, ranges)
-    phases = rng.uniform(0, 2 * math.pi, 4)
-    fields = None
+    size = None
     n = 0
     try:
         with atomic_path(out) as tmp:
             writer = None
-            bar = tqdm(total=min(total or 0, max_frames or 1 << 30) or None, desc=f"film video {layers}L",
+            bar = tqdm(total=min(total or 0, max_frames or 1 << 30) or None, desc=desc,
                        unit="frame", disable=not progress or None, file=sys.stderr)
             try:
                 while max_frames is None or n < max_frames:
                     ok, bgr = cap.read()
                     if not ok:
                         break
-                    rgb = np.ascontiguousarray(bgr[:, :, ::-1])
-                    h, w = rgb.shape[:2]
-                    if fields is None:
-                        fields = sample_fields(rng, params, h, w)
-                        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+                    h, w = bgr.shape[:2]
+                    if writer is None:
+                        size = (w, h)
+                        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, size)
                         if not writer.isOpened():
                             raise InputError(f"{out}: OpenCV cannot write an mp4v video here")
-                    elif (h, w) != fields.shape:
-                        raise InputError(f"{src}: frame {n} is {w}x{h}, the first was {fields.shape[1]}x{fields.shape[0]}")
-                    fields.sensor = sample_sensor_noise(rng, h, w)
-                    film = render(rgb, drifted(params, n / fps, phases, drift), fields)
+                    elif (w, h) != size:
+                        raise InputError(f"{src}: frame {n} is {w}x{h}, the first was {size[0]}x{size[1]}")
+                    film = render_frame(np.ascontiguousarray(bgr[:, :, ::-1]), n, fps)
                     writer.write(np.ascontiguousarray(film[:, :, ::-1]))
                     n += 1
                     bar.update(1)
@@ -111,7 +110,31 @@ def simulate_video(src: str | os.PathLike, out: str | os.PathLike, layers: int, 
         # a cut or damaged file: say so, the film video is shorter than the source claims
         print(f"shadowpose: warning: {src}: decoded {n} of the {total} frames its header declares "
               "(a truncated or damaged video)", file=sys.stderr)
+    return n, fps, size
+
+
+def simulate_video(src: str | os.PathLike, out: str | os.PathLike, layers: int, seed: int = 0,
+                   ranges: FilmRanges = DEFAULT_RANGES, drift: float = 0.15, max_frames: int | None = None,
+                   progress: bool = True) -> VideoResult:
+    """Render every frame of the video ``src`` through one film of ``layers`` layers.
+
+    Raises:
+        InputError: ``src`` cannot be opened or decoded as a video, or has no frames.
+    """
+    rng = np.random.default_rng(seed)
+    params = sample_params(rng, layers, ranges)
+    phases = rng.uniform(0, 2 * math.pi, 4)
+    fields = None
+
+    def frame(rgb: np.ndarray, n: int, fps: float) -> np.ndarray:
+        nonlocal fields
+        if fields is None:   # the film's wrinkles are drawn once, at the video's size
+            fields = sample_fields(rng, params, *rgb.shape[:2])
+        fields.sensor = sample_sensor_noise(rng, *rgb.shape[:2])
+        return render(rgb, drifted(params, n / fps, phases, drift), fields)
+
+    n, fps, size = render_video(src, out, frame, f"film video {layers}L", max_frames, progress)
     write_json(Path(str(out) + ".film.json"), {
         "source": str(src), "layers": layers, "seed": seed, "fps": fps, "frames": n, "drift": drift,
         "drift_phases": [round(float(p), 6) for p in phases], "film": params.to_row()}, indent=1)
-    return VideoResult(out, n, fps, (fields.shape[1], fields.shape[0]), params)
+    return VideoResult(Path(out), n, fps, size, params)
