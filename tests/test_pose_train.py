@@ -237,6 +237,54 @@ threads = 1
     assert meta["steps"] == 3 and meta["stopped"] is False
 
 
+def test_a_run_from_init_resumes_to_the_weights_of_an_uninterrupted_run(tmp_path, coco_person, openpose_model_path):
+    """The anchor's θ₀ is ``init``'s weights after a resume too, and another init is refused."""
+    from shadowpose.cli import main
+    from shadowpose.pose.torch_openpose import MobilenetThin, load_weights, save_weights
+
+    start = MobilenetThin.from_graph(num_stages=1)
+    with torch.no_grad():
+        for q in start.parameters():
+            q.add_(torch.randn_like(q) * 0.05)   # far from the original: a wrong anchor would pull hard
+    init = save_weights(tmp_path / "init.safetensors", start)
+    config = tmp_path / "tiny.toml"
+    body = f'''[model]
+arch = "mobilenet-thin"
+num_stages = 1
+init = "{init}"
+[data]
+coco_dirs = ["{coco_person}"]
+crop = 64
+long_side = [96, 128]
+[train]
+batch_size = 2
+lr = 1e-3
+max_steps = STEPS
+checkpoint_every = 1
+log_every = 1
+val_every = 0
+num_workers = 0
+threads = 1
+[loss]
+anchor = 1.0
+'''
+    config.write_text(body.replace("STEPS", "3"))
+    assert main(["train", "--config", str(config), "--out", str(tmp_path / "whole"), "-q"]) == 0
+    config.write_text(body.replace("STEPS", "2"))
+    assert main(["train", "--config", str(config), "--out", str(tmp_path / "parts"), "-q"]) == 0
+    config.write_text(body.replace("STEPS", "3"))
+    assert main(["train", "--config", str(config), "--out", str(tmp_path / "parts"), "--resume", "-q"]) == 0
+    whole, _ = load_weights(tmp_path / "whole" / "model.safetensors")
+    parts, _ = load_weights(tmp_path / "parts" / "model.safetensors")
+    for a, b in zip(whole.state_dict().values(), parts.state_dict().values()):
+        torch.testing.assert_close(a, b, rtol=0, atol=1e-5)   # Adam moves each weight ~1e-3 a step
+    with torch.no_grad():
+        next(start.parameters()).add_(0.01)
+    save_weights(init, start)   # the same path, other weights: another anchor
+    config.write_text(body.replace("STEPS", "4"))
+    assert main(["train", "--config", str(config), "--out", str(tmp_path / "parts"), "--resume", "-q"]) == 2
+
+
 def test_onnx_export_equals_pytorch_at_any_input_size(teacher, tmp_path):
     from shadowpose.pose.torch_openpose import OnnxNetwork, export_onnx
 

@@ -15,7 +15,8 @@ AdvMix, CVPR 2021):
   the target, squared error weighted by ``1 + foreground × the target's strongest part
   heatmap`` at each pixel (plain MSE lets the peaks collapse: where the film hides a part
   the cheapest guess is a low, blurred map), plus ``anchor`` × Σ(θ − θ₀)² pulling the
-  weights toward the original ones (L2-SP) so clear images keep working. The background
+  weights toward the run's starting ones θ₀ (L2-SP: the original network, or ``init``'s
+  weights; a resumed run anchors to the same θ₀) so clear images keep working. The background
   channel is not supervised (grouping does not read it). ``symmetric`` (default) weights by
   the larger of the target's and the student's strongest heatmap, so a false peak costs as
   much as a missed one; ``false_peaks = "background"`` does so only away from people (more
@@ -90,6 +91,7 @@ from .. import __version__
 from ..errors import InputError
 from ..film import FILM_VERSION, MAX_SEVERITY, SEVERITY_VERSION, simulate
 from ..io import read_json, write_json
+from ..io.files import sha256_of
 from ..runs import (
     STRICT, Checkpoints, CsvLog, config_from_doc, epoch_loader, init_distributed, read_run_config, train_loop,
 )
@@ -102,14 +104,14 @@ from .trainset import (
 
 CSV_FIELDS = ["step", "epoch", "loss", "maps", "anchor", "val_clear_pck", "val_film2_pck", "images_per_s",
               "elapsed_s"]
-#: Settings a resumed run may change (they do not change what is learnt at each step).
 #: false_peaks = "background": a pixel counts as near a person within this many map pixels
 #: (stride 8: 32 image pixels) of a target heatmap or PAF above PERSON_EVIDENCE
 PERSON_MARGIN = 4
 PERSON_EVIDENCE = 0.05
+#: Settings a resumed run may change (they do not change what is learnt at each step). Not
+#: ``init``: its weights are the anchor's θ₀ for the whole run (and its checksum is recorded).
 RESUMABLE_CHANGES = {"max_steps", "max_minutes", "checkpoint_every", "log_every", "val_every", "num_workers",
-                     "threads", "device",
-                     "init"}   # a resumed run's weights come from its checkpoint, never from init
+                     "threads", "device"}
 
 
 #: The sections of a pose config file and their settings.
@@ -292,10 +294,15 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
         raise InputError(f"{run}: already holds a run; pass --resume to continue it or choose another --out")
     if resume and ckpts.latest() is None:
         raise InputError(f"{run}: no checkpoint to resume from")
-    effective = {**asdict(cfg), "world_size": world, "severity_version": SEVERITY_VERSION}
+    if cfg.init and not Path(cfg.init).is_file():
+        raise InputError(f"{cfg.init}: no such weights file (the config's init)")
+    effective = {**asdict(cfg), "world_size": world, "severity_version": SEVERITY_VERSION,
+                 "init_sha256": sha256_of(cfg.init) if cfg.init else ""}
     saved = read_run_config(run) if resume else None
     if saved is not None:
         defaults = asdict(PoseTrainConfig())   # a setting added after the run started counts as its default
+        # a run started before the checksum was recorded is checked by its init's path only
+        defaults["init_sha256"] = effective["init_sha256"]
         changed = sorted(k for k in set(saved) | set(effective)
                          if k not in RESUMABLE_CHANGES and saved.get(k, defaults.get(k)) != effective.get(k))
         if changed:
@@ -315,7 +322,7 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
                            cfg.small_person_prob, cfg.seed, cfg.camera_degrade)
     validation = Validation(val_samples, cfg.seed) if val_samples and rank == 0 and cfg.val_every else None
     teacher = MobilenetThin.from_graph().to(device)
-    if cfg.init and not resume:   # a resumed run's weights come from its checkpoint
+    if cfg.init:   # also when resuming: the checkpoint replaces the weights, not the anchor's θ₀
         from .torch_openpose import load_weights
 
         student, _ = load_weights(cfg.init)
