@@ -30,11 +30,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
-
-from shadowpose.pose.keypoints import Person
-from shadowpose.stream.pipeline import Pipeline
 from scipy.optimize import linear_sum_assignment
 
+from shadowpose.io.cache import file_sha256
+from shadowpose.pose import backend_weights
+from shadowpose.pose.keypoints import Person
+from shadowpose.stream.pipeline import Pipeline
 from shadowpose.stream.tracking import Track, Tracker, keypoint_box, match_cost
 
 #: (film video stem prefix, truth) — "one": one person; "sides": one person per half of the frame
@@ -44,7 +45,8 @@ VIDEOS = {"lab_1person_cam4": "one", "indoor_1person": "one", "lab_1person_cam4+
 def record(film: Path, backend: str, cache: Path) -> tuple[list[list[np.ndarray]], list[float], int]:
     """Per frame, the (18, 3) keypoints of each person `run`'s pipeline reports untracked, and
     the frame's time (s); and the frame width. Cached in ``cache`` (.npz)."""
-    stamp = f"{film.stat().st_size}-{film.stat().st_mtime_ns}"   # a remade film is recorded again
+    weights = backend_weights(backend)   # a remade film or other weights are recorded again
+    stamp = f"{film.stat().st_size}-{film.stat().st_mtime_ns}-{file_sha256(weights) if weights else backend}"
     if cache.is_file() and str(np.load(cache, allow_pickle=False)["film"]) == stamp:
         data = np.load(cache, allow_pickle=False)
         kps, counts = data["keypoints"], data["counts"]
