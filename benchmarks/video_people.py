@@ -94,7 +94,6 @@ def second_video(src: str, out: Path, layers: int, seed: int = 0) -> Path:
         return out
     g = np.random.default_rng([seed, layers])
     film = sample_second(g, layers)
-    out.parent.mkdir(parents=True, exist_ok=True)
     render_video(src, out, lambda rgb, n, fps: render_second(rgb, film, g), progress=False)
     return out
 

@@ -237,8 +237,11 @@ threads = 1
     assert meta["steps"] == 3 and meta["stopped"] is False
 
 
-def test_a_run_from_init_resumes_to_the_weights_of_an_uninterrupted_run(tmp_path, coco_person, openpose_model_path):
+def test_a_run_from_init_resumes_to_the_weights_of_an_uninterrupted_run(tmp_path, coco_person, openpose_model_path,
+                                                                       monkeypatch, capsys):
     """The anchor's θ₀ is ``init``'s weights after a resume too, and another init is refused."""
+    import json
+
     from shadowpose.cli import main
     from shadowpose.pose.torch_openpose import MobilenetThin, load_weights, save_weights
 
@@ -268,6 +271,8 @@ threads = 1
 [loss]
 anchor = 1.0
 '''
+    # Adam's moments are kept in bfloat16 in a checkpoint (exact only without that rounding)
+    monkeypatch.setattr("shadowpose.runs.compact_state", lambda state: state)
     config.write_text(body.replace("STEPS", "3"))
     assert main(["train", "--config", str(config), "--out", str(tmp_path / "whole"), "-q"]) == 0
     config.write_text(body.replace("STEPS", "2"))
@@ -277,12 +282,18 @@ anchor = 1.0
     whole, _ = load_weights(tmp_path / "whole" / "model.safetensors")
     parts, _ = load_weights(tmp_path / "parts" / "model.safetensors")
     for a, b in zip(whole.state_dict().values(), parts.state_dict().values()):
-        torch.testing.assert_close(a, b, rtol=0, atol=1e-5)   # Adam moves each weight ~1e-3 a step
+        torch.testing.assert_close(a, b, rtol=0, atol=1e-6)   # Adam moves each weight ~1e-3 a step
     with torch.no_grad():
         next(start.parameters()).add_(0.01)
     save_weights(init, start)   # the same path, other weights: another anchor
     config.write_text(body.replace("STEPS", "4"))
+    capsys.readouterr()
     assert main(["train", "--config", str(config), "--out", str(tmp_path / "parts"), "--resume", "-q"]) == 2
+    assert "SHA-256 differs" in capsys.readouterr().err
+    saved = tmp_path / "parts" / "config.json"   # a run from before the checksum: its init's path, a warning
+    saved.write_text(json.dumps({k: v for k, v in json.loads(saved.read_text()).items() if k != "init_sha256"}))
+    assert main(["train", "--config", str(config), "--out", str(tmp_path / "parts"), "--resume", "-q"]) == 0
+    assert "checksum was recorded" in capsys.readouterr().err
 
 
 def test_onnx_export_equals_pytorch_at_any_input_size(teacher, tmp_path):

@@ -141,8 +141,23 @@ def test_sigterm_saves_a_resumable_checkpoint(photos, tmp_path):
     assert state["step"] >= 5
     from shadowpose.enhance.weights import read_metadata
 
-    meta = read_metadata(tmp_path / "run" / "model.safetensors")   # a stopped run is usable as it stands
+    meta = read_metadata(tmp_path / "run" / "stopped.safetensors")   # a stopped run is usable as it stands
     assert meta["stopped"] is True and meta["steps"] == state["step"]
+    assert not (tmp_path / "run" / "model.safetensors").exists()   # which would say "finished"
+
+
+def test_run_weights_say_finished_or_stopped(tmp_path):
+    from shadowpose.runs import write_run_weights
+
+    def write(path):
+        path.write_text("weights")
+
+    write_run_weights(tmp_path, {"step": 0}, True, write)   # stopped before the first step: nothing
+    assert not list(tmp_path.iterdir())
+    write_run_weights(tmp_path, {"step": 3}, True, write)
+    assert [p.name for p in tmp_path.iterdir()] == ["stopped.safetensors"]
+    write_run_weights(tmp_path, {"step": 9}, False, write)   # resumed and finished: the stopped file goes
+    assert [p.name for p in tmp_path.iterdir()] == ["model.safetensors"]
 
 
 @pytest.fixture(scope="module")

@@ -412,8 +412,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     try:
         final = run(args.out, resume=args.resume, progress=not args.quiet)
     except KeyboardInterrupt:
-        # the weights of the last complete step are in OUT/model.safetensors (metadata stopped: true)
-        print(f"shadowpose: stopped; --resume goes on from {args.out}'s last checkpoint", file=sys.stderr)
+        if (Path(args.out) / "ckpt" / "latest.json").is_file():
+            print(f"shadowpose: stopped; --resume goes on from {args.out}'s last checkpoint", file=sys.stderr)
         raise
     print(f"weights: {final}")
     return 0

@@ -4,7 +4,8 @@ Shared by the enhancer trainer (:mod:`shadowpose.enhance.train`) and the film-ad
 trainer (:mod:`shadowpose.pose.train`). A run folder holds ``ckpt/step_<n>.safetensors``
 (weights), ``ckpt/step_<n>.optim.pt`` (optimiser state, loaded with ``weights_only=True``)
 and ``ckpt/latest.json`` (the step, epoch and position; written last and atomically, so it
-always names a complete checkpoint), plus ``metrics.csv``.
+always names a complete checkpoint), plus ``metrics.csv``; ``model.safetensors`` when the run
+has finished, ``stopped.safetensors`` while it is stopped part-way (see :func:`write_run_weights`).
 """
 
 from __future__ import annotations
@@ -222,6 +223,22 @@ class CsvLog:
             w.writerow({k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()})
 
 
+#: A run folder's weights: the finished run's (tools that skip finished runs look for it) and a
+#: stopped run's last complete step (usable as it stands; removed when the run finishes).
+FINAL_WEIGHTS = "model.safetensors"
+STOPPED_WEIGHTS = "stopped.safetensors"
+
+
+def write_run_weights(run: Path, state: dict, stopped: bool, write: Callable[[Path], object]) -> None:
+    """``write(path)`` the run's weights: ``FINAL_WEIGHTS`` when it finished (and the stopped
+    file goes), ``STOPPED_WEIGHTS`` when it stopped part-way (nothing before the first step)."""
+    if stopped and state["step"] == 0:
+        return
+    write(Path(run) / (STOPPED_WEIGHTS if stopped else FINAL_WEIGHTS))
+    if not stopped:
+        (Path(run) / STOPPED_WEIGHTS).unlink(missing_ok=True)
+
+
 def raise_interrupt(signum, frame):
     """A SIGTERM handler that stops a run as Ctrl-C does (it checkpoints, then exits 143)."""
     raise Terminated
@@ -273,9 +290,8 @@ def train_loop(loader, compute_loss: Callable, model: torch.nn.Module, optimizer
     returns some), a checkpoint every ``cfg.checkpoint_every`` steps and at the end, and the
     ``cfg.max_steps`` / ``cfg.max_minutes`` budget (the same stop on every torchrun process),
     then ``save_final(state, stopped=False)`` on rank 0 (the run's weights file).
-    Ctrl-C or SIGTERM: a checkpoint of the last complete step and ``save_final(state,
-    stopped=True)`` (a stopped run is usable as it stands; ``--resume`` goes on and
-    overwrites it), then the exception goes on."""
+    Ctrl-C or SIGTERM (one process, outside the weight update): a checkpoint of the last
+    complete step and ``save_final(state, stopped=True)``, then the exception goes on."""
     t_start, seen, elapsed0 = time.perf_counter(), 0, state["elapsed_s"]
     updating = False
     previous_sigterm = signal.signal(signal.SIGTERM, raise_interrupt) if rank == 0 else None

@@ -8,6 +8,7 @@ A run is a folder:
       ckpt/step_<n>.*        the latest checkpoint: weights (safetensors), optimiser state,
                              progress; ``ckpt/latest.json`` names it (written atomically)
       model.safetensors      the final weights, self-describing (see weights.py)
+      stopped.safetensors    while stopped part-way: its last complete step (metadata stopped: true)
 
 ``--resume`` continues a killed run exactly: the data of every step is a function of
 (seed, epoch, index) only, and the checkpoint holds the weights, the optimiser state and
@@ -69,7 +70,8 @@ from ..errors import InputError
 from ..film import FILM_VERSION, MAX_LAYERS, MAX_SEVERITY
 from ..io import write_json
 from ..runs import (
-    STRICT, Checkpoints, CsvLog, config_from_doc, epoch_loader, init_distributed, read_run_config, read_toml, train_loop,
+    FINAL_WEIGHTS, STRICT, Checkpoints, CsvLog, config_from_doc, epoch_loader, init_distributed, read_run_config,
+    read_toml, train_loop, write_run_weights,
 )
 from .losses import LossWeights, PaperLoss
 from .nets import create_model
@@ -242,15 +244,14 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
         loss, parts = criterion(outputs, clear)
         return loss, parts, len(shadow)
 
-    final = run / "model.safetensors"
-
     def save_final(state: dict, stopped: bool) -> None:
-        save_weights(final, model, cfg.arch, cfg.kwargs, film_version=FILM_VERSION, steps=state["step"],
-                     train_minutes=round(state["elapsed_s"] / 60, 2), batch_size=cfg.batch_size * world,
-                     crop=cfg.crop, shadowpose_version=__version__, seed=cfg.seed, stopped=stopped)
+        write_run_weights(run, state, stopped, lambda path: save_weights(
+            path, model, cfg.arch, cfg.kwargs, film_version=FILM_VERSION, steps=state["step"],
+            train_minutes=round(state["elapsed_s"] / 60, 2), batch_size=cfg.batch_size * world, crop=cfg.crop,
+            shadowpose_version=__version__, seed=cfg.seed, stopped=stopped))
 
     train_loop(loader, compute_loss, model, optimizer, ckpts, log, state, cfg, rank, world, bar,
                batches_per_epoch, save_final=save_final)
     if world > 1:
         torch.distributed.barrier()
-    return final
+    return run / FINAL_WEIGHTS

@@ -16,8 +16,8 @@ import math
 import os
 import sys
 from dataclasses import dataclass, replace
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import cv2
 import numpy as np
@@ -95,6 +95,8 @@ def render_video(src: str | os.PathLike, out: str | os.PathLike, render_frame: C
                     elif (w, h) != size:
                         raise InputError(f"{src}: frame {n} is {w}x{h}, the first was {size[0]}x{size[1]}")
                     film = render_frame(np.ascontiguousarray(bgr[:, :, ::-1]), n, fps)
+                    if film.shape != (h, w, 3) or film.dtype != np.uint8:   # OpenCV would drop it silently
+                        raise InputError(f"{out}: frame {n} rendered as {film.dtype} {film.shape}, not uint8 {(h, w, 3)}")
                     writer.write(np.ascontiguousarray(film[:, :, ::-1]))
                     n += 1
                     bar.update(1)

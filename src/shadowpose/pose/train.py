@@ -93,7 +93,8 @@ from ..film import FILM_VERSION, MAX_SEVERITY, SEVERITY_VERSION, simulate
 from ..io import read_json, write_json
 from ..io.files import sha256_of
 from ..runs import (
-    STRICT, Checkpoints, CsvLog, config_from_doc, epoch_loader, init_distributed, read_run_config, train_loop,
+    FINAL_WEIGHTS, STRICT, Checkpoints, CsvLog, config_from_doc, epoch_loader, init_distributed, read_run_config,
+    train_loop, write_run_weights,
 )
 from .keypoints import NUM_COCO18
 from .torch_openpose import ARCH, NUM_STAGES, MobilenetThin, save_weights
@@ -188,7 +189,7 @@ class PoseTrainConfig:
 
 class DistillLoss(torch.nn.Module):
     """Foreground-weighted squared error of every stage's maps against the target, plus the
-    L2-SP pull toward the original weights (see the module docstring)."""
+    L2-SP pull toward the student's weights at construction, θ₀ (see the module docstring)."""
 
     def __init__(self, student: MobilenetThin, foreground: float, intermediate: float, anchor: float,
                  symmetric: bool = True, false_peaks: str = "everywhere") -> None:
@@ -278,6 +279,26 @@ def _samples(cfg: PoseTrainConfig, progress: bool) -> tuple[list[Sample], list[S
     return train_set, val
 
 
+def _check_resumable(run: Path, saved: dict, effective: dict) -> None:
+    """Refuse to resume ``run`` (its config.json: ``saved``) with settings that change what
+    is learnt; ``init`` by its checksum (any spelling of its path), or by its path for a run
+    started before the checksum was recorded (with a warning)."""
+    defaults = asdict(PoseTrainConfig())   # a setting added after the run started counts as its default
+    by_checksum = "init_sha256" in saved
+    if by_checksum and saved["init_sha256"] != effective["init_sha256"]:
+        raise InputError(f"{effective['init']}: is not the init {run} started from (its SHA-256 differs from "
+                         f"init_sha256 in {run / 'config.json'}); restore that file or start a new run")
+    ignore = RESUMABLE_CHANGES | ({"init", "init_sha256"} if by_checksum else {"init_sha256"})
+    changed = sorted(k for k in set(saved) | set(effective)
+                     if k not in ignore and saved.get(k, defaults.get(k)) != effective.get(k))
+    if changed:
+        raise InputError(f"{run}: was started with other settings ({', '.join(changed)}); "
+                         f"resume with the same ones (see {run / 'config.json'})")
+    if not by_checksum and effective["init"]:
+        print(f"shadowpose: warning: {run} was started before init's checksum was recorded; "
+              f"assuming {effective['init']} holds the weights it started from", file=sys.stderr)
+
+
 def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = False, progress: bool = True,
                config_path: str | os.PathLike | None = None) -> Path:
     """Train (or resume) a film-adapted pose network; returns the final weights' path."""
@@ -295,19 +316,13 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
     if resume and ckpts.latest() is None:
         raise InputError(f"{run}: no checkpoint to resume from")
     if cfg.init and not Path(cfg.init).is_file():
-        raise InputError(f"{cfg.init}: no such weights file (the config's init)")
+        raise InputError(f"{cfg.init}: no such weights file (the config's init; a resumed run needs it too: "
+                         "its weights are the anchor's)")
     effective = {**asdict(cfg), "world_size": world, "severity_version": SEVERITY_VERSION,
                  "init_sha256": sha256_of(cfg.init) if cfg.init else ""}
     saved = read_run_config(run) if resume else None
     if saved is not None:
-        defaults = asdict(PoseTrainConfig())   # a setting added after the run started counts as its default
-        # a run started before the checksum was recorded is checked by its init's path only
-        defaults["init_sha256"] = effective["init_sha256"]
-        changed = sorted(k for k in set(saved) | set(effective)
-                         if k not in RESUMABLE_CHANGES and saved.get(k, defaults.get(k)) != effective.get(k))
-        if changed:
-            raise InputError(f"{run}: was started with other settings ({', '.join(changed)}); "
-                             f"resume with the same ones (see {run / 'config.json'})")
+        _check_resumable(run, saved, effective)
     if rank == 0:
         run.mkdir(parents=True, exist_ok=True)
         if config_path is not None and not (run / "config.toml").exists():
@@ -366,15 +381,13 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
 
     if rank == 0 and validation is not None and state["step"] == 0:   # where the run starts: the first "best"
         log.append({"step": 0, "epoch": 0, "elapsed_s": 0.0, **validate(state, every=1)})
-    final = run / "model.safetensors"
-
     def save_final(state: dict, stopped: bool) -> None:
-        save_weights(final, student, **provenance, steps=state["step"],
-                     train_minutes=round(state["elapsed_s"] / 60, 2), batch_size=cfg.batch_size * world,
-                     crop=cfg.crop, seed=cfg.seed, init=cfg.init, stopped=stopped)
+        write_run_weights(run, state, stopped, lambda path: save_weights(
+            path, student, **provenance, steps=state["step"], train_minutes=round(state["elapsed_s"] / 60, 2),
+            batch_size=cfg.batch_size * world, crop=cfg.crop, seed=cfg.seed, init=cfg.init, stopped=stopped))
 
     train_loop(loader, compute_loss, student, optimizer, ckpts, log, state, cfg, rank, world, bar,
                batches_per_epoch, extra_row=validate, save_final=save_final)
     if world > 1:
         torch.distributed.barrier()
-    return final
+    return run / FINAL_WEIGHTS
