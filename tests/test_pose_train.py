@@ -153,6 +153,23 @@ def test_weight_space_ensemble_runs_from_the_original_to_the_tuned_network(teach
         interpolate_with_original(tuned, 1.5)
 
 
+def test_a_weight_soup_averages_networks_with_the_original(teacher):
+    from shadowpose.pose.torch_openpose import MobilenetThin, interpolate_with_original, weight_soup
+
+    torch.manual_seed(0)
+    a, b = MobilenetThin(num_stages=2), MobilenetThin(num_stages=2)
+    soup = weight_soup([a, b], [0.25, 0.25]).state_dict()
+    w0 = MobilenetThin.from_graph(num_stages=2).state_dict()["conv0.weight"]
+    wa, wb = a.state_dict()["conv0.weight"], b.state_dict()["conv0.weight"]
+    assert torch.allclose(soup["conv0.weight"], 0.5 * w0 + 0.25 * wa + 0.25 * wb, atol=1e-6)
+    one = weight_soup([a], [0.3]).state_dict()   # one network: WiSE-FT's α-mix
+    assert all(torch.equal(one[k], v) for k, v in interpolate_with_original(a, 0.3).state_dict().items())
+    with pytest.raises(ValueError, match="sum to at most 1"):
+        weight_soup([a, b], [0.6, 0.6])
+    with pytest.raises(ValueError, match="different numbers of stages"):
+        weight_soup([a, MobilenetThin(num_stages=1)], [0.2, 0.2])
+
+
 def test_before_training_the_student_is_the_original_and_a_step_lowers_the_loss(teacher, astronaut):
     from shadowpose.pose.torch_openpose import MobilenetThin
     from shadowpose.pose.train import DistillLoss, targets

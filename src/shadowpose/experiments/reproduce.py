@@ -114,7 +114,7 @@ def _pose_weights_info(backend: str) -> dict | None:
     from ..pose import backend_weights
 
     path = backend_weights(backend)
-    return None if path is None else _file_info(backend, path, ("steps", "train_minutes", "crop", "alpha", "run"))
+    return None if path is None else _file_info(backend, path, ("steps", "train_minutes", "crop", "alpha", "soup", "run"))
 
 
 def _available(spec: str) -> str | None:
@@ -259,6 +259,10 @@ def _budget(info: dict) -> str:
         bits.append(f"from {info['init']}")
     if "alpha" in info:   # a weight-space ensemble with the original network (docs/POSE.md)
         bits.append(f"{info['alpha']:g} × the run + {1 - info['alpha']:g} × the original")
+    if "soup" in info:    # several runs' weights averaged with the original
+        rest = 1 - sum(part["alpha"] for part in info["soup"])
+        bits.append(" + ".join([f"{part['alpha']:g} × {part['run']}" for part in info["soup"]]
+                               + [f"{rest:g} × the original"]))
     return ", ".join(bits) or "—"
 
 

@@ -27,6 +27,7 @@ Input: BGR in 0..255 (``forward``) or RGB in [0, 1] (``forward_rgb``), as cv2.dn
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import torch
@@ -177,10 +178,33 @@ def interpolate_with_original(tuned: MobilenetThin, alpha: float) -> MobilenetTh
     """
     if not 0.0 <= alpha <= 1.0:
         raise ValueError(f"alpha must be in [0, 1], got {alpha}")
-    theta0 = MobilenetThin.from_graph(num_stages=tuned.num_stages).state_dict()
-    theta1 = tuned.state_dict()
-    mixed = MobilenetThin(tuned.num_stages)
-    mixed.load_state_dict({k: (1 - alpha) * theta0[k] + alpha * theta1[k].to(theta0[k]) for k in theta1})
+    return weight_soup([tuned], [alpha])
+
+
+def weight_soup(tuned: Sequence[MobilenetThin], alphas: Sequence[float]) -> MobilenetThin:
+    """θ = (1 − Σα_i)·θ_original + Σ α_i·θ_i (frozen, eval mode): several networks fine-tuned
+    from the same start, averaged in weight space with the original (a "model soup": Wortsman
+    et al., ICML 2022; :func:`interpolate_with_original` is the one-network case).
+
+    Args:
+        tuned: networks with the same number of stages.
+        alphas: one weight per network, each ≥ 0, summing to at most 1.
+    """
+    if not tuned or len(tuned) != len(alphas):
+        raise ValueError(f"one weight per network: {len(tuned)} networks, {len(alphas)} weights")
+    if any(a < 0 for a in alphas) or sum(alphas) > 1.0 + 1e-9:
+        raise ValueError(f"the weights must be ≥ 0 and sum to at most 1, got {list(alphas)}")
+    stages = {net.num_stages for net in tuned}
+    if len(stages) > 1:
+        raise ValueError(f"networks with different numbers of stages ({sorted(stages)}) do not mix")
+    theta0 = MobilenetThin.from_graph(num_stages=tuned[0].num_stages).state_dict()
+    rest = 1.0 - sum(alphas)
+    mixed_state = {k: rest * v for k, v in theta0.items()}
+    for net, alpha in zip(tuned, alphas):
+        for k, v in net.state_dict().items():
+            mixed_state[k] = mixed_state[k] + alpha * v.to(theta0[k])
+    mixed = MobilenetThin(tuned[0].num_stages)
+    mixed.load_state_dict(mixed_state)
     mixed.eval()
     for p in mixed.parameters():
         p.requires_grad_(False)
