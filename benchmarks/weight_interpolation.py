@@ -129,8 +129,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--weights", type=Path, default=Path("training/openpose-film-r1/model.safetensors"),
                     help="the trained network (a run's weights, not a shipped mix)")
-    ap.add_argument("--name", help="the rows' name (default: the run folder of a model.safetensors, "
-                                   "RUN-best of a best.safetensors, else the file's stem)")
+    ap.add_argument("--name", help="the rows' name (default: the run folder of a model.safetensors or a "
+                                   "stopped.safetensors, RUN-best of a best.safetensors, else the file's stem)")
     ap.add_argument("--backend", default="openpose-film", help="the backend the weights run under")
     ap.add_argument("--alphas", type=float, nargs="+", default=[0.3, 0.4, 0.5, 0.6, 0.75])
     ap.add_argument("--out", type=Path, default=Path("bench_out/interpolation"))
@@ -141,7 +141,7 @@ def main() -> int:
     ap.add_argument("--negatives", default="../shared/data/sots_indoor/clear")
     args = ap.parse_args()
     stem, run = args.weights.stem, args.weights.parent.name
-    name = args.name or {"model": run, "best": f"{run}-best"}.get(stem, stem)
+    name = args.name or {"model": run, "stopped": run, "best": f"{run}-best"}.get(stem, stem)
     args.out.mkdir(parents=True, exist_ok=True)
     weights = {1.0: args.weights}
     for alpha in sorted({0.0, *args.alphas} - {1.0}):
