@@ -49,7 +49,7 @@ def main() -> None:
             ax.plot(steps, [float(r[column]) for r in rows], "o-", ms=3, color=f"C{k}", label=run.name)
     for ax, title in zip(axes, ("clear photos", "through 2-layer film")):
         ax.set_title(title, fontsize=9)
-        ax.set_xlabel("training step (batch 8; step 0 = the original network)")
+        ax.set_xlabel("training step (batch 8)\nstep 0 = the original network")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("PCK@0.1, 60 held-out LSPET photos")
     handles, labels = axes[0].get_legend_handles_labels()
