@@ -80,7 +80,7 @@ def test_tiny_reproduction_fills_every_table(tiny_run):
     from shadowpose.pose import FILM_FAST_SHA256   # a film network's rows name its weights and how they were made
 
     film_rows = [line for line in report.splitlines() if line.startswith("| openpose-film-fast |")]
-    assert len(film_rows) == 3 and all(f"`{FILM_FAST_SHA256[:12]}`" in r and "0.5 × the run" in r for r in film_rows)
+    assert len(film_rows) == 3 and all(f"`{FILM_FAST_SHA256[:12]}`" in r and "× the original" in r for r in film_rows)
     groups = results["comparison"]["default"]["groups"]
     assert {(g["distance"], g["clutter"]) for g in groups} == {("2m", "plain"), ("2m", "cluttered"),
                                                                ("4m", "plain"), ("4m", "cluttered")}

@@ -40,9 +40,9 @@ class PoseEstimator(Protocol):
 #: ``training/openpose-film-r1`` (a weight-space ensemble, WiSE-FT; docs/POSE.md).
 FILM_SHA256 = "0803f0bdaecf5dbfe2ad33a74fd8612b9c1c5e8e5a932f90a3676721c498ecd3"
 #: SHA-256 of the shipped 2-stage film-adapted network (``openpose-film-fast``, `shadowpose run`'s default):
-#: a weight soup, 0.5 x the original's first two stages + 0.25 x ``training/openpose-film-2stage-r3``
-#: + 0.25 x ``training/openpose-film-2stage-camera-negatives`` (step 2,234; docs/POSE.md).
-FILM_FAST_SHA256 = "04e06431347db58777fac5c686a8e53469f095690b80d44e943e9f25d40da4e7"
+#: a weight soup, 0.5 x the original's first two stages + 1/6 x each of ``training/openpose-film-2stage``,
+#: ``training/openpose-film-2stage-r3`` and ``training/openpose-film-2stage-camera`` (docs/POSE.md).
+FILM_FAST_SHA256 = "4df3a968338f55ca3f957f8f0c281fb7f613cad0e5a34d9294a5a5261e509667"
 
 #: Every pose backend by name: ``factory(net_resolution, threads, multi_person, video_mode, engine, **kwargs)``.
 BACKENDS = Registry("pose backend")
@@ -72,7 +72,8 @@ MODELS_DIR = Path(__file__).resolve().parent / "models"
 SHIPPED = {
     "openpose-film": ShippedWeights(MODELS_DIR / "openpose-film.safetensors", FILM_SHA256, "training/openpose-film-r1"),
     "openpose-film-fast": ShippedWeights(MODELS_DIR / "openpose-film-fast.safetensors", FILM_FAST_SHA256,
-                                         "training/openpose-film-2stage-r3 + training/openpose-film-2stage-camera-negatives"),
+                                         "training/openpose-film-2stage + training/openpose-film-2stage-r3 + "
+                                         "training/openpose-film-2stage-camera"),
 }
 
 
