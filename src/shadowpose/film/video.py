@@ -15,8 +15,8 @@ from __future__ import annotations
 import math
 import os
 import sys
-from dataclasses import dataclass, replace
 from collections.abc import Callable
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import cv2

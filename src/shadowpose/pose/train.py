@@ -381,6 +381,7 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
 
     if rank == 0 and validation is not None and state["step"] == 0:   # where the run starts: the first "best"
         log.append({"step": 0, "epoch": 0, "elapsed_s": 0.0, **validate(state, every=1)})
+
     def save_final(state: dict, stopped: bool) -> None:
         write_run_weights(run, state, stopped, lambda path: save_weights(
             path, student, **provenance, steps=state["step"], train_minutes=round(state["elapsed_s"] / 60, 2),
