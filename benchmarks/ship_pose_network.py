@@ -52,16 +52,15 @@ def main() -> None:
     ap.add_argument("--alpha", type=float, nargs="+", default=None,
                     help="one per run: ship (1 - sum) x the original network + ALPHA_i x run i (default 1: the run)")
     args = ap.parse_args()
-    alphas = args.alpha or ([1.0] if len(args.runs) == 1 else None)
-    if alphas is None or len(alphas) != len(args.runs):
-        ap.error(f"one --alpha per run: {len(args.runs)} runs, {len(args.alpha or [])} values")
-    if any(a < 0 for a in alphas) or sum(alphas) > 1.0 + 1e-9:
-        ap.error(f"--alpha values must be >= 0 and sum to at most 1, got {alphas}")
+    alphas = args.alpha or ([1.0] if len(args.runs) == 1 else [])
     picked = [run_weights(run, args.latest) for run in args.runs]
     nets = [load_weights(w) for w, _ in picked]
     net = nets[0][0]
     if alphas != [1.0]:
-        net = weight_soup([n for n, _ in nets], alphas)
+        try:   # weight_soup checks one α per run, each ≥ 0, summing to at most 1
+            net = weight_soup([n for n, _ in nets], alphas)
+        except ValueError as exc:
+            ap.error(f"--alpha: {exc}")
         print(f"weight-space ensemble: {1 - sum(alphas):g} x original + "
               + " + ".join(f"{a:g} x {w}" for a, (w, _) in zip(alphas, picked)))
     meta = nets[0][1]

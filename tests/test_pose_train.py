@@ -220,31 +220,42 @@ def test_false_peaks_cost_everywhere_or_only_away_from_people():
         assert cost["background"] == pytest.approx(plain if where == near else 17 * plain, rel=1e-4)
 
 
-def test_train_and_resume_a_tiny_run(tmp_path, coco_person, openpose_model_path):
-    from shadowpose.cli import main
-
-    config = tmp_path / "tiny.toml"
-    config.write_text(f'''[model]
+def tiny_pose_config(path, coco_person, max_steps: int, num_stages: int = 2, model: str = "", train: str = "",
+                     loss: str = ""):
+    """A pose training config of a few 64² crops of ``coco_person``, one thread, a checkpoint
+    every step; ``model`` / ``train`` / ``loss``: more lines of those sections."""
+    path.write_text(f'''[model]
 arch = "mobilenet-thin"
-num_stages = 2
+num_stages = {num_stages}
+{model}
 [data]
 coco_dirs = ["{coco_person}"]
 crop = 64
 long_side = [96, 128]
 [train]
 batch_size = 2
-max_steps = 2
+max_steps = {max_steps}
 checkpoint_every = 1
 log_every = 1
 val_every = 0
 num_workers = 0
 threads = 1
+{train}
+[loss]
+{loss}
 ''')
+    return path
+
+
+def test_train_and_resume_a_tiny_run(tmp_path, coco_person, openpose_model_path):
+    from shadowpose.cli import main
+
+    config = tiny_pose_config(tmp_path / "tiny.toml", coco_person, max_steps=2)
     run = tmp_path / "run"
     assert main(["train", "--config", str(config), "--out", str(run), "-q"]) == 0
     assert (run / "model.safetensors").is_file() and (run / "ckpt" / "latest.json").is_file()
     assert main(["train", "--config", str(config), "--out", str(run), "-q"]) == 2   # refuses to overwrite
-    config.write_text(config.read_text().replace("max_steps = 2", "max_steps = 3"))
+    tiny_pose_config(config, coco_person, max_steps=3)
     assert main(["train", "--config", str(config), "--out", str(run), "--resume", "-q"]) == 0
     rows = (run / "metrics.csv").read_text().splitlines()
     assert [r.split(",")[0] for r in rows[1:]] == ["1", "2", "3"]
@@ -268,33 +279,17 @@ def test_a_run_from_init_resumes_to_the_weights_of_an_uninterrupted_run(tmp_path
             q.add_(torch.randn_like(q) * 0.05)   # far from the original: a wrong anchor would pull hard
     init = save_weights(tmp_path / "init.safetensors", start)
     config = tmp_path / "tiny.toml"
-    body = f'''[model]
-arch = "mobilenet-thin"
-num_stages = 1
-init = "{init}"
-[data]
-coco_dirs = ["{coco_person}"]
-crop = 64
-long_side = [96, 128]
-[train]
-batch_size = 2
-lr = 1e-3
-max_steps = STEPS
-checkpoint_every = 1
-log_every = 1
-val_every = 0
-num_workers = 0
-threads = 1
-[loss]
-anchor = 1.0
-'''
+
+    def steps(n: int):
+        return tiny_pose_config(config, coco_person, max_steps=n, num_stages=1, model=f'init = "{init}"',
+                                train="lr = 1e-3", loss="anchor = 1.0")
     # Adam's moments are kept in bfloat16 in a checkpoint (exact only without that rounding)
     monkeypatch.setattr("shadowpose.runs.compact_state", lambda state: state)
-    config.write_text(body.replace("STEPS", "3"))
+    steps(3)
     assert main(["train", "--config", str(config), "--out", str(tmp_path / "whole"), "-q"]) == 0
-    config.write_text(body.replace("STEPS", "2"))
+    steps(2)
     assert main(["train", "--config", str(config), "--out", str(tmp_path / "parts"), "-q"]) == 0
-    config.write_text(body.replace("STEPS", "3"))
+    steps(3)
     assert main(["train", "--config", str(config), "--out", str(tmp_path / "parts"), "--resume", "-q"]) == 0
     whole, _ = load_weights(tmp_path / "whole" / "model.safetensors")
     parts, _ = load_weights(tmp_path / "parts" / "model.safetensors")
@@ -303,7 +298,7 @@ anchor = 1.0
     with torch.no_grad():
         next(start.parameters()).add_(0.01)
     save_weights(init, start)   # the same path, other weights: another anchor
-    config.write_text(body.replace("STEPS", "4"))
+    steps(4)
     capsys.readouterr()
     assert main(["train", "--config", str(config), "--out", str(tmp_path / "parts"), "--resume", "-q"]) == 2
     assert "SHA-256 differs" in capsys.readouterr().err
