@@ -71,9 +71,12 @@ def add_candidates(args: argparse.Namespace) -> None:
         args.methods.append(name)
 
 
-def evaluate(method: str, pairs: Path, out: Path, group_by=()) -> dict:
+def evaluate(method: str, pairs: Path, out: Path, group_by=(), scales=None, flip: bool = False) -> dict:
+    """One ``shadowpose evaluate`` of ``method`` against the original network on the clear
+    image; ``scales``, ``flip``: the method's test-time augmentation (the reference: one pass)."""
     backend, enhancer = METHODS[method]
-    cfg = EvalConfig(enhancer=enhancer, backend=backend, reference_backend="openpose", group_by=list(group_by))
+    cfg = EvalConfig(enhancer=enhancer, backend=backend, reference_backend="openpose", group_by=list(group_by),
+                     scales=list(scales) if scales else None, flip=flip)
     return evaluate_pairs(pairs, out, cfg, progress=False)
 
 
@@ -103,8 +106,9 @@ def severity_figure(path: Path, results: dict, severities: list[float], methods:
     return save_figure(fig, path, "Keypoints recovered through the film, test split")
 
 
-def clear_pck(gt: CocoGroundTruth, photos, backends=("openpose", "openpose-film")) -> dict:
-    """PCK@0.1 against COCO of pose backends on the clear test photos: backend → ``PckResult``."""
+def clear_pck(gt: CocoGroundTruth, photos, backends=("openpose", "openpose-film"), **pose_options) -> dict:
+    """PCK@0.1 against COCO of pose backends on the clear test photos: backend → ``PckResult``
+    (``pose_options``: create_estimator's keywords for every backend, e.g. test-time augmentation)."""
     from shadowpose.data import in_split
     from shadowpose.io import load_image
     from shadowpose.metrics.groundtruth import pck
@@ -114,7 +118,7 @@ def clear_pck(gt: CocoGroundTruth, photos, backends=("openpose", "openpose-film"
     images = {gt.image_id(p): load_image(p) for p in test}
     scores = {}
     for backend in backends:
-        est = create_estimator(backend)
+        est = create_estimator(backend, **pose_options)
         scores[backend] = pck(gt, {i: est.predict(im) for i, im in images.items()})
     return scores
 
@@ -126,11 +130,12 @@ def film_pairs(photos, gt: CocoGroundTruth, out: Path, severity: float) -> Path:
     return pairs
 
 
-def false_people(folder: Path, methods: list[str], layers: int = 2, films_per_photo: int = 5) -> dict[str, float]:
+def false_people(folder: Path, methods: list[str], layers: int = 2, films_per_photo: int = 5,
+                 **pose_options) -> dict[str, float]:
     """People reported per photo on photos without people, through ``layers`` of film: the
     held-out photos only (a file name divisible by 5, as the COCO split; the pose trainer's
     ``negative_dirs`` trains on the others), each through ``films_per_photo`` films (seeds
-    [k, i])."""
+    [k, i]). ``pose_options``: create_estimator's keywords for every method (not the clear row)."""
     from shadowpose.data import coco_id_from_name, in_split
     from shadowpose.enhance import create_enhancer
     from shadowpose.film import simulate
@@ -146,7 +151,7 @@ def false_people(folder: Path, methods: list[str], layers: int = 2, films_per_ph
                                                           for im in photos) / len(photos)}
     for method in methods:
         backend, enhancer = METHODS[method]
-        est, enh = create_estimator(backend), create_enhancer(enhancer)
+        est, enh = create_estimator(backend, **pose_options), create_enhancer(enhancer)
         counts[method] = sum(len(est.predict(enh.enhance(im))) for im in films) / len(films)
     return counts
 

@@ -109,6 +109,16 @@ def test_bad_gt_and_bad_resolution(photos, tmp_path):
     assert proc.returncode == 2 and "resolution must look like" in proc.stderr
 
 
+def test_pose_with_test_time_augmentation(photos, tmp_path, openpose_model_path, capsys):
+    out = tmp_path / "kp"
+    assert main(["pose", str(photos / "astro.jpg"), "--out", str(out), "--scales", "1", "1.5", "--flip", "-q"]) == 0
+    assert len(json.loads((out / "astro_keypoints.json").read_text())["people"]) == 1
+    assert main(["pose", str(photos / "astro.jpg"), "--out", str(out), "--backend", "mediapipe", "--flip"]) == 2
+    assert "apply to the openpose networks" in capsys.readouterr().err
+    proc = run_cli("pose", photos, "--out", tmp_path / "o", "--scales", "1", "9")
+    assert proc.returncode == 2 and "--scales: 9 must be at most 4" in proc.stderr and "Traceback" not in proc.stderr
+
+
 def test_demo(tmp_path, openpose_model_path):
     proc = run_cli("demo", "--out", tmp_path / "demo")
     assert proc.returncode == 0, proc.stderr

@@ -65,6 +65,16 @@ def test_evaluate_resumes_after_a_kill(tmp_path, pairs, openpose_model_path):
     assert again["overall"] == first["overall"] and again["by_layers"] == first["by_layers"]
     with pytest.raises(InputError, match="other settings"):
         evaluate_pairs(pairs, out, EvalConfig(enhancer="dcp"), progress=False)
+    with pytest.raises(InputError, match="other settings"):   # augmentation changes the results
+        evaluate_pairs(pairs, out, EvalConfig(enhancer="clahe", flip=True), progress=False)
+
+
+def test_augmented_evaluation_counts_against_one_pass_on_the_clear_image(tmp_path, pairs, openpose_model_path):
+    one = evaluate_pairs(pairs, tmp_path / "one", EvalConfig(), progress=False)
+    aug = evaluate_pairs(pairs, tmp_path / "aug", EvalConfig(flip=True), progress=False)
+    assert aug["config"]["flip"] is True
+    for n in one["by_layers"]:   # the reference (the clear images' keypoints) is the same one pass
+        assert aug["by_layers"][n]["n_c"] == one["by_layers"][n]["n_c"]
 
 
 def test_evaluate_bad_folder(tmp_path, capsys):

@@ -79,3 +79,79 @@ def test_pck_precision_counts_the_wrong_reports_of_matched_people():
     res = pck(gt, {0: [Person(found, 1.0)]}, min_keypoints=1, min_box_height=10)
     assert (res.n_correct, res.n_labelled, res.n_reported) == (4, 6, 5)
     assert res.pck == pytest.approx(4 / 6) and res.precision == pytest.approx(4 / 5)
+
+
+def _render_maps(people: np.ndarray, h: int, w: int) -> np.ndarray:
+    """(1, 57, h, w) maps drawn from (N, 18, 3) keypoints in map pixels: a Gaussian per part
+    (background: 1 - their maximum) and each limb's unit vector on the pixels within 1.5 of it."""
+    from shadowpose.pose.keypoints import LIMB_PAF_CHANNELS, LIMBS
+
+    ys, xs = np.mgrid[0:h, 0:w].astype(np.float32)
+    maps = np.zeros((57, h, w), np.float32)
+    for kp in people:
+        for i, (x, y, c) in enumerate(kp):
+            if c > 0:
+                maps[i] = np.maximum(maps[i], np.exp(-((xs - x) ** 2 + (ys - y) ** 2) / 2))
+        for (a, b), (cx, cy) in zip(LIMBS, LIMB_PAF_CHANNELS):
+            if kp[a, 2] > 0 and kp[b, 2] > 0:
+                d = kp[b, :2] - kp[a, :2]
+                length = float(np.hypot(*d))
+                u = d / length
+                t = (xs - kp[a, 0]) * u[0] + (ys - kp[a, 1]) * u[1]
+                off = np.abs((xs - kp[a, 0]) * u[1] - (ys - kp[a, 1]) * u[0])
+                on = (t >= 0) & (t <= length) & (off <= 1.5)
+                maps[19 + cx][on], maps[19 + cy][on] = u[0], u[1]
+    maps[18] = 1 - maps[:18].max(axis=0)
+    return maps[None]
+
+
+def test_mirror_maps_turns_a_mirrored_persons_maps_into_the_persons():
+    from shadowpose.pose.keypoints import FLIP_COCO18_INDEX
+    from shadowpose.pose.openpose import mirror_maps
+
+    rng = np.random.default_rng(0)
+    h, w = 30, 40
+    people = np.concatenate([rng.uniform(3, [w - 4, h - 4], (2, 18, 2)), np.ones((2, 18, 1))], axis=2).astype(np.float32)
+    mirrored = people[:, list(FLIP_COCO18_INDEX)].copy()   # the mirror's right shoulder is the left one
+    mirrored[..., 0] = w - 1 - mirrored[..., 0]
+    direct, of_mirror = _render_maps(people, h, w), _render_maps(mirrored, h, w)
+    assert np.abs(of_mirror - direct).max() > 0.5   # mirroring changes the maps
+    np.testing.assert_allclose(mirror_maps(of_mirror), direct, atol=1e-5)
+    np.testing.assert_allclose(mirror_maps(mirror_maps(direct)), direct, atol=1e-6)
+    with pytest.raises(ValueError, match="57"):
+        mirror_maps(direct[:, :19])
+
+
+def test_flip_augmentation_gives_mirrored_people_on_the_mirrored_image(openpose_model_path, astronaut):
+    from shadowpose.pose.keypoints import FLIP_COCO18_INDEX
+    from shadowpose.pose.openpose import OpenPoseEstimator
+
+    est = OpenPoseEstimator(model_path=openpose_model_path, flip=True, scales=(1.0, 1.5))
+    a = est.predict(astronaut)
+    b = est.predict(np.ascontiguousarray(astronaut[:, ::-1]))
+    assert len(a) == len(b) == 1
+    kb = b[0].keypoints[list(FLIP_COCO18_INDEX)]
+    kb[:, 0] = np.where(kb[:, 2] > 0, astronaut.shape[1] - 1 - kb[:, 0], 0)
+    ka = a[0].keypoints
+    np.testing.assert_array_equal(ka[:, 2] > 0, kb[:, 2] > 0)
+    np.testing.assert_allclose(kb[ka[:, 2] > 0, :2], ka[ka[:, 2] > 0, :2], atol=0.5)
+    # the augmented keypoints are where one pass puts them, but for the odd ambiguous part
+    one = OpenPoseEstimator(model_path=openpose_model_path).predict(astronaut)[0].keypoints
+    both = (one[:, 2] > 0) & (ka[:, 2] > 0)
+    near = np.hypot(*(ka[both, :2] - one[both, :2]).T) < 6
+    assert both.sum() >= 6 and near.sum() >= both.sum() - 1, near
+
+
+def test_augmented_maps_keep_the_one_pass_size_and_batches_agree(openpose_model_path, astronaut):
+    from shadowpose.pose.openpose import OpenPoseEstimator
+
+    est = OpenPoseEstimator(model_path=openpose_model_path, net_resolution="256x192", scales=(0.75, 1.25),
+                            flip=True, engine="torch")
+    heat, pafs, size = est.infer_maps(astronaut)
+    assert size == (192, 192) and heat.shape == (18, 24, 24) and pafs.shape == (38, 24, 24)
+    one = est.predict(astronaut)
+    batch = est.predict_batch([astronaut, astronaut[:400]])
+    np.testing.assert_allclose(batch[0][0].keypoints, one[0].keypoints, atol=1e-3)
+    for bad in ((), (0.1,), (1.0, 5.0)):
+        with pytest.raises(ValueError, match="scales"):
+            OpenPoseEstimator(model_path=openpose_model_path, scales=bad)

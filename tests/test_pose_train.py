@@ -11,8 +11,8 @@ import torch
 
 from shadowpose.errors import ModelError
 from shadowpose.film import DEFAULT_RANGES, severity_ranges, simulate_film
-from shadowpose.pose.keypoints import COCO18_NAMES
-from shadowpose.pose.trainset import FLIP_COCO18_INDEX, PoseFilmSamples, Sample, gt_heatmaps, lspet_people
+from shadowpose.pose.keypoints import COCO18_NAMES, FLIP_COCO18_INDEX
+from shadowpose.pose.trainset import PoseFilmSamples, Sample, gt_heatmaps, lspet_people
 
 
 def test_severity_scale_is_the_default_at_one_and_heavier_above():

@@ -89,6 +89,16 @@ def test_video_file_one_valid_line_per_frame(film_video, tmp_path, openpose_mode
     assert ids == {(found[0]["id"],)}                      # OpenPose's person_id is the track id
 
 
+def test_run_with_test_time_augmentation(film_video, tmp_path, openpose_model_path):
+    out = tmp_path / "keypoints.jsonl"
+    assert main(["run", "--source", str(film_video), "--jsonl", str(out), "--max-frames", "3",
+                 "--backend", "openpose", "--flip", "--scales", "1", "1.25"]) == 0
+    lines = [json.loads(line) for line in out.read_text().splitlines()]
+    assert len(lines) == 3 and sum(len(r["people"]) for r in lines) >= 2
+    pipe = Pipeline(enhancer="none", backend="openpose", pose_options={"flip": True, "scales": (1.0, 1.25)})
+    assert pipe.estimator.flip and pipe.estimator.scales == (1.0, 1.25)
+
+
 def test_image_folder_with_a_corrupt_frame_goes_on(tmp_path, astronaut):
     folder = tmp_path / "frames"
     folder.mkdir()

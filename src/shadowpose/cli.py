@@ -58,6 +58,12 @@ def _resolution(text: str) -> tuple[int, int]:
     return w, h
 
 
+def _scale(text: str) -> float:
+    from .pose.openpose import SCALE_RANGE
+
+    return _number(float, *SCALE_RANGE)(text)
+
+
 def _enhancer_help(default: str) -> str:
     from .enhance import ENHANCERS
 
@@ -98,6 +104,12 @@ def _add_backend_args(p: argparse.ArgumentParser, default: str = "openpose",
     p.add_argument("--net-resolution", type=_resolution, default=net_resolution, metavar="WxH",
                    help="openpose networks: box the network input is fitted into, keeping the aspect "
                         f"ratio; -1 for one side (default: {net_resolution})")
+    p.add_argument("--scales", type=_scale, nargs="+", default=None, metavar="S",
+                   help="openpose networks, test-time augmentation: average the maps at these input scales "
+                        "(x --net-resolution), e.g. 1 1.5; a scale s costs about s² of one pass (default: 1)")
+    p.add_argument("--flip", action="store_true",
+                   help="openpose networks, test-time augmentation: also average the maps of the mirror image "
+                        "(twice the passes)")
     p.add_argument("--multi-person", action="store_true",
                    help="mediapipe: run BlazePose on each person box found by openpose "
                         "(BlazePose alone finds one person per image)")
@@ -109,7 +121,17 @@ def _estimator_options(args: argparse.Namespace) -> dict:
     options = {"net_resolution": args.net_resolution, "threads": args.threads, "multi_person": args.multi_person}
     if getattr(args, "engine", None):
         options["engine"] = args.engine
-    return options
+    return {**options, **_augmentation(args)}
+
+
+def _augmentation(args: argparse.Namespace) -> dict:
+    """The test-time augmentation keywords (``scales``, ``flip``) a command was given, none when not."""
+    out = {}
+    if args.scales:
+        out["scales"] = tuple(args.scales)
+    if args.flip:
+        out["flip"] = True
+    return out
 
 
 def _make_estimator(args: argparse.Namespace):
@@ -153,7 +175,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
                     track=not args.no_track, smooth=not args.no_smooth, min_hits=args.min_hits,
                     threads=args.threads, save_enhanced=args.save_enhanced, save_annotated=args.save_annotated,
-                    keep_images=args.show_image, onnx=not args.no_onnx, multi_person=args.multi_person)
+                    keep_images=args.show_image, onnx=not args.no_onnx, multi_person=args.multi_person,
+                    pose_options=_augmentation(args))
     from .stream.sources import open_source
 
     source = open_source(args.source, fps=args.fps, retries=args.retries)
@@ -213,7 +236,7 @@ def cmd_ros(args: argparse.Namespace) -> int:
     source = open_source(args.source, fps=args.fps) if args.source else None
     pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
                     smooth=not args.no_smooth, min_hits=args.min_hits, threads=args.threads,
-                    onnx=not args.no_onnx, multi_person=args.multi_person)
+                    onnx=not args.no_onnx, multi_person=args.multi_person, pose_options=_augmentation(args))
     ros.init_node(args.node_name)
     publisher = None
     try:
@@ -279,6 +302,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         threshold_relative=None if args.threshold_px is not None else args.threshold_rel,
         threshold_px=args.threshold_px, sseq=args.sseq, brisque=args.brisque, layers=args.layers,
         group_by=args.group_by or [], multi_person=args.multi_person, reference_backend=args.reference_backend,
+        scales=list(args.scales) if args.scales else None, flip=args.flip,
     )
     estimator = _make_estimator(args) if args.multi_person or args.threads is not None else None
     m = evaluate_pairs(args.pair_dir, args.out, cfg, gt=args.gt, sseq_model=args.sseq_model,

@@ -13,7 +13,6 @@ refuses to mix settings.
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 from collections import defaultdict
@@ -56,6 +55,19 @@ class EvalConfig:
     #: the backend run on the clear images (None: ``backend``). With a film-adapted backend,
     #: the original network on the clear twin is the reference its keypoints are counted against.
     reference_backend: str | None = None
+    #: test-time augmentation of ``backend`` (the reference runs one pass, as the paper's):
+    #: input scales whose maps are averaged (None: one pass at ``net_resolution``), and the mirror image.
+    scales: list[float] | None = None
+    flip: bool = False
+
+    def pose_options(self) -> dict:
+        """create_estimator's test-time augmentation keywords for ``backend`` (none when off)."""
+        out = {}
+        if self.scales:
+            out["scales"] = tuple(self.scales)
+        if self.flip:
+            out["flip"] = True
+        return out
 
     def cache_key(self) -> dict:
         """The settings that change cached per-image results (weights by their checksum)."""
@@ -67,6 +79,7 @@ class EvalConfig:
             key["pose_weights_sha256"] = file_sha256(pose_weights)
         if self.reference_backend not in (None, self.backend):
             key["reference_backend"] = self.reference_backend
+        key.update(self.pose_options())   # absent when off: caches from before stay valid
         return key
 
 
@@ -119,9 +132,11 @@ def evaluate_pairs(
     out = Path(out_dir)
     enhancer = create_enhancer(cfg.enhancer)
     if estimator is None:
-        estimator = create_estimator(cfg.backend, net_resolution=cfg.net_resolution, multi_person=cfg.multi_person)
-    reference = estimator if cfg.reference_backend in (None, cfg.backend) else create_estimator(
-        cfg.reference_backend, net_resolution=cfg.net_resolution, multi_person=cfg.multi_person)
+        estimator = create_estimator(cfg.backend, net_resolution=cfg.net_resolution, multi_person=cfg.multi_person,
+                                     **cfg.pose_options())
+    same = cfg.reference_backend in (None, cfg.backend) and not cfg.pose_options()
+    reference = estimator if same else create_estimator(
+        cfg.reference_backend or cfg.backend, net_resolution=cfg.net_resolution, multi_person=cfg.multi_person)
     key = {**cfg.cache_key(), "estimator": type(estimator).__name__, "pairs": str(folder.root.resolve()),
            "pairs_meta_sha256": file_sha256(folder.root / "meta.csv")}
     cache = ResultCache(out / "cache", key)

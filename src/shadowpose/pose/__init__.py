@@ -61,6 +61,10 @@ def _openpose(net_resolution=None, threads=None, multi_person=False, video_mode=
 def _mediapipe(net_resolution=None, threads=None, multi_person=False, video_mode=False, engine=None, **kwargs):
     from .blazepose import MediaPipeEstimator
 
+    if "scales" in kwargs or "flip" in kwargs:
+        raise InputError("pose backend 'mediapipe': --scales and --flip (test-time augmentation) apply to the "
+                         "openpose networks")
+
     if multi_person and "person_detector" not in kwargs:
         # BlazePose finds one person: run it on each box the openpose backend finds
         kwargs["person_detector"] = _openpose(net_resolution, threads, engine=engine)
@@ -142,6 +146,8 @@ def create_estimator(backend: str = "openpose", *, net_resolution: str | tuple[i
             backend.
         video_mode: frames of one video, in order (mediapipe tracks the person).
         engine: how the OpenPose networks run: ``"cv2"`` (cv2.dnn) or ``"torch"``.
+        scales, flip: the OpenPose networks' test-time augmentation (maps averaged over input
+            scales and the mirror image: :class:`~shadowpose.pose.openpose.OpenPoseEstimator`).
         **kwargs: passed on to the backend's class (:class:`~shadowpose.pose.openpose.OpenPoseEstimator`,
             :class:`~shadowpose.pose.blazepose.MediaPipeEstimator`).
     """

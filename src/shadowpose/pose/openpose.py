@@ -13,6 +13,11 @@ in pixels of the input image.
 Speed/accuracy: the cost of the network grows with the input area (on 2 CPU threads about
 30 ms at 256x192, 50 ms at 256x256, 200 ms at 640x480); small people need a large input.
 The released code used 432x368 — our default. See docs/BENCHMARKS.md for measured numbers.
+
+Test-time augmentation (``scales``, ``flip``): the maps of the image at several input sizes
+and of its mirror image (turned back by :func:`mirror_maps`) are averaged before grouping, as
+OpenPose's own evaluation does (Cao et al., TPAMI 2019, §5: scale search; the flip as in
+most bottom-up evaluations since). Each pass costs a network run (a scale s about s² of one).
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ import numpy as np
 
 from ..assets import OPENPOSE_MOBILENET_THIN, ensure_model
 from ..checks import check_image
-from .keypoints import NUM_COCO18, Person
+from .keypoints import FLIP_COCO18_INDEX, FLIP_LIMB_INDEX, FLIP_LIMB_REVERSED, LIMB_PAF_CHANNELS, NUM_COCO18, Person
 from .paf import PafConfig, group_people
 
 NET_STRIDE = 8
@@ -33,8 +38,43 @@ DEFAULT_NET_RESOLUTION = (432, 368)
 #: How the network runs (see :class:`OpenPoseEstimator`).
 ENGINES = ("cv2", "torch", "onnx")
 # Network-input pixel of stride-8 map cell 0's centre. Calibrated against COCO ground truth
-# (benchmarks/pose_accuracy.py --calibrate-offset): see docs/BENCHMARKS.md.
+# (benchmarks/pose_accuracy.py --calibrate-offset): see docs/BENCHMARKS.md. Being the centre
+# of the 8-pixel cell, it also makes a mirrored input's maps the mirror of the maps.
 MAP_OFFSET = 3.5
+#: The input scales test-time augmentation accepts (relative to ``net_resolution``).
+SCALE_RANGE = (0.25, 4.0)
+
+
+def _mirror_tables() -> tuple[list[int], np.ndarray]:
+    """Source channel and sign of each of the 57 output channels for :func:`mirror_maps`."""
+    source = [*FLIP_COCO18_INDEX, NUM_COCO18] + [0] * (2 * len(LIMB_PAF_CHANNELS))
+    sign = np.ones(len(source), np.float32)
+    for k, (cx, cy) in enumerate(LIMB_PAF_CHANNELS):
+        jx, jy = LIMB_PAF_CHANNELS[FLIP_LIMB_INDEX[k]]
+        direction = -1.0 if FLIP_LIMB_REVERSED[k] else 1.0
+        source[NUM_COCO18 + 1 + cx], sign[NUM_COCO18 + 1 + cx] = NUM_COCO18 + 1 + jx, -direction   # x mirrored
+        source[NUM_COCO18 + 1 + cy], sign[NUM_COCO18 + 1 + cy] = NUM_COCO18 + 1 + jy, direction
+    return source, sign
+
+
+_MIRROR_SOURCE, _MIRROR_SIGN = _mirror_tables()
+
+
+def mirror_maps(maps: np.ndarray) -> np.ndarray:
+    """Turn the network's maps of a mirrored image into maps of the image itself.
+
+    Args:
+        maps: (B, 57, h, w) float maps of horizontally mirrored inputs: 18 part heatmaps
+            (COCO-18), background, 38 PAF channels (:data:`~shadowpose.pose.keypoints.LIMB_PAF_CHANNELS`).
+
+    Returns:
+        (B, 57, h, w): flipped back along the width, each left part's heatmap swapped with its
+        right part's, each limb's PAF taken from its mirror limb with the x component negated
+        (and both components where the mirror limb is drawn from its other end).
+    """
+    if maps.ndim != 4 or maps.shape[1] != len(_MIRROR_SOURCE):
+        raise ValueError(f"maps must have shape (B, {len(_MIRROR_SOURCE)}, h, w), got {maps.shape}")
+    return maps[:, _MIRROR_SOURCE, :, ::-1] * _MIRROR_SIGN[None, :, None, None]
 
 
 def parse_resolution(spec: str | tuple[int, int]) -> tuple[int, int]:
@@ -94,6 +134,9 @@ class OpenPoseEstimator:
             or ``"onnx"`` (the port exported to ONNX and run by ONNX Runtime: as fast as
             cv2.dnn on a CPU, and it runs trained weights).
         device: the torch engine's device.
+        scales: test-time augmentation: input sizes (relative to ``net_resolution``) whose
+            maps are averaged, e.g. ``(1.0, 1.5)``; default one pass at ``net_resolution``.
+        flip: test-time augmentation: also run each scale's mirror image (twice the passes).
         weights: other weights than the graph's: a pose-network weights file
             (:func:`shadowpose.pose.torch_openpose.save_weights`, e.g. the film-adapted
             network), an exported ``.onnx`` file, or a built network (a ``MobilenetThin``).
@@ -117,10 +160,17 @@ class OpenPoseEstimator:
         device: str = "cpu",
         weights=None,
         name: str | None = None,
+        scales: tuple[float, ...] = (1.0,),
+        flip: bool = False,
     ) -> None:
         self.net_resolution = parse_resolution(net_resolution)
         if upsample < 1 or upsample > NET_STRIDE:
             raise ValueError(f"upsample must be in 1..{NET_STRIDE}, got {upsample}")
+        self.scales = tuple(float(x) for x in scales)
+        lo, hi = SCALE_RANGE
+        if not self.scales or not all(lo <= x <= hi for x in self.scales):
+            raise ValueError(f"scales must be one or more numbers in {lo:g}..{hi:g}, got {list(scales)}")
+        self.flip = bool(flip)
         self.upsample = int(upsample)
         self.paf = paf
         if threads is not None:
@@ -162,14 +212,21 @@ class OpenPoseEstimator:
         # cv2.dnn.Net is not safe to call from several threads at once.
         self._lock = threading.Lock()
 
-    def _network_input(self, rgb: np.ndarray) -> tuple[np.ndarray, tuple[int, int]]:
-        """(1, 3, h, w) BGR float32 0..255 blob of an RGB image, and its size (w, h)."""
+    def _network_input(self, rgb: np.ndarray, scale: float = 1.0) -> tuple[np.ndarray, tuple[int, int]]:
+        """(1, 3, h, w) BGR float32 0..255 blob of an RGB image at ``scale`` × ``net_resolution``,
+        and its size (w, h)."""
         check_image(rgb)
         ih, iw = rgb.shape[:2]
-        nw, nh = network_input_size((iw, ih), self.net_resolution)
+        box = tuple(side if side == -1 else side * scale for side in self.net_resolution)
+        nw, nh = network_input_size((iw, ih), box)
         interp = cv2.INTER_AREA if nw < iw else cv2.INTER_LINEAR
         bgr = cv2.resize(rgb, (nw, nh), interpolation=interp)[:, :, ::-1]
         return np.ascontiguousarray(bgr.astype(np.float32).transpose(2, 0, 1)[None]), (nw, nh)
+
+    def _network_inputs(self, rgb: np.ndarray) -> tuple[list[np.ndarray], tuple[int, int]]:
+        """The blobs of every scale, and the size (w, h) at ``net_resolution`` that the maps are averaged at."""
+        base = network_input_size(rgb.shape[1::-1], self.net_resolution)
+        return [self._network_input(rgb, x)[0] for x in self.scales], base
 
     def _forward(self, blob: np.ndarray) -> np.ndarray:
         """(B, 3, h, w) blob → (B, 57, h/8, w/8) maps."""
@@ -184,15 +241,29 @@ class OpenPoseEstimator:
             self._net.setInput(blob)
             return self._net.forward()
 
+    def _averaged_maps(self, blobs: list[np.ndarray], size: tuple[int, int]) -> np.ndarray:
+        """(B, 57, h/8, w/8) maps at network input ``size`` (w, h): the mean over the blobs of
+        every scale and, with ``flip``, of their mirror images (one blob: its maps as they are)."""
+        mh, mw = size[1] // NET_STRIDE, size[0] // NET_STRIDE
+        total = None
+        for blob in blobs:
+            maps = self._forward(blob)
+            if self.flip:
+                maps = 0.5 * (maps + mirror_maps(self._forward(np.ascontiguousarray(blob[..., ::-1]))))
+            if maps.shape[2:] != (mh, mw):
+                maps = np.stack([_resize_stack(m, mw, mh) for m in maps])
+            total = maps if total is None else total + maps
+        return total if len(blobs) == 1 else total / len(blobs)
+
     def infer_maps(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
-        """Run the network on an HxWx3 uint8 RGB image.
+        """Run the network on an HxWx3 uint8 RGB image (every scale and mirror of the test-time augmentation).
 
         Returns:
             heatmaps (18, h/8, w/8), pafs (38, h/8, w/8) as float32, and the network input
-            size (w, h).
+            size (w, h) at ``net_resolution``.
         """
-        blob, size = self._network_input(rgb)
-        out = self._forward(blob)[0]
+        blobs, size = self._network_inputs(rgb)
+        out = self._averaged_maps(blobs, size)[0]
         return out[:NUM_COCO18], out[NUM_COCO18 + 1:], size
 
     def predict(self, rgb: np.ndarray) -> list[Person]:
@@ -202,17 +273,19 @@ class OpenPoseEstimator:
 
     def predict_batch(self, images: list[np.ndarray], batch_size: int = 8) -> list[list[Person]]:
         """:meth:`predict` on many images; the torch engine runs images of equal network
-        input size together, ``batch_size`` at a time (cv2.dnn: one by one)."""
-        blobs = [self._network_input(im) for im in images]
+        input sizes together, ``batch_size`` at a time (cv2.dnn: one by one)."""
+        inputs = [self._network_inputs(im) for im in images]
         results: list[list[Person] | None] = [None] * len(images)
         step = batch_size if self.engine != "cv2" else 1
-        by_size: dict[tuple[int, int], list[int]] = {}
-        for i, (_, size) in enumerate(blobs):
-            by_size.setdefault(size, []).append(i)
-        for size, idx in by_size.items():
+        by_size: dict[tuple, list[int]] = {}
+        for i, (blobs, size) in enumerate(inputs):
+            by_size.setdefault((size, *(b.shape for b in blobs)), []).append(i)
+        for key, idx in by_size.items():
+            size = key[0]
             for k in range(0, len(idx), step):
                 chunk = idx[k:k + step]
-                maps = self._forward(np.concatenate([blobs[i][0] for i in chunk]))
+                blobs = [np.concatenate([inputs[i][0][s] for i in chunk]) for s in range(len(self.scales))]
+                maps = self._averaged_maps(blobs, size)
                 for i, m in zip(chunk, maps):
                     results[i] = self._people(m[:NUM_COCO18], m[NUM_COCO18 + 1:], size, images[i].shape[:2])
         return results

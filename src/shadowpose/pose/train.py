@@ -250,13 +250,15 @@ class Validation:
         self.gt = PckGroundTruth({i: s.people for i, s in enumerate(samples)})
         self.film = [simulate(s.image, 2, np.random.default_rng([seed, 2, i])) for i, s in enumerate(samples)]
 
-    def __call__(self, net: MobilenetThin) -> tuple[float, float]:
+    def __call__(self, net: MobilenetThin, **estimator_options) -> tuple[float, float]:
+        """(clear PCK, 2-layer film PCK); ``estimator_options`` go to the
+        :class:`~shadowpose.pose.openpose.OpenPoseEstimator` (e.g. test-time augmentation)."""
         from ..metrics.groundtruth import pck
         from .openpose import OpenPoseEstimator
 
         was_training = net.training
         net.eval()
-        est = OpenPoseEstimator(weights=net)
+        est = OpenPoseEstimator(weights=net, **estimator_options)
         clear = {i: est.predict(s.image) for i, s in enumerate(self.samples)}
         film = {i: est.predict(im) for i, im in enumerate(self.film)}
         net.train(was_training)

@@ -37,7 +37,7 @@ from ..errors import InputError
 from ..film import simulate, severity_ranges
 from ..io import iter_image_paths, load_image, read_json
 from .formats import CocoGroundTruth
-from .keypoints import COCO18_NAMES, NUM_COCO18
+from .keypoints import FLIP_COCO18_INDEX, NUM_COCO18
 from .openpose import MAP_OFFSET, NET_STRIDE
 
 #: σ (network-input pixels) of a ground-truth keypoint's Gaussian; the original network's
@@ -49,10 +49,6 @@ LSP_TO_COCO18_INDEX: tuple[int, ...] = (10, 9, 8, 11, 12, 13, 4, 3, 2, 5, 6, 7, 
 LSP_JOINT_NAMES = ("right_ankle", "right_knee", "right_hip", "left_hip", "left_knee", "left_ankle",
                    "right_wrist", "right_elbow", "right_shoulder", "left_shoulder", "left_elbow",
                    "left_wrist", "neck", "head_top")
-#: COCO-18 index of each part's mirror image (left ↔ right).
-FLIP_COCO18_INDEX: tuple[int, ...] = tuple(
-    COCO18_NAMES.index(n.replace("R", "#").replace("L", "R").replace("#", "L")) if n[0] in "RL" else i
-    for i, n in enumerate(COCO18_NAMES))
 
 
 #: :func:`degrade_camera`'s ranges: Gaussian blur σ (px), down-scaling factor, noise σ (8-bit

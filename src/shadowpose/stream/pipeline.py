@@ -155,6 +155,8 @@ class Pipeline:
         onnx: run a network enhancer with ONNX Runtime when it is installed (exported to
             a temporary file at start), else PyTorch.
         multi_person: a one-person backend (mediapipe) runs once per openpose box.
+        pose_options: more keywords for :func:`~shadowpose.pose.create_estimator`, e.g. the
+            test-time augmentation ``{"scales": (1.0, 1.5), "flip": True}`` (each pass costs frames/s).
     """
 
     def __init__(self, enhancer=RUN_ENHANCER, backend=RUN_BACKEND, net_resolution: str = RUN_NET_RESOLUTION,
@@ -162,7 +164,7 @@ class Pipeline:
                  max_age_s: float = 1.0, min_hits: int = 1, min_cutoff: float = 1.0, beta: float = 0.05, queue_size: int = 2,
                  threads: int | None = None, save_enhanced: str | Path | None = None,
                  save_annotated: str | Path | None = None, keep_images: bool = False, onnx: bool = True,
-                 multi_person: bool = False) -> None:
+                 multi_person: bool = False, pose_options: dict | None = None) -> None:
         import os
 
         from ..enhance import create_enhancer
@@ -186,7 +188,7 @@ class Pipeline:
             # the exported model (weights, not images) lives in a temporary folder
             self.enhancer, self._onnx_dir = with_onnx_runtime(self.enhancer, threads)
         self.estimator = create_estimator(backend, net_resolution=net_resolution, threads=threads,
-                                          multi_person=multi_person, video_mode=True) \
+                                          multi_person=multi_person, video_mode=True, **(pose_options or {})) \
             if isinstance(backend, str) else backend
         # the openpose networks' input box; BlazePose looks at a 256x256 crop of the person:
         # 480x360 frames leave it detail enough
