@@ -3,14 +3,16 @@
 Usage:
     .venv/bin/python benchmarks/second_film.py [--data ../shared/data/coco_person] [--out bench_out/second_film]
         [--methods film default dcp openpose-film openpose-film-fast] [--candidate NAME=BACKEND,ENHANCER ...]
-        [--first bench_out/pose_film/severity_1]
+        [--first bench_out/pose_film/severity_1] [--scales 1 1.5] [--flip]
 
 The 40 test photos through 1–3 layers of the second film model (film seed: the COCO id, so each photo's film gains layers),
 each method one `shadowpose evaluate` counted against the **original network on the clear
 image**, as `pose_film.py` does on the first model; KR / DR / SmAP, OKS AP, PCK@0.1 and
 precision against the COCO ground truth. With ``--first`` (the first model's severity-1
 results of `pose_film.py`, reused from its cache), the figure OUT/second_film.png puts each
-method's KR on both film models side by side. Resumable (cached per image).
+method's KR on both film models side by side. ``--scales``, ``--flip``: every method with that
+test-time augmentation (results in OUT/METHOD-aug-…; the first model's augmented numbers are
+``benchmarks/pose_augmentation.py``'s, so ``--first`` is not used). Resumable (cached per image).
 """
 
 from __future__ import annotations
@@ -114,8 +116,16 @@ def main() -> int:
     ap.add_argument("--candidate", action="append", default=[], type=method_spec, metavar="NAME=BACKEND,ENHANCER")
     ap.add_argument("--first", default="bench_out/pose_film/severity_1",
                     help="pose_film.py's severity-1 results (METHOD/ folders) for the side-by-side figure ('' to skip)")
+    ap.add_argument("--scales", type=float, nargs="+", default=None, help="test-time augmentation: input scales")
+    ap.add_argument("--flip", action="store_true", help="test-time augmentation: the mirror image too")
     args = ap.parse_args()
     add_candidates(args)
+    augmentation = {"scales": args.scales, "flip": args.flip}
+    suffix = ""
+    if args.scales or args.flip:
+        suffix = "-aug" + ("-scales" + "+".join(f"{x:g}" for x in args.scales) if args.scales else "") + \
+            ("-flip" if args.flip else "")
+        args.first = ""
     data, out = Path(args.data), Path(args.out)
     gt = CocoGroundTruth(data / "person_keypoints.json")
     t0 = time.time()
@@ -126,7 +136,7 @@ def main() -> int:
         print_contrast(pairs, Path(args.first).parent / "pairs_severity_1")
     second, first = {}, {}
     for method in args.methods:
-        second[method] = evaluate(method, pairs, out / method)
+        second[method] = evaluate(method, pairs, out / (method + suffix), **augmentation)
         print(f"{method}: {time.time() - t0:.0f} s", file=sys.stderr)
         if args.first and (Path(args.first) / method).is_dir():
             # pose_film.py's folder: its cache answers without new work when the config matches

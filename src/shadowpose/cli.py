@@ -126,12 +126,9 @@ def _estimator_options(args: argparse.Namespace) -> dict:
 
 def _augmentation(args: argparse.Namespace) -> dict:
     """The test-time augmentation keywords (``scales``, ``flip``) a command was given, none when not."""
-    out = {}
-    if args.scales:
-        out["scales"] = tuple(args.scales)
-    if args.flip:
-        out["flip"] = True
-    return out
+    from .pose import augmentation_options
+
+    return augmentation_options(args.scales, args.flip)
 
 
 def _make_estimator(args: argparse.Namespace):

@@ -32,7 +32,7 @@ from ..io.cache import ResultCache, file_sha256
 from ..io.files import json_safe
 from ..metrics.quality import shadow_ratio
 from ..metrics.pose import PAPER_FRAME_PX, PAPER_THRESHOLD_PX, TwinCounts, keypoint_threshold, twin_counts
-from ..pose import backend_weights, create_estimator
+from ..pose import augmentation_options, backend_weights, create_estimator
 from ..pose.formats import CocoGroundTruth
 from ..pose.openpose import DEFAULT_NET_RESOLUTION, format_resolution
 from ..pose.keypoints import Person
@@ -62,12 +62,7 @@ class EvalConfig:
 
     def pose_options(self) -> dict:
         """create_estimator's test-time augmentation keywords for ``backend`` (none when off)."""
-        out = {}
-        if self.scales:
-            out["scales"] = tuple(self.scales)
-        if self.flip:
-            out["flip"] = True
-        return out
+        return augmentation_options(self.scales, self.flip)
 
     def cache_key(self) -> dict:
         """The settings that change cached per-image results (weights by their checksum)."""

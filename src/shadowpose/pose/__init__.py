@@ -112,6 +112,17 @@ BACKENDS.add("mediapipe", _mediapipe, "MediaPipe BlazePose (one person per image
              "--multi-person)")
 
 
+def augmentation_options(scales=None, flip: bool = False) -> dict:
+    """create_estimator's test-time augmentation keywords (``scales``, ``flip``), none when
+    they are off: a one-pass estimator is built (and cached results are keyed) as before."""
+    out: dict[str, Any] = {}
+    if scales:
+        out["scales"] = tuple(float(x) for x in scales)
+    if flip:
+        out["flip"] = True
+    return out
+
+
 def backend_weights(spec: str) -> Path | None:
     """The weights file a backend spec runs (its own path, else the shipped one), or None
     for backends with weights of their own (openpose's graph, mediapipe)."""
@@ -159,4 +170,4 @@ def create_estimator(backend: str = "openpose", *, net_resolution: str | tuple[i
 
 
 __all__ = ["BACKENDS", "COCO17_NAMES", "COCO18_NAMES", "SHIPPED", "Person", "PoseEstimator", "create_estimator",
-           "backend_weights", "parse_backend"]
+           "augmentation_options", "backend_weights", "parse_backend"]
