@@ -115,6 +115,8 @@ def test_pose_with_test_time_augmentation(photos, tmp_path, openpose_model_path,
     assert len(json.loads((out / "astro_keypoints.json").read_text())["people"]) == 1
     assert main(["pose", str(photos / "astro.jpg"), "--out", str(out), "--backend", "mediapipe", "--flip"]) == 2
     assert "apply to the openpose networks" in capsys.readouterr().err
+    assert main(["pose", str(photos / "astro.jpg"), "--out", str(out), "--net-resolution", "1024x1024", "--scales", "3"]) == 2
+    assert "a side above 2048" in capsys.readouterr().err
     proc = run_cli("pose", photos, "--out", tmp_path / "o", "--scales", "1", "9")
     assert proc.returncode == 2 and "--scales: 9 must be at most 4" in proc.stderr and "Traceback" not in proc.stderr
 

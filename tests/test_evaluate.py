@@ -71,10 +71,15 @@ def test_evaluate_resumes_after_a_kill(tmp_path, pairs, openpose_model_path):
 
 def test_augmented_evaluation_counts_against_one_pass_on_the_clear_image(tmp_path, pairs, openpose_model_path):
     one = evaluate_pairs(pairs, tmp_path / "one", EvalConfig(), progress=False)
-    aug = evaluate_pairs(pairs, tmp_path / "aug", EvalConfig(flip=True), progress=False)
-    assert aug["config"]["flip"] is True
+    cfg = EvalConfig(flip=True, scales=[1.0, 1.25])
+    aug = evaluate_pairs(pairs, tmp_path / "aug", cfg, progress=False)
+    assert aug["config"]["flip"] is True and aug["config"]["scales"] == [1.0, 1.25]
     for n in one["by_layers"]:   # the reference (the clear images' keypoints) is the same one pass
         assert aug["by_layers"][n]["n_c"] == one["by_layers"][n]["n_c"]
+    clear = [line for line in (tmp_path / "one" / "cache" / "results.jsonl").read_text().splitlines() if '"clear/' in line]
+    assert clear and all(line in (tmp_path / "aug" / "cache" / "results.jsonl").read_text() for line in clear)
+    again = evaluate_pairs(pairs, tmp_path / "aug", cfg, progress=False)   # an augmented run resumes from its cache
+    assert again["by_layers"] == aug["by_layers"]
 
 
 def test_evaluate_bad_folder(tmp_path, capsys):

@@ -149,9 +149,12 @@ def test_augmented_maps_keep_the_one_pass_size_and_batches_agree(openpose_model_
                             flip=True, engine="torch")
     heat, pafs, size = est.infer_maps(astronaut)
     assert size == (192, 192) and heat.shape == (18, 24, 24) and pafs.shape == (38, 24, 24)
-    one = est.predict(astronaut)
-    batch = est.predict_batch([astronaut, astronaut[:400]])
-    np.testing.assert_allclose(batch[0][0].keypoints, one[0].keypoints, atol=1e-3)
+    images = [astronaut, astronaut[:, ::-1].copy(), astronaut[:400]]   # two of one size: batched together
+    batch = est.predict_batch(images)
+    for image, people in zip(images, batch):
+        one = est.predict(image)
+        assert len(people) == len(one) >= 1
+        np.testing.assert_allclose(people[0].keypoints, one[0].keypoints, atol=1e-3)
     for bad in ((), (0.1,), (1.0, 5.0)):
         with pytest.raises(ValueError, match="scales"):
             OpenPoseEstimator(model_path=openpose_model_path, scales=bad)

@@ -106,7 +106,7 @@ def _add_backend_args(p: argparse.ArgumentParser, default: str = "openpose",
                         f"ratio; -1 for one side (default: {net_resolution})")
     p.add_argument("--scales", type=_scale, nargs="+", default=None, metavar="S",
                    help="openpose networks, test-time augmentation: average the maps at these input scales "
-                        "(x --net-resolution), e.g. 1 1.5; a scale s costs about s² of one pass (default: 1)")
+                        "(x --net-resolution), e.g. 1 1.5, after the inputs; a scale s costs about s² of one pass (default: 1)")
     p.add_argument("--flip", action="store_true",
                    help="openpose networks, test-time augmentation: also average the maps of the mirror image "
                         "(twice the passes)")
@@ -128,6 +128,9 @@ def _augmentation(args: argparse.Namespace) -> dict:
     """The test-time augmentation keywords (``scales``, ``flip``) a command was given, none when not."""
     from .pose import augmentation_options
 
+    if args.scales and max(args.net_resolution) * max(args.scales) > MAX_NET_SIDE:
+        raise InputError(f"--scales {max(args.scales):g} × --net-resolution {max(args.net_resolution)} is a side above "
+                         f"{MAX_NET_SIDE}: more memory than a frame is worth")
     return augmentation_options(args.scales, args.flip)
 
 

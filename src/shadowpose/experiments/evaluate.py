@@ -74,7 +74,8 @@ class EvalConfig:
             key["pose_weights_sha256"] = file_sha256(pose_weights)
         if self.reference_backend not in (None, self.backend):
             key["reference_backend"] = self.reference_backend
-        key.update(self.pose_options())   # absent when off: caches from before stay valid
+        # absent when off: caches from before stay valid; lists, as the key reads back from JSON
+        key.update({k: list(v) if isinstance(v, tuple) else v for k, v in self.pose_options().items()})
         return key
 
 
