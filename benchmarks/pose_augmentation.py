@@ -7,8 +7,8 @@ Usage:
 
 ``OpenPoseEstimator(scales=..., flip=...)`` (CLI: ``--scales 1 1.5 --flip``) averages the maps
 of the image at several input sizes and of its mirror image before grouping — OpenPose's own
-evaluation averaged four scales (Cao et al., TPAMI 2019, §5). Each setting of :data:`SETTINGS`
-is chosen among on the pose trainer's validation photos (60 held-out LSPET photos, clear and
+evaluation averaged four scales (Cao et al., TPAMI 2019, §5). One setting of :data:`SETTINGS`
+per network is chosen on the pose trainer's validation photos (60 held-out LSPET photos, clear and
 through 2-layer film: ``shadowpose.pose.train.Validation``), never on the test split: the
 cheapest setting (fewest network passes) whose validation film PCK is within 0.02 of the best
 one's and whose clear PCK is no worse than one pass's by more than 0.02 (the thresholds of
