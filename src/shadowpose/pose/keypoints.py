@@ -52,19 +52,9 @@ FLIP_COCO18_INDEX: tuple[int, ...] = tuple(
     COCO18_NAMES.index(n.replace("R", "#").replace("L", "R").replace("#", "L")) if n[0] in "RL" else i
     for i, n in enumerate(COCO18_NAMES))
 
-
-def _mirrored_limbs() -> tuple[tuple[int, ...], tuple[bool, ...]]:
-    """For each limb, the limb its mirror image is, and whether that limb runs the other way."""
-    index, reversed_ = [], []
-    for a, b in LIMBS:
-        fa, fb = FLIP_COCO18_INDEX[a], FLIP_COCO18_INDEX[b]
-        index.append(LIMBS.index((fa, fb)) if (fa, fb) in LIMBS else LIMBS.index((fb, fa)))
-        reversed_.append((fa, fb) not in LIMBS)
-    return tuple(index), tuple(reversed_)
-
-
-#: Limb k's mirror image is limb FLIP_LIMB_INDEX[k]; FLIP_LIMB_REVERSED[k]: drawn from its other end.
-FLIP_LIMB_INDEX, FLIP_LIMB_REVERSED = _mirrored_limbs()
+#: Limb k's mirror image is limb FLIP_LIMB_INDEX[k], drawn the same way (each limb runs from
+#: the part nearer the neck, on either side; a limb without a mirror fails here, at import).
+FLIP_LIMB_INDEX: tuple[int, ...] = tuple(LIMBS.index((FLIP_COCO18_INDEX[a], FLIP_COCO18_INDEX[b])) for a, b in LIMBS)
 
 #: The BlazePose landmark index of each COCO-18 keypoint (-1: Neck, the shoulders' midpoint).
 BLAZEPOSE_TO_COCO18_INDEX: tuple[int, ...] = (

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..assets import OPENPOSE_MOBILENET_THIN, ensure_model
 from ..checks import check_image
-from .keypoints import FLIP_COCO18_INDEX, FLIP_LIMB_INDEX, FLIP_LIMB_REVERSED, LIMB_PAF_CHANNELS, NUM_COCO18, Person
+from .keypoints import FLIP_COCO18_INDEX, FLIP_LIMB_INDEX, LIMB_PAF_CHANNELS, NUM_COCO18, Person
 from .paf import PafConfig, group_people
 
 NET_STRIDE = 8
@@ -51,9 +51,8 @@ def _mirror_tables() -> tuple[list[int], np.ndarray]:
     sign = np.ones(len(source), np.float32)
     for k, (cx, cy) in enumerate(LIMB_PAF_CHANNELS):
         jx, jy = LIMB_PAF_CHANNELS[FLIP_LIMB_INDEX[k]]
-        direction = -1.0 if FLIP_LIMB_REVERSED[k] else 1.0
-        source[NUM_COCO18 + 1 + cx], sign[NUM_COCO18 + 1 + cx] = NUM_COCO18 + 1 + jx, -direction   # x mirrored
-        source[NUM_COCO18 + 1 + cy], sign[NUM_COCO18 + 1 + cy] = NUM_COCO18 + 1 + jy, direction
+        source[NUM_COCO18 + 1 + cx], sign[NUM_COCO18 + 1 + cx] = NUM_COCO18 + 1 + jx, -1.0   # x mirrored
+        source[NUM_COCO18 + 1 + cy] = NUM_COCO18 + 1 + jy
     return source, sign
 
 
@@ -69,8 +68,7 @@ def mirror_maps(maps: np.ndarray) -> np.ndarray:
 
     Returns:
         (B, 57, h, w): flipped back along the width, each left part's heatmap swapped with its
-        right part's, each limb's PAF taken from its mirror limb with the x component negated
-        (and both components where the mirror limb is drawn from its other end).
+        right part's, each limb's PAF taken from its mirror limb with the x component negated.
     """
     if maps.ndim != 4 or maps.shape[1] != len(_MIRROR_SOURCE):
         raise ValueError(f"maps must have shape (B, {len(_MIRROR_SOURCE)}, h, w), got {maps.shape}")
