@@ -239,11 +239,6 @@ def write_run_weights(run: Path, state: dict, stopped: bool, write: Callable[[Pa
         (Path(run) / STOPPED_WEIGHTS).unlink(missing_ok=True)
 
 
-def raise_interrupt(signum, frame):
-    """A SIGTERM handler that stops a run as Ctrl-C does (it checkpoints, then exits 143)."""
-    raise Terminated
-
-
 class EpochBatchSampler(torch.utils.data.Sampler):
     """Batches of ``(epoch, index)`` keys: a fresh permutation per epoch (seeded by
     (seed, epoch)), this rank's share of it, from ``start`` = (epoch, batch) on."""
@@ -290,11 +285,22 @@ def train_loop(loader, compute_loss: Callable, model: torch.nn.Module, optimizer
     returns some), a checkpoint every ``cfg.checkpoint_every`` steps and at the end, and the
     ``cfg.max_steps`` / ``cfg.max_minutes`` budget (the same stop on every torchrun process),
     then ``save_final(state, stopped=False)`` on rank 0 (the run's weights file).
-    Ctrl-C or SIGTERM (one process, outside the weight update): a checkpoint of the last
-    complete step and ``save_final(state, stopped=True)``, then the exception goes on."""
+    Ctrl-C or SIGTERM (one process): a checkpoint of the last complete step and
+    ``save_final(state, stopped=True)``, then the exception goes on; a SIGTERM during a weight
+    update takes effect when it ends (a Ctrl-C there keeps only the last periodic checkpoint)."""
     t_start, seen, elapsed0 = time.perf_counter(), 0, state["elapsed_s"]
-    updating = False
-    previous_sigterm = signal.signal(signal.SIGTERM, raise_interrupt) if rank == 0 else None
+    updating = terminate_after_update = False
+
+    def on_sigterm(signum, frame):
+        """Stop as Ctrl-C does (checkpoint, then exit 143); during a weight update, right after it,
+        so the checkpoint holds a complete step even when no earlier one exists."""
+        nonlocal terminate_after_update
+        if updating:
+            terminate_after_update = True
+        else:
+            raise Terminated
+
+    previous_sigterm = signal.signal(signal.SIGTERM, on_sigterm) if rank == 0 else None
     model.train()
     try:
         for batch in loader:
@@ -312,6 +318,8 @@ def train_loop(loader, compute_loss: Callable, model: torch.nn.Module, optimizer
             state["step"] += 1
             state["elapsed_s"] = elapsed0 + time.perf_counter() - t_start
             updating = False
+            if terminate_after_update:
+                raise Terminated
             bar.update(1)
             row = None
             if rank == 0 and state["step"] % cfg.log_every == 0:
