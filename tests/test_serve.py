@@ -128,27 +128,70 @@ def test_a_port_in_use_is_a_one_line_error(server):
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
+def coloured_pixels(png: bytes) -> int:
+    """Pixels in the skeletons' colours (saturated and bright) of a PNG screenshot."""
+    import cv2
+
+    image = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+    assert image is not None, "chromium sent no screenshot"
+    hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
+    return int(((hsv[..., 1] > 120) & (hsv[..., 2] > 120)).sum())
+
+
+async def coloured_pixels_on_page(url: str, profile, enough: int, deadline_s: float = 90.0) -> int:
+    """Open ``url`` in headless chromium and screenshot it over the DevTools protocol every
+    half second until ``enough`` pixels have the skeletons' colours or the deadline passes;
+    returns the last count. (A fixed ``--screenshot --timeout`` raced chromium's start on a
+    busy 2-core machine: the test failed when the page had not drawn yet.)"""
+    import asyncio
+    import base64
+    import re
+
+    import aiohttp
+
+    proc = await asyncio.create_subprocess_exec(
+        CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--window-size=1000,620",
+        "--remote-debugging-port=0", f"--user-data-dir={profile}", url,
+        stdout=asyncio.subprocess.DEVNULL, stderr=asyncio.subprocess.PIPE)
+    loop = asyncio.get_running_loop()
+    end = loop.time() + deadline_s
+    try:
+        port = None
+        while port is None:
+            line = (await asyncio.wait_for(proc.stderr.readline(), end - loop.time())).decode()
+            assert line, "chromium exited without opening its DevTools port"
+            if m := re.search(r"DevTools listening on ws://[^/]+:(\d+)/", line):
+                port = int(m.group(1))
+        async with aiohttp.ClientSession() as http:
+            pages: list = []
+            while not pages:   # the page target exists once chromium has opened the URL
+                async with http.get(f"http://127.0.0.1:{port}/json/list") as r:
+                    pages = [t for t in await r.json(content_type=None) if t["type"] == "page"]
+                await asyncio.sleep(0.2)
+            async with http.ws_connect(pages[0]["webSocketDebuggerUrl"], max_msg_size=0) as ws:
+                coloured, request = 0, 0
+                while coloured < enough and loop.time() < end:
+                    request += 1
+                    await ws.send_json({"id": request, "method": "Page.captureScreenshot", "params": {"format": "png"}})
+                    reply: dict = {}
+                    while reply.get("id") != request:   # skip events and other replies
+                        reply = await ws.receive_json(timeout=max(1.0, end - loop.time()))
+                    coloured = coloured_pixels(base64.b64decode(reply["result"]["data"]))
+                    await asyncio.sleep(0.5)
+                return coloured
+    finally:
+        proc.kill()
+        await proc.wait()
+
+
 @pytest.mark.skipif(CHROMIUM is None, reason="no chromium (Debian's chromium package; .ci/run installs it)")
 def test_a_real_browser_draws_skeletons_on_the_canvas(server, tmp_path):
-    import cv2
+    import asyncio
 
     stop = threading.Event()
     threading.Thread(target=publish_until, args=(server, stop, 2), daemon=True).start()
-    coloured = 0
     try:
-        # chromium takes its screenshot after --timeout ms whether the page has drawn or not;
-        # on a busy 2-core machine its start alone can take seconds, so wait longer on a retry
-        for attempt, wait_ms in enumerate((5000, 10000, 20000)):
-            shot = tmp_path / f"page{attempt}.png"
-            subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-                            "--window-size=1000,620", f"--timeout={wait_ms}", f"--screenshot={shot}", server.url],
-                           capture_output=True, timeout=120)
-            image = cv2.imread(str(shot))
-            assert image is not None, "chromium wrote no screenshot"
-            hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
-            coloured = int(((hsv[..., 1] > 120) & (hsv[..., 2] > 120)).sum())   # the skeletons' colours
-            if coloured > 500:
-                break
+        coloured = asyncio.run(coloured_pixels_on_page(server.url, tmp_path / "profile", enough=500))
     finally:
         stop.set()
-    assert coloured > 500, "no skeleton pixels on the page"
+    assert coloured >= 500, "no skeleton pixels on the page"
