@@ -1,9 +1,9 @@
 """Ship a film-adapted pose network: a run's weights (or several runs' soup) → the package's weights file.
 
     python benchmarks/ship_pose_network.py training/openpose-film [--latest] [--out FILE] [--alpha A]
-    python benchmarks/ship_pose_network.py RUN1 RUN2 --latest --alpha A1 A2 --out FILE
+    python benchmarks/ship_pose_network.py RUN1 RUN2 --latest --alpha A1 A2 --out FILE [--grouping FIELD=VALUE ...]
 
-writes ``src/shadowpose/pose/models/openpose-film.safetensors`` (float16, 3.9 MB; ``--out``
+writes ``src/shadowpose/pose/models/openpose-film.safetensors`` (float16, 3.9 MB, or ``--float32``; ``--out``
 for ``openpose-film-fast.safetensors``) from the run's best validated weights
 (``best.safetensors``: chosen on held-out LSPET photos, never on the test split;
 ``--latest``: its last checkpoint, or a record run's ``model.safetensors``), with the run's
@@ -11,7 +11,9 @@ provenance in its metadata (steps, minutes, film and severity versions, run fold
 ``--alpha A`` ships the weight-space ensemble (1 − A)·original + A·run (WiSE-FT;
 ``benchmarks/weight_interpolation.py`` measures the choice); several runs with one α each
 ship the soup (1 − ΣA)·original + Σ A_i·run_i (``torch_openpose.weight_soup``; runs
-fine-tuned from the same start). Prints the file's SHA-256 for ``FILM_SHA256`` (or
+fine-tuned from the same start). ``--grouping min_mean_score=0.55`` records the grouping
+thresholds the network is to be run with (``PafConfig.from_metadata``: the estimator uses
+them unless told otherwise). Prints the file's SHA-256 for ``FILM_SHA256`` (or
 ``FILM_FAST_SHA256``) in ``src/shadowpose/pose/__init__.py``: the registry entry that
 checks it on every load.
 """
@@ -24,6 +26,7 @@ from pathlib import Path
 
 from shadowpose.io.files import sha256_of
 from shadowpose.pose import MODELS_DIR
+from shadowpose.pose.paf import PafConfig
 from shadowpose.pose.torch_openpose import load_weights, save_weights, weight_soup
 
 
@@ -51,7 +54,18 @@ def main() -> None:
     ap.add_argument("--latest", action="store_true", help="the last checkpoint instead of the best validated step")
     ap.add_argument("--alpha", type=float, nargs="+", default=None,
                     help="one per run: ship (1 - sum) x the original network + ALPHA_i x run i (default 1: the run)")
+    ap.add_argument("--float32", action="store_true",
+                    help="store float32 (twice the size) instead of float16: the exact weights that were evaluated")
+    ap.add_argument("--grouping", nargs="+", default=[], metavar="FIELD=VALUE",
+                    help="grouping thresholds recorded with the weights (PafConfig fields, e.g. min_mean_score=0.55)")
     args = ap.parse_args()
+    if any("=" not in kv for kv in args.grouping):
+        ap.error("--grouping takes FIELD=VALUE, e.g. min_mean_score=0.55")
+    try:
+        grouping = {k: float(v) for k, v in (kv.split("=", 1) for kv in args.grouping)}
+        PafConfig.from_metadata(grouping)
+    except ValueError as exc:
+        ap.error(f"--grouping: {exc}")
     alphas = args.alpha or ([1.0] if len(args.runs) == 1 else [])
     picked = [run_weights(run, args.latest) for run in args.runs]
     nets = [load_weights(w) for w, _ in picked]
@@ -72,9 +86,9 @@ def main() -> None:
         mix = {"alpha": alphas[0]} if alphas != [1.0] else {}
     else:
         mix = {"soup": [{"run": str(r), "step": s["step"], "alpha": a} for r, (_, s), a in zip(args.runs, picked, alphas)]}
-    save_weights(args.out, net, half=True, **provenance, steps=steps, train_minutes=minutes,
+    save_weights(args.out, net, half=not args.float32, **provenance, steps=steps, train_minutes=minutes,
                  batch_size=config["batch_size"], crop=config["crop"], seed=config["seed"],
-                 run=" + ".join(map(str, args.runs)), **mix)
+                 run=" + ".join(map(str, args.runs)), **mix, **({"grouping": grouping} if grouping else {}))
     print(f"{args.out}: {steps} steps, {minutes:.1f} min; sha256 {sha256_of(args.out)}")
 
 

@@ -141,3 +141,14 @@ def test_min_parts_filter():
     heat, paf = render([only])
     assert group_people(heat, paf) == []
     assert len(group_people(heat, paf, PafConfig(min_parts=3))) == 1
+
+
+def test_a_weights_files_grouping_overrides_the_defaults_and_bad_fields_are_refused():
+    assert PafConfig.from_metadata(None) == PafConfig() == PafConfig.from_metadata({})
+    cfg = PafConfig.from_metadata({"min_mean_score": 0.55, "min_parts": 5.0})
+    assert cfg.min_mean_score == 0.55 and cfg.min_parts == 5 and isinstance(cfg.min_parts, int)
+    assert cfg.peak_threshold == PafConfig().peak_threshold
+    for bad, message in [({"min_score": 0.5}, "unknown grouping field"), ({"min_parts": 4.5}, "must be a number"),
+                         ({"min_mean_score": "high"}, "must be a number"), ([0.5], "must be an object")]:
+        with pytest.raises(ValueError, match=message):
+            PafConfig.from_metadata(bad)

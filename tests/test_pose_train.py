@@ -136,6 +136,35 @@ def test_weights_files_round_trip_and_refuse_other_files(teacher, tmp_path, astr
         load_weights(tmp_path / "fast.safetensors")
 
 
+def test_the_grouping_a_weights_file_records_is_the_estimators_unless_told_otherwise(teacher, tmp_path, astronaut):
+    from safetensors import safe_open
+    from safetensors.torch import load_file, save_file
+
+    from shadowpose.cli import main
+    from shadowpose.io import write_image
+    from shadowpose.pose.openpose import OpenPoseEstimator
+    from shadowpose.pose.paf import PafConfig
+    from shadowpose.pose.torch_openpose import load_weights, save_weights
+
+    strict = save_weights(tmp_path / "strict.safetensors", teacher, grouping={"min_mean_score": 10.0})
+    plain = save_weights(tmp_path / "plain.safetensors", teacher)
+    for engine in ("torch", "onnx"):
+        est = OpenPoseEstimator(weights=strict, engine=engine)
+        assert est.paf.min_mean_score == 10.0 and not est.predict(astronaut)   # no one scores 10 per part
+        assert OpenPoseEstimator(weights=plain, engine=engine).paf == PafConfig()
+    told = OpenPoseEstimator(weights=strict, engine="torch", paf=PafConfig())
+    assert told.paf == PafConfig() and len(told.predict(astronaut)) == 1
+    # a file whose grouping metadata names no PafConfig field: one line naming the file
+    bad = tmp_path / "bad_grouping.safetensors"
+    with safe_open(str(plain), framework="pt") as f:
+        meta = f.metadata()
+    save_file(load_file(str(plain)), str(bad), metadata={**meta, "grouping": '{"min_score": 0.5}'})
+    with pytest.raises(ModelError, match="bad_grouping.safetensors: bad grouping metadata .*unknown grouping field"):
+        load_weights(bad)
+    photo = write_image(tmp_path / "a.png", astronaut)
+    assert main(["pose", str(photo), "--out", str(tmp_path / "kp"), "--backend", f"openpose-film:{bad}"]) == 2
+
+
 def test_weight_space_ensemble_runs_from_the_original_to_the_tuned_network(teacher):
     from shadowpose.pose.torch_openpose import MobilenetThin, interpolate_with_original
 
@@ -331,6 +360,7 @@ def test_the_shipped_film_network_loads_through_every_entry_point(tmp_path, astr
     assert SHIPPED["openpose-film"].verified().stat().st_size < 8e6
     est = create_estimator("openpose-film")
     assert est.name == "openpose-film" and est.engine == "onnx" and est.predict(astronaut)
+    assert est.paf.min_mean_score == 0.55   # recorded in its weights: the soup's threshold against false people
     photo = write_image(tmp_path / "a.png", astronaut)
     assert main(["pose", str(photo), "--out", str(tmp_path / "kp"), "--backend", "openpose-film"]) == 0
     assert (tmp_path / "kp" / "a_keypoints.json").is_file()

@@ -36,9 +36,10 @@ class PoseEstimator(Protocol):
     def predict(self, rgb: np.ndarray) -> list[Person]: ...
 
 
-#: SHA-256 of the shipped film-adapted network: 0.6 x the original + 0.4 x the final weights of
-#: ``training/openpose-film-r1`` (a weight-space ensemble, WiSE-FT; docs/POSE.md).
-FILM_SHA256 = "0803f0bdaecf5dbfe2ad33a74fd8612b9c1c5e8e5a932f90a3676721c498ecd3"
+#: SHA-256 of the shipped film-adapted network (float32): a weight soup, 0.6 x the original + 0.2 x the final
+#: weights of ``training/openpose-film-r1`` + 0.1 x each of ``training/openpose-film-camera`` and
+#: ``training/openpose-film-camera-negatives``, grouped with min_mean_score 0.55 (in its metadata; docs/POSE.md).
+FILM_SHA256 = "43f6d65650dca5a1583f3c7bf96886f0da84d04116ec8017443489e14ad7660f"
 #: SHA-256 of the shipped 2-stage film-adapted network (``openpose-film-fast``, `shadowpose run`'s default):
 #: a weight soup, 0.5 x the original's first two stages + 1/6 x each of ``training/openpose-film-2stage``,
 #: ``training/openpose-film-2stage-r3`` and ``training/openpose-film-2stage-camera`` (docs/POSE.md).
@@ -74,7 +75,9 @@ def _mediapipe(net_resolution=None, threads=None, multi_person=False, video_mode
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 #: The trained pose networks that ship in the package (their runs are in the repository's training/).
 SHIPPED = {
-    "openpose-film": ShippedWeights(MODELS_DIR / "openpose-film.safetensors", FILM_SHA256, "training/openpose-film-r1"),
+    "openpose-film": ShippedWeights(MODELS_DIR / "openpose-film.safetensors", FILM_SHA256,
+                                    "training/openpose-film-r1 + training/openpose-film-camera + "
+                                    "training/openpose-film-camera-negatives"),
     "openpose-film-fast": ShippedWeights(MODELS_DIR / "openpose-film-fast.safetensors", FILM_FAST_SHA256,
                                          "training/openpose-film-2stage + training/openpose-film-2stage-r3 + "
                                          "training/openpose-film-2stage-camera"),

@@ -123,7 +123,8 @@ class OpenPoseEstimator:
             one side keeps the aspect ratio); default 432x368 as in the paper's code.
         upsample: factor by which the network's stride-8 maps are enlarged before
             grouping (4, as tf-pose-estimation; 8 is full input resolution, slower).
-        paf: grouping thresholds.
+        paf: grouping thresholds (default: those the weights file recommends in its
+            ``grouping`` metadata — :meth:`PafConfig.from_metadata` — else PafConfig's).
         threads: OpenCV (and, with the torch engine, PyTorch) threads (None: leave as is).
         model_path: a graph file (default: fetched and cached on first use).
         engine: ``"cv2"`` (cv2.dnn, the default; the graph's own weights only), ``"torch"``
@@ -151,7 +152,7 @@ class OpenPoseEstimator:
         self,
         net_resolution: str | tuple[int, int] = DEFAULT_NET_RESOLUTION,
         upsample: int = 4,
-        paf: PafConfig = PafConfig(),
+        paf: PafConfig | None = None,
         threads: int | None = None,
         model_path: str | Path | None = None,
         engine: str = "cv2",
@@ -170,7 +171,7 @@ class OpenPoseEstimator:
             raise ValueError(f"scales must be one or more numbers in {lo:g}..{hi:g}, got {list(scales)}")
         self.flip = bool(flip)
         self.upsample = int(upsample)
-        self.paf = paf
+        self.paf = paf if paf is not None else PafConfig()
         if threads is not None:
             cv2.setNumThreads(int(threads))
         if engine not in ENGINES:
@@ -184,7 +185,8 @@ class OpenPoseEstimator:
         self.engine = engine
         self._torch = self._onnx = None
         if engine == "onnx":
-            self._onnx, self.model_path = _onnx_network(weights, model_path, threads)
+            self._onnx, self.model_path, meta = _onnx_network(weights, model_path, threads)
+            self.paf = paf if paf is not None else PafConfig.from_metadata(meta.get("grouping"))
         elif engine == "torch":
             import torch
 
@@ -198,7 +200,8 @@ class OpenPoseEstimator:
                 self._device = next(net.parameters()).device   # a network in training stays where it is
             elif weights is not None:
                 self.model_path = Path(weights)
-                net, _ = load_weights(weights)
+                net, meta = load_weights(weights)
+                self.paf = paf if paf is not None else PafConfig.from_metadata(meta.get("grouping"))
             else:
                 self.model_path = Path(model_path) if model_path else ensure_model(OPENPOSE_MOBILENET_THIN)
                 net = MobilenetThin.from_graph(self.model_path)
@@ -313,8 +316,9 @@ class OpenPoseEstimator:
 
 def _onnx_network(weights, model_path, threads):
     """The ONNX Runtime network of ``weights`` (an .onnx file, a pose weights file or a built
-    network; None: the graph's weights) and the file it came from. Weights that are not ONNX
-    yet are exported to a temporary file (weights, never images), removed at exit."""
+    network; None: the graph's weights), the file it came from and that file's metadata (a
+    pose weights file's; empty for the others). Weights that are not ONNX yet are exported to
+    a temporary file (weights, never images), removed at exit."""
     import atexit
     import shutil
     import tempfile
@@ -323,18 +327,19 @@ def _onnx_network(weights, model_path, threads):
 
     from .torch_openpose import MobilenetThin, OnnxNetwork, export_onnx, load_weights
 
+    meta: dict = {}
     if weights is not None and str(weights).endswith(".onnx"):
-        return OnnxNetwork(weights, threads), Path(weights)
+        return OnnxNetwork(weights, threads), Path(weights), meta
     if isinstance(weights, torch.nn.Module):
         net, source = weights, None
     elif weights is not None:
-        (net, _), source = load_weights(weights), Path(weights)
+        (net, meta), source = load_weights(weights), Path(weights)
     else:
         source = Path(model_path) if model_path else ensure_model(OPENPOSE_MOBILENET_THIN)
         net = MobilenetThin.from_graph(source)
     folder = tempfile.mkdtemp(prefix="shadowpose-pose-onnx-")
     atexit.register(shutil.rmtree, folder, True)
-    return OnnxNetwork(export_onnx(net, Path(folder) / "pose.onnx"), threads), source
+    return OnnxNetwork(export_onnx(net, Path(folder) / "pose.onnx"), threads), source, meta
 
 
 def _resize_stack(maps: np.ndarray, w: int, h: int) -> np.ndarray:

@@ -17,6 +17,7 @@ so it can be tested with synthetic maps and no network.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import cv2
@@ -48,6 +49,32 @@ class PafConfig:
     num_samples: int = 10
     min_parts: int = 4
     min_mean_score: float = 0.4
+
+    @classmethod
+    def from_metadata(cls, grouping: dict | None) -> PafConfig:
+        """The defaults with a weights file's recommended overrides (its ``grouping``
+        metadata: a JSON object of these fields, e.g. ``{"min_mean_score": 0.55}``): a
+        network trained on film calibrates its maps differently from the original, so the
+        thresholds that keep false people out belong with its weights.
+
+        Raises:
+            ValueError: a field that does not exist or a value of the wrong kind.
+        """
+        if not grouping:
+            return cls()
+        if not isinstance(grouping, dict):
+            raise ValueError(f"grouping must be an object of PafConfig fields, got {grouping!r}")
+        fields = {f.name: f.type for f in dataclasses.fields(cls)}
+        unknown = sorted(set(grouping) - set(fields))
+        if unknown:
+            raise ValueError(f"unknown grouping field(s) {', '.join(unknown)} (known: {', '.join(fields)})")
+        out = {}
+        for k, v in grouping.items():
+            kind = int if fields[k] in (int, "int") else float
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or (kind is int and v != int(v)):
+                raise ValueError(f"grouping field {k} must be a number, got {v!r}")
+            out[k] = kind(v)
+        return cls(**out)
 
 
 def find_peaks(heatmaps: np.ndarray, threshold: float = 0.1, sigma: float = 1.0) -> list[np.ndarray]:

@@ -278,6 +278,12 @@ def load_weights(path: str | Path) -> tuple[MobilenetThin, dict]:
             info[k] = json.loads(v)
         except json.JSONDecodeError:
             info[k] = v
+    try:
+        from .paf import PafConfig
+
+        PafConfig.from_metadata(info.get("grouping"))   # the thresholds it recommends must be usable
+    except ValueError as exc:
+        raise ModelError(f"{p}: bad grouping metadata ({exc})") from None
     model.eval()
     for q in model.parameters():
         q.requires_grad_(False)
