@@ -148,7 +148,10 @@ def test_a_weights_files_grouping_overrides_the_defaults_and_bad_fields_are_refu
     cfg = PafConfig.from_metadata({"min_mean_score": 0.55, "min_parts": 5.0})
     assert cfg.min_mean_score == 0.55 and cfg.min_parts == 5 and isinstance(cfg.min_parts, int)
     assert cfg.peak_threshold == PafConfig().peak_threshold
-    for bad, message in [({"min_score": 0.5}, "unknown grouping field"), ({"min_parts": 4.5}, "must be a number"),
-                         ({"min_mean_score": "high"}, "must be a number"), ([0.5], "must be an object")]:
+    for bad, message in [({"min_score": 0.5}, "unknown grouping field"), ({"min_parts": 4.5}, "whole number"),
+                         ({"min_mean_score": "high"}, "must be a finite number"), ([0.5], "must be an object"),
+                         (0, "must be an object"), ({"min_parts": float("inf")}, "finite"),
+                         ({"min_mean_score": float("nan")}, "finite"), ({"num_samples": 0}, "whole number"),
+                         ({"peak_threshold": -0.1}, "≥ 0")]:
         with pytest.raises(ValueError, match=message):
             PafConfig.from_metadata(bad)

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import http.client
 import json
+import os
 import shutil
+import signal
 import subprocess
 import threading
 import time
@@ -152,9 +154,10 @@ async def coloured_pixels_on_page(url: str, profile, enough: int, deadline_s: fl
     proc = await asyncio.create_subprocess_exec(
         CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--window-size=1000,620",
         "--remote-debugging-port=0", f"--user-data-dir={profile}", url,
-        stdout=asyncio.subprocess.DEVNULL, stderr=asyncio.subprocess.PIPE)
+        stdout=asyncio.subprocess.DEVNULL, stderr=asyncio.subprocess.PIPE, start_new_session=True)
     loop = asyncio.get_running_loop()
     end = loop.time() + deadline_s
+    drain = None
     try:
         port = None
         while port is None:
@@ -162,12 +165,14 @@ async def coloured_pixels_on_page(url: str, profile, enough: int, deadline_s: fl
             assert line, "chromium exited without opening its DevTools port"
             if m := re.search(r"DevTools listening on ws://[^/]+:(\d+)/", line):
                 port = int(m.group(1))
-        async with aiohttp.ClientSession() as http:
+        drain = asyncio.ensure_future(proc.stderr.read())   # chromium must never block on a full pipe
+        async with aiohttp.ClientSession(timeout=aiohttp.ClientTimeout(total=deadline_s)) as http:
             pages: list = []
-            while not pages:   # the page target exists once chromium has opened the URL
+            while not pages and loop.time() < end:   # the page target exists once chromium has opened the URL
                 async with http.get(f"http://127.0.0.1:{port}/json/list") as r:
                     pages = [t for t in await r.json(content_type=None) if t["type"] == "page"]
                 await asyncio.sleep(0.2)
+            assert pages, "chromium opened no page"
             async with http.ws_connect(pages[0]["webSocketDebuggerUrl"], max_msg_size=0) as ws:
                 coloured, request = 0, 0
                 while coloured < enough and loop.time() < end:
@@ -180,8 +185,11 @@ async def coloured_pixels_on_page(url: str, profile, enough: int, deadline_s: fl
                     await asyncio.sleep(0.5)
                 return coloured
     finally:
-        proc.kill()
+        if proc.returncode is None:
+            os.killpg(proc.pid, signal.SIGKILL)   # chromium and its helper processes
         await proc.wait()
+        if drain is not None:
+            await drain   # ends at the pipe's end of file
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="no chromium (Debian's chromium package; .ci/run installs it)")

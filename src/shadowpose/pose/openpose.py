@@ -123,8 +123,9 @@ class OpenPoseEstimator:
             one side keeps the aspect ratio); default 432x368 as in the paper's code.
         upsample: factor by which the network's stride-8 maps are enlarged before
             grouping (4, as tf-pose-estimation; 8 is full input resolution, slower).
-        paf: grouping thresholds (default: those the weights file recommends in its
-            ``grouping`` metadata — :meth:`PafConfig.from_metadata` — else PafConfig's).
+        paf: grouping thresholds (default: those a pose weights file recommends in its
+            ``grouping`` metadata — :meth:`PafConfig.from_metadata` — else PafConfig's; an
+            ``.onnx`` file or a built network carries none: pass them here).
         threads: OpenCV (and, with the torch engine, PyTorch) threads (None: leave as is).
         model_path: a graph file (default: fetched and cached on first use).
         engine: ``"cv2"`` (cv2.dnn, the default; the graph's own weights only), ``"torch"``

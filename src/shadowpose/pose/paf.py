@@ -18,6 +18,7 @@ so it can be tested with synthetic maps and no network.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -60,7 +61,7 @@ class PafConfig:
         Raises:
             ValueError: a field that does not exist or a value of the wrong kind.
         """
-        if not grouping:
+        if grouping is None:
             return cls()
         if not isinstance(grouping, dict):
             raise ValueError(f"grouping must be an object of PafConfig fields, got {grouping!r}")
@@ -71,8 +72,10 @@ class PafConfig:
         out = {}
         for k, v in grouping.items():
             kind = int if fields[k] in (int, "int") else float
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or (kind is int and v != int(v)):
-                raise ValueError(f"grouping field {k} must be a number, got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 \
+                    or (kind is int and (v != int(v) or v < 1)):
+                raise ValueError(f"grouping field {k} must be a finite number ≥ 0 (a whole number ≥ 1 for "
+                                 f"counts), got {v!r}")
             out[k] = kind(v)
         return cls(**out)
 
