@@ -172,7 +172,6 @@ class OpenPoseEstimator:
             raise ValueError(f"scales must be one or more numbers in {lo:g}..{hi:g}, got {list(scales)}")
         self.flip = bool(flip)
         self.upsample = int(upsample)
-        self.paf = paf if paf is not None else PafConfig()
         if threads is not None:
             cv2.setNumThreads(int(threads))
         if engine not in ENGINES:
@@ -185,9 +184,9 @@ class OpenPoseEstimator:
             self.name = name
         self.engine = engine
         self._torch = self._onnx = None
+        meta: dict = {}   # a pose weights file's metadata: the grouping it recommends
         if engine == "onnx":
             self._onnx, self.model_path, meta = _onnx_network(weights, model_path, threads)
-            self.paf = paf if paf is not None else PafConfig.from_metadata(meta.get("grouping"))
         elif engine == "torch":
             import torch
 
@@ -202,7 +201,6 @@ class OpenPoseEstimator:
             elif weights is not None:
                 self.model_path = Path(weights)
                 net, meta = load_weights(weights)
-                self.paf = paf if paf is not None else PafConfig.from_metadata(meta.get("grouping"))
             else:
                 self.model_path = Path(model_path) if model_path else ensure_model(OPENPOSE_MOBILENET_THIN)
                 net = MobilenetThin.from_graph(self.model_path)
@@ -211,6 +209,7 @@ class OpenPoseEstimator:
             path = Path(model_path) if model_path else ensure_model(OPENPOSE_MOBILENET_THIN)
             self.model_path = path
             self._net = cv2.dnn.readNetFromTensorflow(str(path))
+        self.paf = paf if paf is not None else PafConfig.from_metadata(meta.get("grouping"))
         # cv2.dnn.Net is not safe to call from several threads at once.
         self._lock = threading.Lock()
 
