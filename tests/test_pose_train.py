@@ -165,6 +165,39 @@ def test_the_grouping_a_weights_file_records_is_the_estimators_unless_told_other
     assert main(["pose", str(photo), "--out", str(tmp_path / "kp"), "--backend", f"openpose-film:{bad}"]) == 2
 
 
+def test_an_exported_onnx_file_keeps_its_weights_grouping(teacher, tmp_path, astronaut, capsys):
+    import onnx
+
+    from shadowpose.cli import main
+    from shadowpose.io import write_image
+    from shadowpose.pose import create_estimator
+    from shadowpose.pose.openpose import OpenPoseEstimator
+    from shadowpose.pose.paf import PafConfig
+    from shadowpose.pose.torch_openpose import OnnxNetwork, export_onnx, save_weights, write_onnx_grouping
+
+    strict = save_weights(tmp_path / "strict.safetensors", teacher, grouping={"min_mean_score": 10.0})
+    exported = tmp_path / "strict.onnx"
+    assert main(["export", "--backend", f"openpose-film:{strict}", "--onnx", str(exported)]) == 0
+    assert OnnxNetwork(exported).metadata == {"grouping": {"min_mean_score": 10.0}}
+    est = create_estimator(f"openpose-film:{exported}")
+    assert est.engine == "onnx" and est.paf.min_mean_score == 10.0 and not est.predict(astronaut)
+    plain = export_onnx(teacher, tmp_path / "plain.onnx")
+    assert OnnxNetwork(plain).metadata == {} and OpenPoseEstimator(weights=plain).paf == PafConfig()
+    # the shipped network's export groups as the shipped network does
+    assert main(["export", "--backend", "openpose-film", "--onnx", str(tmp_path / "film.onnx")]) == 0
+    assert create_estimator(f"openpose-film:{tmp_path / 'film.onnx'}").paf.min_mean_score == 0.55
+    # a pose backend with no trained weights, and an ONNX file whose grouping is bad: one line, exit 2
+    capsys.readouterr()
+    assert main(["export", "--backend", "openpose", "--onnx", str(tmp_path / "x.onnx")]) == 2
+    assert "no trained weights to export" in capsys.readouterr().err and not (tmp_path / "x.onnx").exists()
+    bad = write_onnx_grouping(export_onnx(teacher, tmp_path / "bad.onnx"), {"min_score": 0.5})
+    assert {p.key for p in onnx.load(str(bad)).metadata_props} == {"grouping"}
+    with pytest.raises(ModelError, match="bad.onnx: bad grouping metadata .*unknown grouping field"):
+        OnnxNetwork(bad)
+    photo = write_image(tmp_path / "a.png", astronaut)
+    assert main(["pose", str(photo), "--out", str(tmp_path / "kp"), "--backend", f"openpose-film:{bad}"]) == 2
+
+
 def test_weight_space_ensemble_runs_from_the_original_to_the_tuned_network(teacher):
     from shadowpose.pose.torch_openpose import MobilenetThin, interpolate_with_original
 

@@ -410,10 +410,29 @@ def cmd_export(args: argparse.Namespace) -> int:
     from .enhance.inference import NetworkEnhancer, export_onnx
     from .errors import InputError
 
-    enh = create_enhancer(args.enhancer)
+    if args.backend:
+        return _export_pose(args.backend, args.onnx)
+    enh = create_enhancer(args.enhancer or "default")
     if not isinstance(enh, NetworkEnhancer):
         raise InputError(f"enhancer {args.enhancer!r} is not a trained network that can be exported")
     print(f"exported {export_onnx(enh.model, args.onnx)}")
+    return 0
+
+
+def _export_pose(backend: str, onnx: str) -> int:
+    """Export a film-adapted pose network with the grouping its weights file recommends."""
+    from .errors import InputError
+    from .pose import SHIPPED, parse_backend
+    from .pose.torch_openpose import export_onnx, load_weights
+
+    name, weights = parse_backend(backend)
+    if weights is None and name in SHIPPED:
+        weights = SHIPPED[name].verified()   # checksum checked, as when it runs
+    if weights is None:
+        raise InputError(f"pose backend {backend!r} has no trained weights to export (only the film-adapted "
+                         f"networks do: {', '.join(SHIPPED)}, or NAME:WEIGHTS)")
+    model, meta = load_weights(weights)
+    print(f"exported {export_onnx(model, onnx, grouping=meta.get('grouping'))}")
     return 0
 
 
@@ -677,8 +696,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_enhance)
 
-    p = sub.add_parser("export", help="export a trained enhancer to ONNX")
-    p.add_argument("--enhancer", default="default", metavar="SPEC")
+    p = sub.add_parser("export", help="export a trained enhancer or pose network to ONNX",
+                       description="Write a trained network as ONNX with dynamic batch, height and width "
+                                   "(run by ONNX Runtime; a pose network's file keeps the grouping its weights "
+                                   "recommend, and runs as --backend openpose-film:FILE.onnx).")
+    what = p.add_mutually_exclusive_group()
+    what.add_argument("--enhancer", default=None, metavar="SPEC", help="an enhancer NAME[:WEIGHTS] (default: default)")
+    what.add_argument("--backend", type=_backend, default=None, metavar="NAME[:WEIGHTS]",
+                      help="a film-adapted pose network instead (openpose-film, openpose-film-fast, or NAME:WEIGHTS)")
     p.add_argument("--onnx", required=True, metavar="PATH")
     p.set_defaults(func=cmd_export)
 

@@ -124,8 +124,8 @@ class OpenPoseEstimator:
         upsample: factor by which the network's stride-8 maps are enlarged before
             grouping (4, as tf-pose-estimation; 8 is full input resolution, slower).
         paf: grouping thresholds (default: those a pose weights file recommends in its
-            ``grouping`` metadata — :meth:`PafConfig.from_metadata` — else PafConfig's; an
-            ``.onnx`` file or a built network carries none: pass them here).
+            ``grouping`` metadata — :meth:`PafConfig.from_metadata` — or an exported ``.onnx``
+            file in its own, else PafConfig's; a built network carries none: pass them here).
         threads: OpenCV (and, with the torch engine, PyTorch) threads (None: leave as is).
         model_path: a graph file (default: fetched and cached on first use).
         engine: ``"cv2"`` (cv2.dnn, the default; the graph's own weights only), ``"torch"``
@@ -317,7 +317,7 @@ class OpenPoseEstimator:
 def _onnx_network(weights, model_path, threads):
     """The ONNX Runtime network of ``weights`` (an .onnx file, a pose weights file or a built
     network; None: the graph's weights), the file it came from and that file's metadata (a
-    pose weights file's; empty for the others). Weights that are not ONNX yet are exported to
+    pose weights file's, or the grouping an .onnx file records; empty for the others). Weights that are not ONNX yet are exported to
     a temporary file (weights, never images), removed at exit."""
     import atexit
     import shutil
@@ -329,7 +329,8 @@ def _onnx_network(weights, model_path, threads):
 
     meta: dict = {}
     if weights is not None and str(weights).endswith(".onnx"):
-        return OnnxNetwork(weights, threads), Path(weights), meta
+        network = OnnxNetwork(weights, threads)
+        return network, Path(weights), network.metadata
     if isinstance(weights, torch.nn.Module):
         net, source = weights, None
     elif weights is not None:

@@ -221,6 +221,8 @@ def _copy(param: torch.Tensor, value: torch.Tensor) -> None:
 #: ``format`` of a pose-network weights file's safetensors metadata.
 WEIGHTS_FORMAT = "shadowpose-pose-1"
 ARCH = "mobilenet-thin"
+#: The key of an exported ONNX file's metadata that holds its recommended grouping (JSON), as in a weights file.
+ONNX_GROUPING_KEY = "grouping"
 
 
 def save_weights(path: str | Path, model: MobilenetThin, half: bool = False, **provenance) -> Path:
@@ -278,21 +280,47 @@ def load_weights(path: str | Path) -> tuple[MobilenetThin, dict]:
             info[k] = json.loads(v)
         except json.JSONDecodeError:
             info[k] = v
-    try:
-        from .paf import PafConfig
-
-        PafConfig.from_metadata(info.get("grouping"))   # the thresholds it recommends must be usable
-    except ValueError as exc:
-        raise ModelError(f"{p}: bad grouping metadata ({exc})") from None
+    _check_grouping(p, info.get("grouping"))
     model.eval()
     for q in model.parameters():
         q.requires_grad_(False)
     return model, info
 
 
-def export_onnx(model: MobilenetThin, path: str | Path, opset: int = 17) -> Path:
+def _check_grouping(path: Path, grouping) -> None:
+    """Raise ModelError naming ``path`` when the grouping a file recommends is not usable."""
+    from ..errors import ModelError
+    from .paf import PafConfig
+
+    try:
+        PafConfig.from_metadata(grouping)
+    except ValueError as exc:
+        raise ModelError(f"{path}: bad grouping metadata ({exc})") from None
+
+
+def write_onnx_grouping(path: str | Path, grouping: dict) -> Path:
+    """Record ``grouping`` (PafConfig fields, as a pose weights file's ``grouping`` metadata)
+    in an ONNX file's metadata, in place — where :class:`OnnxNetwork` reads it, so an
+    exported or quantised copy groups people as its weights file does."""
+    import json
+
+    import onnx
+
+    from ..io import atomic_path
+
+    model = onnx.load(str(path))
+    props = {p.key: p.value for p in model.metadata_props}
+    onnx.helper.set_model_props(model, {**props, ONNX_GROUPING_KEY: json.dumps(grouping)})
+    with atomic_path(path) as tmp:   # a file that is there stays whole if this is interrupted
+        onnx.save(model, str(tmp))
+    return Path(path)
+
+
+def export_onnx(model: MobilenetThin, path: str | Path, opset: int = 17, grouping: dict | None = None) -> Path:
     """Write the network as ONNX (atomically) with dynamic batch, height and width: input
-    ``bgr`` (B, 3, H, W) BGR 0..255 with H, W multiples of 16, output ``maps`` (B, 57, H/8, W/8)."""
+    ``bgr`` (B, 3, H, W) BGR 0..255 with H, W multiples of 16, output ``maps`` (B, 57, H/8, W/8).
+    ``grouping``: the thresholds its weights file recommends (its ``grouping`` metadata),
+    recorded in the ONNX file's metadata (:func:`write_onnx_grouping`)."""
     import warnings
 
     from ..io import atomic_path
@@ -304,13 +332,18 @@ def export_onnx(model: MobilenetThin, path: str | Path, opset: int = 17) -> Path
         torch.onnx.export(model, example, str(tmp), input_names=["bgr"], output_names=["maps"], opset_version=opset,
                           dynamo=False, dynamic_axes={"bgr": {0: "batch", 2: "height", 3: "width"},
                                                       "maps": {0: "batch", 2: "map_height", 3: "map_width"}})
+        if grouping:
+            write_onnx_grouping(tmp, grouping)
     return Path(path)
 
 
 class OnnxNetwork:
-    """An exported pose network run by ONNX Runtime: ``(B, 3, H, W)`` BGR float32 → maps."""
+    """An exported pose network run by ONNX Runtime: ``(B, 3, H, W)`` BGR float32 → maps.
+    ``metadata``: the ``grouping`` its file records (:func:`write_onnx_grouping`), if any."""
 
     def __init__(self, path: str | Path, threads: int | None = None) -> None:
+        import json
+
         import onnxruntime as ort
 
         from ..errors import ModelError
@@ -326,6 +359,15 @@ class OnnxNetwork:
         if [i.name for i in inputs] != ["bgr"] or len(inputs[0].shape) != 4:
             raise ModelError(f"{path}: not a shadowpose pose network (expects one input 'bgr' of 4 dimensions)")
         self.path = Path(path)
+        self.metadata: dict = {}
+        recorded = self.session.get_modelmeta().custom_metadata_map.get(ONNX_GROUPING_KEY)
+        if recorded is not None:
+            try:
+                grouping = json.loads(recorded)
+            except json.JSONDecodeError:
+                raise ModelError(f"{path}: bad grouping metadata (not JSON: {recorded[:40]!r})") from None
+            _check_grouping(self.path, grouping)
+            self.metadata[ONNX_GROUPING_KEY] = grouping
 
     def __call__(self, blob):
         return self.session.run(None, {"bgr": blob})[0]
