@@ -10,6 +10,13 @@ and ``static`` (QDQ, weights int8 per channel, activations uint8 with ranges cal
 film images of train-split COCO photos at 256x192, 1–3 layers); times each on a 640x480 frame
 at 256x192 and evaluates it on the 2-layer test pairs (KR against the original network on the
 clear image). The project uses int8 only where KR stays within 0.01.
+
+Two further static settings: ``static-equalized`` first rescales every separable layer's
+depthwise channels against its pointwise columns (exact in float: no bias and no activation
+between the two; the cross-layer equalisation of Nagel et al., "Data-Free Quantization
+Through Weight Equalization and Bias Correction", ICCV 2019), and ``static-trunk`` quantises
+only the MobileNet trunk. A diagnosis line gives the heatmap error of int8 weights alone
+(per channel, activations float; simulated in PyTorch) by part of the network.
 """
 
 from __future__ import annotations
@@ -26,7 +33,7 @@ import numpy as np
 from shadowpose.demo import demo_image
 from shadowpose.experiments.evaluate import EvalConfig, evaluate_pairs
 from shadowpose.pose import SHIPPED, create_estimator
-from shadowpose.pose.torch_openpose import export_onnx, load_weights
+from shadowpose.pose.torch_openpose import export_onnx, load_weights, write_onnx_grouping
 
 
 #: Mean absolute heatmap error (against float32) above which a quantised network is not evaluated.
@@ -46,7 +53,58 @@ def calibration_blobs(coco: Path, n: int = 48) -> list:
     return [est._network_input(simulate(load_image(p), 1 + i % 3, rng=[7, i]))[0] for i, p in enumerate(photos)]
 
 
-def quantize_static_film(fp32: Path, int8: Path, coco: Path) -> Path:
+def equalize_separable(model):
+    """A copy of ``model`` whose separable layers have depthwise channel c divided and pointwise
+    input column c multiplied by s_c = sqrt(r1_c / r2_c) (r1, r2: the largest weight magnitude of
+    each): the same function, with both weight ranges sqrt(r1_c r2_c) per channel."""
+    import copy
+
+    import torch
+
+    from shadowpose.pose.torch_openpose import Separable
+
+    model = copy.deepcopy(model)
+    with torch.no_grad():
+        for layer in model.modules():
+            if isinstance(layer, Separable):
+                dw, pw = layer.depthwise.weight, layer.pointwise.weight   # (C, 1, k, k), (O, C, 1, 1)
+                r1 = dw.abs().flatten(1).amax(1)
+                r2 = pw.abs()[:, :, 0, 0].amax(0)
+                scale = torch.sqrt(r1 / r2.clamp(min=1e-12)).clamp(min=1e-6)
+                dw.div_(scale.view(-1, 1, 1, 1))
+                pw.mul_(scale.view(1, -1, 1, 1))
+    return model
+
+
+def weight_only_errors(model, blobs) -> dict:
+    """Mean absolute heatmap error of int8 weights alone (symmetric, per output channel;
+    activations float), quantising each part of the network in turn."""
+    import copy
+
+    import torch
+
+    def quantised(pred):
+        m = copy.deepcopy(model)
+        with torch.no_grad():
+            for name, conv in m.named_modules():
+                if isinstance(conv, torch.nn.Conv2d) and pred(name):
+                    w = conv.weight
+                    step = (w.abs().flatten(1).amax(1).clamp(min=1e-12) / 127).view(-1, 1, 1, 1)
+                    w.copy_((w / step).round().clamp(-127, 127) * step)
+        return m
+
+    parts = {"all": lambda n: True, "trunk": lambda n: not n.startswith("stages."),
+             "first stage": lambda n: n.startswith("stages.0."),
+             "refinement stages": lambda n: n.startswith("stages.") and not n.startswith("stages.0.")}
+    x = [torch.from_numpy(b) for b in blobs]
+    with torch.no_grad():
+        ref = [model(b)[:, :19] for b in x]
+        return {part: float(np.mean([(quantised(pred)(b)[:, :19] - r).abs().mean().item() for b, r in zip(x, ref)]))
+                for part, pred in parts.items()}
+
+
+def quantize_static_film(fp32: Path, int8: Path, coco: Path, trunk_only: bool = False) -> Path:
+    import onnx
     from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
 
     class Reader(CalibrationDataReader):
@@ -57,8 +115,12 @@ def quantize_static_film(fp32: Path, int8: Path, coco: Path) -> Path:
             blob = next(self.blobs, None)
             return None if blob is None else {"bgr": blob}
 
+    extra = {}
+    if trunk_only:   # the convolutions outside the stage branches (exported as /L1/…, /L2/…)
+        extra["nodes_to_quantize"] = [n.name for n in onnx.load(str(fp32)).graph.node
+                                      if n.op_type == "Conv" and not n.name.startswith(("/L1/", "/L2/"))]
     quantize_static(str(fp32), str(int8), Reader(), quant_format=QuantFormat.QDQ, per_channel=True,
-                    activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8)
+                    activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8, **extra)
     return int8
 
 
@@ -68,7 +130,8 @@ def main() -> int:
     ap.add_argument("--out", default="bench_out/int8")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--weights", default=None, help="pose weights (default: the shipped openpose-film)")
-    ap.add_argument("--modes", nargs="+", default=["dynamic", "static"], choices=["dynamic", "static"])
+    ap.add_argument("--modes", nargs="+", default=["dynamic", "static"],
+                    choices=["dynamic", "static", "static-equalized", "static-trunk"])
     ap.add_argument("--calibration", default="../shared/data/coco_person", help="COCO folder (train split used)")
     args = ap.parse_args()
     from onnxruntime.quantization import QuantType, quantize_dynamic
@@ -78,7 +141,9 @@ def main() -> int:
     out.mkdir(parents=True, exist_ok=True)
     weights = args.weights or SHIPPED["openpose-film"].verified()
     stem = Path(weights).parent.name if args.weights else "openpose-film"
-    fp32 = export_onnx(load_weights(weights)[0], out / f"{stem}.onnx")
+    model, meta = load_weights(weights)
+    grouping = meta.get("grouping")   # every copy groups people as the weights file does
+    fp32 = export_onnx(model, out / f"{stem}.onnx", grouping=grouping)
     models = [("float32", fp32)]
     if "dynamic" in args.modes:
         models.append(("int8 (dynamic)", out / f"{stem}.int8-dynamic.onnx"))
@@ -86,6 +151,21 @@ def main() -> int:
     if "static" in args.modes:
         models.append(("int8 (static, QDQ)", out / f"{stem}.int8-static.onnx"))
         quantize_static_film(fp32, models[-1][1], Path(args.calibration))
+    if "static-equalized" in args.modes:
+        equalized = export_onnx(equalize_separable(model), out / f"{stem}.equalized.onnx", grouping=grouping)
+        models.append(("int8 (static, equalized first)", out / f"{stem}.int8-static-equalized.onnx"))
+        quantize_static_film(equalized, models[-1][1], Path(args.calibration))
+    if "static-trunk" in args.modes:
+        models.append(("int8 (static, trunk only)", out / f"{stem}.int8-static-trunk.onnx"))
+        quantize_static_film(fp32, models[-1][1], Path(args.calibration), trunk_only=True)
+    if grouping:
+        for _, path in models[1:]:
+            write_onnx_grouping(path, grouping)
+    print(f"grouping: {grouping or 'the defaults'}")
+    probe = calibration_blobs(Path(args.calibration), n=6)
+    for label, net in (("as trained", model), ("equalized", equalize_separable(model))):
+        errors = weight_only_errors(net, probe)
+        print(f"heatmap error of int8 weights alone ({label}): " + ", ".join(f"{k} {v:.4f}" for k, v in errors.items()))
     frame = cv2.resize(demo_image(), (640, 480))
     print("| model | size MB | network at 256x192 (ms, median of 20) | heatmap error (mean abs, map max 1) | "
           "pixels above 0.1 | KR 2 layers | DR | SmAP |")

@@ -260,7 +260,7 @@ def _budget(info: dict) -> str:
     if "alpha" in info:   # a weight-space ensemble with the original network (docs/POSE.md)
         bits.append(f"{info['alpha']:g} × the run + {1 - info['alpha']:g} × the original")
     if "soup" in info:    # several runs' weights averaged with the original
-        rest = 1 - sum(part["alpha"] for part in info["soup"])
+        rest = round(1 - sum(part["alpha"] for part in info["soup"]), 3)   # the parts' α are stored rounded
         bits.append(" + ".join([f"{part['alpha']:g} × {part['run']}" for part in info["soup"]]
                                + [f"{rest:g} × the original"]))
     return ", ".join(bits) or "—"
