@@ -2,14 +2,17 @@
 
 Usage:
     .venv/bin/python benchmarks/grouping_threshold.py WEIGHTS [WEIGHTS ...] [--thresholds 0.4 0.45 0.5 0.55 0.6]
+        [--scales 1 1.5 --flip]
 
 For each pose weights file and each ``PafConfig(min_mean_score=t)`` (min_parts stays 4): the
 people reported per photo on the *train-split* SOTS indoor rooms (ids not divisible by 5: the
 held-out ones are ``pose_film.py``'s false-people benchmark), each through 2 films of 2 layers
 (seeds [100 + k, i]), and the PCK@0.1 (clear, 2-layer film) on the pose trainer's 60 validation
 photos (``shadowpose.pose.train.Validation``). How ``openpose-film``'s threshold was chosen:
-docs/BENCHMARKS.md, "Hard negatives, a grouping threshold, and the 6-stage soup". Prints a
-Markdown table.
+docs/BENCHMARKS.md, "Hard negatives, a grouping threshold, and the 6-stage soup". With
+``--scales``/``--flip`` the same for test-time augmentation (maps averaged over scales and the
+mirror image: the ``grouping_augmented`` threshold). The network runs once per image (ONNX
+Runtime); every threshold groups the same maps. Prints a Markdown table.
 """
 
 from __future__ import annotations
@@ -35,6 +38,8 @@ def main() -> int:
     ap.add_argument("--thresholds", type=float, nargs="+", default=[0.4, 0.45, 0.5, 0.55, 0.6])
     ap.add_argument("--rooms", default="../shared/data/sots_indoor/clear")
     ap.add_argument("--lspet", default="../shared/data/lspet")
+    ap.add_argument("--scales", type=float, nargs="+", default=[1.0], help="test-time augmentation: input scales")
+    ap.add_argument("--flip", action="store_true", help="test-time augmentation: and the mirror image")
     args = ap.parse_args()
     rooms = [p for p in iter_image_paths([Path(args.rooms)])
              if coco_id_from_name(p) is not None and not in_split(coco_id_from_name(p), "test")]
@@ -43,14 +48,18 @@ def main() -> int:
     print("| weights | min_mean_score | false people / train room | validation PCK clear | validation PCK 2-layer film |")
     print("|---|---|---|---|---|")
     for path in args.weights:
-        net = load_weights(path)[0]
+        est = OpenPoseEstimator(weights=load_weights(path)[0], engine="onnx", scales=args.scales, flip=args.flip)
+        sets = {"rooms": films, "clear": [s.image for s in val.samples], "film": val.film}
+        maps = {k: [(est.infer_maps(im), im.shape[:2]) for im in images] for k, images in sets.items()}
+
+        def people(k: str) -> dict:
+            return {i: est.people_from_maps(*m, hw) for i, (m, hw) in enumerate(maps[k])}
+
         for t in args.thresholds:
-            est = OpenPoseEstimator(weights=net, paf=replace(PafConfig(), min_mean_score=t))
-            false = sum(len(est.predict(im)) for im in films) / len(films)
-            clear = pck(val.gt, {i: est.predict(s.image) for i, s in enumerate(val.samples)},
-                        min_keypoints=6, min_box_height=60).pck
-            film = pck(val.gt, {i: est.predict(im) for i, im in enumerate(val.film)}, min_keypoints=6,
-                       min_box_height=60).pck
+            est.paf = replace(PafConfig(), min_mean_score=t)
+            false = sum(len(found) for found in people("rooms").values()) / len(films)
+            clear = pck(val.gt, people("clear"), min_keypoints=6, min_box_height=60).pck
+            film = pck(val.gt, people("film"), min_keypoints=6, min_box_height=60).pck
             print(f"| {path} | {t:g} | {false:.2f} | {clear:.3f} | {film:.3f} |", flush=True)
     return 0
 

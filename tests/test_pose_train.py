@@ -257,7 +257,7 @@ def test_before_training_the_student_is_the_original_and_a_step_lowers_the_loss(
         opt.zero_grad()
         loss.backward()
         opt.step()
-        losses.append(float(loss))
+        losses.append(float(loss.detach()))
     assert losses[-1] < losses[0] and parts["anchor"] > 0
     assert all(not p.requires_grad for p in teacher.parameters())
 

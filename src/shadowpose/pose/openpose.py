@@ -270,7 +270,7 @@ class OpenPoseEstimator:
     def predict(self, rgb: np.ndarray) -> list[Person]:
         """Detect people in an HxWx3 uint8 RGB image; keypoints in its pixels."""
         heatmaps, pafs, size = self.infer_maps(rgb)
-        return self._people(heatmaps, pafs, size, rgb.shape[:2])
+        return self.people_from_maps(heatmaps, pafs, size, rgb.shape[:2])
 
     def predict_batch(self, images: list[np.ndarray], batch_size: int = 8) -> list[list[Person]]:
         """:meth:`predict` on many images; the torch engine runs images of equal network
@@ -288,11 +288,14 @@ class OpenPoseEstimator:
                 blobs = [np.concatenate([inputs[i][0][s] for i in chunk]) for s in range(len(self.scales))]
                 maps = self._averaged_maps(blobs, size)
                 for i, m in zip(chunk, maps):
-                    results[i] = self._people(m[:NUM_COCO18], m[NUM_COCO18 + 1:], size, images[i].shape[:2])
+                    results[i] = self.people_from_maps(m[:NUM_COCO18], m[NUM_COCO18 + 1:], size, images[i].shape[:2])
         return results
 
-    def _people(self, heatmaps: np.ndarray, pafs: np.ndarray, net_size: tuple[int, int],
-                image_hw: tuple[int, int]) -> list[Person]:
+    def people_from_maps(self, heatmaps: np.ndarray, pafs: np.ndarray, net_size: tuple[int, int],
+                         image_hw: tuple[int, int]) -> list[Person]:
+        """The people :meth:`infer_maps`'s maps hold, grouped with ``self.paf``, in pixels of an
+        image of ``image_hw`` (h, w) — :meth:`predict` is ``people_from_maps(*infer_maps(rgb),
+        rgb.shape[:2])``; kept apart so that many groupings of one image's maps cost one network run."""
         nw, nh = net_size
         ih, iw = image_hw
         u = self.upsample
