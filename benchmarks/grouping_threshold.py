@@ -11,8 +11,8 @@ held-out ones are ``pose_film.py``'s false-people benchmark), each through 2 fil
 photos (``shadowpose.pose.train.Validation``). How ``openpose-film``'s threshold was chosen:
 docs/BENCHMARKS.md, "Hard negatives, a grouping threshold, and the 6-stage soup". With
 ``--scales``/``--flip`` the same for test-time augmentation (maps averaged over scales and the
-mirror image: the ``grouping_augmented`` threshold). The network runs once per image (ONNX
-Runtime); every threshold groups the same maps. Prints a Markdown table.
+mirror image). The network runs once per image (ONNX Runtime); every threshold groups the same
+maps. Prints a Markdown table.
 """
 
 from __future__ import annotations
@@ -45,6 +45,8 @@ def main() -> int:
              if coco_id_from_name(p) is not None and not in_split(coco_id_from_name(p), "test")]
     films = [simulate(load_image(p), 2, rng=[100 + k, i]) for i, p in enumerate(rooms) for k in range(2)]
     val = Validation(lspet_samples(args.lspet, 480, part="val")[:60])
+    augmentation = f"scales {' '.join(f'{x:g}' for x in args.scales)}" + (" + mirror" if args.flip else "")
+    print(f"maps: {augmentation}")
     print("| weights | min_mean_score | false people / train room | validation PCK clear | validation PCK 2-layer film |")
     print("|---|---|---|---|---|")
     for path in args.weights:

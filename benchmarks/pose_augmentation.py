@@ -63,15 +63,17 @@ def slug(setting: str) -> str:
 def validate(backend: str, lspet: str, photos: int = 60, long_side: int = 480) -> tuple[str, dict]:
     """Validation PCK (clear, 2-layer film) of every setting; returns the chosen setting and the scores."""
     from shadowpose.pose import backend_weights
+    from shadowpose.pose.paf import PafConfig
     from shadowpose.pose.torch_openpose import load_weights
     from shadowpose.pose.train import Validation
     from shadowpose.pose.trainset import lspet_samples
 
     check = Validation(lspet_samples(lspet, long_side, part="val")[:photos])
-    net = load_weights(backend_weights(backend))[0]
+    net, meta = load_weights(backend_weights(backend))
+    paf = PafConfig.from_metadata(meta.get("grouping"))   # a built network carries none: the file's own
     scores = {}
     for setting, options in SETTINGS.items():
-        scores[setting] = check(net, **options)
+        scores[setting] = check(net, paf=paf, engine="onnx", **options)   # ONNX Runtime: PyTorch's maps, faster
         print(f"validation {backend} {setting}: clear {scores[setting][0]:.3f}, film {scores[setting][1]:.3f}",
               file=sys.stderr)
     best = max(film for _, film in scores.values())

@@ -99,8 +99,11 @@ def weight_only_errors(model, blobs) -> dict:
     x = [torch.from_numpy(b) for b in blobs]
     with torch.no_grad():
         ref = [model(b)[:, :19] for b in x]
-        return {part: float(np.mean([(quantised(pred)(b)[:, :19] - r).abs().mean().item() for b, r in zip(x, ref)]))
-                for part, pred in parts.items()}
+        errors = {}
+        for part, pred in parts.items():
+            net = quantised(pred)
+            errors[part] = float(np.mean([(net(b)[:, :19] - r).abs().mean().item() for b, r in zip(x, ref)]))
+        return errors
 
 
 def quantize_static_film(fp32: Path, int8: Path, coco: Path, trunk_only: bool = False) -> Path:

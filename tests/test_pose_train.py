@@ -173,7 +173,7 @@ def test_an_exported_onnx_file_keeps_its_weights_grouping(teacher, tmp_path, ast
     from shadowpose.pose import create_estimator
     from shadowpose.pose.openpose import OpenPoseEstimator
     from shadowpose.pose.paf import PafConfig
-    from shadowpose.pose.torch_openpose import OnnxNetwork, export_onnx, save_weights, write_onnx_grouping
+    from shadowpose.pose.torch_openpose import OnnxNetwork, export_onnx, save_weights
 
     strict = save_weights(tmp_path / "strict.safetensors", teacher, grouping={"min_mean_score": 10.0})
     exported = tmp_path / "strict.onnx"
@@ -190,10 +190,20 @@ def test_an_exported_onnx_file_keeps_its_weights_grouping(teacher, tmp_path, ast
     capsys.readouterr()
     assert main(["export", "--backend", "openpose", "--onnx", str(tmp_path / "x.onnx")]) == 2
     assert "no trained weights to export" in capsys.readouterr().err and not (tmp_path / "x.onnx").exists()
-    bad = write_onnx_grouping(export_onnx(teacher, tmp_path / "bad.onnx"), {"min_score": 0.5})
-    assert {p.key for p in onnx.load(str(bad)).metadata_props} == {"grouping"}
-    with pytest.raises(ModelError, match="bad.onnx: bad grouping metadata .*unknown grouping field"):
-        OnnxNetwork(bad)
+    assert main(["export", "--backend", "openpose-film", "--onnx", str(tmp_path / "film.bin")]) == 2
+    assert "must end in .onnx" in capsys.readouterr().err and not (tmp_path / "film.bin").exists()
+    # thresholds a file would refuse are never written; a file that holds them is refused in one line
+    with pytest.raises(ModelError, match="unknown grouping field"):
+        export_onnx(teacher, tmp_path / "never.onnx", grouping={"min_score": 0.5})
+    assert not (tmp_path / "never.onnx").exists()
+    bad = tmp_path / "bad.onnx"
+    for recorded, message in [('{"min_score": 0.5}', "unknown grouping field"), ("{", "not JSON"),
+                              ("[1]", "must be an object")]:
+        model = onnx.load(str(plain))
+        onnx.helper.set_model_props(model, {"grouping": recorded})
+        onnx.save(model, str(bad))
+        with pytest.raises(ModelError, match=f"bad.onnx: bad grouping metadata .*{message}"):
+            OnnxNetwork(bad)
     photo = write_image(tmp_path / "a.png", astronaut)
     assert main(["pose", str(photo), "--out", str(tmp_path / "kp"), "--backend", f"openpose-film:{bad}"]) == 2
 

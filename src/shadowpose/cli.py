@@ -414,7 +414,7 @@ def cmd_export(args: argparse.Namespace) -> int:
         return _export_pose(args.backend, args.onnx)
     enh = create_enhancer(args.enhancer or "default")
     if not isinstance(enh, NetworkEnhancer):
-        raise InputError(f"enhancer {args.enhancer!r} is not a trained network that can be exported")
+        raise InputError(f"enhancer {args.enhancer or 'default'!r} is not a trained network that can be exported")
     print(f"exported {export_onnx(enh.model, args.onnx)}")
     return 0
 
@@ -425,8 +425,14 @@ def _export_pose(backend: str, onnx: str) -> int:
     from .pose import SHIPPED, parse_backend
     from .pose.torch_openpose import export_onnx, load_weights
 
+    if not str(onnx).endswith(".onnx"):   # the pose backends recognise an ONNX file by its suffix
+        raise InputError(f"{onnx}: a pose network's ONNX file must end in .onnx (it then runs as "
+                         f"--backend {parse_backend(backend)[0]}:{onnx})")
     name, weights = parse_backend(backend)
     if weights is None and name in SHIPPED:
+        if not SHIPPED[name].file.is_file():
+            raise InputError(f"pose backend {name!r} has no weights installed with the package: "
+                             f"--backend {name}:PATH")
         weights = SHIPPED[name].verified()   # checksum checked, as when it runs
     if weights is None:
         raise InputError(f"pose backend {backend!r} has no trained weights to export (only the film-adapted "

@@ -320,8 +320,9 @@ class OpenPoseEstimator:
 def _onnx_network(weights, model_path, threads):
     """The ONNX Runtime network of ``weights`` (an .onnx file, a pose weights file or a built
     network; None: the graph's weights), the file it came from and that file's metadata (a
-    pose weights file's, or the grouping an .onnx file records; empty for the others). Weights that are not ONNX yet are exported to
-    a temporary file (weights, never images), removed at exit."""
+    pose weights file's, or the grouping an .onnx file records; empty for the others). Weights
+    that are not ONNX yet are exported to a temporary file (weights, never images), removed at
+    exit."""
     import atexit
     import shutil
     import tempfile

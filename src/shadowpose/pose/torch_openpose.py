@@ -308,6 +308,7 @@ def write_onnx_grouping(path: str | Path, grouping: dict) -> Path:
 
     from ..io import atomic_path
 
+    _check_grouping(Path(path), grouping)   # a file is never written with thresholds it would refuse
     model = onnx.load(str(path))
     props = {p.key: p.value for p in model.metadata_props}
     onnx.helper.set_model_props(model, {**props, ONNX_GROUPING_KEY: json.dumps(grouping)})
@@ -325,6 +326,8 @@ def export_onnx(model: MobilenetThin, path: str | Path, opset: int = 17, groupin
 
     from ..io import atomic_path
 
+    if grouping:
+        _check_grouping(Path(path), grouping)   # before the export, so nothing is written
     model = model.eval()
     example = torch.zeros(1, 3, 192, 256)
     with atomic_path(path) as tmp, warnings.catch_warnings():
