@@ -57,14 +57,14 @@ def test_pose_consistency_loss(openpose_model_path, astronaut):
     # more haze, larger loss: the term measures what the pose network loses
     with torch.no_grad():
         assert float(loss(0.8 * clear + 0.15, clear)) < float(value.detach())
-    assert float(value) > 5e-3
+    assert float(value.detach()) > 5e-3
     value.backward()
     assert hazy.grad is not None and float(hazy.grad.abs().sum()) > 0
     assert all(p.grad is None for p in loss.parameters())  # the pose network stays frozen
     # in the full loss it is one more logged part, off by default
     assert "pose" not in PaperLoss(LossWeights(perceptual=0))(clear, clear)[1]
     total, parts = PaperLoss(LossWeights(perceptual=0, pose=2.0), pose_graph=str(openpose_model_path))(hazy, clear)
-    assert parts["pose"] == pytest.approx(float(value), rel=1e-4) and float(total) >= 2 * parts["pose"]
+    assert parts["pose"] == pytest.approx(float(value.detach()), rel=1e-4) and float(total.detach()) >= 2 * parts["pose"]
 
 
 def test_pose_consistency_loss_for_another_pose_network(openpose_model_path, astronaut, tmp_path):
