@@ -145,6 +145,7 @@ def main() -> int:
     weights = args.weights or SHIPPED["openpose-film"].verified()
     stem = Path(weights).parent.name if args.weights else "openpose-film"
     model, meta = load_weights(weights)
+    equalized_model = equalize_separable(model)
     grouping = meta.get("grouping")   # every copy groups people as the weights file does
     fp32 = export_onnx(model, out / f"{stem}.onnx", grouping=grouping)
     models = [("float32", fp32)]
@@ -155,7 +156,7 @@ def main() -> int:
         models.append(("int8 (static, QDQ)", out / f"{stem}.int8-static.onnx"))
         quantize_static_film(fp32, models[-1][1], Path(args.calibration))
     if "static-equalized" in args.modes:
-        equalized = export_onnx(equalize_separable(model), out / f"{stem}.equalized.onnx", grouping=grouping)
+        equalized = export_onnx(equalized_model, out / f"{stem}.equalized.onnx", grouping=grouping)
         models.append(("int8 (static, equalized first)", out / f"{stem}.int8-static-equalized.onnx"))
         quantize_static_film(equalized, models[-1][1], Path(args.calibration))
     if "static-trunk" in args.modes:
@@ -166,7 +167,7 @@ def main() -> int:
             write_onnx_grouping(path, grouping)
     print(f"grouping: {grouping or 'the defaults'}")
     probe = calibration_blobs(Path(args.calibration), n=6)
-    for label, net in (("as trained", model), ("equalized", equalize_separable(model))):
+    for label, net in (("as trained", model), ("equalized", equalized_model)):
         errors = weight_only_errors(net, probe)
         print(f"heatmap error of int8 weights alone ({label}): " + ", ".join(f"{k} {v:.4f}" for k, v in errors.items()))
     frame = cv2.resize(demo_image(), (640, 480))

@@ -208,6 +208,20 @@ def test_an_exported_onnx_file_keeps_its_weights_grouping(teacher, tmp_path, ast
     assert main(["pose", str(photo), "--out", str(tmp_path / "kp"), "--backend", f"openpose-film:{bad}"]) == 2
 
 
+def test_missing_shipped_pose_weights_are_one_line_naming_the_training_config(monkeypatch, tmp_path, capsys):
+    import dataclasses
+
+    from shadowpose.cli import main
+    from shadowpose.pose import SHIPPED, create_estimator
+
+    gone = dataclasses.replace(SHIPPED["openpose-film"], file=tmp_path / "absent.safetensors")
+    monkeypatch.setitem(SHIPPED, "openpose-film", gone)
+    with pytest.raises(ModelError, match=r"'openpose-film' has no weights installed.*configs/openpose-film.toml"):
+        create_estimator("openpose-film")
+    assert main(["export", "--backend", "openpose-film", "--onnx", str(tmp_path / "film.onnx")]) == 2
+    assert "has no weights installed" in capsys.readouterr().err and not (tmp_path / "film.onnx").exists()
+
+
 def test_weight_space_ensemble_runs_from_the_original_to_the_tuned_network(teacher):
     from shadowpose.pose.torch_openpose import MobilenetThin, interpolate_with_original
 

@@ -422,7 +422,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 def _export_pose(backend: str, onnx: str) -> int:
     """Export a film-adapted pose network with the grouping its weights file recommends."""
     from .errors import InputError
-    from .pose import SHIPPED, parse_backend
+    from .pose import SHIPPED, parse_backend, shipped_weights
     from .pose.torch_openpose import export_onnx, load_weights
 
     if not str(onnx).endswith(".onnx"):   # the pose backends recognise an ONNX file by its suffix
@@ -430,10 +430,7 @@ def _export_pose(backend: str, onnx: str) -> int:
                          f"--backend {parse_backend(backend)[0]}:{onnx})")
     name, weights = parse_backend(backend)
     if weights is None and name in SHIPPED:
-        if not SHIPPED[name].file.is_file():
-            raise InputError(f"pose backend {name!r} has no weights installed with the package: "
-                             f"--backend {name}:PATH")
-        weights = SHIPPED[name].verified()   # checksum checked, as when it runs
+        weights = shipped_weights(name)   # checksum checked, as when it runs
     if weights is None:
         raise InputError(f"pose backend {backend!r} has no trained weights to export (only the film-adapted "
                          f"networks do: {', '.join(SHIPPED)}, or NAME:WEIGHTS)")

@@ -84,17 +84,30 @@ SHIPPED = {
 }
 
 
-def _film_backend(backend: str, config: str):
+#: The training configuration of each shipped network (named when its weights are missing).
+TRAIN_CONFIGS = {"openpose-film": "configs/openpose-film.toml", "openpose-film-fast": "configs/openpose-film-2stage.toml"}
+
+
+def shipped_weights(backend: str) -> Path:
+    """The checksum-verified shipped weights of a film-adapted backend (one of :data:`SHIPPED`).
+
+    Raises:
+        ModelError: not installed with the package, or damaged.
+    """
+    shipped = SHIPPED[backend]
+    if not shipped.file.is_file():
+        raise ModelError(f"pose backend {backend!r} has no weights installed with the package: --backend "
+                         f"{backend}:PATH (train them with `shadowpose train --config {TRAIN_CONFIGS[backend]}`)")
+    return shipped.verified()
+
+
+def _film_backend(backend: str):
     """The factory of a film-adapted backend whose shipped weights are ``SHIPPED[backend]``."""
 
     def factory(net_resolution=None, threads=None, multi_person=False, video_mode=False, engine=None,
                 weights=None, **kwargs):
         if weights is None:
-            shipped = SHIPPED[backend]
-            if not shipped.file.is_file():
-                raise ModelError(f"pose backend {backend!r} has no weights installed with the package: "
-                                 f"--backend {backend}:PATH (train them with `shadowpose train --config {config}`)")
-            weights = shipped.verified()
+            weights = shipped_weights(backend)
         if engine is None:
             from ..enhance.inference import onnx_available
 
@@ -105,10 +118,10 @@ def _film_backend(backend: str, config: str):
 
 
 BACKENDS.add("openpose", _openpose, "mobilenet_thin OpenPose (the paper's estimator; multi-person)")
-BACKENDS.add("openpose-film", _film_backend("openpose-film", "configs/openpose-film.toml"),
+BACKENDS.add("openpose-film", _film_backend("openpose-film"),
              "mobilenet_thin OpenPose trained on film images, distilled from the original on the clear twin "
              "(docs/POSE.md); NAME:WEIGHTS for other weights", weights=SHIPPED["openpose-film"])
-BACKENDS.add("openpose-film-fast", _film_backend("openpose-film-fast", "configs/openpose-film-2stage.toml"),
+BACKENDS.add("openpose-film-fast", _film_backend("openpose-film-fast"),
              "the film-adapted network with 2 stages instead of 6: 2x faster, `shadowpose run`'s default "
              "(docs/POSE.md)", weights=SHIPPED["openpose-film-fast"])
 BACKENDS.add("mediapipe", _mediapipe, "MediaPipe BlazePose (one person per image; per OpenPose box with "
@@ -173,4 +186,4 @@ def create_estimator(backend: str = "openpose", *, net_resolution: str | tuple[i
 
 
 __all__ = ["BACKENDS", "COCO17_NAMES", "COCO18_NAMES", "SHIPPED", "Person", "PoseEstimator", "create_estimator",
-           "augmentation_options", "backend_weights", "parse_backend"]
+           "augmentation_options", "backend_weights", "parse_backend", "shipped_weights"]
