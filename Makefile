@@ -32,8 +32,8 @@ test: install
 	$(PY) -m pytest -q
 
 bench: install
-	$(PY) benchmarks/pose_accuracy.py
-	$(PY) benchmarks/pose_latency.py
+	$(PY) benchmarks/pose/pose_accuracy.py
+	$(PY) benchmarks/pose/pose_latency.py
 
 clean-venv:
 	rm -rf $(VENV)

@@ -3,7 +3,7 @@
 Everything this project trains on film comes from one simulator (:mod:`.forward`), so a
 network can learn that simulator's habits — its Gaussian lobes, its linear veil ramp, its
 noise model — rather than film. This model is written to share none of them; it is used only
-to evaluate (``benchmarks/second_film.py``), never to train, so its images are film no
+to evaluate (``benchmarks/pose/second_film.py``), never to train, so its images are film no
 trained network has seen. Per image, in (approximately) linear light:
 
     L = T · [ u · D_ρ ∗ J  +  (1 − u) · M_r,β ∗ J ]  +  A · c · V(x)

@@ -38,7 +38,7 @@ DEFAULT_NET_RESOLUTION = (432, 368)
 #: How the network runs (see :class:`OpenPoseEstimator`).
 ENGINES = ("cv2", "torch", "onnx")
 # Network-input pixel of stride-8 map cell 0's centre. Calibrated against COCO ground truth
-# (benchmarks/pose_accuracy.py --calibrate-offset): see docs/BENCHMARKS.md. Being the centre
+# (benchmarks/pose/pose_accuracy.py --calibrate-offset): see docs/BENCHMARKS.md. Being the centre
 # of the 8-pixel cell, it also makes a mirrored input's maps the mirror of the maps.
 MAP_OFFSET = 3.5
 #: The input scales test-time augmentation accepts (relative to ``net_resolution``).

@@ -45,7 +45,7 @@ def film_otf(height: int, width: int, layers: int, ranges: FilmRanges = DEFAULT_
 
 
 # The Wiener regulariser K by number of layers, chosen for the highest mean PSNR on film
-# pairs of the COCO train split (benchmarks/tune_wiener.py; never the test split).
+# pairs of the COCO train split (benchmarks/enhance/tune_wiener.py; never the test split).
 WIENER_K: dict[int, float] = {1: 5e-2, 2: 3e-2, 3: 2e-2}
 
 

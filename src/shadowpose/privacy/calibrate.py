@@ -4,7 +4,7 @@ The paper's design advice is to choose the number of film layers so that the Sha
 SR = (SSEQ_shadow − SSEQ_clear) / SSEQ_clear lies in [0.36, 0.45]: weaker films leave people
 identifiable, stronger ones cost pose accuracy. A user's covered camera has no clear twin, so
 this module compares frame statistics with the simulator's calibration
-(``shadowpose/film/calibration.json``, made once by benchmarks/calibrate_simulator.py on the
+(``shadowpose/film/calibration.json``, made once by benchmarks/film/calibrate_simulator.py on the
 test split's clear photos and their simulated 1/2/3-layer films):
 
 - ``sr``: mean SSEQ of the frames against the mean SSEQ of the clear calibration photos;
@@ -84,7 +84,7 @@ def load_calibration(path: str | os.PathLike | None = None) -> dict:
             or not isinstance(doc.get("expected"), dict) \
             or any(not isinstance(curves.get(s), dict) or not curves[s] for s in STATISTICS):
         raise InputError(f"{path}: not a calibration file (needs sseq_clear, expected and curves for "
-                         f"{', '.join(STATISTICS)}, as benchmarks/calibrate_simulator.py writes)")
+                         f"{', '.join(STATISTICS)}, as benchmarks/film/calibrate_simulator.py writes)")
     return doc
 
 

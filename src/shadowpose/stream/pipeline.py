@@ -43,7 +43,7 @@ RUN_NET_RESOLUTION = "256x192"
 #: the pipeline's default pose backend and enhancer (`shadowpose run` and `shadowpose ros` too): the
 #: 2-stage film-adapted network on the film image itself — no enhanced image ever exists. On covered
 #: indoor videos it reports the right number of people in 74 % of 2-layer frames where the paper's
-#: pipeline (`--backend openpose --enhancer default`) does in 31 % (docs/BENCHMARKS.md, benchmarks/video_people.py).
+#: pipeline (`--backend openpose --enhancer default`) does in 31 % (docs/BENCHMARKS.md, benchmarks/stream/video_people.py).
 RUN_BACKEND = "openpose-film-fast"
 RUN_ENHANCER = "none"
 STAGES = ("decode", "enhance", "pose", "track")

@@ -71,7 +71,7 @@ class Tracker:
             1.0 ≈ boxes that barely overlap, or keypoints a whole body-size apart).
         max_age_s: seconds a track survives unmatched (a person briefly lost keeps the id;
             > 0). 1 s: on the covered indoor videos people the network loses for a moment
-            come back as the same track (``benchmarks/tracking_ids.py``). A track matched in
+            come back as the same track (``benchmarks/stream/tracking_ids.py``). A track matched in
             the previous frame may always match the next one, however long the gap (a slow
             source, a paused stream).
         min_hits: a track counts (:meth:`confirmed`) only from its ``min_hits``-th consecutive

@@ -1,0 +1,161 @@
+"""The commands of networks and weights: `enhance`, `export`, `train`, `models`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..errors import InputError, ShadowposeError
+from .args import POSITIVE_INT, architectures, backend_spec, enhancer_help
+
+
+def cmd_enhance(args: argparse.Namespace) -> int:
+    from ..enhance.batch import enhance_files
+    from ..io import iter_image_paths
+
+    paths = iter_image_paths(args.inputs)
+    n = enhance_files(paths, args.out, args.enhancer, batch_size=args.batch_size, threads=args.threads,
+                      onnx=not args.no_onnx, progress=not args.quiet)
+    print(f"{n} images enhanced with {args.enhancer} → {args.out}/")
+    return 0
+
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from ..enhance import create_enhancer
+    from ..enhance.inference import NetworkEnhancer, export_onnx
+
+    if args.backend:
+        return _export_pose(args.backend, args.onnx)
+    enh = create_enhancer(args.enhancer or "default")
+    if not isinstance(enh, NetworkEnhancer):
+        raise InputError(f"enhancer {args.enhancer or 'default'!r} is not a trained network that can be exported")
+    print(f"exported {export_onnx(enh.model, args.onnx)}")
+    return 0
+
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from functools import partial
+
+    from ..pose.torch_openpose import ARCH as POSE_ARCH
+    from ..runs import read_toml
+
+    doc = read_toml(args.config)
+    if doc.get("model", {}).get("arch") == POSE_ARCH:   # a film-adapted pose network
+        from ..pose.train import PoseTrainConfig, train_pose
+
+        cfg = PoseTrainConfig.from_dict(doc, args.config)
+        run = partial(train_pose, cfg, config_path=args.config)
+    else:
+        from ..enhance.train import train
+
+        run = partial(train, args.config, arch=args.enhancer)
+    try:
+        final = run(args.out, resume=args.resume, progress=not args.quiet)
+    except KeyboardInterrupt:
+        if (Path(args.out) / "ckpt" / "latest.json").is_file():
+            print(f"shadowpose: stopped; --resume goes on from {args.out}'s last checkpoint", file=sys.stderr)
+        raise
+    print(f"weights: {final}")
+    return 0
+
+
+
+def cmd_models(args: argparse.Namespace) -> int:
+    from ..assets import ASSETS, fetch_model, find_model
+
+    if args.action == "list":
+        for a in ASSETS.values():
+            try:
+                p = find_model(a)
+                state = f"ready: {p}" if p else f"not fetched (would go to {a.cache_path})"
+            except ShadowposeError as exc:
+                state = f"invalid: {exc}"
+            print(f"{a.name}  [{a.licence}, {a.size / 1e6:.1f} MB from {a.requirement}]  {state}")
+        return 0
+    names = args.names or list(ASSETS)
+    for name in names:
+        if name not in ASSETS:
+            raise ShadowposeError(f"unknown model {name!r} (known: {', '.join(ASSETS)})")
+        asset = ASSETS[name]
+        if args.source is None and not args.force:
+            try:
+                existing = find_model(asset)
+            except ShadowposeError:
+                existing = None  # a corrupt copy is replaced below
+            if existing is not None:
+                print(f"{name}: ready ({existing})")
+                continue
+        path = fetch_model(asset, args.source)
+        print(f"{name}: fetched and verified ({path})")
+    return 0
+
+
+
+def _export_pose(backend: str, onnx: str) -> int:
+    """Export a film-adapted pose network with the grouping its weights file recommends."""
+    from ..pose import SHIPPED, parse_backend, shipped_weights
+    from ..pose.torch_openpose import export_onnx, load_weights
+
+    if not str(onnx).endswith(".onnx"):   # the pose backends recognise an ONNX file by its suffix
+        raise InputError(f"{onnx}: a pose network's ONNX file must end in .onnx (it then runs as "
+                         f"--backend {parse_backend(backend)[0]}:{onnx})")
+    name, weights = parse_backend(backend)
+    if weights is None and name in SHIPPED:
+        weights = shipped_weights(name)   # checksum checked, as when it runs
+    if weights is None:
+        raise InputError(f"pose backend {backend!r} has no trained weights to export (only the film-adapted "
+                         f"networks do: {', '.join(SHIPPED)}, or NAME:WEIGHTS)")
+    model, meta = load_weights(weights)
+    print(f"exported {export_onnx(model, onnx, grouping=meta.get('grouping'))}")
+    return 0
+
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Register this module's commands on the ``shadowpose`` parser."""
+    p = sub.add_parser("enhance", help="enhance film images with an enhancer",
+                       description="Enhance images (files or folders); outputs keep the inputs' stems and "
+                                   "pixel sizes (PNG). Networks run with ONNX Runtime when installed, else PyTorch.")
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files or folders")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--enhancer", default="default", metavar="SPEC", help=enhancer_help("default"))
+    p.add_argument("--batch-size", type=POSITIVE_INT, default=8, help="images of one size enhanced together (default 8)")
+    p.add_argument("--threads", type=POSITIVE_INT, default=None, help="CPU threads")
+    p.add_argument("--no-onnx", action="store_true", help="use PyTorch even if ONNX Runtime is installed")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_enhance, outputs=[("out", "images-dir")])
+
+    p = sub.add_parser("export", help="export a trained enhancer or pose network to ONNX",
+                       description="Write a trained network as ONNX with dynamic batch, height and width "
+                                   "(run by ONNX Runtime; a pose network's file keeps the grouping its weights "
+                                   "recommend, and runs as --backend openpose-film:FILE.onnx).")
+    what = p.add_mutually_exclusive_group()
+    what.add_argument("--enhancer", default=None, metavar="SPEC", help="an enhancer NAME[:WEIGHTS] (default: default)")
+    what.add_argument("--backend", type=backend_spec, default=None, metavar="NAME[:WEIGHTS]",
+                      help="a film-adapted pose network instead (openpose-film, openpose-film-fast, or NAME:WEIGHTS)")
+    p.add_argument("--onnx", required=True, metavar="PATH")
+    p.set_defaults(func=cmd_export, outputs=[("onnx", "file")])
+
+    p = sub.add_parser("train", help="train an enhancement network on simulated film",
+                       description="Train an enhancer on clear photos through freshly simulated film "
+                                   "(see configs/ and docs/ENHANCE.md). Checkpoints often; --resume continues "
+                                   "a killed run exactly. Several processes: torchrun --nproc-per-node N -m "
+                                   "shadowpose.cli train ...")
+    p.add_argument("--config", required=True, metavar="FILE", help="a TOML configuration (configs/fast.toml)")
+    p.add_argument("--enhancer", metavar="ARCH", help="override the config's architecture (" + architectures() + ")")
+    p.add_argument("--out", required=True, metavar="RUN_DIR")
+    p.add_argument("--resume", action="store_true", help="continue the run in RUN_DIR from its last checkpoint")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_train, outputs=[("out", "dir")])
+
+    p = sub.add_parser("models", help="fetch or list the downloadable models",
+                       description="Fetch models into the user cache (verified by SHA-256) or list them.")
+    p.add_argument("action", choices=("fetch", "list"))
+    p.add_argument("names", nargs="*", help="models to fetch (default: all)")
+    p.add_argument("--from", dest="source", metavar="PATH",
+                   help="install from a local copy of the source archive or of the model file (offline)")
+    p.add_argument("--force", action="store_true", help="fetch again even if a verified copy exists")
+    p.set_defaults(func=cmd_models)
