@@ -155,3 +155,110 @@ def test_a_weights_files_grouping_overrides_the_defaults_and_bad_fields_are_refu
                          ({"peak_threshold": -0.1}, "≥ 0")]:
         with pytest.raises(ValueError, match=message):
             PafConfig.from_metadata(bad)
+
+
+# -- the vectorised grouping finds what the plain per-map, per-pair definitions find ------------
+
+def reference_peaks(heatmaps, threshold, sigma):
+    """find_peaks' definition one map at a time (what it computed before it was vectorised)."""
+    import cv2
+
+    out = []
+    for hm in heatmaps:
+        sm = cv2.GaussianBlur(np.ascontiguousarray(hm), (0, 0), sigma)
+        dil = cv2.dilate(sm, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=-1.0)
+        ys, xs = np.nonzero((sm >= dil) & (hm > threshold))
+        h, w = sm.shape
+        c = sm[ys, xs]
+
+        def offset(lo, hi):
+            denom = lo - 2 * c + hi
+            return np.clip(np.where(denom < 0, 0.5 * (lo - hi) / np.where(denom < 0, denom, -1), 0.0), -0.5, 0.5)
+
+        dx = offset(sm[ys, np.clip(xs - 1, 0, w - 1)], sm[ys, np.clip(xs + 1, 0, w - 1)])
+        dy = offset(sm[np.clip(ys - 1, 0, h - 1), xs], sm[np.clip(ys + 1, 0, h - 1), xs])
+        out.append(np.stack([xs + dx, ys + dy, hm[ys, xs]], axis=1).astype(np.float32).reshape(-1, 3))
+    return out
+
+
+def reference_limb_score(a, b, paf_x, paf_y, cfg):
+    """The PAF line integral of one candidate pair (Cao et al. 2019, eq. 10), written out."""
+    h, w = paf_x.shape
+    d = (b[:2] - a[:2]).astype(np.float32)
+    norm = np.linalg.norm(d)
+    if norm <= 1e-6:
+        return -np.inf
+    u = d / norm
+    samples = []
+    for t in np.linspace(0.0, 1.0, cfg.num_samples, dtype=np.float32):
+        x = int(np.clip(np.rint(a[0] + t * d[0]), 0, w - 1))
+        y = int(np.clip(np.rint(a[1] + t * d[1]), 0, h - 1))
+        samples.append(paf_x[y, x] * u[0] + paf_y[y, x] * u[1])
+    samples = np.array(samples, np.float32)
+    score = samples.mean() + min(0.5 * h / norm - 1.0, 0.0)
+    ok = (samples > cfg.paf_sample_threshold).mean() >= cfg.paf_min_support and score > 0
+    return np.float32(score) if ok else -np.inf
+
+
+@pytest.fixture(scope="module")
+def real_maps(astronaut):
+    """Upsampled maps of the shipped film network on real photos: the astronaut through 2 layers of
+    film, and (when ../shared is there) test-split COCO photos with several people."""
+    from conftest import SHARED
+    from shadowpose.film import simulate
+    from shadowpose.io import load_image
+    from shadowpose.pose import create_estimator
+
+    est = create_estimator("openpose-film-fast", net_resolution="432x368", threads=2)
+    photos = [astronaut, simulate(astronaut, 2, rng=0)]
+    photos += [load_image(p) for p in sorted((SHARED / "data" / "coco_person" / "images").glob("*.jpg"))
+               if int(p.stem) % 5 == 0][:6]
+    maps = []
+    for rgb in photos:
+        heat, pafs, _ = est.infer_maps(rgb)
+        h, w = heat.shape[1] * 4, heat.shape[2] * 4
+        from shadowpose.pose.openpose import _resize_stack
+
+        both = _resize_stack(np.concatenate([heat, pafs]), w, h)
+        maps.append((both[:18], both[18:]))
+    return maps
+
+
+def test_vectorised_peaks_equal_the_per_map_definition(real_maps):
+    found = 0
+    for heat, _ in real_maps:
+        for sigma, threshold in ((1.0, 0.1), (2.0, 0.3), (0.5, 0.05)):
+            got, want = find_peaks(heat, threshold, sigma), reference_peaks(heat, threshold, sigma)
+            assert len(got) == len(want) == 18
+            for g, r in zip(got, want):
+                np.testing.assert_array_equal(g, r)
+                found += len(g)
+    assert found > 100   # real maps: many candidates, several people
+
+
+def test_vectorised_limb_scores_equal_the_line_integral(real_maps):
+    from shadowpose.pose.paf import score_limbs
+
+    cfg = PafConfig()
+    heat, pafs = real_maps[-1]
+    peaks = find_peaks(heat, cfg.peak_threshold, cfg.peak_sigma)
+    limbs = [(peaks[a], peaks[b], cx, cy) for (a, b), (cx, cy) in zip(LIMBS, LIMB_PAF_CHANNELS)]
+    scored = 0
+    for (ca, cb, cx, cy), got in zip(limbs, score_limbs(limbs, pafs, cfg)):
+        assert got.shape == (len(ca), len(cb))
+        for i in range(len(ca)):
+            for j in range(len(cb)):
+                want = reference_limb_score(ca[i], cb[j], pafs[cx], pafs[cy], cfg)
+                assert got[i, j] == pytest.approx(want, rel=1e-6, abs=1e-6) if np.isfinite(want) else got[i, j] == -np.inf
+                scored += np.isfinite(want)
+    assert scored >= 10
+
+
+def test_one_resize_of_both_stacks_equals_two():
+    from shadowpose.pose.openpose import _resize_stack
+
+    rng = np.random.default_rng(0)
+    heat, pafs = rng.random((18, 24, 32), np.float32), rng.standard_normal((38, 24, 32)).astype(np.float32)
+    both = _resize_stack(np.concatenate([heat, pafs]), 128, 96)
+    np.testing.assert_array_equal(both[:18], _resize_stack(heat, 128, 96))
+    np.testing.assert_array_equal(both[18:], _resize_stack(pafs, 128, 96))

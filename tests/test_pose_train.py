@@ -173,7 +173,8 @@ def test_an_exported_onnx_file_keeps_its_weights_grouping(teacher, tmp_path, ast
     from shadowpose.pose import create_estimator
     from shadowpose.pose.openpose import OpenPoseEstimator
     from shadowpose.pose.paf import PafConfig
-    from shadowpose.pose.torch_openpose import OnnxNetwork, export_onnx, save_weights
+    from shadowpose.pose.onnx_runtime import OnnxNetwork
+    from shadowpose.pose.torch_openpose import export_onnx, save_weights
 
     strict = save_weights(tmp_path / "strict.safetensors", teacher, grouping={"min_mean_score": 10.0})
     exported = tmp_path / "strict.onnx"
@@ -395,7 +396,8 @@ def test_a_run_from_init_resumes_to_the_weights_of_an_uninterrupted_run(tmp_path
 
 
 def test_onnx_export_equals_pytorch_at_any_input_size(teacher, tmp_path):
-    from shadowpose.pose.torch_openpose import OnnxNetwork, export_onnx
+    from shadowpose.pose.onnx_runtime import OnnxNetwork
+    from shadowpose.pose.torch_openpose import export_onnx
 
     onnx = OnnxNetwork(export_onnx(teacher, tmp_path / "pose.onnx"))
     for shape in ((1, 3, 192, 256), (2, 3, 240, 320)):

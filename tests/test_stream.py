@@ -339,3 +339,64 @@ def test_a_url_that_disconnects_is_reconnected_with_backoff(monkeypatch):
     assert frames == [0, 1, 2, 3, 4]                     # indices continue across the reconnect
     assert src.reconnects == 2
     assert sleeps == [0.5, 0.5, 1.0, 1.5]                # doubling, capped at 1.5 s
+
+
+# -- frame-parallel pose, real-time replay, latency ----------------------------------------------
+
+class ConcurrentEstimator(FakeEstimator):
+    """A fake that may run in several threads at once and takes a different time per frame."""
+
+    concurrent = True
+
+    def predict(self, rgb):
+        time.sleep(0.002 * (int(rgb[0, 0, 0]) * 7 % 5))   # frames finish out of order
+        return super().predict(rgb)
+
+
+def test_frame_parallel_pose_keeps_frame_order_and_tracks_as_one_worker():
+    one = list(Pipeline(enhancer="none", backend=ConcurrentEstimator(crossing), smooth=False, work_size=(160, 120),
+                        pose_workers=1).stream(ListSource(40)))
+    three = Pipeline(enhancer="none", backend=ConcurrentEstimator(crossing), smooth=False, work_size=(160, 120),
+                     pose_workers=3)
+    many = list(three.stream(ListSource(40)))
+    assert three.pose_workers == 3
+    assert [r.frame for r in many] == list(range(40)) == [r.frame for r in one]
+    assert [r.ids for r in many] == [r.ids for r in one]
+    for a, b in zip(one, many):
+        for p, q in zip(a.people, b.people):
+            np.testing.assert_array_equal(p.keypoints, q.keypoints)
+
+
+def test_frame_parallel_needs_an_estimator_that_allows_it():
+    with pytest.raises(ValueError, match="one frame at a time"):
+        Pipeline(enhancer="none", backend=FakeEstimator(), pose_workers=2)
+    assert Pipeline(enhancer="none", backend=FakeEstimator()).pose_workers == 1
+    cores = os.cpu_count() or 1
+    assert Pipeline(enhancer="none", backend=ConcurrentEstimator()).pose_workers == cores
+
+
+def test_realtime_replay_keeps_the_clock_drops_and_measures_latency(tmp_path):
+    from shadowpose.stream.sources import RealtimeSource
+
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for i in range(30):
+        cv2.imwrite(str(folder / f"{i:03d}.png"), np.full((60, 80, 3), i, np.uint8))
+    source = open_source(folder, fps=30, realtime=True)
+    assert isinstance(source, RealtimeSource) and source.live and source.stem == "frames"
+    t0 = time.perf_counter()
+    pipe = Pipeline(enhancer="none", backend=FakeEstimator(delay=0.08), work_size=(80, 60))
+    results = list(pipe.stream(source))
+    assert time.perf_counter() - t0 >= 29 / 30 - 0.02           # never faster than the camera would be
+    s = pipe.stats.summary()
+    assert s["dropped"] > 10 and len(results) + s["dropped"] == 30   # the estimator keeps up with 1 in 3
+    assert 0 < s["drop_rate"] < 1 and s["latency_p95_ms"] >= s["latency_p50_ms"] >= 80
+    assert all(r.latency_ms["total"] < 400 for r in results)        # newest frames only: no queue builds up
+    assert s["startup_s"] is not None and "p95" in pipe.stats.line() and "first record after" in pipe.stats.line()
+
+
+def test_realtime_replay_is_for_files_and_folders(capsys):
+    with pytest.raises(Exception, match="real time already"):
+        open_source("0", realtime=True)
+    assert main(["run", "--source", "rtsp://127.0.0.1:9/x", "--realtime", "--jsonl", "-"]) == 2
+    assert "real time already" in capsys.readouterr().err

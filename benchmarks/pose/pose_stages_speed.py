@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from shadowpose.pose.torch_openpose import MobilenetThin, OnnxNetwork, export_onnx
+from shadowpose.pose.onnx_runtime import OnnxNetwork
+from shadowpose.pose.torch_openpose import MobilenetThin, export_onnx
 
 SIZES = ((256, 192), (320, 240))
 

@@ -85,6 +85,19 @@ def architectures() -> str:
     return ", ".join(ARCHITECTURES.names())
 
 
+class LazyHelp(argparse._StoreAction):
+    """A stored option whose ``help`` may be a function, called only when help is shown: the
+    enhancement networks' registry imports PyTorch, which would add 1.7 s to every start."""
+
+    @property
+    def help(self):
+        return self._help() if callable(self._help) else self._help
+
+    @help.setter
+    def help(self, value):
+        self._help = value
+
+
 def add_backend_args(p: argparse.ArgumentParser, default: str = "openpose",
                       net_resolution: str | None = None) -> None:
     from ..pose import BACKENDS

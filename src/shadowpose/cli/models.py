@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError, ShadowposeError
-from .args import POSITIVE_INT, architectures, backend_spec, enhancer_help
+from .args import POSITIVE_INT, LazyHelp, architectures, backend_spec, enhancer_help
 
 
 def cmd_enhance(args: argparse.Namespace) -> int:
@@ -145,7 +145,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                                    "a killed run exactly. Several processes: torchrun --nproc-per-node N -m "
                                    "shadowpose.cli train ...")
     p.add_argument("--config", required=True, metavar="FILE", help="a TOML configuration (configs/fast.toml)")
-    p.add_argument("--enhancer", metavar="ARCH", help="override the config's architecture (" + architectures() + ")")
+    p.add_argument("--enhancer", metavar="ARCH", action=LazyHelp,
+                   help=lambda: f"override the config's architecture ({architectures()})")
     p.add_argument("--out", required=True, metavar="RUN_DIR")
     p.add_argument("--resume", action="store_true", help="continue the run in RUN_DIR from its last checkpoint")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")

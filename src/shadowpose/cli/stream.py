@@ -28,10 +28,10 @@ def cmd_run(args: argparse.Namespace) -> int:
                     track=not args.no_track, smooth=not args.no_smooth, min_hits=args.min_hits,
                     threads=args.threads, save_enhanced=args.save_enhanced, save_annotated=args.save_annotated,
                     keep_images=args.show_image, onnx=not args.no_onnx, multi_person=args.multi_person,
-                    pose_options=augmentation(args))
+                    pose_options=augmentation(args), pose_workers=args.pose_workers)
     from ..stream.sources import open_source
 
-    source = open_source(args.source, fps=args.fps, retries=args.retries)
+    source = open_source(args.source, fps=args.fps, retries=args.retries, realtime=args.realtime)
     server = None
     if args.serve:
         from ..stream.server import LiveServer, parse_serve
@@ -86,10 +86,11 @@ def cmd_ros(args: argparse.Namespace) -> int:
     from ..stream.sources import open_source
 
     ros.check_master()   # a missing ROS or master is reported before the networks load
-    source = open_source(args.source, fps=args.fps) if args.source else None
+    source = open_source(args.source, fps=args.fps, realtime=args.realtime) if args.source else None
     pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
                     smooth=not args.no_smooth, min_hits=args.min_hits, threads=args.threads,
-                    onnx=not args.no_onnx, multi_person=args.multi_person, pose_options=augmentation(args))
+                    onnx=not args.no_onnx, multi_person=args.multi_person, pose_options=augmentation(args),
+                    pose_workers=args.pose_workers)
     ros.init_node(args.node_name)
     publisher = None
     try:
@@ -125,6 +126,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
     p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER) + "; none: off")
     add_backend_args(p, default=RUN_BACKEND, net_resolution=RUN_NET_RESOLUTION)
+    p.add_argument("--pose-workers", type=POSITIVE_INT, default=None, metavar="N",
+                   help="frames whose pose network runs at once, one thread each with the default --threads "
+                        "(default: one per core when no enhancer runs and the network runs on ONNX Runtime, else 1)")
     p.add_argument("--jsonl", metavar="PATH", help="write one JSON line per frame here ('-': standard output)")
     p.add_argument("--openpose-json", metavar="DIR", help="also write <source>_<frame:012d>_keypoints.json per frame")
     p.add_argument("--show", action="store_true", help="show the skeletons in a window (on a blank canvas)")
@@ -139,6 +143,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--save-enhanced", metavar="DIR", help="write each enhanced frame (images of people: only if you need them)")
     p.add_argument("--save-annotated", metavar="DIR", help="write each enhanced frame with skeletons drawn")
     p.add_argument("--fps", type=POSITIVE, default=30.0, help="stream time of an image folder (frames/s, default 30)")
+    p.add_argument("--realtime", action="store_true",
+                   help="play a video file or image folder at its frame rate, as a camera would: the newest frame "
+                        "only, dropped frames counted, so the latency a camera would see is measured offline")
     p.add_argument("--retries", type=NON_NEGATIVE_INT, default=5, help="URL reconnection attempts before giving up (default 5)")
     p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
     p.set_defaults(func=cmd_run, outputs=[("jsonl", "file"), ("openpose_json", "dir"), ("save_enhanced", "dir"),
@@ -155,6 +162,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     where.add_argument("--source", metavar="SRC", help="or any `run` source: camera index, video, folder, URL")
     p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER) + "; none: off")
     add_backend_args(p, default=RUN_BACKEND, net_resolution=RUN_NET_RESOLUTION)
+    p.add_argument("--pose-workers", type=POSITIVE_INT, default=None, metavar="N",
+                   help="frames whose pose network runs at once, one thread each with the default --threads "
+                        "(default: one per core when no enhancer runs and the network runs on ONNX Runtime, else 1)")
     p.add_argument("--node-name", default="shadowpose", help="the ROS node's name (default: shadowpose)")
     p.add_argument("--frame-id", default="camera",
                    help="the headers' frame_id for --source (a topic's images keep theirs; default: camera)")
@@ -162,5 +172,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-smooth", action="store_true", help="no One-Euro smoothing of keypoints")
     add_min_hits(p)
     p.add_argument("--fps", type=POSITIVE, default=30.0, help="stream time of an image folder (frames/s, default 30)")
+    p.add_argument("--realtime", action="store_true",
+                   help="play a video file or image folder at its frame rate, as a camera would: the newest frame "
+                        "only, dropped frames counted, so the latency a camera would see is measured offline")
     p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
     p.set_defaults(func=cmd_ros)

@@ -18,6 +18,7 @@ import torch
 from ..checks import check_same_shape
 from ..errors import ModelError
 from ..io import atomic_path
+from ..pose.onnx_runtime import onnx_available, session_options
 
 
 def _check_batch(images: Sequence[np.ndarray]) -> None:
@@ -84,11 +85,8 @@ class OnnxEnhancer:
         p = Path(path)
         if not p.is_file():
             raise ModelError(f"{p}: no such ONNX file")
-        opts = ort.SessionOptions()
-        if threads:
-            opts.intra_op_num_threads = threads
-        try:
-            self.session = ort.InferenceSession(str(p), opts, providers=["CPUExecutionProvider"])
+        try:   # options for a CPU shared with other work (no spinning threads): pose.onnx_runtime
+            self.session = ort.InferenceSession(str(p), session_options(threads), providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime raises its own exception types
             raise ModelError(f"{p}: cannot load ONNX model ({str(exc).splitlines()[0]})") from None
         inputs, outputs = self.session.get_inputs(), self.session.get_outputs()
@@ -118,11 +116,3 @@ def with_onnx_runtime(enhancer, threads: int | None = None):
     tmpdir = tempfile.TemporaryDirectory(prefix="shadowpose-onnx-")
     path = export_onnx(enhancer.model, Path(tmpdir.name) / "model.onnx")
     return OnnxEnhancer(path, enhancer.name, threads), tmpdir
-
-
-def onnx_available() -> bool:
-    try:
-        import onnxruntime  # noqa: F401
-    except ImportError:
-        return False
-    return True

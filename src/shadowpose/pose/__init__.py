@@ -109,7 +109,7 @@ def _film_backend(backend: str):
         if weights is None:
             weights = shipped_weights(backend)
         if engine is None:
-            from ..enhance.inference import onnx_available
+            from .onnx_runtime import onnx_available
 
             engine = "onnx" if onnx_available() else "torch"
         return _openpose(net_resolution, threads, engine=engine, weights=weights, name=backend, **kwargs)

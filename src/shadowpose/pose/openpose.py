@@ -144,7 +144,8 @@ class OpenPoseEstimator:
         name: the estimator's name in reports (default ``openpose``).
 
     ``predict(rgb)`` takes an HxWx3 uint8 RGB array and returns a list of
-    :class:`~shadowpose.pose.keypoints.Person`, most confident first.
+    :class:`~shadowpose.pose.keypoints.Person`, most confident first. ``concurrent`` is True
+    when ``predict`` may run in several threads at once (the onnx engine; the others take turns).
     """
 
     name = "openpose"
@@ -210,8 +211,10 @@ class OpenPoseEstimator:
             self.model_path = path
             self._net = cv2.dnn.readNetFromTensorflow(str(path))
         self.paf = paf if paf is not None else PafConfig.from_metadata(meta.get("grouping"))
-        # cv2.dnn.Net is not safe to call from several threads at once.
+        # cv2.dnn.Net is not safe to call from several threads at once (nor a torch network in
+        # training); an ONNX Runtime session is, and then several frames can run at once.
         self._lock = threading.Lock()
+        self.concurrent = self._onnx is not None
 
     def _network_input(self, rgb: np.ndarray, scale: float = 1.0) -> tuple[np.ndarray, tuple[int, int]]:
         """(1, 3, h, w) BGR float32 0..255 blob of an RGB image at ``scale`` × ``net_resolution``,
@@ -299,10 +302,10 @@ class OpenPoseEstimator:
         nw, nh = net_size
         ih, iw = image_hw
         u = self.upsample
-        if u > 1:
+        if u > 1:   # both stacks in one resize: the cost is mostly per call, not per channel
             mh, mw = heatmaps.shape[1] * u, heatmaps.shape[2] * u
-            heatmaps = _resize_stack(heatmaps, mw, mh)
-            pafs = _resize_stack(pafs, mw, mh)
+            both = _resize_stack(np.concatenate([heatmaps, pafs]), mw, mh)
+            heatmaps, pafs = both[:NUM_COCO18], both[NUM_COCO18:]
         people = []
         for kp, score in group_people(heatmaps, pafs, self.paf):
             present = kp[:, 2] > 0
@@ -319,40 +322,52 @@ class OpenPoseEstimator:
 
 def _onnx_network(weights, model_path, threads):
     """The ONNX Runtime network of ``weights`` (an .onnx file, a pose weights file or a built
-    network; None: the graph's weights), the file it came from and that file's metadata (a
-    pose weights file's, or the grouping an .onnx file records; empty for the others). Weights
-    that are not ONNX yet are exported to a temporary file (weights, never images), removed at
-    exit."""
-    import atexit
-    import shutil
-    import tempfile
+    network; None: the graph's weights), the file it came from and the grouping metadata its
+    weights recommend. A weights file or the graph is exported once per machine into the user
+    cache (:func:`~shadowpose.pose.onnx_runtime.cached_export`: keyed by its checksum, weights,
+    never images; PyTorch is imported only to export); a built network is exported to a
+    temporary file, removed at exit."""
+    from .onnx_runtime import OnnxNetwork, cached_export
 
-    import torch
-
-    from .torch_openpose import MobilenetThin, OnnxNetwork, export_onnx, load_weights
-
-    meta: dict = {}
     if weights is not None and str(weights).endswith(".onnx"):
         network = OnnxNetwork(weights, threads)
         return network, Path(weights), network.metadata
-    if isinstance(weights, torch.nn.Module):
-        net, source = weights, None
-    elif weights is not None:
-        (net, meta), source = load_weights(weights), Path(weights)
+    if weights is not None and not isinstance(weights, (str, Path)):   # a built network
+        import atexit
+        import shutil
+        import tempfile
+
+        from .torch_openpose import export_onnx
+
+        folder = tempfile.mkdtemp(prefix="shadowpose-pose-onnx-")
+        atexit.register(shutil.rmtree, folder, True)
+        return OnnxNetwork(export_onnx(weights, Path(folder) / "pose.onnx"), threads), None, {}
+    if weights is not None:
+        source = Path(weights)
+
+        def export(dest: Path) -> Path:
+            from .torch_openpose import export_onnx, load_weights
+
+            net, meta = load_weights(source)   # checks the file: a bad one is never cached
+            return export_onnx(net, dest, grouping=meta.get("grouping"))
     else:
         source = Path(model_path) if model_path else ensure_model(OPENPOSE_MOBILENET_THIN)
-        net = MobilenetThin.from_graph(source)
-    folder = tempfile.mkdtemp(prefix="shadowpose-pose-onnx-")
-    atexit.register(shutil.rmtree, folder, True)
-    return OnnxNetwork(export_onnx(net, Path(folder) / "pose.onnx"), threads), source, meta
+
+        def export(dest: Path) -> Path:
+            from .torch_openpose import MobilenetThin, export_onnx
+
+            return export_onnx(MobilenetThin.from_graph(source), dest)
+    if not source.is_file():
+        from ..errors import ModelError
+
+        raise ModelError(f"{source}: no such pose weights file")
+    network = OnnxNetwork(cached_export(source, export), threads)
+    return network, source, network.metadata
 
 
 def _resize_stack(maps: np.ndarray, w: int, h: int) -> np.ndarray:
-    """Bicubic resize of a (C, h0, w0) stack to (C, h, w) with half-pixel-centre alignment."""
+    """Bicubic resize of a (C, h0, w0) stack to (C, h, w) with half-pixel-centre alignment
+    (a view of a channels-last array: OpenCV resizes up to 512 channels in one call laid out so)."""
     c = maps.shape[0]
-    out = np.empty((c, h, w), np.float32)
-    # cv2.resize handles up to 512 channels in one call when laid out HWC.
     hwc = np.ascontiguousarray(maps.transpose(1, 2, 0))
-    res = cv2.resize(hwc, (w, h), interpolation=cv2.INTER_CUBIC)
-    out[:] = res.reshape(h, w, c).transpose(2, 0, 1)
-    return out
+    return cv2.resize(hwc, (w, h), interpolation=cv2.INTER_CUBIC).reshape(h, w, c).transpose(2, 0, 1)

@@ -90,34 +90,44 @@ def find_peaks(heatmaps: np.ndarray, threshold: float = 0.1, sigma: float = 1.0)
 
     Returns:
         P arrays of shape (n_p, 3): x, y (map pixels, with sub-pixel refinement by a
-        quadratic fit through the 3x3 neighbourhood) and the heatmap value at the peak.
+        quadratic fit through the 3x3 neighbourhood) and the heatmap value at the peak,
+        in row-major order of the map.
     """
-    peaks: list[np.ndarray] = []
-    for hm in np.asarray(heatmaps, np.float32):
-        sm = cv2.GaussianBlur(hm, (0, 0), sigma) if sigma > 0 else hm
-        # A pixel is a peak when it equals the max of its 3x3 neighbourhood (ties: keep all,
-        # nearby duplicates then lose the greedy limb matching to the best one).
-        dil = cv2.dilate(sm, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=-1.0)
-        mask = (sm >= dil) & (hm > threshold)
-        ys, xs = np.nonzero(mask)
-        if len(xs) == 0:
-            peaks.append(np.zeros((0, 3), np.float32))
-            continue
-        h, w = sm.shape
-        xm, xp = np.clip(xs - 1, 0, w - 1), np.clip(xs + 1, 0, w - 1)
-        ym, yp = np.clip(ys - 1, 0, h - 1), np.clip(ys + 1, 0, h - 1)
-        c = sm[ys, xs]
-        dx = _quadratic_offset(sm[ys, xm], c, sm[ys, xp])
-        dy = _quadratic_offset(sm[ym, xs], c, sm[yp, xs])
-        peaks.append(np.stack([xs + dx, ys + dy, hm[ys, xs]], axis=1).astype(np.float32))
-    return peaks
+    hm = np.asarray(heatmaps, np.float32)
+    n_parts, h, w = hm.shape
+    # All parts at once, as one (H, W, P) image: OpenCV filters every channel alike (the same
+    # numbers as one map at a time), and per-map calls cost more in Python than in filtering.
+    hwc = np.ascontiguousarray(hm.transpose(1, 2, 0))
+    sm = cv2.GaussianBlur(hwc, (0, 0), sigma).reshape(hwc.shape) if sigma > 0 else hwc   # (one map: OpenCV drops the axis)
+    # A pixel is a peak when it equals the max of its 3x3 neighbourhood (ties: keep all,
+    # nearby duplicates then lose the greedy limb matching to the best one). Replicating the
+    # border adds no new value to a window, so the max is that of the pixels inside the map.
+    dil = cv2.dilate(sm, _SQUARE3, borderType=cv2.BORDER_REPLICATE).reshape(hwc.shape)
+    flat = np.flatnonzero(hwc > threshold)                 # few pixels: the rest is not looked at
+    flat = flat[sm.ravel()[flat] >= dil.ravel()[flat]]
+    ys, rest = np.divmod(flat, w * n_parts)
+    xs, part = np.divmod(rest, n_parts)
+    order = np.lexsort((xs, ys, part))                     # part-major, then row-major
+    ys, xs, part = ys[order], xs[order], part[order]
+    xm, xp = np.maximum(xs - 1, 0), np.minimum(xs + 1, w - 1)
+    ym, yp = np.maximum(ys - 1, 0), np.minimum(ys + 1, h - 1)
+    c = sm[ys, xs, part]
+    dx = _quadratic_offset(sm[ys, xm, part], c, sm[ys, xp, part])
+    dy = _quadratic_offset(sm[ym, xs, part], c, sm[yp, xs, part])
+    found = np.stack([xs + dx, ys + dy, hwc[ys, xs, part]], axis=1).astype(np.float32)
+    ends = np.cumsum(np.bincount(part, minlength=n_parts)).tolist()
+    return [found[s:e] for s, e in zip([0, *ends[:-1]], ends)]
+
+
+_SQUARE3 = np.ones((3, 3), np.uint8)
 
 
 def _quadratic_offset(left: np.ndarray, centre: np.ndarray, right: np.ndarray) -> np.ndarray:
     denom = left - 2 * centre + right
-    with np.errstate(divide="ignore", invalid="ignore"):
-        off = np.where(denom < 0, 0.5 * (left - right) / denom, 0.0)
-    return np.clip(np.nan_to_num(off), -0.5, 0.5)
+    curved = denom < 0
+    off = np.zeros_like(denom)
+    np.divide(0.5 * (left - right), denom, out=off, where=curved)
+    return np.clip(off, -0.5, 0.5)
 
 
 def score_limb_candidates(
@@ -139,27 +149,47 @@ def score_limb_candidates(
         penalty min(0.5·H/|ab| − 1, 0); pairs that fail the support criterion, or have
         zero length, are −inf.
     """
-    na, nb = len(cand_a), len(cand_b)
-    if na == 0 or nb == 0:
-        return np.full((na, nb), -np.inf, np.float32)
-    h, w = paf_x.shape
-    a = cand_a[:, None, :2].astype(np.float32)
-    b = cand_b[None, :, :2].astype(np.float32)
-    d = b - a                                           # (na, nb, 2)
-    norm = np.linalg.norm(d, axis=2)                    # (na, nb)
+    return score_limbs([(cand_a, cand_b, 0, 1)], np.stack([paf_x, paf_y]), cfg)[0]
+
+
+def score_limbs(limbs: list[tuple[np.ndarray, np.ndarray, int, int]], pafs: np.ndarray,
+                cfg: PafConfig = PafConfig()) -> list[np.ndarray]:
+    """:func:`score_limb_candidates` of many limbs in one vectorised pass.
+
+    Args:
+        limbs: per limb (candidates of its first part (na, >=2), of its second (nb, >=2),
+            its PAF's x channel, its y channel) — channels of ``pafs``.
+        pafs: (C, H, W) PAF stack.
+
+    Returns:
+        per limb, its (na, nb) scores (the same numbers as one limb at a time).
+    """
+    h, w = pafs.shape[1:]
+    sizes = [(len(a), len(b)) for a, b, _, _ in limbs]
+    counts = [na * nb for na, nb in sizes]
+    if sum(counts) == 0:
+        return [np.full(s, -np.inf, np.float32) for s in sizes]
+    # every (a, b) pair of every limb, flattened in each limb's (na, nb) row-major order
+    a = np.concatenate([np.repeat(ca[:, :2], len(cb), axis=0) for ca, cb, _, _ in limbs]).astype(np.float32)
+    b = np.concatenate([np.tile(cb[:, :2], (len(ca), 1)) for ca, cb, _, _ in limbs]).astype(np.float32)
+    ch_x = np.repeat([cx for _, _, cx, _ in limbs], counts)
+    ch_y = np.repeat([cy for _, _, _, cy in limbs], counts)
+    d = b - a                                           # (N, 2)
+    norm = np.linalg.norm(d, axis=1)                    # (N,)
     with np.errstate(divide="ignore", invalid="ignore"):
-        unit = d / norm[..., None]
+        unit = d / norm[:, None]
+        penalty = np.minimum(0.5 * h / norm - 1.0, 0.0)
     t = np.linspace(0.0, 1.0, cfg.num_samples, dtype=np.float32)
-    pts = a[:, :, None, :] + t[None, None, :, None] * d[:, :, None, :]   # (na, nb, S, 2)
+    pts = a[:, None, :] + t[None, :, None] * d[:, None, :]             # (N, S, 2)
     xi = np.clip(np.rint(pts[..., 0]).astype(np.int64), 0, w - 1)
     yi = np.clip(np.rint(pts[..., 1]).astype(np.int64), 0, h - 1)
-    proj = paf_x[yi, xi] * unit[..., None, 0] + paf_y[yi, xi] * unit[..., None, 1]  # (na, nb, S)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        penalty = np.minimum(0.5 * h / norm - 1.0, 0.0)
-    score = proj.mean(axis=2) + penalty
-    support = (proj > cfg.paf_sample_threshold).mean(axis=2)
+    proj = pafs[ch_x[:, None], yi, xi] * unit[:, None, 0] + pafs[ch_y[:, None], yi, xi] * unit[:, None, 1]
+    score = proj.mean(axis=1) + penalty
+    support = (proj > cfg.paf_sample_threshold).mean(axis=1)
     ok = (norm > 1e-6) & (support >= cfg.paf_min_support) & (score > 0)
-    return np.where(ok, score, -np.inf).astype(np.float32)
+    flat = np.where(ok, score, -np.inf).astype(np.float32)
+    ends = np.cumsum(counts).tolist()
+    return [flat[s:e].reshape(shape) for s, e, shape in zip([0, *ends[:-1]], ends, sizes)]
 
 
 def match_limbs(scores: np.ndarray) -> list[tuple[int, int, float]]:
@@ -215,8 +245,9 @@ def group_people(
     people_parts: list[np.ndarray] = []
     people_score: list[float] = []
 
-    for k, ((pa, pb), (cx, cy)) in enumerate(zip(LIMBS, LIMB_PAF_CHANNELS)):
-        scores = score_limb_candidates(peaks[pa], peaks[pb], pafs[cx], pafs[cy], cfg)
+    all_scores = score_limbs([(peaks[pa], peaks[pb], cx, cy) for (pa, pb), (cx, cy) in zip(LIMBS, LIMB_PAF_CHANNELS)],
+                             pafs, cfg)
+    for k, ((pa, pb), scores) in enumerate(zip(LIMBS, all_scores)):
         for i, j, s in match_limbs(scores):
             owners = [n for n, parts in enumerate(people_parts) if parts[pa] == i or parts[pb] == j]
             if len(owners) == 1:

@@ -34,6 +34,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from .onnx_runtime import ONNX_GROUPING_KEY, check_grouping
+
 #: (name, output channels, stride, dilation) of the trunk's separable blocks.
 TRUNK = [(f"Conv2d_{i}", c, s, d) for i, (c, s, d) in enumerate(
     [(24, 2, 1), (48, 1, 1), (96, 2, 1), (96, 1, 1), (192, 2, 1), (192, 1, 1),
@@ -221,8 +223,6 @@ def _copy(param: torch.Tensor, value: torch.Tensor) -> None:
 #: ``format`` of a pose-network weights file's safetensors metadata.
 WEIGHTS_FORMAT = "shadowpose-pose-1"
 ARCH = "mobilenet-thin"
-#: The key of an exported ONNX file's metadata that holds its recommended grouping (JSON), as in a weights file.
-ONNX_GROUPING_KEY = "grouping"
 
 
 def save_weights(path: str | Path, model: MobilenetThin, half: bool = False, **provenance) -> Path:
@@ -280,22 +280,11 @@ def load_weights(path: str | Path) -> tuple[MobilenetThin, dict]:
             info[k] = json.loads(v)
         except json.JSONDecodeError:
             info[k] = v
-    _check_grouping(p, info.get("grouping"))
+    check_grouping(p, info.get("grouping"))
     model.eval()
     for q in model.parameters():
         q.requires_grad_(False)
     return model, info
-
-
-def _check_grouping(path: Path, grouping) -> None:
-    """Raise ModelError naming ``path`` when the grouping a file recommends is not usable."""
-    from ..errors import ModelError
-    from .paf import PafConfig
-
-    try:
-        PafConfig.from_metadata(grouping)
-    except ValueError as exc:
-        raise ModelError(f"{path}: bad grouping metadata ({exc})") from None
 
 
 def write_onnx_grouping(path: str | Path, grouping: dict) -> Path:
@@ -308,7 +297,7 @@ def write_onnx_grouping(path: str | Path, grouping: dict) -> Path:
 
     from ..io import atomic_path
 
-    _check_grouping(Path(path), grouping)   # a file is never written with thresholds it would refuse
+    check_grouping(Path(path), grouping)   # a file is never written with thresholds it would refuse
     model = onnx.load(str(path))
     props = {p.key: p.value for p in model.metadata_props}
     onnx.helper.set_model_props(model, {**props, ONNX_GROUPING_KEY: json.dumps(grouping)})
@@ -327,7 +316,7 @@ def export_onnx(model: MobilenetThin, path: str | Path, opset: int = 17, groupin
     from ..io import atomic_path
 
     if grouping:
-        _check_grouping(Path(path), grouping)   # before the export, so nothing is written
+        check_grouping(Path(path), grouping)   # before the export, so nothing is written
     model = model.eval()
     example = torch.zeros(1, 3, 192, 256)
     with atomic_path(path) as tmp, warnings.catch_warnings():
@@ -338,39 +327,3 @@ def export_onnx(model: MobilenetThin, path: str | Path, opset: int = 17, groupin
         if grouping:
             write_onnx_grouping(tmp, grouping)
     return Path(path)
-
-
-class OnnxNetwork:
-    """An exported pose network run by ONNX Runtime: ``(B, 3, H, W)`` BGR float32 → maps.
-    ``metadata``: the ``grouping`` its file records (:func:`write_onnx_grouping`), if any."""
-
-    def __init__(self, path: str | Path, threads: int | None = None) -> None:
-        import json
-
-        import onnxruntime as ort
-
-        from ..errors import ModelError
-
-        options = ort.SessionOptions()
-        if threads:
-            options.intra_op_num_threads = int(threads)
-        try:
-            self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-        except Exception as exc:   # ONNX Runtime raises its own exception types for bad files
-            raise ModelError(f"{path}: not an ONNX model ONNX Runtime can run ({str(exc).splitlines()[0]})") from None
-        inputs = self.session.get_inputs()
-        if [i.name for i in inputs] != ["bgr"] or len(inputs[0].shape) != 4:
-            raise ModelError(f"{path}: not a shadowpose pose network (expects one input 'bgr' of 4 dimensions)")
-        self.path = Path(path)
-        self.metadata: dict = {}
-        recorded = self.session.get_modelmeta().custom_metadata_map.get(ONNX_GROUPING_KEY)
-        if recorded is not None:
-            try:
-                grouping = json.loads(recorded)
-            except json.JSONDecodeError:
-                raise ModelError(f"{path}: bad grouping metadata (not JSON: {recorded[:40]!r})") from None
-            _check_grouping(self.path, grouping)
-            self.metadata[ONNX_GROUPING_KEY] = grouping
-
-    def __call__(self, blob):
-        return self.session.run(None, {"bgr": blob})[0]

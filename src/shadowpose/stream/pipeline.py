@@ -21,6 +21,7 @@ Privacy: nothing here writes a frame anywhere unless ``save_enhanced`` or
 from __future__ import annotations
 
 import queue
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -33,7 +34,7 @@ import numpy as np
 from ..io import write_image
 from ..pose.keypoints import Person
 from .sources import ArraySource, Frame, FrameSource, open_source, put_newest
-from .tracking import KeypointSmoother, Tracker
+from .tracking import KeypointSmoother, Tracker, prefetch_imports
 
 #: JSON-lines schema version (docs/STREAM.md; the JSON Schema is :data:`SCHEMA_PATH`)
 STREAM_SCHEMA = 1
@@ -90,33 +91,60 @@ class FrameResult:
         }
 
 
+def process_age_s() -> float | None:
+    """Seconds since this process started (Linux's /proc; 10 ms resolution), None where unknown."""
+    import os
+
+    try:
+        with open("/proc/self/stat", encoding="ascii") as f:
+            start_ticks = int(f.read().rsplit(")", 1)[1].split()[19])   # field 22, starttime
+        with open("/proc/uptime", encoding="ascii") as f:
+            uptime = float(f.read().split()[0])
+        return max(0.0, uptime - start_ticks / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return None
+
+
 @dataclass
 class StreamStats:
-    """What a run did: counts and mean per-stage times (ms)."""
+    """What a run did: counts, mean per-stage times (ms), the capture-to-result latency of
+    every frame (``latency_ms``: ``FrameResult.latency_ms["total"]``) and ``startup_s``, the
+    seconds from the start of the process (else from the pipeline's creation) to the first result."""
 
     frames: int = 0
     dropped: int = 0
     corrupt: int = 0
     reconnects: int = 0
     wall_s: float = 0.0
+    startup_s: float | None = None
     stage_ms: dict[str, list[float]] = field(default_factory=lambda: {s: [] for s in STAGES})
+    latency_ms: list[float] = field(default_factory=list)
 
     def summary(self) -> dict:
         out = {"frames": self.frames, "dropped": self.dropped, "corrupt": self.corrupt,
                "reconnects": self.reconnects, "wall_s": round(self.wall_s, 2),
-               "fps": round(self.frames / self.wall_s, 2) if self.wall_s > 0 else 0.0}
+               "fps": round(self.frames / self.wall_s, 2) if self.wall_s > 0 else 0.0,
+               "drop_rate": round(self.dropped / (self.frames + self.dropped), 4) if self.frames else 0.0,
+               "startup_s": None if self.startup_s is None else round(self.startup_s, 2)}
         for s, v in self.stage_ms.items():
             if v:
                 m = float(np.mean(v))
                 out[f"{s}_ms"] = round(m, 2)
                 out[f"{s}_fps"] = round(1000.0 / m, 1) if m > 0 else None
+        if self.latency_ms:
+            p50, p95 = np.percentile(self.latency_ms, [50, 95])
+            out["latency_p50_ms"], out["latency_p95_ms"] = round(float(p50), 1), round(float(p95), 1)
         return out
 
     def line(self) -> str:
         s = self.summary()
         stages = ", ".join(f"{k} {s[f'{k}_ms']:.1f} ms" for k in STAGES if f"{k}_ms" in s)
-        return (f"{s['frames']} frames in {s['wall_s']:.1f} s ({s['fps']:.1f} frames/s); dropped {s['dropped']}, "
-                f"corrupt {s['corrupt']}, reconnects {s['reconnects']}; per frame: {stages}")
+        latency = (f"; latency p50 {s['latency_p50_ms']:.0f} ms, p95 {s['latency_p95_ms']:.0f} ms"
+                   if "latency_p50_ms" in s else "")
+        start = f"; first record after {s['startup_s']:.2f} s" if s["startup_s"] is not None else ""
+        return (f"{s['frames']} frames in {s['wall_s']:.1f} s ({s['fps']:.1f} frames/s); dropped {s['dropped']} "
+                f"({100 * s['drop_rate']:.1f} %), corrupt {s['corrupt']}, reconnects {s['reconnects']}{latency}{start}; "
+                f"per frame: {stages}")
 
 
 class _Stop(Exception):
@@ -144,9 +172,15 @@ class Pipeline:
             (fewer flickering false people, a new person that much later; needs ``track``).
         min_cutoff, beta: One-Euro parameters (Hz, and per px/s).
         queue_size: frames buffered between stages.
-        threads: CPU threads per network stage (None: on ≤ 2 cores 1 each, so the two
-            network stages do not fight over them, or all of them for the pose network when
-            no enhancer runs; else the libraries' default).
+        threads: CPU threads of each network pass (None: on ≤ 2 cores 1, so that the stages and
+            the frames in flight do not fight over the cores — with no enhancer and a pose network
+            that runs one frame per core, else all of them for the pose network; on more cores
+            the libraries' default).
+        pose_workers: frames whose pose network runs at once (frame-parallel; results are put
+            back in order before tracking). None: one per core when no enhancer runs and the
+            estimator allows concurrent calls (ONNX Runtime: :attr:`OpenPoseEstimator.concurrent`),
+            else 1. One single-threaded pass per core does more frames per second than one pass
+            on all cores, idle and beside other work (docs/BENCHMARKS.md).
         save_enhanced, save_annotated: folders that receive each enhanced frame, or it
             with the skeletons drawn, as ``<stem>_<frame:012d>.png`` — images of people,
             written only when asked.
@@ -164,24 +198,29 @@ class Pipeline:
                  max_age_s: float = 1.0, min_hits: int = 1, min_cutoff: float = 1.0, beta: float = 0.05, queue_size: int = 2,
                  threads: int | None = None, save_enhanced: str | Path | None = None,
                  save_annotated: str | Path | None = None, keep_images: bool = False, onnx: bool = True,
-                 multi_person: bool = False, pose_options: dict | None = None) -> None:
+                 multi_person: bool = False, pose_options: dict | None = None,
+                 pose_workers: int | None = None) -> None:
         import os
 
+        self._created = time.perf_counter()
         from ..enhance import create_enhancer
         from ..pose import create_estimator
         self.enhancer = create_enhancer(enhancer) if isinstance(enhancer, str) else enhancer
-        if threads is None and (os.cpu_count() or 1) <= 2:
-            # two network stages share the cores one each; without an enhancer the pose
-            # network has them all (19.9 against 17.9 frames/s on 2 cores: docs/BENCHMARKS.md)
-            threads = (os.cpu_count() or 1) if getattr(self.enhancer, "name", None) == "none" else 1
+        cores = os.cpu_count() or 1
+        pose_only = getattr(self.enhancer, "name", None) == "none"
+        if pose_workers is not None and int(pose_workers) < 1:
+            raise ValueError(f"pose_workers must be at least 1, got {pose_workers}")
+        # on a small machine every stage gets one thread; with no enhancer, the pose network
+        # takes the cores either as one frame per core (if it allows concurrent calls) or all
+        # of them for one frame (decided below, once the estimator exists)
+        auto_threads = threads is None and cores <= 2
+        if auto_threads:
+            threads = cores if pose_only and pose_workers == 1 else 1
         self.threads = threads
         if threads:
-            import torch
-
-            torch.set_num_threads(int(threads))
             cv2.setNumThreads(int(threads))
         self._onnx_dir = None
-        if onnx:
+        if onnx and getattr(self.enhancer, "name", None) != "none":   # (no network: no PyTorch import)
             from ..enhance.inference import with_onnx_runtime
 
             # ONNX Runtime runs the small networks about twice as fast as PyTorch on a CPU;
@@ -190,6 +229,21 @@ class Pipeline:
         self.estimator = create_estimator(backend, net_resolution=net_resolution, threads=threads,
                                           multi_person=multi_person, video_mode=True, **(pose_options or {})) \
             if isinstance(backend, str) else backend
+        concurrent = bool(getattr(self.estimator, "concurrent", False))
+        if pose_workers is None:
+            pose_workers = cores if pose_only and concurrent else 1
+        elif int(pose_workers) > 1 and not concurrent:
+            raise ValueError(f"pose backend {getattr(self.estimator, 'name', backend)!r} runs one frame at a time "
+                             "(pose_workers > 1 needs the ONNX Runtime engine)")
+        self.pose_workers = int(pose_workers)
+        if auto_threads and pose_only and self.pose_workers == 1 and threads != cores:
+            # one frame at a time: the pose network has all the cores (19.9 against 17.9
+            # frames/s on 2 cores: docs/BENCHMARKS.md); cv2.dnn and PyTorch read it per call
+            self.threads = threads = cores
+            cv2.setNumThreads(cores)
+        torch = sys.modules.get("torch")   # imported only if a stage runs PyTorch (not with cached ONNX exports)
+        if threads and torch is not None:
+            torch.set_num_threads(int(threads))
         # the openpose networks' input box; BlazePose looks at a 256x256 crop of the person:
         # 480x360 frames leave it detail enough
         box = work_size or getattr(self.estimator, "net_resolution", (480, 360))
@@ -207,6 +261,12 @@ class Pipeline:
         self.save_annotated = Path(save_annotated) if save_annotated else None
         self.keep_images = bool(keep_images)
         self.stats = StreamStats()
+        if self.track:
+            prefetch_imports()
+        if hasattr(self.estimator, "net_resolution"):
+            # the network's first pass plans its memory (100-200 ms): before the first frame, not on it
+            w, h = (side if side > 0 else 192 for side in self.estimator.net_resolution)
+            self.estimator.predict(np.zeros((h, w, 3), np.uint8))
 
     # -- stages ---------------------------------------------------------------------------
 
@@ -237,7 +297,7 @@ class Pipeline:
         stop = threading.Event()
         errors: list[BaseException] = []
         q_in: queue.Queue = queue.Queue(maxsize=1 if src.live else self.queue_size)
-        q_enh: queue.Queue = queue.Queue(maxsize=self.queue_size)
+        q_enh: queue.Queue = queue.Queue(maxsize=1 if src.live else self.queue_size)   # live: no stale frames waiting
         q_out: queue.Queue = queue.Queue(maxsize=self.queue_size)
         stem = src.stem
 
@@ -297,40 +357,72 @@ class Pipeline:
             return frame, enhanced, scale, (time.perf_counter() - t0) * 1e3
 
         def pose(item):
-            frame, enhanced, scale, enhance_ms = item
+            seq, (frame, enhanced, scale, enhance_ms) = item
             t0 = time.perf_counter()
             people = self.estimator.predict(enhanced)
-            return frame, enhanced, scale, enhance_ms, people, (time.perf_counter() - t0) * 1e3
+            return seq, (frame, enhanced, scale, enhance_ms, people, (time.perf_counter() - t0) * 1e3)
+
+        counter = iter(range(2 ** 62))
+
+        def numbered(frame: Frame):
+            return next(counter), enhance(frame)   # one enhance thread: numbers in frame order
+
+        def pose_worker() -> None:
+            """One of ``pose_workers``: frames in, results out (in any order: numbered); the end
+            marker goes back for the next worker, and each worker's end is counted downstream."""
+            while True:
+                item = get(q_enh)
+                if item is _END:
+                    put(q_enh, _END)
+                    put(q_out, _END)
+                    return
+                put(q_out, pose(item))
 
         threads = [threading.Thread(target=guarded(reader), name="shadowpose-reader", daemon=True),
-                   threading.Thread(target=guarded(stage), args=(q_in, q_enh, enhance), name="shadowpose-enhance",
-                                    daemon=True),
-                   threading.Thread(target=guarded(stage), args=(q_enh, q_out, pose), name="shadowpose-pose",
+                   threading.Thread(target=guarded(stage), args=(q_in, q_enh, numbered), name="shadowpose-enhance",
                                     daemon=True)]
+        threads += [threading.Thread(target=guarded(pose_worker), name=f"shadowpose-pose-{k}", daemon=True)
+                    for k in range(self.pose_workers)]
         tracker = Tracker(max_age_s=self.max_age_s, min_hits=self.min_hits) if self.track else None
         smoother = KeypointSmoother(*self.one_euro) if self.smooth else None
         t_start = time.perf_counter()
         for t in threads:
             t.start()
+        def in_order() -> Iterator[tuple]:
+            """The pose results in frame order (workers finish out of order), until every worker ended."""
+            waiting: dict[int, tuple] = {}
+            next_seq, ended = 0, 0
+            while ended < self.pose_workers:
+                item = get(q_out)
+                if item is _END:
+                    ended += 1
+                    continue
+                waiting[item[0]] = item[1]
+                while next_seq in waiting:
+                    yield waiting.pop(next_seq)
+                    next_seq += 1
+
+        results = in_order()
         try:
             while True:
                 try:
-                    item = get(q_out)
-                except _Stop:
-                    break
-                if item is _END:
+                    item = next(results)
+                except (_Stop, StopIteration):
                     break
                 frame, enhanced, scale, enhance_ms, people, pose_ms = item
                 t0 = time.perf_counter()
                 result = self._finish(frame, enhanced, scale, people, tracker, smoother, stem)
                 track_ms = (time.perf_counter() - t0) * 1e3
                 result.latency_ms = {"decode": frame.decode_ms, "enhance": enhance_ms, "pose": pose_ms,
-                                     "track": track_ms, "total": (time.perf_counter() - frame.captured) * 1e3
-                                     + frame.decode_ms}
+                                     "track": track_ms, "total": (time.perf_counter() - frame.captured) * 1e3}
                 result.dropped = stats.dropped
+                if stats.frames == 0:
+                    age = process_age_s()
+                    stats.startup_s = age if age is not None else time.perf_counter() - self._created
                 stats.frames += 1
                 for k in STAGES:
                     stats.stage_ms[k].append(result.latency_ms[k])
+                stats.latency_ms.append(result.latency_ms["total"])
                 stats.wall_s = time.perf_counter() - t_start
                 yield result
                 if max_frames is not None and stats.frames >= max_frames:

@@ -56,7 +56,9 @@ class Frame:
         rgb: HxWx3 uint8 RGB.
         name: the image's file stem (folders), else None.
         decode_ms: time spent reading and decoding it.
-        captured: ``time.perf_counter()`` when it was decoded (for end-to-end latency).
+        captured: ``time.perf_counter()`` when the frame came to be: when its reading began, or, in
+            a real-time replay (:class:`RealtimeSource`), when a camera would have captured it —
+            the start of the capture-to-result latency.
         source_meta: what the source knows of the frame beyond its pixels (a ROS image's
             (stamp, frame_id)); the pipeline hands it on in ``FrameResult.source_meta``.
     """
@@ -129,8 +131,7 @@ class FolderSource(FrameSource):
                 self.corrupt += 1
                 log.warning("skipping a corrupt frame: %s", exc)
                 continue
-            now = time.perf_counter()
-            yield Frame(i, i / self.fps, rgb, p.stem, (now - t0) * 1e3, now)
+            yield Frame(i, i / self.fps, rgb, p.stem, (time.perf_counter() - t0) * 1e3, t0)
 
 
 #: How long a URL may take to open, or to deliver a frame, before it counts as disconnected.
@@ -193,7 +194,7 @@ class CaptureSource(FrameSource):
                 now = time.perf_counter()
                 rgb = np.ascontiguousarray(bgr[:, :, ::-1])
                 t = (now - start) if self.live else index / self.fps
-                yield Frame(index, t, rgb, None, (now - t0) * 1e3, now)
+                yield Frame(index, t, rgb, None, (now - t0) * 1e3, t0)
                 index += 1
                 continue
             if self.is_url:
@@ -236,29 +237,71 @@ class ArraySource(FrameSource):
             yield Frame(i, (now - start) if self.live else i / self.fps, rgb, None, 0.0, now)
 
 
+class RealtimeSource(FrameSource):
+    """A video file or image folder played as a camera would deliver it: frame k is ready at
+    k / fps seconds after the start (never sooner), and the pipeline treats the source as live
+    (it keeps only the newest frame and counts the ones it drops). So the latency and the drop
+    rate that a real camera would see are measured offline; ``Frame.captured`` is the frame's
+    time on that schedule."""
+
+    live = True
+
+    def __init__(self, inner: FrameSource) -> None:
+        if inner.live:
+            raise InputError(f"{inner.spec}: a live source plays in real time already (real-time replay is for "
+                             "video files and image folders)")
+        self.spec, self.inner, self.fps, self.reconnects = inner.spec, inner, inner.fps, 0
+
+    def __iter__(self) -> Iterator[Frame]:
+        start = time.perf_counter()
+        for frame in self.inner:
+            due = start + frame.index / self.fps
+            wait = due - time.perf_counter()
+            if wait > 0:
+                time.sleep(wait)
+            frame.captured = due   # a camera would have captured it then: waiting to be decoded counts
+            frame.time = frame.index / self.fps
+            yield frame
+
+    @property
+    def corrupt(self) -> int:   # the inner source skips and counts them
+        return self.inner.corrupt
+
+    @property
+    def stem(self) -> str:
+        return self.inner.stem
+
+    def close(self) -> None:
+        self.inner.close()
+
+
 def open_source(spec: str | int | os.PathLike, fps: float = 30.0, retries: int = 5,
-                backoff: tuple[float, float] = (0.5, 8.0)) -> FrameSource:
+                backoff: tuple[float, float] = (0.5, 8.0), realtime: bool = False) -> FrameSource:
     """A frame source by spec (see the module docstring).
 
     Args:
         fps: stream time of image folders (frames per second).
         retries: URL reconnection attempts before giving up.
         backoff: (first delay, cap) in seconds of the reconnection backoff.
+        realtime: play a video file or image folder at its frame rate, as a camera would
+            (:class:`RealtimeSource`).
 
     Raises:
         SourceError: a camera, URL or video that cannot be opened.
-        InputError: a path that does not exist, or a folder without images.
+        InputError: a path that does not exist, a folder without images, or ``realtime`` for a
+            live source.
     """
     spec = str(spec)
+    if realtime and (spec.isdigit() or URL_RE.match(spec)):
+        raise InputError(f"{spec}: a camera or stream plays in real time already (real-time replay is for video "
+                         "files and image folders)")
     if spec.isdigit():
-        return CaptureSource(spec, live=True, retries=0)
-    if URL_RE.match(spec):
-        return CaptureSource(spec, live=True, retries=retries, backoff=backoff)
-    p = Path(spec)
-    if p.is_dir():
-        return FolderSource(spec, fps)
-    if not p.exists():
-        raise InputError(f"{p}: no such file or folder")
-    if is_image_path(p):
-        return FolderSource(spec, fps)
-    return CaptureSource(spec, live=False)
+        source: FrameSource = CaptureSource(spec, live=True, retries=0)
+    elif URL_RE.match(spec):
+        source = CaptureSource(spec, live=True, retries=retries, backoff=backoff)
+    else:
+        p = Path(spec)
+        if not p.exists():
+            raise InputError(f"{p}: no such file or folder")
+        source = FolderSource(spec, fps) if p.is_dir() or is_image_path(p) else CaptureSource(spec, live=False)
+    return RealtimeSource(source) if realtime else source

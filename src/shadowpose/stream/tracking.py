@@ -22,9 +22,18 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from ..pose.keypoints import Person, box_iou
+
+
+def prefetch_imports() -> None:
+    """Import the Hungarian matching's SciPy module in a background thread: it costs 0.5 s,
+    which would otherwise delay a pipeline's start (or its second frame)."""
+    import importlib
+    import threading
+
+    threading.Thread(target=importlib.import_module, args=("scipy.optimize",), name="shadowpose-prefetch",
+                     daemon=True).start()
 
 #: frames per second assumed when :meth:`Tracker.update` is given no times
 FALLBACK_FPS = 30.0
@@ -115,6 +124,8 @@ class Tracker:
                 break
             level = [tr for tr in self.tracks if tr.age == age]
             cost = np.array([[match_cost(tr.keypoints, people[c].keypoints) for c in free] for tr in level])
+            from scipy.optimize import linear_sum_assignment   # imported here: 0.5 s of a start (prefetch_imports)
+
             rows, cols = linear_sum_assignment(np.where(np.isfinite(cost), cost, 1e6))
             taken = set()
             for r, c in zip(rows, cols):
