@@ -136,6 +136,8 @@ def main() -> int:
     ap.add_argument("--modes", nargs="+", default=["dynamic", "static"],
                     choices=["dynamic", "static", "static-equalized", "static-trunk"])
     ap.add_argument("--calibration", default="../shared/data/coco_person", help="COCO folder (train split used)")
+    ap.add_argument("--busy", type=int, default=0,
+                    help="CPU-bound neighbour processes while the networks are timed (default 0: idle)")
     args = ap.parse_args()
     from onnxruntime.quantization import QuantType, quantize_dynamic
 
@@ -171,6 +173,10 @@ def main() -> int:
         errors = weight_only_errors(net, probe)
         print(f"heatmap error of int8 weights alone ({label}): " + ", ".join(f"{k} {v:.4f}" for k, v in errors.items()))
     frame = cv2.resize(demo_image(), (640, 480))
+    import subprocess
+
+    neighbours = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.busy)]
+    print(f"timed with {args.busy} CPU-bound neighbour process(es), {args.threads} threads")
     print("| model | size MB | network at 256x192 (ms, median of 20) | heatmap error (mean abs, map max 1) | "
           "pixels above 0.1 | KR 2 layers | DR | SmAP |")
     print("|---|---|---|---|---|---|---|---|")
@@ -192,9 +198,14 @@ def main() -> int:
         if error > MAX_MAP_ERROR:   # grouping noise maps takes minutes and says nothing more
             print(row + " maps wrong: not evaluated | | |", flush=True)
             continue
+        if not Path(args.pairs).is_dir():
+            print(row + f" ({args.pairs} absent: not evaluated) | | |", flush=True)
+            continue
         cfg = EvalConfig(enhancer="none", backend=f"openpose-film:{path}", reference_backend="openpose", layers=[2])
         g = evaluate_pairs(args.pairs, out / f"eval-{path.stem}", cfg, progress=False)["by_layers"]["2"]
         print(row + f" {g['kr']:.3f} | {g['dr']:.3f} | {g['smap']:.3f} |", flush=True)
+    for p in neighbours:
+        p.kill()
     return 0
 
 

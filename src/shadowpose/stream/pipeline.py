@@ -342,13 +342,18 @@ class Pipeline:
             put(q_in, _END)
 
         def stage(q_src: queue.Queue, q_dst: queue.Queue, work) -> None:
-            """Take items from q_src, put work(item) into q_dst, pass the end marker on."""
+            """Take items from q_src, put work(item) into q_dst, pass the end marker on. From a live
+            source a waiting item gives way to a newer one (and counts as dropped): a frame never
+            waits for a busy stage while a newer one exists."""
             while True:
                 item = get(q_src)
                 if item is _END:
                     put(q_dst, _END)
                     return
-                put(q_dst, work(item))
+                if src.live:
+                    stats.dropped += put_newest(q_dst, work(item))
+                else:
+                    put(q_dst, work(item))
 
         def enhance(frame: Frame):
             t0 = time.perf_counter()
@@ -363,23 +368,26 @@ class Pipeline:
             return seq, (frame, enhanced, scale, enhance_ms, people, (time.perf_counter() - t0) * 1e3)
 
         counter = iter(range(2 ** 62))
-
-        def numbered(frame: Frame):
-            return next(counter), enhance(frame)   # one enhance thread: numbers in frame order
+        taking = threading.Lock()
 
         def pose_worker() -> None:
-            """One of ``pose_workers``: frames in, results out (in any order: numbered); the end
-            marker goes back for the next worker, and each worker's end is counted downstream."""
+            """One of ``pose_workers``: frames in, results out (in any order, numbered in the order
+            the workers took them: the frames' order); the end marker goes back for the next
+            worker, and each worker's end is counted downstream."""
             while True:
-                item = get(q_enh)
+                with taking:
+                    item = get(q_enh)
+                    if item is _END:
+                        put(q_enh, _END)
+                    else:
+                        seq = next(counter)
                 if item is _END:
-                    put(q_enh, _END)
                     put(q_out, _END)
                     return
-                put(q_out, pose(item))
+                put(q_out, pose((seq, item)))
 
         threads = [threading.Thread(target=guarded(reader), name="shadowpose-reader", daemon=True),
-                   threading.Thread(target=guarded(stage), args=(q_in, q_enh, numbered), name="shadowpose-enhance",
+                   threading.Thread(target=guarded(stage), args=(q_in, q_enh, enhance), name="shadowpose-enhance",
                                     daemon=True)]
         threads += [threading.Thread(target=guarded(pose_worker), name=f"shadowpose-pose-{k}", daemon=True)
                     for k in range(self.pose_workers)]
