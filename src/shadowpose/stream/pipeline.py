@@ -180,7 +180,9 @@ class Pipeline:
             back in order before tracking). None: one per core when no enhancer runs and the
             estimator allows concurrent calls (ONNX Runtime: :attr:`OpenPoseEstimator.concurrent`),
             else 1. One single-threaded pass per core does more frames per second than one pass
-            on all cores, idle and beside other work (docs/BENCHMARKS.md).
+            on all cores, idle and beside other work (docs/BENCHMARKS.md). A live source (camera,
+            URL, real-time replay) runs one frame at a time unless ``pose_workers`` is given: a
+            second frame in flight would double each frame's latency.
         save_enhanced, save_annotated: folders that receive each enhanced frame, or it
             with the skeletons drawn, as ``<stem>_<frame:012d>.png`` — images of people,
             written only when asked.
@@ -230,12 +232,14 @@ class Pipeline:
                                           multi_person=multi_person, video_mode=True, **(pose_options or {})) \
             if isinstance(backend, str) else backend
         concurrent = bool(getattr(self.estimator, "concurrent", False))
+        pose_workers_asked = pose_workers is not None
         if pose_workers is None:
             pose_workers = cores if pose_only and concurrent else 1
         elif int(pose_workers) > 1 and not concurrent:
             raise ValueError(f"pose backend {getattr(self.estimator, 'name', backend)!r} runs one frame at a time "
                              "(pose_workers > 1 needs the ONNX Runtime engine)")
         self.pose_workers = int(pose_workers)
+        self._workers_asked = pose_workers_asked
         if auto_threads and pose_only and self.pose_workers == 1 and threads != cores:
             # one frame at a time: the pose network has all the cores (19.9 against 17.9
             # frames/s on 2 cores: docs/BENCHMARKS.md); cv2.dnn and PyTorch read it per call
@@ -369,6 +373,10 @@ class Pipeline:
 
         counter = iter(range(2 ** 62))
         taking = threading.Lock()
+        # a live source runs one frame at a time unless told otherwise: with a second frame in
+        # flight each frame takes twice as long on a busy CPU, and a camera wants its latency low
+        # more than every frame (docs/STREAM.md); a file wants every frame, fast
+        workers = 1 if src.live and not self._workers_asked else self.pose_workers
 
         def pose_worker() -> None:
             """One of ``pose_workers``: frames in, results out (in any order, numbered in the order
@@ -390,7 +398,7 @@ class Pipeline:
                    threading.Thread(target=guarded(stage), args=(q_in, q_enh, enhance), name="shadowpose-enhance",
                                     daemon=True)]
         threads += [threading.Thread(target=guarded(pose_worker), name=f"shadowpose-pose-{k}", daemon=True)
-                    for k in range(self.pose_workers)]
+                    for k in range(workers)]
         tracker = Tracker(max_age_s=self.max_age_s, min_hits=self.min_hits) if self.track else None
         smoother = KeypointSmoother(*self.one_euro) if self.smooth else None
         t_start = time.perf_counter()
@@ -400,7 +408,7 @@ class Pipeline:
             """The pose results in frame order (workers finish out of order), until every worker ended."""
             waiting: dict[int, tuple] = {}
             next_seq, ended = 0, 0
-            while ended < self.pose_workers:
+            while ended < workers:
                 item = get(q_out)
                 if item is _END:
                     ended += 1
