@@ -37,9 +37,7 @@ from __future__ import annotations
 import functools
 import glob
 import queue
-import random
 import re
-import string
 import sys
 import time
 from dataclasses import dataclass
@@ -49,17 +47,20 @@ from types import SimpleNamespace
 import numpy as np
 
 from ..errors import InputError
-from ..pose.keypoints import DRAWN_LIMBS, REP155_TO_COCO18_INDEX
+from .rep155 import (ADD, DELETEALL, JOINT_SIZE, LABEL_HEIGHT, LIMB_WIDTH, LINE_LIST, MARKER_LIFETIME_S, MARKER_NS,
+                     ROI_TOPIC, SKELETON_TOPIC, SPHERE_LIST, TEXT_VIEW_FACING, TRACKED_TOPIC, body_box, body_markers,
+                     body_prefix, skeleton_points, track_colour)
 from .sources import Frame, FrameSource, put_newest
+
+__all__ = ["BodyPublisher", "TopicSource", "body_box", "check_master", "hri_msgs", "image_to_rgb", "import_rospy",
+           "init_node", "marker_array", "shutdown", "skeleton_message", "skeleton_points", "track_colour",
+           "ROI_TOPIC", "SKELETON_TOPIC", "TRACKED_TOPIC"]
 
 INSTALL_HINT = ("apt install ros-core python3-rospy python3-genpy python3-sensor-msgs "
                 "python3-visualization-msgs (docs/STREAM.md)")
 #: where Debian's python3-rospy and ROS distributions put their Python packages
 ROS_PYTHON_DIRS = ("/usr/lib/python3/dist-packages", "/opt/ros/*/lib/python3/dist-packages")
 MSG_DIR = Path(__file__).with_name("ros_msgs")
-TRACKED_TOPIC = "/humans/bodies/tracked"
-SKELETON_TOPIC = "/humans/bodies/{id}/skeleton2d"
-ROI_TOPIC = "/humans/bodies/{id}/roi"
 MARKER_TOPIC = "~markers"
 #: 8-bit sensor_msgs/Image encodings read: channels, and the channel order that makes RGB
 ENCODINGS = {"rgb8": (3, (0, 1, 2)), "bgr8": (3, (2, 1, 0)), "rgba8": (4, (0, 1, 2)),
@@ -215,18 +216,6 @@ class TopicSource(FrameSource):
         self._sub.unregister()
 
 
-def skeleton_points(keypoints: np.ndarray, width: int, height: int) -> np.ndarray:
-    """(18, 3) COCO-18 keypoints in pixels → (18, 3) REP-155 joints: x / width, y / height
-    (clipped to [0, 1]) and the confidence; a missing joint is (0, 0, 0)."""
-    kp = np.asarray(keypoints, np.float64)[list(REP155_TO_COCO18_INDEX)]
-    out = np.zeros_like(kp)
-    found = kp[:, 2] > 0
-    out[found, 0] = np.clip(kp[found, 0] / width, 0.0, 1.0)
-    out[found, 1] = np.clip(kp[found, 1] / height, 0.0, 1.0)
-    out[found, 2] = np.clip(kp[found, 2], 0.0, 1.0)
-    return out
-
-
 def skeleton_message(keypoints: np.ndarray, width: int, height: int, header):
     """An ``hri_msgs/Skeleton2D`` of one person (see :func:`skeleton_points`)."""
     msgs = hri_msgs()
@@ -235,62 +224,36 @@ def skeleton_message(keypoints: np.ndarray, width: int, height: int, header):
     return msgs.Skeleton2D(header=header, skeleton=points)
 
 
-def body_box(keypoints: np.ndarray, width: int, height: int) -> tuple[float, float, float, float, float]:
-    """(xmin, ymin, xmax, ymax, c): the box around the found joints divided by the image's
-    width / height (clipped to [0, 1]), c their mean confidence; all 0 without a joint."""
-    pts = skeleton_points(keypoints, width, height)
-    found = pts[pts[:, 2] > 0]
-    if not len(found):
-        return (0.0, 0.0, 0.0, 0.0, 0.0)
-    (x0, y0), (x1, y1) = found[:, :2].min(axis=0), found[:, :2].max(axis=0)
-    return (float(x0), float(y0), float(x1), float(y1), float(found[:, 2].mean()))
-
-
-def track_colour(track_id: int) -> tuple[float, float, float]:
-    """A distinct, stable RGB colour per track (hues a golden angle apart)."""
-    import colorsys
-
-    return colorsys.hsv_to_rgb((track_id * 0.618034) % 1.0, 0.75, 1.0)
-
-
-def marker_array(people, track_ids, body_ids, width: int, height: int, header, lifetime_s: float = 1.0):
+def marker_array(people, track_ids, body_ids, width: int, height: int, header,
+                 lifetime_s: float = MARKER_LIFETIME_S):
     """``visualization_msgs/MarkerArray``: a DELETEALL, then per body its limbs (LINE_LIST),
-    joints (SPHERE_LIST) and id (TEXT_VIEW_FACING) on the plane z = 1 m of the header's frame."""
+    joints (SPHERE_LIST) and id (TEXT_VIEW_FACING) on the plane z = 1 m of the header's frame
+    (:func:`~shadowpose.stream.rep155.body_markers`)."""
     rospy = import_rospy()
     from geometry_msgs.msg import Point
     from std_msgs.msg import ColorRGBA
     from visualization_msgs.msg import Marker, MarkerArray
 
-    focal = float(width)
-
-    def point(x: float, y: float) -> Point:
-        return Point(x=(x - width / 2) / focal, y=(y - height / 2) / focal, z=1.0)
-
-    markers = [Marker(header=header, ns="shadowpose", action=Marker.DELETEALL)]
+    markers = [Marker(header=header, ns=MARKER_NS, action=DELETEALL)]
     for person, track_id, body_id in zip(people, track_ids, body_ids):
-        kp = person.keypoints
-        r, g, b = track_colour(track_id)
-        colour = ColorRGBA(r=r, g=g, b=b, a=1.0)
+        shape = body_markers(person.keypoints, track_id, width, height)
+        colour = ColorRGBA(*shape.colour, 1.0)
 
         def marker(ns: str, kind: int, size: float) -> Marker:
-            m = Marker(header=header, ns=ns, id=int(track_id), type=kind, action=Marker.ADD, color=colour,
+            m = Marker(header=header, ns=ns, id=int(track_id), type=kind, action=ADD, color=colour,
                        lifetime=rospy.Duration(lifetime_s))
             m.pose.orientation.w = 1.0
             m.scale.x = m.scale.y = m.scale.z = size
             return m
 
-        limbs = marker("shadowpose/limbs", Marker.LINE_LIST, 0.008)
-        for a, b_ in DRAWN_LIMBS:
-            if kp[a, 2] > 0 and kp[b_, 2] > 0:
-                limbs.points += [point(kp[a, 0], kp[a, 1]), point(kp[b_, 0], kp[b_, 1])]
-        joints = marker("shadowpose/joints", Marker.SPHERE_LIST, 0.02)
-        joints.points = [point(x, y) for x, y, c in kp if c > 0]
-        label = marker("shadowpose/ids", Marker.TEXT_VIEW_FACING, 0.05)
+        limbs = marker(f"{MARKER_NS}/limbs", LINE_LIST, LIMB_WIDTH)
+        limbs.points = [Point(*p) for p in shape.limbs]
+        joints = marker(f"{MARKER_NS}/joints", SPHERE_LIST, JOINT_SIZE)
+        joints.points = [Point(*p) for p in shape.joints]
+        label = marker(f"{MARKER_NS}/ids", TEXT_VIEW_FACING, LABEL_HEIGHT)
         label.text = body_id
-        found = kp[kp[:, 2] > 0]
-        if len(found):
-            top = found[np.argmin(found[:, 1])]
-            label.pose.position = point(top[0], top[1] - 0.04 * height)
+        if shape.label is not None:
+            label.pose.position = Point(*shape.label)
         markers += [limbs, joints, label]
     return MarkerArray(markers=markers)
 
@@ -326,7 +289,7 @@ class BodyPublisher:
 
         self._rospy, self._msgs = rospy, hri_msgs()
         self.frame_id, self.linger_s = frame_id, float(linger_s)
-        self.prefix = prefix or "".join(random.choices(string.ascii_lowercase, k=4))
+        self.prefix = prefix or body_prefix()
         self.tracked = rospy.Publisher(TRACKED_TOPIC, self._msgs.IdsList, queue_size=1)
         self.markers = rospy.Publisher(MARKER_TOPIC, MarkerArray, queue_size=1)
         self._bodies: dict[str, _Body] = {}
