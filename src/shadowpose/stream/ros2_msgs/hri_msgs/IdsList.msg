@@ -1,0 +1,3 @@
+# The ids (bodies, faces, persons …) tracked now, e.g. on /humans/bodies/tracked.
+std_msgs/Header header
+string[] ids

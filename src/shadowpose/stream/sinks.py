@@ -1,0 +1,105 @@
+"""Where a run's results go: small sinks with one job each, fed in order by the consuming loop.
+
+    sinks = [JsonlSink("kp.jsonl"), McapRecorder("run.mcap", clock=clock), MqttPublisher(...).start()]
+    for result in pipeline.stream(source):
+        record = result.to_json()
+        for sink in sinks:
+            sink.write(result, record)
+    for sink in sinks:
+        sink.close()
+
+Every sink follows :class:`Sink`: ``write`` is called from the consuming thread and must not
+block for long (a network sink queues and sends from its own thread), ``close`` is called
+once, after the end, an error, Ctrl-C or SIGTERM, and leaves the output complete; ``summary``
+is a phrase for the run's summary line (or ``None``).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import IO, Protocol, runtime_checkable
+
+from ..pose.formats import write_openpose_json
+
+
+@runtime_checkable
+class Sink(Protocol):
+    """One output of a run (see the module docstring)."""
+
+    def write(self, result, record: dict) -> None:
+        """One frame: its :class:`~shadowpose.stream.pipeline.FrameResult` and its JSON record."""
+
+    def close(self) -> None:
+        """Finish the output (called once, also after an interruption)."""
+
+    def summary(self) -> str | None:
+        """What the sink did, for the summary line."""
+
+
+class StreamClock:
+    """Wall-clock time stamps of the frames (nanoseconds since the epoch) for recordings.
+
+    The first result fixes the origin: the wall time its frame was read (now minus the
+    pipeline's latency) minus its stream time. Every stamp is then origin + stream time: a
+    live source's frames keep the times they were captured at, a file's frames are spaced
+    by the file's frame rate (``ros2 bag play`` replays them at the video's speed, however
+    fast the pipeline ran). Sinks that share a clock give a frame the same stamp.
+    """
+
+    def __init__(self) -> None:
+        self.origin_ns: int | None = None
+
+    def stamp_ns(self, result) -> int:
+        if self.origin_ns is None:
+            latency_ns = round(result.latency_ms.get("total", 0.0) * 1e6)
+            self.origin_ns = time.time_ns() - latency_ns - round(result.time * 1e9)
+        return self.origin_ns + round(result.time * 1e9)
+
+
+class JsonlSink:
+    """The JSON-lines records, one line per frame, flushed as written (``-``: standard output).
+
+    The file is opened at the first record, so a run without any decodable frame leaves an
+    earlier file of that name as it was.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = str(path)
+        self._out: IO[str] | None = sys.stdout if self.path == "-" else None
+        self.lines = 0
+        if self._out is None:
+            Path(self.path).parent.mkdir(parents=True, exist_ok=True)
+
+    def write(self, result, record: dict) -> None:
+        if self._out is None:
+            self._out = open(self.path, "w", encoding="utf-8")
+        self._out.write(json.dumps(record) + "\n")
+        self._out.flush()   # a robot controller reads the lines as they come
+        self.lines += 1
+
+    def close(self) -> None:
+        if self._out is not None and self._out is not sys.stdout:
+            self._out.close()
+
+    def summary(self) -> None:
+        return None
+
+
+class OpenPoseJsonSink:
+    """OpenPose's per-frame files, ``<stem>_<frame:012d>_keypoints.json`` (each written atomically)."""
+
+    def __init__(self, folder: str | Path, stem: str) -> None:
+        self.folder, self.stem = Path(folder), stem
+        self.folder.mkdir(parents=True, exist_ok=True)
+
+    def write(self, result, record: dict) -> None:
+        write_openpose_json(self.folder / f"{self.stem}_{result.frame:012d}_keypoints.json", result.people, result.ids)
+
+    def close(self) -> None:
+        pass
+
+    def summary(self) -> None:
+        return None
