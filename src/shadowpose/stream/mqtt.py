@@ -1,0 +1,392 @@
+"""``shadowpose run --mqtt mqtt://[USER@]HOST[:PORT]/PREFIX``: the records on an MQTT broker.
+
+Topics of a camera named ``CAMERA`` (``--camera``, by default the source's name):
+
+- ``PREFIX/CAMERA/keypoints`` — every frame's record, the same JSON as ``--jsonl``
+  (``schema.json``), QoS 0 (``--mqtt-qos 1``: at least once), not retained;
+- ``PREFIX/CAMERA/state`` — retained, QoS 1: ``{"state": "online", "people": 2, "fps": 24.9,
+  "frame": 311, "camera": "kitchen", "updated": 1760000000.1}``, published when the number
+  of people changes and at least every :data:`STATE_PERIOD_S` seconds; ``"offline"`` when the
+  run ends, and the same by the broker (the client's last will) when the process dies or its
+  network goes;
+- with Home Assistant discovery (``--mqtt-discovery [PREFIX]``, default ``homeassistant``),
+  ``homeassistant/sensor/shadowpose_CAMERA/people/config`` (retained): a "People in view"
+  sensor that appears in Home Assistant by itself, available while the state is online.
+
+The pipeline never waits for the network: :meth:`MqttPublisher.write` puts the record in a
+bounded queue (:data:`QUEUE_SIZE`; when it is full the oldest record is dropped and
+counted) and returns; paho-mqtt's network thread and a sender thread do the rest. A broker
+that is down at start or goes away is retried with capped exponential backoff
+(:data:`RECONNECT_DELAY_S`); what could not be sent is counted in the summary. A malformed
+URL, a host name that does not resolve, a login the broker refuses and a TLS failure are
+one-line errors (:class:`~shadowpose.errors.InputError`) from :meth:`MqttPublisher.start`,
+before the pipeline starts. The password never appears on the command line: it comes from
+the environment variable :data:`PASSWORD_ENV` or a file (``--mqtt-password-file``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import socket
+import ssl
+import sys
+import threading
+import time
+import uuid
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from urllib.parse import unquote, urlsplit
+
+from ..errors import InputError
+
+PASSWORD_ENV = "SHADOWPOSE_MQTT_PASSWORD"
+DEFAULT_PREFIX = "shadowpose"
+HA_DISCOVERY_PREFIX = "homeassistant"
+PORTS = {"mqtt": 1883, "mqtts": 8883}
+#: records waiting while the broker is slow or away (a few seconds at camera rate); then the oldest go
+QUEUE_SIZE = 256
+#: records handed to the client library and not yet on the wire (QoS 0) or acknowledged (QoS 1)
+MAX_IN_FLIGHT = 32
+#: reconnect backoff: the first retry after 0.5 s, doubling to at most 8 s (as a network camera's)
+RECONNECT_DELAY_S = (0.5, 8.0)
+#: how long start() waits for the broker's answer, and close() for the queue to drain
+CONNECT_TIMEOUT_S = 5.0
+FLUSH_TIMEOUT_S = 3.0
+#: the retained state is refreshed at least this often (s), and whenever the number of people changes
+STATE_PERIOD_S = 5.0
+KEEPALIVE_S = 30
+INSTALL_HINT = "pip install paho-mqtt (the version in constraints.txt)"
+CAMERA_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+
+
+@dataclass(frozen=True)
+class MqttTarget:
+    """A parsed ``--mqtt`` URL."""
+
+    url: str
+    tls: bool
+    host: str
+    port: int
+    user: str | None
+    prefix: str
+
+
+def parse_mqtt_url(url: str) -> MqttTarget:
+    """``mqtt://[USER@]HOST[:PORT]/PREFIX`` or ``mqtts://…`` (TLS) → :class:`MqttTarget`.
+
+    The port defaults to 1883 (8883 with TLS), the prefix to ``shadowpose``. A password in the
+    URL is refused: command lines are visible to every user of the machine.
+
+    >>> t = parse_mqtt_url("mqtts://cam@broker.local/building/floor2")
+    >>> t.tls, t.host, t.port, t.user, t.prefix
+    (True, 'broker.local', 8883, 'cam', 'building/floor2')
+    """
+    where = f"--mqtt {url}"
+    parts = urlsplit(url)
+    if parts.scheme not in PORTS or not url.startswith(f"{parts.scheme}://"):
+        raise InputError(f"{where}: give mqtt://[USER@]HOST[:PORT]/PREFIX or mqtts://… (TLS)")
+    if parts.password is not None:
+        raise InputError(f"{where}: no password in the URL (every user sees command lines); "
+                         f"set {PASSWORD_ENV} or give --mqtt-password-file FILE")
+    try:
+        port = parts.port
+    except ValueError:
+        raise InputError(f"{where}: the port must be a number 1..65535") from None
+    if not parts.hostname:
+        raise InputError(f"{where}: no broker host")
+    if parts.query or parts.fragment:
+        raise InputError(f"{where}: no '?' or '#' in the URL (the topic prefix is its path)")
+    prefix = parts.path.strip("/") or DEFAULT_PREFIX
+    if any(c in prefix for c in "+#\0") or "//" in prefix:
+        raise InputError(f"{where}: the topic prefix {prefix!r} may not contain '+', '#' or empty levels")
+    return MqttTarget(url, parts.scheme == "mqtts", parts.hostname, port or PORTS[parts.scheme],
+                      unquote(parts.username) if parts.username else None, prefix)
+
+
+def read_password(password_file: str | Path | None = None) -> str | None:
+    """The broker password: the first line of ``password_file``, else ``$SHADOWPOSE_MQTT_PASSWORD``, else None."""
+    if password_file is not None:
+        try:
+            text = Path(password_file).read_text(encoding="utf-8")
+        except OSError as exc:
+            raise InputError(f"--mqtt-password-file {password_file}: cannot read ({exc.strerror or exc})") from None
+        lines = text.splitlines()
+        if not lines or not lines[0]:
+            raise InputError(f"--mqtt-password-file {password_file}: the first line (the password) is empty")
+        return lines[0]
+    return os.environ.get(PASSWORD_ENV) or None
+
+
+def camera_name(name: str, option: str = "--camera") -> str:
+    """A camera name usable as a topic level and a Home Assistant id: letters, digits, ``_``, ``-``."""
+    if not CAMERA_RE.match(name):
+        raise InputError(f"{option} {name!r}: use 1-64 letters, digits, '_' or '-' (it becomes an MQTT topic level)")
+    return name
+
+
+def safe_camera_name(stem: str) -> str:
+    """A source's name made into a camera name (``front door.mp4`` → ``front_door``)."""
+    return re.sub(r"[^A-Za-z0-9_-]", "_", stem)[:64] or "camera"
+
+
+def _import_paho():
+    try:
+        import paho.mqtt.client as mqtt
+    except ImportError:
+        raise InputError(f"--mqtt needs paho-mqtt: {INSTALL_HINT}") from None
+    return mqtt
+
+
+class MqttPublisher:
+    """Publishes a run's records and state to an MQTT broker; a :class:`~shadowpose.stream.sinks.Sink`.
+
+    Args:
+        target: a URL or a parsed :class:`MqttTarget`.
+        camera: the camera's name (a topic level).
+        password: for the URL's user (see :func:`read_password`).
+        qos: 0 or 1 for the records (the state is always QoS 1).
+        discovery_prefix: publish Home Assistant discovery under this prefix (None: no).
+        ca_file: a CA certificate (PEM) to trust for ``mqtts://`` besides the system's.
+        queue_size: records kept while the broker is away; beyond that the oldest are dropped.
+
+    ``start()`` connects (see the module docstring); ``write(result, record)`` never blocks;
+    ``close()`` sends what it can within :data:`FLUSH_TIMEOUT_S`, publishes the offline state
+    and disconnects. Counts: ``sent`` (on the wire, or acknowledged with QoS 1), ``dropped``
+    (never sent: the queue was full, or the broker still away at the end), ``lost`` (handed to
+    the connection when it broke, QoS 0), ``reconnects``.
+    """
+
+    def __init__(self, target: str | MqttTarget, camera: str, password: str | None = None, qos: int = 0,
+                 discovery_prefix: str | None = None, ca_file: str | Path | None = None,
+                 queue_size: int = QUEUE_SIZE, reconnect_delay_s: tuple[float, float] = RECONNECT_DELAY_S) -> None:
+        self.target = parse_mqtt_url(target) if isinstance(target, str) else target
+        self.camera = camera_name(camera)
+        if qos not in (0, 1):
+            raise InputError(f"--mqtt-qos {qos}: 0 (at most once) or 1 (at least once)")
+        if password is not None and self.target.user is None:
+            raise InputError(f"--mqtt {self.target.url}: a password needs a user (mqtt://USER@HOST/…)")
+        if ca_file is not None and not Path(ca_file).is_file():
+            raise InputError(f"--mqtt-ca {ca_file}: no such file")
+        if ca_file is not None and not self.target.tls:
+            raise InputError(f"--mqtt-ca {ca_file}: only for mqtts:// (TLS) URLs")
+        if int(queue_size) < 1:
+            raise InputError(f"--mqtt-queue {queue_size}: at least 1")
+        self.password, self.qos, self.ca_file = password, int(qos), ca_file
+        self.discovery_prefix = discovery_prefix.strip("/") if discovery_prefix else None
+        self.queue_size, self.reconnect_delay_s = int(queue_size), reconnect_delay_s
+        base = f"{self.target.prefix}/{self.camera}"
+        self.keypoints_topic, self.state_topic = f"{base}/keypoints", f"{base}/state"
+        self.sent = self.dropped = self.lost = self.reconnects = 0
+        self._queue: deque[str] = deque()
+        self._cond = threading.Condition()
+        self._handed = self._acked = 0          # records given to paho, and confirmed by on_publish
+        self._record_mids: set[int] = set()
+        self._connects = 0
+        self._connected = False
+        self._announce = False                  # (re)connected: state and discovery to (re)publish
+        self._state: dict = {"state": "online", "people": 0, "fps": 0.0, "frame": None, "camera": self.camera}
+        self._state_due = 0.0
+        self._state_dirty = False
+        self._arrivals: deque[float] = deque(maxlen=30)
+        self._stopping = False
+        self._client = None
+        self._sender: threading.Thread | None = None
+        self._first: threading.Event = threading.Event()
+        self._refused: str | None = None
+
+    # -- connection -----------------------------------------------------------------------
+
+    def _make_client(self):
+        mqtt = _import_paho()
+        client = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, client_id=f"shadowpose-{self.camera}-{uuid.uuid4().hex[:8]}",
+                             protocol=mqtt.MQTTv311, clean_session=True)
+        if self.target.user is not None:
+            client.username_pw_set(self.target.user, self.password)
+        if self.target.tls:
+            context = ssl.create_default_context()
+            if self.ca_file is not None:
+                context.load_verify_locations(cafile=str(self.ca_file))
+            client.tls_set_context(context)
+        client.will_set(self.state_topic, json.dumps({**self._state, "state": "offline"}), qos=1, retain=True)
+        client.reconnect_delay_set(*self.reconnect_delay_s)
+        client.on_connect, client.on_disconnect, client.on_publish = self._on_connect, self._on_disconnect, self._on_publish
+        return client
+
+    def start(self) -> "MqttPublisher":
+        """Connect (wait up to :data:`CONNECT_TIMEOUT_S` for the broker's answer) and start the
+        network and sender threads. A broker that does not answer yet is retried in the
+        background (a warning says so); a bad host, a refused login or a TLS failure raise
+        :class:`~shadowpose.errors.InputError`."""
+        client = self._client = self._make_client()
+        where = f"--mqtt {self.target.url}"
+        try:
+            client.connect(self.target.host, self.target.port, KEEPALIVE_S)
+        except ssl.SSLError as exc:   # before OSError: an SSLError is one
+            raise InputError(f"{where}: TLS failed ({exc.reason or exc})") from None
+        except socket.gaierror:
+            raise InputError(f"{where}: unknown host {self.target.host!r}") from None
+        except (OSError, TimeoutError) as exc:
+            print(f"shadowpose: warning: {where}: no broker answers yet ({exc.strerror or exc}); "
+                  "the records wait in a bounded queue and go out once it does", file=sys.stderr)
+            client.connect_async(self.target.host, self.target.port, KEEPALIVE_S)
+        client.loop_start()
+        if self._first.wait(CONNECT_TIMEOUT_S) and self._refused:
+            client.loop_stop()
+            client.disconnect()
+            raise InputError(f"{where}: the broker refused the connection ({self._refused})")
+        self._sender = threading.Thread(target=self._send_loop, name="shadowpose-mqtt", daemon=True)
+        self._sender.start()
+        return self
+
+    def _on_connect(self, client, userdata, flags, reason_code, properties=None) -> None:
+        if reason_code.is_failure:
+            if self._connects == 0:     # at start: a refused login is the user's to fix, now
+                self._refused = str(reason_code)
+                self._first.set()
+            return
+        with self._cond:
+            if self.qos == 0:   # QoS 0 records still on the old connection were lost with it
+                self.lost += self._handed - self._acked
+                self._acked = self._handed
+                self._record_mids.clear()
+            self._connects += 1
+            if self._connects > 1:
+                self.reconnects += 1
+            self._connected, self._announce = True, True
+            self._cond.notify_all()
+        self._first.set()
+
+    def _on_disconnect(self, client, userdata, flags, reason_code, properties=None) -> None:
+        with self._cond:
+            self._connected = False
+
+    def _on_publish(self, client, userdata, mid, reason_code=None, properties=None) -> None:
+        with self._cond:
+            if mid in self._record_mids:
+                self._record_mids.discard(mid)
+                self._acked += 1
+                self.sent += 1
+                self._cond.notify_all()
+
+    # -- the pipeline's side --------------------------------------------------------------
+
+    def write(self, result, record: dict) -> None:
+        """Queue one record (never blocks; a full queue loses its oldest record)."""
+        payload = json.dumps(record, separators=(",", ":"))
+        now = time.monotonic()
+        with self._cond:
+            if len(self._queue) >= self.queue_size:
+                self._queue.popleft()
+                self.dropped += 1
+            self._queue.append(payload)
+            self._arrivals.append(now)
+            people = len(record["people"])
+            fps = (len(self._arrivals) - 1) / (self._arrivals[-1] - self._arrivals[0]) \
+                if len(self._arrivals) > 1 and self._arrivals[-1] > self._arrivals[0] else 0.0
+            if people != self._state["people"] or now >= self._state_due:
+                self._state_dirty = True
+                self._state_due = now + STATE_PERIOD_S
+            self._state.update(people=people, fps=round(fps, 2), frame=record["frame"])
+            self._cond.notify_all()
+
+    # -- the sender thread ----------------------------------------------------------------
+
+    def _state_payload(self, state: str = "online") -> str:
+        return json.dumps({**self._state, "state": state, "updated": round(time.time(), 3)}, separators=(",", ":"))
+
+    def discovery(self) -> tuple[str, dict]:
+        """Home Assistant's discovery topic and config for this camera's "People in view" sensor."""
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            release = version("shadowpose")
+        except PackageNotFoundError:
+            release = "unknown"
+        object_id = f"shadowpose_{self.camera}"
+        config = {
+            "name": "People in view", "unique_id": f"{object_id}_people", "icon": "mdi:account-multiple",
+            "state_topic": self.state_topic, "value_template": "{{ value_json.people }}",
+            "state_class": "measurement", "json_attributes_topic": self.state_topic,
+            "availability": [{"topic": self.state_topic, "value_template": "{{ value_json.state }}",
+                              "payload_available": "online", "payload_not_available": "offline"}],
+            "device": {"identifiers": [object_id], "name": f"shadowpose {self.camera}", "manufacturer": "shadowpose",
+                       "model": "film-covered camera", "sw_version": release},
+            "origin": {"name": "shadowpose", "sw_version": release},
+        }
+        return f"{self.discovery_prefix}/sensor/{object_id}/people/config", config
+
+    def _send_loop(self) -> None:
+        client = self._client
+        while True:
+            with self._cond:
+                while not (self._stopping or (self._connected and (
+                        self._announce or self._state_dirty
+                        or (self._queue and self._handed - self._acked < MAX_IN_FLIGHT)))):
+                    self._cond.wait(0.5)
+                if self._stopping:
+                    return
+                announce, self._announce = self._announce, False
+                state = self._state_dirty or announce
+                self._state_dirty = False
+                payload = self._queue.popleft() if self._queue and self._handed - self._acked < MAX_IN_FLIGHT else None
+                if payload is not None:
+                    self._handed += 1
+            # paho takes its own locks here (and calls back into on_publish under them): never
+            # call it while holding ours
+            if announce and self.discovery_prefix:
+                topic, config = self.discovery()
+                client.publish(topic, json.dumps(config), qos=1, retain=True)
+            if state:
+                client.publish(self.state_topic, self._state_payload(), qos=1, retain=True)
+            if payload is not None:
+                info = client.publish(self.keypoints_topic, payload, qos=self.qos)
+                with self._cond:
+                    if info.rc == 0 and not info.is_published():
+                        self._record_mids.add(info.mid)
+                    elif info.rc == 0:   # already written (the network thread was quick)
+                        self._acked += 1
+                        self.sent += 1
+                    else:                # the connection went between our check and the call
+                        self._handed -= 1
+                        self._requeue(payload)
+
+    def _requeue(self, payload: str) -> None:
+        if len(self._queue) >= self.queue_size:
+            self.dropped += 1
+        else:
+            self._queue.appendleft(payload)
+
+    # -- the end --------------------------------------------------------------------------
+
+    def close(self, timeout: float = FLUSH_TIMEOUT_S) -> None:
+        """Send what is queued (up to ``timeout`` s), publish the offline state, disconnect."""
+        if self._client is None or self._stopping:
+            return
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while (self._queue or self._handed > self._acked) and time.monotonic() < deadline:
+                self._cond.wait(0.05)
+            self._stopping = True
+            self.dropped += len(self._queue)
+            self._queue.clear()
+            self._cond.notify_all()
+        if self._sender is not None:
+            self._sender.join(5)
+        if self._connected:
+            info = self._client.publish(self.state_topic, self._state_payload("offline"), qos=1, retain=True)
+            try:
+                info.wait_for_publish(min(2.0, max(0.2, deadline - time.monotonic() + 1.0)))
+            except (RuntimeError, ValueError):
+                pass
+        self._client.disconnect()
+        self._client.loop_stop()
+        with self._cond:
+            self.lost += max(0, self._handed - self._acked)
+            self._handed = self._acked
+
+    def summary(self) -> str:
+        return (f"--mqtt {self.target.url}: {self.sent} records sent, {self.dropped} dropped, {self.lost} lost "
+                f"in transit, reconnects {self.reconnects}")
