@@ -153,6 +153,8 @@ def make_estimator(args: argparse.Namespace):
 
 
 FIGURE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pdf", ".svg")
+#: output kinds that must have one of these suffixes (MCAP readers such as rosbags and Foxglove go by it)
+OUTPUT_SUFFIXES = {"figure": FIGURE_SUFFIXES, "mcap": (".mcap",)}
 
 
 def check_outputs(args: argparse.Namespace) -> None:
@@ -171,4 +173,4 @@ def check_outputs(args: argparse.Namespace) -> None:
         if kind in ("dir", "images-dir"):
             check_output_dir(value, images_in if kind == "images-dir" else ())
         else:
-            check_output_file(value, FIGURE_SUFFIXES if kind == "figure" else ())
+            check_output_file(value, OUTPUT_SUFFIXES.get(kind, ()))

@@ -11,11 +11,31 @@ from ..errors import InputError
 from .args import NON_NEGATIVE_INT, POSITIVE, POSITIVE_INT, add_backend_args, add_min_hits, augmentation, enhancer_help
 
 
-def cmd_run(args: argparse.Namespace) -> int:
-    import json
+def _mqtt_publisher(args: argparse.Namespace, camera: str):
+    """The ``--mqtt`` sink, its options checked (nothing connected yet), or None."""
+    mqtt_only = [name for name, given in (("--mqtt-password-file", args.mqtt_password_file),
+                                          ("--mqtt-qos", args.mqtt_qos != 0),
+                                          ("--mqtt-discovery", args.mqtt_discovery), ("--mqtt-ca", args.mqtt_ca),
+                                          ("--mqtt-queue", args.mqtt_queue is not None)) if given]
+    if not args.mqtt:
+        if mqtt_only:
+            raise InputError(f"{mqtt_only[0]} needs --mqtt URL")
+        return None
+    from ..stream.mqtt import QUEUE_SIZE, MqttPublisher, parse_mqtt_url, read_password
 
+    target = parse_mqtt_url(args.mqtt)
+    password = read_password(args.mqtt_password_file) if target.user else None
+    if args.mqtt_password_file and not target.user:
+        raise InputError("--mqtt-password-file needs a user in the URL (mqtt://USER@HOST/…)")
+    return MqttPublisher(target, camera, password=password, qos=args.mqtt_qos, discovery_prefix=args.mqtt_discovery,
+                         ca_file=args.mqtt_ca, queue_size=args.mqtt_queue or QUEUE_SIZE)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from ..stream.mqtt import camera_name, safe_camera_name
     from ..stream.pipeline import Pipeline, show_canvas
-    from ..pose.formats import write_openpose_json
+    from ..stream.sinks import DeferSignals, JsonlSink, OpenPoseJsonSink, StreamClock
+    from ..stream.sources import open_source
 
     if args.show_image and not args.show:
         raise InputError("--show-image needs --show")
@@ -24,40 +44,50 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise InputError("--show needs a display (DISPLAY is not set); use --jsonl to see the keypoints")
     if args.no_track and args.min_hits > 1:
         raise InputError("--min-hits needs the tracker: drop --no-track")
-    pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
-                    track=not args.no_track, smooth=not args.no_smooth, min_hits=args.min_hits,
-                    threads=args.threads, save_enhanced=args.save_enhanced, save_annotated=args.save_annotated,
-                    keep_images=args.show_image, onnx=not args.no_onnx, multi_person=args.multi_person,
-                    pose_options=augmentation(args), pose_workers=args.pose_workers)
-    from ..stream.sources import open_source
-
-    source = open_source(args.source, fps=args.fps, retries=args.retries, realtime=args.realtime)
-    server = None
-    if args.serve:
-        from ..stream.server import LiveServer, parse_serve
-
-        server = LiveServer(*parse_serve(args.serve)).start()
-        print(f"shadowpose run: live skeletons at {server.url} (records: {server.url}events)", file=sys.stderr)
-    out = sys.stdout if args.jsonl == "-" else None
-    if args.jsonl and out is None:
-        Path(args.jsonl).parent.mkdir(parents=True, exist_ok=True)
-    op_dir = Path(args.openpose_json) if args.openpose_json else None
-    if op_dir:
-        op_dir.mkdir(parents=True, exist_ok=True)
-    window = "shadowpose (q to quit)"
+    if args.mcap and args.mcap_json and Path(args.mcap).resolve() == Path(args.mcap_json).resolve():
+        raise InputError(f"--mcap and --mcap-json name the same file ({args.mcap})")
+    camera = camera_name(args.camera) if args.camera else None
+    mqtt = _mqtt_publisher(args, camera or "camera")   # every option checked before anything opens
+    source = open_source(args.source, fps=args.fps, retries=args.retries)
+    sinks: list = []
+    pipe = None
     try:
+        if mqtt is not None:
+            mqtt.camera = camera or camera_name(safe_camera_name(source.stem))
+            sinks.append(mqtt.start())   # a refused login or a TLS failure stops here, before the networks load
+            print(f"shadowpose run: records on {mqtt.keypoints_topic}, state on {mqtt.state_topic} "
+                  f"({args.mqtt})", file=sys.stderr)
+        clock = StreamClock()   # one stamp per frame for both recordings
+        if args.mcap:
+            from ..stream.mcap_writer import McapRecorder
+
+            sinks.append(McapRecorder(args.mcap, frame_id=args.frame_id, clock=clock))
+        if args.mcap_json:
+            from ..stream.mcap_writer import JsonRecorder
+
+            sinks.append(JsonRecorder(args.mcap_json, clock=clock))
+        if args.serve:
+            from ..stream.server import LiveServer, parse_serve
+
+            server = LiveServer(*parse_serve(args.serve)).start()
+            sinks.append(server)
+            print(f"shadowpose run: live skeletons at {server.url} (records: {server.url}events)", file=sys.stderr)
+        if args.jsonl:
+            sinks.append(JsonlSink(args.jsonl))
+        if args.openpose_json:
+            sinks.append(OpenPoseJsonSink(args.openpose_json, source.stem))
+        pipe = Pipeline(enhancer=args.enhancer, backend=args.backend,
+                        net_resolution="x".join(map(str, args.net_resolution)), track=not args.no_track,
+                        smooth=not args.no_smooth, min_hits=args.min_hits, threads=args.threads,
+                        save_enhanced=args.save_enhanced, save_annotated=args.save_annotated,
+                        keep_images=args.show_image, onnx=not args.no_onnx, multi_person=args.multi_person,
+                        pose_options=augmentation(args))
+        window = "shadowpose (q to quit)"
         for r in pipe.stream(source, max_frames=args.max_frames):
-            rec = r.to_json()
-            if out is None and args.jsonl:
-                # opened at the first result: a source with no decodable frame leaves an earlier file intact
-                out = open(args.jsonl, "w", encoding="utf-8")
-            if server is not None:
-                server.publish(rec)
-            if out is not None:
-                out.write(json.dumps(rec) + "\n")
-                out.flush()   # a robot controller reads the lines as they come
-            if op_dir:
-                write_openpose_json(op_dir / f"{source.stem}_{r.frame:012d}_keypoints.json", r.people, r.ids)
+            record = r.to_json()
+            with DeferSignals():   # a frame's outputs are written whole, even on Ctrl-C / SIGTERM
+                for sink in sinks:
+                    sink.write(r, record)
             if args.show:
                 import cv2
 
@@ -65,19 +95,19 @@ def cmd_run(args: argparse.Namespace) -> int:
                 if cv2.waitKey(1) & 0xFF in (ord("q"), 27):
                     break
     finally:   # Ctrl-C or SIGTERM too: close the outputs, print the summary, then exit 130 / 143
-        if server is not None:
-            server.stop()
-        if out is not None and out is not sys.stdout:
-            out.close()
+        for sink in sinks:
+            sink.close()
+        source.close()
         if args.show:
             import cv2
 
             cv2.destroyAllWindows()
-        print(f"shadowpose run: {pipe.stats.line()}", file=sys.stderr)
+        if pipe is not None:
+            parts = [pipe.stats.line()] + [text for text in (sink.summary() for sink in sinks) if text]
+            print(f"shadowpose run: {'; '.join(parts)}", file=sys.stderr)
     if pipe.stats.frames == 0:
         raise InputError(f"{args.source}: no frame could be decoded (nothing was written)")
     return 0
-
 
 
 def cmd_ros(args: argparse.Namespace) -> int:
@@ -136,6 +166,29 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="serve a live skeleton viewer at http://HOST:PORT/ and the records as Server-Sent Events "
                         "at /events (host 127.0.0.1 unless given; never an image)")
     p.add_argument("--show-image", action="store_true", help="with --show: draw on the enhanced frame instead")
+    p.add_argument("--mcap", metavar="FILE.mcap",
+                   help="record the bodies as ROS 2 messages (hri_msgs, visualization_msgs) in an MCAP file, for "
+                        "ros2 bag play and Foxglove")
+    p.add_argument("--mcap-json", metavar="FILE.mcap",
+                   help="record the JSON records with their JSON Schema in an MCAP file, for readers without ROS")
+    p.add_argument("--frame-id", default="camera", help="--mcap: the headers' frame_id (default: camera)")
+    mqtt = p.add_argument_group("MQTT (docs/STREAM.md, \"A building with many cameras\")")
+    mqtt.add_argument("--mqtt", metavar="URL",
+                      help="publish to mqtt://[USER@]HOST[:PORT]/PREFIX (mqtts:// for TLS): records on "
+                           "PREFIX/CAMERA/keypoints, a retained PREFIX/CAMERA/state")
+    mqtt.add_argument("--camera", metavar="NAME",
+                      help="the camera's name in the topics (letters, digits, _ and -; default: the source's name)")
+    mqtt.add_argument("--mqtt-password-file", metavar="FILE",
+                      help="the broker password for the URL's user: the file's first line (or set "
+                           "SHADOWPOSE_MQTT_PASSWORD; never on the command line)")
+    mqtt.add_argument("--mqtt-qos", type=int, choices=(0, 1), default=0,
+                      help="QoS of the records: 0 at most once (default), 1 at least once")
+    mqtt.add_argument("--mqtt-discovery", nargs="?", const="homeassistant", default=None, metavar="PREFIX",
+                      help="announce a 'People in view' sensor to Home Assistant (discovery prefix, default "
+                           "homeassistant)")
+    mqtt.add_argument("--mqtt-ca", metavar="FILE", help="mqtts://: also trust this CA certificate (PEM)")
+    mqtt.add_argument("--mqtt-queue", type=POSITIVE_INT, default=None, metavar="N",
+                      help="records kept while the broker is away (default 256); beyond that the oldest are dropped")
     p.add_argument("--max-frames", type=POSITIVE_INT, default=None, metavar="N", help="stop after N frames")
     p.add_argument("--no-track", action="store_true", help="no persistent person ids (and no smoothing)")
     p.add_argument("--no-smooth", action="store_true", help="no One-Euro smoothing of keypoints")
@@ -149,7 +202,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--retries", type=NON_NEGATIVE_INT, default=5, help="URL reconnection attempts before giving up (default 5)")
     p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
     p.set_defaults(func=cmd_run, outputs=[("jsonl", "file"), ("openpose_json", "dir"), ("save_enhanced", "dir"),
-                                     ("save_annotated", "dir")])
+                                     ("save_annotated", "dir"), ("mcap", "mcap"), ("mcap_json", "mcap")])
 
     p = sub.add_parser("ros", help="a ROS 1 node: covered-camera frames in, ROS4HRI (REP-155) bodies out",
                        description="Run the covered-camera pipeline as a ROS 1 node on a sensor_msgs/Image topic or "

@@ -177,8 +177,6 @@ class MqttPublisher:
         self.password, self.qos, self.ca_file = password, int(qos), ca_file
         self.discovery_prefix = discovery_prefix.strip("/") if discovery_prefix else None
         self.queue_size, self.reconnect_delay_s = int(queue_size), reconnect_delay_s
-        base = f"{self.target.prefix}/{self.camera}"
-        self.keypoints_topic, self.state_topic = f"{base}/keypoints", f"{base}/state"
         self.sent = self.dropped = self.lost = self.reconnects = 0
         self._queue: deque[str] = deque()
         self._cond = threading.Condition()
@@ -196,6 +194,14 @@ class MqttPublisher:
         self._sender: threading.Thread | None = None
         self._first: threading.Event = threading.Event()
         self._refused: str | None = None
+
+    @property
+    def keypoints_topic(self) -> str:
+        return f"{self.target.prefix}/{self.camera}/keypoints"
+
+    @property
+    def state_topic(self) -> str:
+        return f"{self.target.prefix}/{self.camera}/state"
 
     # -- connection -----------------------------------------------------------------------
 

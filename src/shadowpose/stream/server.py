@@ -166,6 +166,17 @@ class LiveServer:
             if not _offer(queue, text):
                 self.dropped += 1
 
+    # -- as a sink of the run (shadowpose.stream.sinks.Sink) ---------------------------------
+
+    def write(self, result, record: dict) -> None:
+        self.publish(record)
+
+    def close(self) -> None:
+        self.stop()
+
+    def summary(self) -> str | None:
+        return f"--serve: {self.dropped} records dropped for slow clients" if self.dropped else None
+
     def stop(self) -> None:
         if self._loop is not None and self._stopping is not None and not self._loop.is_closed():
             self._loop.call_soon_threadsafe(self._stopping.set)

@@ -103,3 +103,39 @@ class OpenPoseJsonSink:
 
     def summary(self) -> None:
         return None
+
+
+class DeferSignals:
+    """A context in which Ctrl-C and SIGTERM wait until it ends (main thread only; elsewhere it
+    does nothing): a frame's outputs are written whole, so a recording interrupted between
+    two frames closes cleanly instead of being cut inside a message.
+
+    >>> with DeferSignals():
+    ...     pass
+    """
+
+    SIGNALS = ("SIGINT", "SIGTERM")
+
+    def __enter__(self) -> "DeferSignals":
+        import signal
+        import threading
+
+        self._previous: dict = {}
+        self._caught: list[int] = []
+        if threading.current_thread() is threading.main_thread():
+            for name in self.SIGNALS:
+                number = getattr(signal, name)
+                self._previous[number] = signal.signal(number, lambda signum, frame: self._caught.append(signum))
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import signal
+
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+        for signum in self._caught[:1]:   # now act on it as the handler before us would have
+            handler = self._previous.get(signum)
+            if callable(handler):
+                handler(signum, None)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(signum)
