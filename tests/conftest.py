@@ -49,3 +49,26 @@ def astronaut() -> np.ndarray:
     from shadowpose.demo import demo_image
 
     return demo_image()
+
+
+@pytest.fixture(scope="session")
+def clear_video(tmp_path_factory, astronaut):
+    """12 frames, 320x240, 10 fps: the astronaut panning slowly (test_stream, test_mqtt, test_mcap)."""
+    import cv2
+
+    path = tmp_path_factory.mktemp("video") / "clear.mp4"
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (320, 240))
+    for i in range(12):
+        crop = astronaut[20:500, 4 * i:4 * i + 440]
+        w.write(cv2.resize(crop, (320, 240), interpolation=cv2.INTER_AREA)[:, :, ::-1].copy())
+    w.release()
+    return path
+
+
+@pytest.fixture(scope="session")
+def film_video(clear_video, tmp_path_factory):
+    from shadowpose.cli import main
+
+    out = tmp_path_factory.mktemp("film") / "covered.mp4"
+    assert main(["simulate", str(clear_video), "--layers", "2", "--out", str(out), "-q"]) == 0
+    return out

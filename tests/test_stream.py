@@ -28,25 +28,6 @@ def validator():
     return jsonschema.Draft202012Validator(json.loads(SCHEMA_PATH.read_text()))
 
 
-@pytest.fixture(scope="module")
-def clear_video(tmp_path_factory, astronaut):
-    """12 frames, 320x240, 10 fps: the astronaut panning slowly."""
-    path = tmp_path_factory.mktemp("video") / "clear.mp4"
-    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (320, 240))
-    for i in range(12):
-        crop = astronaut[20:500, 4 * i:4 * i + 440]
-        w.write(cv2.resize(crop, (320, 240), interpolation=cv2.INTER_AREA)[:, :, ::-1].copy())
-    w.release()
-    return path
-
-
-@pytest.fixture(scope="module")
-def film_video(clear_video, tmp_path_factory):
-    out = tmp_path_factory.mktemp("film") / "covered.mp4"
-    assert main(["simulate", str(clear_video), "--layers", "2", "--out", str(out), "-q"]) == 0
-    return out
-
-
 def test_simulate_video_keeps_frames_size_and_rate(clear_video, film_video):
     a, b = cv2.VideoCapture(str(clear_video)), cv2.VideoCapture(str(film_video))
     assert b.get(cv2.CAP_PROP_FPS) == pytest.approx(10.0)

@@ -34,6 +34,8 @@ import os
 import re
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import InputError
 from .rep155 import (ADD, DELETEALL, JOINT_SIZE, LABEL_HEIGHT, LIMB_WIDTH, LINE_LIST, MARKER_LIFETIME_S, MARKER_NS,
                      ROI_TOPIC, SKELETON_TOPIC, SPHERE_LIST, TEXT_VIEW_FACING, TRACKED_TOPIC, body_box, body_markers,
@@ -200,28 +202,32 @@ class McapRecorder(_Recording):
                                 sequence=self.frames)
         self.messages += 1
 
-    def write(self, result, record: dict | None = None) -> None:
-        stamp_ns = self.clock.stamp_ns(result)
+    def write(self, result, record: dict) -> None:
+        """One frame's messages, from its JSON record (so they hold the very numbers of ``--jsonl``)."""
+        stamp_ns = self.clock.stamp_ns(record)
         header = {"stamp": {"sec": stamp_ns // 10**9, "nanosec": stamp_ns % 10**9}, "frame_id": self.frame_id}
-        ids = [self.body_id(i) for i in result.ids]
-        self._write(TRACKED_TOPIC, "hri_msgs/IdsList", {"header": header, "ids": ids}, stamp_ns)
-        for body_id, person in zip(ids, result.people):
-            points = skeleton_points(person.keypoints, result.width, result.height)
+        width, height = record["width"], record["height"]
+        people = [(person["id"], self.body_id(person["id"]), np.asarray(person["keypoints"], np.float64))
+                  for person in record["people"]]
+        self._write(TRACKED_TOPIC, "hri_msgs/IdsList", {"header": header, "ids": [b for _, b, _ in people]}, stamp_ns)
+        for _, body_id, keypoints in people:
+            points = skeleton_points(keypoints, width, height)
             self._write(SKELETON_TOPIC.format(id=body_id), "hri_msgs/Skeleton2D",
                         {"header": header, "skeleton": [{"x": x, "y": y, "c": c} for x, y, c in points.tolist()]},
                         stamp_ns)
-            x0, y0, x1, y1, c = body_box(person.keypoints, result.width, result.height)
+            x0, y0, x1, y1, c = body_box(keypoints, width, height)
             self._write(ROI_TOPIC.format(id=body_id), "hri_msgs/NormalizedRegionOfInterest2D",
                         {"header": header, "xmin": x0, "ymin": y0, "xmax": x1, "ymax": y1, "c": c}, stamp_ns)
         self._write(MARKER_TOPIC, "visualization_msgs/MarkerArray",
-                    {"markers": self._markers(result, ids, header)}, stamp_ns)
+                    {"markers": self._markers(people, width, height, header)}, stamp_ns)
         self.frames += 1
 
-    def _markers(self, result, ids: list[str], header: dict) -> list[dict]:
+    @staticmethod
+    def _markers(people, width: int, height: int, header: dict) -> list[dict]:
         lifetime = {"sec": int(MARKER_LIFETIME_S), "nanosec": round(MARKER_LIFETIME_S % 1 * 1e9)}
         markers = [{"header": header, "ns": MARKER_NS, "action": DELETEALL}]
-        for person, track_id, body_id in zip(result.people, result.ids, ids):
-            shape = body_markers(person.keypoints, track_id, result.width, result.height)
+        for track_id, body_id, keypoints in people:
+            shape = body_markers(keypoints, track_id, width, height)
             r, g, b = shape.colour
 
             def marker(ns: str, kind: int, size: float, **fields) -> dict:
@@ -258,7 +264,7 @@ class JsonRecorder(_Recording):
     def write(self, result, record: dict) -> None:
         import json
 
-        stamp_ns = self.clock.stamp_ns(result)
+        stamp_ns = self.clock.stamp_ns(record)
         self.writer.add_message(self._channel, log_time=stamp_ns, data=json.dumps(record).encode(),
                                 publish_time=stamp_ns, sequence=self.frames)
         self.frames += 1

@@ -52,11 +52,12 @@ class StreamClock:
     def __init__(self) -> None:
         self.origin_ns: int | None = None
 
-    def stamp_ns(self, result) -> int:
+    def stamp_ns(self, record: dict) -> int:
+        """The stamp of a frame, from its JSON record (``time``, ``latency_ms.total``)."""
         if self.origin_ns is None:
-            latency_ns = round(result.latency_ms.get("total", 0.0) * 1e6)
-            self.origin_ns = time.time_ns() - latency_ns - round(result.time * 1e9)
-        return self.origin_ns + round(result.time * 1e9)
+            latency_ns = round(record["latency_ms"]["total"] * 1e6)
+            self.origin_ns = time.time_ns() - latency_ns - round(record["time"] * 1e9)
+        return self.origin_ns + round(record["time"] * 1e9)
 
 
 class JsonlSink:
