@@ -207,7 +207,9 @@ def test_a_broker_that_is_down_never_stalls_the_pipeline():
     if paho is None:
         pytest.skip("paho-mqtt is not installed")
     pub = MqttPublisher(f"mqtt://127.0.0.1:{free_port()}/x", "cam", queue_size=10, reconnect_delay_s=(0.1, 0.2))
-    pub.start()                                   # nobody listens: a warning, and it goes on
+    t0 = time.perf_counter()
+    pub.start()                                   # nobody listens: a warning, and it goes on at once
+    assert time.perf_counter() - t0 < 1.0
     t0 = time.perf_counter()
     for i in range(2000):
         pub.write(None, {"frame": i, "people": []})

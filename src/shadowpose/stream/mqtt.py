@@ -194,6 +194,8 @@ class MqttPublisher:
         self._sender: threading.Thread | None = None
         self._first: threading.Event = threading.Event()
         self._refused: str | None = None
+        self._warned_refused = False
+        self._started = False   # start() has stopped waiting for the broker's first answer
 
     @property
     def keypoints_topic(self) -> str:
@@ -228,6 +230,7 @@ class MqttPublisher:
         :class:`~shadowpose.errors.InputError`."""
         client = self._client = self._make_client()
         where = f"--mqtt {self.target.url}"
+        answered = True
         try:
             client.connect(self.target.host, self.target.port, KEEPALIVE_S)
         except ssl.SSLError as exc:   # before OSError: an SSLError is one
@@ -238,20 +241,27 @@ class MqttPublisher:
             print(f"shadowpose: warning: {where}: no broker answers yet ({exc.strerror or exc}); "
                   "the records wait in a bounded queue and go out once it does", file=sys.stderr)
             client.connect_async(self.target.host, self.target.port, KEEPALIVE_S)
+            answered = False
         client.loop_start()
-        if self._first.wait(CONNECT_TIMEOUT_S) and self._refused:
+        # the broker took the connection: wait for its answer to the login (not when nobody listens)
+        if answered and self._first.wait(CONNECT_TIMEOUT_S) and self._refused:
             client.loop_stop()
             client.disconnect()
             raise InputError(f"{where}: the broker refused the connection ({self._refused})")
+        self._started = True
         self._sender = threading.Thread(target=self._send_loop, name="shadowpose-mqtt", daemon=True)
         self._sender.start()
         return self
 
     def _on_connect(self, client, userdata, flags, reason_code, properties=None) -> None:
         if reason_code.is_failure:
-            if self._connects == 0:     # at start: a refused login is the user's to fix, now
+            if not self._started:     # at start: a refused login is the user's to fix, now
                 self._refused = str(reason_code)
                 self._first.set()
+            elif not self._warned_refused:   # later (a password changed on the broker): say so once, retry
+                self._warned_refused = True
+                print(f"shadowpose: warning: --mqtt {self.target.url}: the broker refused the connection "
+                      f"({reason_code}); retrying", file=sys.stderr)
             return
         with self._cond:
             if self.qos == 0:   # QoS 0 records still on the old connection were lost with it
