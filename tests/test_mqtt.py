@@ -324,6 +324,9 @@ def test_a_refused_login_is_one_line_and_a_right_one_publishes(tmp_path, film_vi
                      "--mqtt-password-file", str(tmp_path / "pw")]) == 0
         assert sub.wait_for(lambda: len(sub.on("building/covered/keypoints")) == 3, timeout=10)
         sub.close()
+        # without --camera the camera is named after the source, in the topics and in the state
+        assert retained(broker.port, "building/covered/state", user="cam", password="right-password")["camera"] \
+            == "covered"
     finally:
         broker.kill()
 

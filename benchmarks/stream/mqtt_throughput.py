@@ -14,7 +14,7 @@ offered, sent (on the wire, or acknowledged with QoS 1), dropped by the publishe
 queues, received by the subscriber, and records/s received (from its first to its last
 record) — the rate the whole chain
 (publishers, broker, subscriber, all on this machine's cores) carries, and what it means in
-30-frames/s cameras.
+30-frames/s cameras; and the broker's own CPU time per record received.
 """
 
 from __future__ import annotations
@@ -55,6 +55,12 @@ def publish(port: int, camera: str, qos: int, seconds: float, max_records: int, 
     out.put((n, pub.sent, pub.dropped, pub.lost))
 
 
+def cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process (its /proc entry)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def start_broker(folder: Path) -> tuple[subprocess.Popen, int]:
     mosquitto = shutil.which("mosquitto") or "/usr/sbin/mosquitto"
     with socket.socket() as s:
@@ -87,8 +93,8 @@ def main() -> int:
     print(f"{os.cpu_count()} cores; a record is {len(json.dumps(record(0), separators=(',', ':')))} bytes; "
           f"{args.seconds:g} s per run\n")
     print("| QoS | publishers | offered | sent | dropped (queues full) | received | received records/s | "
-          "30-frames/s cameras |")
-    print("|---|---|---|---|---|---|---|---|")
+          "30-frames/s cameras | broker CPU per record |")
+    print("|---|---|---|---|---|---|---|---|---|")
     ctx = multiprocessing.get_context("spawn")
     with tempfile.TemporaryDirectory() as tmp:
         broker, port = start_broker(Path(tmp))
@@ -118,18 +124,24 @@ def main() -> int:
                     start_at = time.time() + 2.0 + 0.1 * n        # time for every process to connect
                     procs = [ctx.Process(target=publish, args=(port, f"cam{i}", qos, args.seconds, args.max_records,
                                                                start_at, out)) for i in range(n)]
+                    broker_cpu = cpu_s(broker.pid)
                     for p in procs:
                         p.start()
                     counts = [out.get(timeout=120) for _ in procs]
                     for p in procs:
                         p.join(30)
-                    time.sleep(1.0)                               # the subscriber's last messages
+                    seen, still = -1, 0
+                    while still < 10:                             # until the subscriber has had all (1 s quiet)
+                        time.sleep(0.1)
+                        with lock:
+                            still, seen = (still + 1, seen) if received[0] == seen else (0, received[0])
+                    broker_ms = 1e3 * (cpu_s(broker.pid) - broker_cpu)
                     offered, sent, dropped, lost = (sum(c[k] for c in counts) for k in range(4))
                     with lock:
                         got, first, last = received
                     rate = got / (last - first) if last > first else 0.0   # over the time records arrived
-                    print(f"| {qos} | {n} | {offered} | {sent} | {dropped} | {got} | {rate:,.0f} | {rate / 30:,.0f} |",
-                          flush=True)
+                    print(f"| {qos} | {n} | {offered} | {sent} | {dropped} | {got} | {rate:,.0f} | {rate / 30:,.0f} | "
+                          f"{1e3 * broker_ms / max(got, 1):.0f} µs |", flush=True)
         finally:
             sub.disconnect()
             sub.loop_stop()

@@ -1,25 +1,22 @@
 """What `run --mqtt` and `run --mcap` cost the pipeline, and how big a recording grows.
 
-Usage (nothing else running: the pipeline, the sinks' threads and the broker share the cores):
+Usage (nothing else running: the pipeline, the outputs' threads and the broker share the cores):
     flock /tmp/shadowpose-cpu.lock .venv/bin/python benchmarks/stream/sink_overhead.py \\
-        [--video ../shared/data/videos/indoor_walk_1person.mp4] [--out bench_out/stream_sinks] [--rounds 3]
+        [--video ../shared/data/videos/indoor_walk_1person.mp4] [--out bench_out/stream_sinks] [--passes 3]
 
-Makes a 640x480 covered-camera video (2 layers, seed 0) from the clear video once, starts a
-mosquitto broker of its own on a free loopback port (Debian's package), then runs the
-pipeline (`run`'s defaults) over the video once per configuration and round, the
-configurations interleaved so that a slow spell of the machine hits them alike:
+Makes a 640x480 covered-camera video (2 layers, seed 0) from the clear video once and starts
+a mosquitto broker of its own on a free loopback port (Debian's package; nobody subscribes, so
+it discards the records). Then, for each set of outputs — `--mqtt` (QoS 0), `--mcap`,
+`--mcap --mcap-json`, and all of them with `--jsonl` — it runs the pipeline (`run`'s
+defaults) over the video, writing the outputs in every other block of 20 frames, exactly as
+`cmd_run` writes them: frames/s with and without them side by side in the same run, so that
+the machine's drifting speed (here ±20 % between runs) hits both alike.
 
-- no output (the records are made, nothing is written): the baseline;
-- `--mqtt` (QoS 0, to the local broker; nobody subscribes, so the broker discards them);
-- `--mcap` (ROS 2 messages) and `--mcap` + `--mcap-json`;
-- `--mqtt` + `--mcap` + `--mcap-json` + `--jsonl`.
-
-The sinks are fed exactly as `cmd_run` feeds them. Prints a Markdown table: the median
-frames/s over the rounds (first 5 frames of each run not timed), the cost against the
-baseline's median, the CPU time per frame of all the process's threads (the sinks' network
-and sender threads included; on a CPU-bound machine it is what frames/s pays), the mean time
-the consuming thread spent in the sinks' write() per frame,
-and the sizes of the recordings with their extrapolation to an hour at 30 frames/s.
+Then each set of outputs alone is fed the run's records (5 times over) and its CPU time is
+measured (this process's, so the outputs' own threads count, and the broker's): the cost
+without the noise of a whole pipeline. Last, a recording of the run's one-person frames gives
+the MCAP size per frame with one person in view, extrapolated to an hour at 30 frames/s.
+Prints Markdown.
 """
 
 from __future__ import annotations
@@ -44,13 +41,14 @@ from shadowpose.stream.pipeline import Pipeline  # noqa: E402
 from shadowpose.stream.sinks import DeferSignals, JsonlSink, StreamClock  # noqa: E402
 
 CONFIGS = {
-    "no output (baseline)": (),
     "--mqtt": ("mqtt",),
     "--mcap": ("mcap",),
     "--mcap --mcap-json": ("mcap", "mcap_json"),
     "--mqtt --mcap --mcap-json --jsonl": ("mqtt", "mcap", "mcap_json", "jsonl"),
 }
 WARM_UP = 5
+#: frames per block (sinks on, sinks off, …) and the first frames of a block not counted
+BLOCK, SETTLE = 20, 4
 
 
 def start_broker(folder: Path) -> tuple[subprocess.Popen, int]:
@@ -71,43 +69,95 @@ def start_broker(folder: Path) -> tuple[subprocess.Popen, int]:
     raise SystemExit("mosquitto did not start")
 
 
-def run_once(film: Path, kinds: tuple[str, ...], port: int, folder: Path) -> dict:
-    pipe = Pipeline()
+def open_sinks(kinds: tuple[str, ...], port: int, folder: Path, camera: str = "walk") -> list:
     clock = StreamClock()
     sinks = []
     if "mqtt" in kinds:
-        sinks.append(MqttPublisher(f"mqtt://127.0.0.1:{port}/bench", "walk").start())
+        sinks.append(MqttPublisher(f"mqtt://127.0.0.1:{port}/bench", camera).start())
     if "mcap" in kinds:
-        sinks.append(McapRecorder(folder / "run.mcap", clock=clock))
+        sinks.append(McapRecorder(folder / f"{camera}.mcap", clock=clock))
     if "mcap_json" in kinds:
-        sinks.append(JsonRecorder(folder / "records.mcap", clock=clock))
+        sinks.append(JsonRecorder(folder / f"{camera}.json.mcap", clock=clock))
     if "jsonl" in kinds:
-        sinks.append(JsonlSink(folder / "k.jsonl"))
-    stamps, write_s, cpu, people = [], [], [], 0
+        sinks.append(JsonlSink(folder / f"{camera}.jsonl"))
+    return sinks
+
+
+def alternating(film: Path, kinds: tuple[str, ...], port: int, folder: Path, block: int = BLOCK) -> dict:
+    """One pass over the video, the sinks written in every other block of ``block`` frames:
+    frames/s with them and without them, side by side in the same run (a drift of the
+    machine's speed hits both alike). The first frames of each block are not counted (the
+    queues between the stages hold frames of the block before)."""
+    pipe = Pipeline()
+    sinks = open_sinks(kinds, port, folder)
+    guard = DeferSignals().install()
+    time_in = {True: 0.0, False: 0.0}
+    frames_in = {True: 0, False: 0}
+    records = []
+    last = None
     try:
-        for r in pipe.stream(str(film)):
+        for i, r in enumerate(pipe.stream(str(film))):
+            on = (i // block) % 2 == 1
             record = r.to_json()
-            t0 = time.perf_counter()
-            with DeferSignals():
-                for sink in sinks:
-                    sink.write(r, record)
-            t1 = time.perf_counter()
-            stamps.append(t1)
-            cpu.append(time.process_time())   # every thread's CPU time: the sinks' own threads count too
-            write_s.append(t1 - t0)
-            people += bool(record["people"])
+            with guard:   # as cmd_run does
+                if on:
+                    for sink in sinks:
+                        sink.write(r, record)
+            now = time.perf_counter()
+            if last is not None and i >= WARM_UP and i % block >= SETTLE:
+                time_in[on] += now - last
+                frames_in[on] += 1
+            last = now
+            records.append(record)
     finally:
+        guard.uninstall()
         for sink in sinks:
             sink.close()
-    fps = (len(stamps) - WARM_UP - 1) / (stamps[-1] - stamps[WARM_UP])
-    out = {"fps": fps, "write_us": 1e6 * statistics.mean(write_s[WARM_UP:]), "frames": len(stamps),
-           "cpu_ms": 1e3 * (cpu[-1] - cpu[WARM_UP]) / (len(cpu) - WARM_UP - 1),
-           "with_person": people / len(stamps), "summaries": [s.summary() for s in sinks]}
-    for name in ("run.mcap", "records.mcap"):
-        if (folder / name).exists():
-            out[name] = (folder / name).stat().st_size
-            out[name + " chunks"] = chunk_bytes(folder / name)
-    return out
+    fps = {on: frames_in[on] / time_in[on] for on in (True, False)}
+    return {"with": fps[True], "without": fps[False], "records": records,
+            "summaries": [x for x in (s.summary() for s in sinks) if x]}
+
+
+def cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process (its /proc entry): the broker's share."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def replay(records: list[dict], kinds: tuple[str, ...], port: int, broker_pid: int, folder: Path,
+           repeats: int = 5) -> tuple[float, float]:
+    """CPU ms per frame of the sinks alone, fed the run's records ``repeats`` times (this
+    process's CPU time, so the sinks' own threads count), and the broker's CPU ms per frame."""
+    sinks = []
+    if "mqtt" in kinds:
+        sinks.append(MqttPublisher(f"mqtt://127.0.0.1:{port}/bench", "replay", queue_size=10**6).start())
+    clock = StreamClock()
+    if "mcap" in kinds:
+        sinks.append(McapRecorder(folder / "replay.mcap", clock=clock))
+    if "mcap_json" in kinds:
+        sinks.append(JsonRecorder(folder / "replay.json.mcap", clock=clock))
+    if "jsonl" in kinds:
+        sinks.append(JsonlSink(folder / "replay.jsonl"))
+    n = repeats * len(records)
+    t0, b0 = time.process_time(), cpu_s(broker_pid)
+    for k in range(repeats):
+        for record in records:
+            record = {**record, "time": record["time"] + k * 1000.0}
+            for sink in sinks:
+                sink.write(None, record)
+    for sink in sinks:
+        sink.close()   # the queue drained, the files finished: all of their work is counted
+    return 1e3 * (time.process_time() - t0) / n, 1e3 * (cpu_s(broker_pid) - b0) / n
+
+
+def one_person_size(records: list[dict], folder: Path) -> tuple[int, int, int]:
+    """(frames, chunk bytes, file bytes) of a recording of the frames with exactly one person."""
+    one = [r for r in records if len(r["people"]) == 1]
+    recorder = McapRecorder(folder / "one.mcap")
+    for record in one:
+        recorder.write(None, record)
+    recorder.close()
+    return len(one), chunk_bytes(folder / "one.mcap"), (folder / "one.mcap").stat().st_size
 
 
 def chunk_bytes(path: Path) -> int:
@@ -124,48 +174,51 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--video", default="../shared/data/videos/indoor_walk_1person.mp4")
     ap.add_argument("--out", default="bench_out/stream_sinks")
-    ap.add_argument("--rounds", type=int, default=3, help="runs per configuration, interleaved (the median is kept)")
+    ap.add_argument("--passes", type=int, default=3, help="passes over the video per configuration")
     args = ap.parse_args()
     if not Path(args.video).is_file():
         raise SystemExit(f"{args.video}: no such video (the shared data)")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     film = film_video_640(Path(args.video), out)
-    print(f"input: {film} (640x480, 2 layers), {os.cpu_count()} cores, {args.rounds} rounds\n")
+    print(f"input: {film} (640x480, 2 layers), {os.cpu_count()} cores, {args.passes} passes per configuration, "
+          f"blocks of {BLOCK} frames\n")
     with tempfile.TemporaryDirectory() as tmp:
         broker, port = start_broker(Path(tmp))
         try:
-            results: dict[str, list[dict]] = {name: [] for name in CONFIGS}
-            for round_ in range(args.rounds):
-                for name, kinds in CONFIGS.items():
-                    r = run_once(film, kinds, port, Path(tmp))
+            results: dict[str, list[dict]] = {name: [] for name in CONFIGS if CONFIGS[name]}
+            for pass_ in range(args.passes):
+                for name in results:
+                    r = alternating(film, CONFIGS[name], port, Path(tmp))
                     results[name].append(r)
-                    print(f"round {round_ + 1} {name}: {r['fps']:.2f} frames/s, CPU {r['cpu_ms']:.1f} ms/frame, "
-                          f"sinks {r['write_us']:.0f} us/frame; "
-                          + "; ".join(x for x in r["summaries"] if x), file=sys.stderr)
+                    print(f"pass {pass_ + 1} {name}: {r['with']:.2f} frames/s with, {r['without']:.2f} without; "
+                          + "; ".join(r["summaries"]), file=sys.stderr)
+            records = results["--mqtt"][-1]["records"]
+            standalone = {name: replay(records, kinds, port, broker.pid, Path(tmp)) for name, kinds in CONFIGS.items()
+                          if kinds}
+            size = one_person_size(records, Path(tmp))
         finally:
             broker.kill()
             broker.wait()
-    base = statistics.median(r["fps"] for r in results["no output (baseline)"])
-    base_cpu = statistics.median(r["cpu_ms"] for r in results["no output (baseline)"])
-    print("| outputs | frames/s (median; all rounds) | frames/s against no output | CPU per frame (all threads; "
-          "median) | CPU against no output | sinks' write() per frame |")
+    without = statistics.median(r["without"] for rs in results.values() for r in rs)
+    frame_ms = 1e3 / without
+    print("| outputs | frames/s with them (each pass) | without them, same passes | with against without (all "
+          "frames of the passes) | CPU per frame of the outputs alone (their threads; + the broker's) | that against "
+          f"a frame at {without:.1f} frames/s ({frame_ms:.0f} ms) |")
     print("|---|---|---|---|---|---|")
     for name, rs in results.items():
-        fps, cpu = statistics.median(r["fps"] for r in rs), statistics.median(r["cpu_ms"] for r in rs)
-        every = ", ".join(f"{r['fps']:.1f}" for r in rs)
-        first = name.startswith("no output")
-        cost = "—" if first else f"{100 * (fps / base - 1):+.1f} %"
-        cpu_cost = "—" if first else f"{100 * (cpu / base_cpu - 1):+.1f} %"
-        print(f"| {name} | {fps:.1f} ({every}) | {cost} | {cpu:.1f} ms | {cpu_cost} | "
-              f"{statistics.mean(r['write_us'] for r in rs):.0f} µs |")
-    last = results["--mcap --mcap-json"][-1]
+        on = ", ".join(f"{r['with']:.1f}" for r in rs)
+        off = ", ".join(f"{r['without']:.1f}" for r in rs)
+        ratio = statistics.mean(r["with"] for r in rs) / statistics.mean(r["without"] for r in rs)
+        cpu_ms, broker_ms = standalone[name]
+        extra = f" + {broker_ms:.2f} ms" if broker_ms else ""
+        print(f"| {name} | {on} | {off} | {100 * (ratio - 1):+.1f} % | {cpu_ms:.2f} ms{extra} | "
+              f"{100 * (cpu_ms + broker_ms) / frame_ms:.1f} % |")
+    frames, chunk, total = size
     hour = 30 * 3600
-    print(f"\nrecording of {last['frames']} frames, a person in {100 * last['with_person']:.0f} % of them:")
-    for name in ("run.mcap", "records.mcap"):
-        per_frame = last[name + " chunks"] / last["frames"]
-        print(f"- {name}: {last[name] / 1e3:.1f} kB in all, {per_frame:.0f} B per frame in its chunks → "
-              f"{per_frame * hour / 1e6:.0f} MB per hour at 30 frames/s (extrapolated)")
+    print(f"\nMCAP size, one person in view: the {frames} one-person frames of the run recorded alone: "
+          f"{chunk / frames:.0f} B per frame in the chunks ({total / 1e3:.1f} kB file with definitions and index) → "
+          f"{chunk / frames * hour / 1e6:.0f} MB per hour at 30 frames/s (extrapolated from {frames} frames)")
     return 0
 
 

@@ -51,9 +51,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     source = open_source(args.source, fps=args.fps, retries=args.retries)
     sinks: list = []
     pipe = None
+    guard = DeferSignals()
     try:
         if mqtt is not None:
-            mqtt.camera = camera or camera_name(safe_camera_name(source.stem))
+            mqtt.camera = camera or safe_camera_name(source.stem)
             sinks.append(mqtt.start())   # a refused login or a TLS failure stops here, before the networks load
             print(f"shadowpose run: records on {mqtt.keypoints_topic}, state on {mqtt.state_topic} "
                   f"({args.mqtt})", file=sys.stderr)
@@ -83,9 +84,10 @@ def cmd_run(args: argparse.Namespace) -> int:
                         keep_images=args.show_image, onnx=not args.no_onnx, multi_person=args.multi_person,
                         pose_options=augmentation(args))
         window = "shadowpose (q to quit)"
+        guard.install()
         for r in pipe.stream(source, max_frames=args.max_frames):
             record = r.to_json()
-            with DeferSignals():   # a frame's outputs are written whole, even on Ctrl-C / SIGTERM
+            with guard:   # a frame's outputs are written whole, even on Ctrl-C / SIGTERM
                 for sink in sinks:
                     sink.write(r, record)
             if args.show:
@@ -95,6 +97,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                 if cv2.waitKey(1) & 0xFF in (ord("q"), 27):
                     break
     finally:   # Ctrl-C or SIGTERM too: close the outputs, print the summary, then exit 130 / 143
+        guard.uninstall()
         for sink in sinks:
             sink.close()
         source.close()

@@ -162,8 +162,9 @@ class MqttPublisher:
     def __init__(self, target: str | MqttTarget, camera: str, password: str | None = None, qos: int = 0,
                  discovery_prefix: str | None = None, ca_file: str | Path | None = None,
                  queue_size: int = QUEUE_SIZE, reconnect_delay_s: tuple[float, float] = RECONNECT_DELAY_S) -> None:
+        self._client = None
         self.target = parse_mqtt_url(target) if isinstance(target, str) else target
-        self.camera = camera_name(camera)
+        self.camera = camera
         if qos not in (0, 1):
             raise InputError(f"--mqtt-qos {qos}: 0 (at most once) or 1 (at least once)")
         if password is not None and self.target.user is None:
@@ -185,17 +186,27 @@ class MqttPublisher:
         self._connects = 0
         self._connected = False
         self._announce = False                  # (re)connected: state and discovery to (re)publish
-        self._state: dict = {"state": "online", "people": 0, "fps": 0.0, "frame": None, "camera": self.camera}
+        self._state: dict = {"state": "online", "people": 0, "fps": 0.0, "frame": None}
         self._state_due = 0.0
         self._state_dirty = False
         self._arrivals: deque[float] = deque(maxlen=30)
         self._stopping = False
-        self._client = None
         self._sender: threading.Thread | None = None
         self._first: threading.Event = threading.Event()
         self._refused: str | None = None
         self._warned_refused = False
         self._started = False   # start() has stopped waiting for the broker's first answer
+
+    @property
+    def camera(self) -> str:
+        return self._camera
+
+    @camera.setter
+    def camera(self, name: str) -> None:
+        """The topics' camera level (may be set until :meth:`start`)."""
+        if self._client is not None:
+            raise RuntimeError("the camera's name is fixed once the client started")
+        self._camera = camera_name(name)
 
     @property
     def keypoints_topic(self) -> str:
@@ -218,7 +229,8 @@ class MqttPublisher:
             if self.ca_file is not None:
                 context.load_verify_locations(cafile=str(self.ca_file))
             client.tls_set_context(context)
-        client.will_set(self.state_topic, json.dumps({**self._state, "state": "offline"}), qos=1, retain=True)
+        client.will_set(self.state_topic, json.dumps({**self._state, "state": "offline", "camera": self.camera}),
+                        qos=1, retain=True)
         client.reconnect_delay_set(*self.reconnect_delay_s)
         client.on_connect, client.on_disconnect, client.on_publish = self._on_connect, self._on_disconnect, self._on_publish
         return client
@@ -311,7 +323,8 @@ class MqttPublisher:
     # -- the sender thread ----------------------------------------------------------------
 
     def _state_payload(self, state: str = "online") -> str:
-        return json.dumps({**self._state, "state": state, "updated": round(time.time(), 3)}, separators=(",", ":"))
+        return json.dumps({**self._state, "state": state, "camera": self.camera, "updated": round(time.time(), 3)},
+                          separators=(",", ":"))
 
     def discovery(self) -> tuple[str, dict]:
         """Home Assistant's discovery topic and config for this camera's "People in view" sensor."""

@@ -107,36 +107,68 @@ class OpenPoseJsonSink:
 
 
 class DeferSignals:
-    """A context in which Ctrl-C and SIGTERM wait until it ends (main thread only; elsewhere it
-    does nothing): a frame's outputs are written whole, so a recording interrupted between
-    two frames closes cleanly instead of being cut inside a message.
+    """Ctrl-C and SIGTERM wait while a frame's outputs are written, so a recording interrupted
+    between two frames closes cleanly instead of being cut inside a message.
 
-    >>> with DeferSignals():
+    ``install()`` puts its handlers in place once (main thread only; elsewhere it does
+    nothing); each ``with guard:`` is then a critical section that costs two attribute
+    writes. A signal outside a section acts at once, as before; one inside acts when the
+    section ends, by the handler that was there before (Ctrl-C: KeyboardInterrupt; the CLI's
+    SIGTERM: Terminated). ``uninstall()`` restores those handlers.
+
+    >>> guard = DeferSignals().install()
+    >>> with guard:
     ...     pass
+    >>> guard.uninstall()
     """
 
     SIGNALS = ("SIGINT", "SIGTERM")
 
-    def __enter__(self) -> "DeferSignals":
+    def __init__(self) -> None:
+        self._previous: dict = {}
+        self._pending: list[int] = []
+        self._inside = False
+
+    def install(self) -> "DeferSignals":
         import signal
         import threading
 
-        self._previous: dict = {}
-        self._caught: list[int] = []
-        if threading.current_thread() is threading.main_thread():
+        if threading.current_thread() is threading.main_thread() and not self._previous:
             for name in self.SIGNALS:
                 number = getattr(signal, name)
-                self._previous[number] = signal.signal(number, lambda signum, frame: self._caught.append(signum))
+                self._previous[number] = signal.signal(number, self._handle)
         return self
 
-    def __exit__(self, *exc) -> None:
+    def uninstall(self) -> None:
         import signal
 
         for number, handler in self._previous.items():
             signal.signal(number, handler)
-        for signum in self._caught[:1]:   # now act on it as the handler before us would have
-            handler = self._previous.get(signum)
-            if callable(handler):
-                handler(signum, None)
-            elif handler == signal.SIG_DFL:
-                signal.raise_signal(signum)
+        self._previous = {}
+
+    def _handle(self, signum, frame) -> None:
+        if self._inside:
+            self._pending.append(signum)
+        else:
+            self._act(signum, frame)
+
+    def _act(self, signum, frame) -> None:
+        import signal
+
+        handler = self._previous.get(signum)
+        if callable(handler):
+            handler(signum, frame)
+        elif handler == signal.SIG_DFL:   # what the signal would have done: stop the process
+            self.uninstall()
+            signal.raise_signal(signum)
+
+    def __enter__(self) -> "DeferSignals":
+        self._inside = True
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._inside = False
+        if self._pending:
+            signum = self._pending[0]
+            self._pending.clear()
+            self._act(signum, None)
