@@ -14,8 +14,9 @@ the machine's drifting speed (here ±20 % between runs) hits both alike.
 
 Then each set of outputs alone is fed the run's records (5 times over) and its CPU time is
 measured (this process's, so the outputs' own threads count, and the broker's): the cost
-without the noise of a whole pipeline. Last, a recording of the run's one-person frames gives
-the MCAP size per frame with one person in view, extrapolated to an hour at 30 frames/s.
+without the noise of a whole pipeline. Last, recordings of the run's one-person frames alone (and of its
+empty frames) give the MCAP sizes per frame with one person in view (and with nobody),
+extrapolated to an hour at 30 frames/s.
 Prints Markdown.
 """
 
@@ -150,14 +151,21 @@ def replay(records: list[dict], kinds: tuple[str, ...], port: int, broker_pid: i
     return 1e3 * (time.process_time() - t0) / n, 1e3 * (cpu_s(broker_pid) - b0) / n
 
 
-def one_person_size(records: list[dict], folder: Path) -> tuple[int, int, int]:
-    """(frames, chunk bytes, file bytes) of a recording of the frames with exactly one person."""
-    one = [r for r in records if len(r["people"]) == 1]
-    recorder = McapRecorder(folder / "one.mcap")
-    for record in one:
-        recorder.write(None, record)
-    recorder.close()
-    return len(one), chunk_bytes(folder / "one.mcap"), (folder / "one.mcap").stat().st_size
+def recording_sizes(records: list[dict], folder: Path) -> dict[tuple[int, str], tuple[int, int, int]]:
+    """(people in the frame, recording) → (frames, chunk bytes, file bytes) of a recording of
+    just the run's frames with that many people (0 and 1), by each recorder."""
+    out = {}
+    for people in (0, 1):
+        frames = [r for r in records if len(r["people"]) == people]
+        for kind, recorder_class in (("--mcap", McapRecorder), ("--mcap-json", JsonRecorder)):
+            path = folder / f"size_{people}.mcap"
+            recorder = recorder_class(path)
+            for record in frames:
+                recorder.write(None, record)
+            recorder.close()
+            if frames:
+                out[people, kind] = (len(frames), chunk_bytes(path), path.stat().st_size)
+    return out
 
 
 def chunk_bytes(path: Path) -> int:
@@ -196,7 +204,7 @@ def main() -> int:
             records = results["--mqtt"][-1]["records"]
             standalone = {name: replay(records, kinds, port, broker.pid, Path(tmp)) for name, kinds in CONFIGS.items()
                           if kinds}
-            size = one_person_size(records, Path(tmp))
+            sizes = recording_sizes(records, Path(tmp))
         finally:
             broker.kill()
             broker.wait()
@@ -214,11 +222,13 @@ def main() -> int:
         extra = f" + {broker_ms:.2f} ms" if broker_ms else ""
         print(f"| {name} | {on} | {off} | {100 * (ratio - 1):+.1f} % | {cpu_ms:.2f} ms{extra} | "
               f"{100 * (cpu_ms + broker_ms) / frame_ms:.1f} % |")
-    frames, chunk, total = size
     hour = 30 * 3600
-    print(f"\nMCAP size, one person in view: the {frames} one-person frames of the run recorded alone: "
-          f"{chunk / frames:.0f} B per frame in the chunks ({total / 1e3:.1f} kB file with definitions and index) → "
-          f"{chunk / frames * hour / 1e6:.0f} MB per hour at 30 frames/s (extrapolated from {frames} frames)")
+    print("\n| frames recorded | recording | frames | bytes per frame (in the chunks) | file (with definitions, index) | "
+          "per hour at 30 frames/s (extrapolated) |")
+    print("|---|---|---|---|---|---|")
+    for (people, kind), (frames, chunk, total) in sorted(sizes.items()):
+        print(f"| the run's {people}-person frames | {kind} | {frames} | {chunk / frames:.0f} B | {total / 1e3:.1f} kB | "
+              f"{chunk / frames * hour / 1e6:.0f} MB |")
     return 0
 
 

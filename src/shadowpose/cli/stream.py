@@ -34,7 +34,7 @@ def _mqtt_publisher(args: argparse.Namespace, camera: str):
 def cmd_run(args: argparse.Namespace) -> int:
     from ..stream.mqtt import camera_name, safe_camera_name
     from ..stream.pipeline import Pipeline, show_canvas
-    from ..stream.sinks import DeferSignals, JsonlSink, OpenPoseJsonSink, StreamClock
+    from ..stream.sinks import DeferSignals, JsonlSink, OpenPoseJsonSink, StreamClock, close_all
     from ..stream.sources import open_source
 
     if args.show_image and not args.show:
@@ -98,16 +98,17 @@ def cmd_run(args: argparse.Namespace) -> int:
                     break
     finally:   # Ctrl-C or SIGTERM too: close the outputs, print the summary, then exit 130 / 143
         guard.uninstall()
-        for sink in sinks:
-            sink.close()
-        source.close()
-        if args.show:
-            import cv2
+        try:
+            close_all(sinks)
+        finally:
+            source.close()
+            if args.show:
+                import cv2
 
-            cv2.destroyAllWindows()
-        if pipe is not None:
-            parts = [pipe.stats.line()] + [text for text in (sink.summary() for sink in sinks) if text]
-            print(f"shadowpose run: {'; '.join(parts)}", file=sys.stderr)
+                cv2.destroyAllWindows()
+            if pipe is not None:
+                parts = [pipe.stats.line()] + [text for text in (sink.summary() for sink in sinks) if text]
+                print(f"shadowpose run: {'; '.join(parts)}", file=sys.stderr)
     if pipe.stats.frames == 0:
         raise InputError(f"{args.source}: no frame could be decoded (nothing was written)")
     return 0

@@ -5,8 +5,7 @@
         record = result.to_json()
         for sink in sinks:
             sink.write(result, record)
-    for sink in sinks:
-        sink.close()
+    close_all(sinks)
 
 Every sink follows :class:`Sink`: ``write`` is called from the consuming thread and must not
 block for long (a network sink queues and sends from its own thread), ``close`` is called
@@ -37,6 +36,19 @@ class Sink(Protocol):
 
     def summary(self) -> str | None:
         """What the sink did, for the summary line."""
+
+
+def close_all(sinks: list) -> None:
+    """Close every sink, the last opened first (files before the network, whose close may wait
+    seconds for a broker), each one even if one before it failed; then raise the first error."""
+    first: BaseException | None = None
+    for sink in reversed(sinks):
+        try:
+            sink.close()
+        except BaseException as exc:   # a second Ctrl-C too: the other outputs still get closed
+            first = first or exc
+    if first is not None:
+        raise first
 
 
 class StreamClock:
