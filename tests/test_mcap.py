@@ -192,3 +192,39 @@ def test_bad_mcap_outputs_are_one_line_and_nothing_is_written(film_video, tmp_pa
     assert main(["run", "--source", str(frames), "--mcap", str(tmp_path / "old.mcap")]) == 2
     assert (tmp_path / "old.mcap").read_bytes() == b"earlier recording"
     assert not list(tmp_path.glob("*.part"))
+
+
+def test_a_signal_while_a_frame_is_written_waits_for_the_frame():
+    import os
+
+    from shadowpose.stream.sinks import DeferSignals, close_all
+
+    guard = DeferSignals().install()
+    written = []
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with guard:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)          # the handler has run by now: the signal waits
+                written.append("the whole frame")
+        assert written == ["the whole frame"]
+        with pytest.raises(KeyboardInterrupt):   # outside a frame it acts at once
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1)
+    finally:
+        guard.uninstall()
+
+    class Failing:
+        def close(self):
+            raise OSError("disk full")
+
+    class Closing:
+        closed = False
+
+        def close(self):
+            self.closed = True
+
+    ok = Closing()
+    with pytest.raises(OSError, match="disk full"):
+        close_all([ok, Failing()])                    # the last opened first, the others still closed
+    assert ok.closed
