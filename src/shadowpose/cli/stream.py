@@ -48,7 +48,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise InputError(f"--mcap and --mcap-json name the same file ({args.mcap})")
     camera = camera_name(args.camera) if args.camera else None
     mqtt = _mqtt_publisher(args, camera or "camera")   # every option checked before anything opens
-    source = open_source(args.source, fps=args.fps, retries=args.retries)
+    source = open_source(args.source, fps=args.fps, retries=args.retries, realtime=args.realtime)
     sinks: list = []
     pipe = None
     guard = DeferSignals()
@@ -82,7 +82,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                         smooth=not args.no_smooth, min_hits=args.min_hits, threads=args.threads,
                         save_enhanced=args.save_enhanced, save_annotated=args.save_annotated,
                         keep_images=args.show_image, onnx=not args.no_onnx, multi_person=args.multi_person,
-                        pose_options=augmentation(args))
+                        pose_options=augmentation(args), pose_workers=args.pose_workers)
         window = "shadowpose (q to quit)"
         guard.install()
         for r in pipe.stream(source, max_frames=args.max_frames):
