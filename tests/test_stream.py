@@ -381,3 +381,14 @@ def test_realtime_replay_is_for_files_and_folders(capsys):
         open_source("0", realtime=True)
     assert main(["run", "--source", "rtsp://127.0.0.1:9/x", "--realtime", "--jsonl", "-"]) == 2
     assert "real time already" in capsys.readouterr().err
+
+
+def test_pose_workers_give_the_keypoints_of_one_frame_at_a_time(film_video, tmp_path):
+    """The shipped network on a covered video: frames in flight at once change nothing in the records."""
+    records = {}
+    for workers in ("1", "2", "3"):
+        out = tmp_path / f"w{workers}.jsonl"
+        assert main(["run", "--source", str(film_video), "--jsonl", str(out), "--pose-workers", workers,
+                     "--threads", "1"]) == 0
+        records[workers] = [(r["frame"], r["people"]) for r in map(json.loads, out.read_text().splitlines())]
+    assert records["1"] == records["2"] == records["3"] and sum(len(p) for _, p in records["1"]) >= 8
