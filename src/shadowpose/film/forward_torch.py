@@ -6,6 +6,11 @@ next to the network). Given the same :class:`~shadowpose.film.params.FilmParams`
 :func:`~shadowpose.film.forward.render` with ``compress=False`` within 1/255 (a test checks
 it). JPEG has no torch implementation here: apply :func:`shadowpose.film.forward.jpeg` on
 the CPU if the camera compresses.
+
+The film's numbers may also be 0-d tensors that require gradients (a ``FilmParams`` built
+with tensors in place of floats): the render is then differentiable with respect to them,
+which :mod:`shadowpose.film.fit` uses to identify a film from footage. Choices that cannot
+be differentiated (kernel radii, the coarse grid's factor) are made from their values.
 """
 
 from __future__ import annotations
@@ -39,11 +44,33 @@ def mean_luminance(lin: torch.Tensor) -> torch.Tensor:
     return (lin.double().mean(dim=(1, 2)) * _LUMA.double().to(lin.device)).sum().float()
 
 
-def blur(img: torch.Tensor, sigma: float) -> torch.Tensor:
+def _value(x) -> float:
+    """A float of a number or a 0-d tensor (detached: for choices, not for gradients)."""
+    return float(x.detach()) if torch.is_tensor(x) else float(x)
+
+
+def gaussian_kernel(sigma, max_radius: int, device=None) -> torch.Tensor:
+    """:func:`shadowpose.film.forward.gaussian_kernel` for a float or a (differentiable) tensor σ."""
+    if not torch.is_tensor(sigma):
+        return torch.from_numpy(npf.gaussian_kernel(sigma, max_radius)).to(device)
+    r = max(1, min(int(math.ceil(3.0 * _value(sigma))), int(max_radius)))
+    x = torch.arange(-r, r + 1, dtype=torch.float32, device=device)
+    k = torch.exp(-0.5 * (x / sigma) ** 2)
+    return k / k.sum()
+
+
+def angle_to_pixels(angle_deg, focal_px: float):
+    """:func:`shadowpose.film.forward.angle_to_pixels` for a float or a tensor angle."""
+    if torch.is_tensor(angle_deg):
+        return focal_px * torch.tan(torch.deg2rad(angle_deg))
+    return npf.angle_to_pixels(angle_deg, focal_px)
+
+
+def blur(img: torch.Tensor, sigma) -> torch.Tensor:
     """Separable Gaussian blur of (C, H, W) with reflect-101 borders (as cv2.sepFilter2D)."""
     c, h, w = img.shape
-    kx = torch.from_numpy(npf.gaussian_kernel(sigma, w - 1)).to(img.device)
-    ky = torch.from_numpy(npf.gaussian_kernel(sigma, h - 1)).to(img.device)
+    kx = gaussian_kernel(sigma, w - 1, img.device)
+    ky = gaussian_kernel(sigma, h - 1, img.device)
     x = img[None]
     rx, ry = (len(kx) - 1) // 2, (len(ky) - 1) // 2
     x = F.conv2d(F.pad(x, (rx, rx, 0, 0), mode="reflect"), kx.view(1, 1, 1, -1).expand(c, 1, 1, -1), groups=c)
@@ -94,12 +121,17 @@ def transmit(lin: torch.Tensor, params: FilmParams, fields: NoiseFields) -> torc
     if not params.layers:
         return lin
     dev = lin.device
-    focal = npf.focal_pixels(w, params.hfov_deg)
-    d = npf.grid_factor(params, w)
+    focal = npf.focal_pixels(w, _value(params.hfov_deg))
+    d = npf.lobe_downsample_factor(min(npf.angle_to_pixels(_value(l.near_lobe_deg), focal) for l in params.layers))
     small0 = area_downsample(lin, d)
     _, hs, ws = small0.shape
-    tint = torch.tensor(npf.veil_tint(params), dtype=torch.float32, device=dev)
-    veil = veil_ramp(hs, ws, params.veil_gradient, params.veil_direction, dev)[None] * (tint * mean_luminance(lin))[:, None, None]
+    if any(torch.is_tensor(v) for v in params.veil_tint):
+        tint = torch.stack([1.0 + torch.as_tensor(params.veil_tint[0]), torch.ones(()), 1.0 + torch.as_tensor(params.veil_tint[1])])
+        tint = (tint / tint.mean()).float().to(dev)
+    else:
+        tint = torch.tensor(npf.veil_tint(params), dtype=torch.float32, device=dev)
+    veil = veil_ramp(hs, ws, _value(params.veil_gradient), _value(params.veil_direction), dev)[None] \
+        * (tint * mean_luminance(lin))[:, None, None]
     wrinkles = torch.from_numpy(np.ascontiguousarray(fields.wrinkles)).to(dev)
     ballistic = torch.ones((1, hs, ws), dtype=torch.float32, device=dev)
     smooth = torch.zeros((3, hs, ws), dtype=torch.float32, device=dev)
@@ -107,13 +139,13 @@ def transmit(lin: torch.Tensor, params: FilmParams, fields: NoiseFields) -> torc
     for k, layer in enumerate(params.layers):
         a, b = layer_weights(layer, resize_bilinear(wrinkles[k:k + 1], hs, ws))
         arriving = small0 * ballistic + smooth
-        sn = npf.angle_to_pixels(layer.near_lobe_deg, focal) / d
-        sf = npf.angle_to_pixels(layer.far_lobe_deg, focal) / d
+        sn = angle_to_pixels(layer.near_lobe_deg, focal) / d
+        sf = angle_to_pixels(layer.far_lobe_deg, focal) / d
         scattered = layer.near_weight * blur(arriving, sn) + (1.0 - layer.near_weight) * blur(arriving, sf)
         smooth = smooth * a + scattered * b + layer.veil * veil
         ballistic = ballistic * a
-        var_blur += npf.angle_to_pixels(layer.roughness_deg, focal) ** 2
-    sharp = blur(lin, math.sqrt(var_blur)) if var_blur >= npf.MIN_BLUR_SIGMA**2 else lin
+        var_blur = var_blur + angle_to_pixels(layer.roughness_deg, focal) ** 2
+    sharp = blur(lin, var_blur ** 0.5) if _value(var_blur) >= npf.MIN_BLUR_SIGMA**2 else lin
     return sharp * upsample(ballistic, d, h, w) + upsample(smooth, d, h, w)
 
 
