@@ -202,6 +202,15 @@ def _extract_member(asset: ModelAsset, archive: Path, tmpdir: Path) -> Path:
     return out
 
 
+def bundled_photos():
+    """Clear colour photos that ship inside scikit-image (public domain or CC0): the astronaut,
+    coffee, the cat Chelsea, a rocket and a motorcycle — the default clear photos on which
+    ``shadowpose adapt`` fits a film."""
+    from skimage import data
+
+    return [data.astronaut(), data.coffee(), data.chelsea(), data.rocket(), data.stereo_motorcycle()[0]]
+
+
 def demo_image():
     """scikit-image's astronaut photo: 512x512 RGB uint8, one person (Eileen Collins)."""
     from skimage import data

@@ -1,6 +1,6 @@
 """The ``shadowpose`` command line: a thin layer over the Python API.
 
-One module per group of commands (``pose``, ``stream``, ``experiments``, ``models``), each with
+One module per group of commands (``pose``, ``stream``, ``experiments``, ``models``, ``adapt``), each with
 an ``add_commands(sub)`` that registers its parsers; ``args`` holds the argument types and option
 groups they share. User errors (bad files, missing models) are printed as one line,
 ``shadowpose: error: …``, with exit status 2 and no traceback; set ``SHADOWPOSE_DEBUG=1`` (or
@@ -15,7 +15,7 @@ import sys
 
 from .. import __version__
 from ..errors import ShadowposeError, Terminated
-from . import experiments, models, pose, stream
+from . import adapt, experiments, models, pose, stream
 from .args import check_outputs
 
 #: Exit statuses (README "Exit status"): the same rule for every command.
@@ -30,7 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"shadowpose {__version__}")
     parser.add_argument("--debug", action="store_true", help="show a traceback instead of the one-line error")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for group in (pose, stream, experiments, models):
+    for group in (pose, stream, experiments, models, adapt):
         group.add_commands(sub)
     return parser
 

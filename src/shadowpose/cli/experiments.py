@@ -19,30 +19,40 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     from ..film.video import is_video_path, simulate_video
 
+    from ..film import severity_ranges
+
+    spec = None
+    if args.film:
+        from ..film.spec import read_film_spec
+
+        if args.severity != 1.0:
+            raise InputError("--severity and --film exclude each other: a film spec holds its own ranges")
+        spec = read_film_spec(args.film)
+        args.layers = args.layers or [spec.layers]
+    try:
+        ranges = spec.ranges if spec else severity_ranges(args.severity)
+    except ValueError as exc:
+        raise InputError(f"--severity: {exc}") from None
     if any(is_video_path(p) for p in args.inputs):
         if len(args.inputs) != 1:
             raise InputError("simulate takes one video at a time (or image files and folders)")
         if args.layers is None or len(args.layers) != 1:
             raise InputError(f"{args.inputs[0]}: a video is rendered through one film: give one --layers N")
-        v = simulate_video(args.inputs[0], args.out, args.layers[0], seed=args.seed, progress=not args.quiet)
+        v = simulate_video(args.inputs[0], args.out, args.layers[0], seed=args.seed, ranges=ranges,
+                           progress=not args.quiet)
         print(f"{v.frames} frames ({v.size[0]}x{v.size[1]}, {v.fps:g} fps) through {args.layers[0]} layer(s) → {v.out}")
         return 0
     args.layers = args.layers or [1, 2, 3]
     paths = iter_image_paths(args.inputs)
     gt = CocoGroundTruth(args.gt) if args.gt else None
-    from ..film import severity_ranges
-
-    try:
-        ranges = severity_ranges(args.severity)
-    except ValueError as exc:
-        raise InputError(f"--severity: {exc}") from None
     res = simulate_folder(paths, args.out, layers=args.layers, seed=args.seed, gt=gt, split=args.split, ranges=ranges,
                           progress=not args.quiet)
     print(f"{res.n_images} images × layers {' '.join(map(str, sorted(set(args.layers))))} → {res.out}/ "
           f"({res.n_rendered} rendered, {res.n_skipped_existing} already there)")
     if args.figure:
         chosen = sorted(p for p in (Path(res.out) / "clear").glob("*.png"))[: args.figure_rows]
-        fig = film_figure([load_image(p) for p in chosen], args.figure, seed=args.seed, names=[p.name for p in chosen])
+        fig = film_figure([load_image(p) for p in chosen], args.figure, seed=args.seed, names=[p.name for p in chosen],
+                         ranges=ranges)
         print(f"figure: {fig}")
     return 0
 
@@ -94,7 +104,13 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
     model = resolve_model_path(args.sseq_model)   # fail before reading any frame
     reference = load_calibration(args.calibration)
-    frames = sample_frames(args.source, args.max_frames)
+    if (args.source is None) == (args.film is None):
+        raise InputError("calibrate takes covered frames (FRAMES_DIR_OR_VIDEO) or --film SPEC_JSON, one of the two")
+    if args.film:
+        frames = film_spec_frames(args.film, args.max_frames)
+        args.source = f"the film spec {args.film}"
+    else:
+        frames = sample_frames(args.source, args.max_frames)
     clear = sample_frames(args.clear, args.max_frames) if args.clear else None
     result = calibrate(frames, model, source=str(args.source), calibration=reference, clear_frames=clear)
     md = result.to_markdown()
@@ -111,6 +127,18 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     else:
         print(md, end="")
     return 0
+
+
+
+def film_spec_frames(path: str, count: int) -> list:
+    """``count`` frames of a fitted film: the bundled clear photos through it (seeds 0, 1, …)."""
+    from ..assets import bundled_photos
+    from ..film import simulate
+    from ..film.spec import read_film_spec
+
+    spec = read_film_spec(path)
+    photos = bundled_photos()
+    return [simulate(photos[i % len(photos)], spec.layers, rng=i, ranges=spec.ranges) for i in range(count)]
 
 
 
@@ -174,6 +202,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--severity", type=number(float, 0, 4, low_open=True), default=1.0,
                    help="film severity scale: 1 = the default film, 1.6 = much heavier film (docs/FILM.md); "
                         "recorded in meta.csv (images only)")
+    p.add_argument("--film", metavar="SPEC_JSON",
+                   help="render a fitted film (a film spec file written by `shadowpose adapt`, OUT.adapt/film.json) "
+                        "instead of the default ranges; --layers defaults to the spec's")
     p.add_argument("--gt", metavar="COCO_JSON", help="COCO annotations: re-keyed to the new names in OUT/annotations.json")
     p.add_argument("--split", choices=("all", "test", "train"), default="all",
                    help="COCO split by image id (test: id divisible by 5); default all")
@@ -229,7 +260,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                                    "photos' SSEQ, contrast and veil statistics, the equivalent number of simulated "
                                    "layers, the expected KR/DR/SmAP and face detectability, and a recommendation "
                                    "(the paper advises SR within [0.36, 0.45]). Frames are read, never written.")
-    p.add_argument("source", metavar="FRAMES_DIR_OR_VIDEO", help="an image folder, a video file or a camera index")
+    p.add_argument("source", nargs="?", metavar="FRAMES_DIR_OR_VIDEO", help="an image folder, a video file or a camera index")
+    p.add_argument("--film", metavar="SPEC_JSON",
+                   help="instead of frames: a fitted film (`shadowpose adapt`'s film spec) on the bundled clear photos")
     p.add_argument("--max-frames", type=POSITIVE_INT, default=30, help="frames used, spread over the source (default 30)")
     p.add_argument("--clear", metavar="FRAMES_DIR_OR_VIDEO",
                    help="optional frames of the same scene without the film: compare changes, not absolute values")

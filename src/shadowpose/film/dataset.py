@@ -186,7 +186,7 @@ def _write_meta(path: Path, rows: list[dict]) -> None:
 
 
 def film_figure(images: Sequence[np.ndarray], out: str | os.PathLike, seed: int = 0,
-                names: Sequence[str] | None = None, dpi: int = 110) -> Path:
+                names: Sequence[str] | None = None, dpi: int = 110, ranges: FilmRanges = DEFAULT_RANGES) -> Path:
     """A grid figure: one row per image, columns clear / 1 / 2 / 3 layers (PNG).
 
     Each image's film is drawn as in :func:`simulate_folder` (same seed and stem → same
@@ -202,7 +202,7 @@ def film_figure(images: Sequence[np.ndarray], out: str | os.PathLike, seed: int 
     aspect = float(np.mean([im.shape[0] / im.shape[1] for im in images])) if images else 0.75
     fig, axes = plt.subplots(rows, 4, figsize=(12, rows * (3.0 * aspect + 0.45) + 0.5), squeeze=False)
     for r, (img, name) in enumerate(zip(images, names)):
-        film, g = image_film(seed, Path(name).stem)
+        film, g = image_film(seed, Path(name).stem, ranges)
         fields = sample_fields(g, film, img.shape[0], img.shape[1])
         for c in range(4):
             ax = axes[r, c]

@@ -261,8 +261,9 @@ def fit_gradient(renderer: Renderer, target: Target, seconds: float, layers=(1, 
         for _ in range(max_steps):
             loss = _loss(renderer.torch_stats(to_values(z), n), target)
             evals += 1
-            if float(loss) < step_best[0]:
-                step_best = (float(loss), z.detach().clone())
+            value = float(loss.detach())
+            if value < step_best[0]:
+                step_best = (value, z.detach().clone())
             opt.zero_grad()
             loss.backward()
             opt.step()

@@ -47,6 +47,7 @@ Run folder, resume, SIGTERM and torchrun as :mod:`shadowpose.enhance.train`. The
     crop = 224
     layers = [0, 1, 2, 3]
     severity = [1.0, 1.6]         # film severity scale (shadowpose.film.severity_ranges)
+    film = ""                     # or a film spec file (shadowpose adapt): films drawn from its ranges
     small_person_prob = 0.25
     camera_degrade = 0.0          # share of film images also put through a generic camera (trainset.degrade_camera)
     [train]
@@ -120,7 +121,7 @@ SECTIONS = {
     "model": ("arch", "num_stages", "init"),
     "data": ("coco_dirs", "lspet_dirs", "clear_dirs", "exclude_test_split", "negative_dirs",
              "negative_repeat", "videos", "video_every", "long_side",
-             "crop", "layers", "severity", "small_person_prob", "camera_degrade"),
+             "crop", "layers", "severity", "film", "small_person_prob", "camera_degrade"),
     "train": ("batch_size", "lr", "max_steps", "max_minutes", "checkpoint_every", "log_every", "val_every",
               "val_photos", "seed", "num_workers", "threads", "device"),
     "loss": ("foreground", "intermediate", "ground_truth", "anchor", "symmetric", "false_peaks"),
@@ -150,6 +151,7 @@ class PoseTrainConfig:
         field(default_factory=lambda: [0, 1, 2, 3])
     severity: Annotated[list[Annotated[float, Field(gt=0, le=MAX_SEVERITY)]], Field(min_length=2, max_length=2)] = \
         field(default_factory=lambda: [1.0, 1.6])
+    film: str = ""
     small_person_prob: Annotated[float, Field(ge=0, le=1)] = 0.25
     camera_degrade: Annotated[float, Field(ge=0, le=1)] = 0.0
     batch_size: PositiveInt = 8
@@ -241,14 +243,17 @@ def targets(teacher: MobilenetThin, clear: torch.Tensor, gt: torch.Tensor, has_g
 
 class Validation:
     """PCK@0.1 of a network on held-out labelled photos, clear and through 2-layer film
-    (one fixed film per photo), at the backend's default net resolution."""
+    (one fixed film per photo; or ``layers`` of a film spec's ``ranges``), at the backend's
+    default net resolution."""
 
-    def __init__(self, samples: list[Sample], seed: int = 0) -> None:
+    def __init__(self, samples: list[Sample], seed: int = 0, ranges=None, layers: int = 2) -> None:
         from ..metrics.groundtruth import PckGroundTruth
 
         self.samples = samples
         self.gt = PckGroundTruth({i: s.people for i, s in enumerate(samples)})
-        self.film = [simulate(s.image, 2, np.random.default_rng([seed, 2, i])) for i, s in enumerate(samples)]
+        extra = {"ranges": ranges} if ranges is not None else {}
+        self.film = [simulate(s.image, layers, np.random.default_rng([seed, 2, i]), **extra)
+                     for i, s in enumerate(samples)]
 
     def __call__(self, net: MobilenetThin, **estimator_options) -> tuple[float, float]:
         """(clear PCK, 2-layer film PCK); ``estimator_options`` go to the
@@ -334,10 +339,17 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
     torch.manual_seed(cfg.seed)
     device = torch.device(cfg.device)
 
+    spec = None
+    if cfg.film:
+        from ..film.spec import read_film_spec
+
+        spec = read_film_spec(cfg.film)
     train_samples, val_samples = _samples(cfg, progress and rank == 0)
     data = PoseFilmSamples(train_samples, cfg.crop, tuple(cfg.long_side), cfg.layers, tuple(cfg.severity),
-                           cfg.small_person_prob, cfg.seed, cfg.camera_degrade)
-    validation = Validation(val_samples, cfg.seed) if val_samples and rank == 0 and cfg.val_every else None
+                           cfg.small_person_prob, cfg.seed, cfg.camera_degrade, spec.ranges if spec else None)
+    validation = None
+    if val_samples and rank == 0 and cfg.val_every:
+        validation = Validation(val_samples, cfg.seed, **({"ranges": spec.ranges, "layers": spec.layers} if spec else {}))
     teacher = MobilenetThin.from_graph().to(device)
     if cfg.init:   # also when resuming: the checkpoint replaces the weights, not the anchor's θ₀
         from .torch_openpose import load_weights

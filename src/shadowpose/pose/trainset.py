@@ -9,8 +9,8 @@ resumption, as in :mod:`shadowpose.enhance.trainset`:
    people) onto a canvas of the photo's mean colour;
 2. a random horizontal flip (labelled keypoints flipped and their left/right swapped);
 3. a film of ``layers`` (0 = the camera alone) at a severity drawn from ``severity``
-   (:func:`shadowpose.film.severity_ranges`), rendered on the whole canvas, as a camera
-   would see it;
+   (:func:`shadowpose.film.severity_ranges`), or drawn from ``ranges`` (a fitted film spec's),
+   rendered on the whole canvas, as a camera would see it;
 4. with probability ``camera_degrade``, the film image once more through a generic camera
    (:func:`degrade_camera`: blur, lost resolution, noise, JPEG at random strengths) —
    domain randomisation beyond the film model, so the network does not learn the
@@ -34,7 +34,7 @@ from tqdm import tqdm
 from ..checks import check_image
 from ..data import coco_id_from_name, in_split
 from ..errors import InputError
-from ..film import simulate, severity_ranges
+from ..film import FilmRanges, simulate, severity_ranges
 from ..io import iter_image_paths, load_image, read_json
 from .formats import CocoGroundTruth
 from .keypoints import FLIP_COCO18_INDEX, NUM_COCO18
@@ -243,13 +243,15 @@ class PoseFilmSamples(torch.utils.data.Dataset):
 
     def __init__(self, samples: Sequence[Sample], crop: int = 224, long_side: tuple[int, int] = (320, 480),
                  layers: Sequence[int] = (0, 1, 2, 3), severity: tuple[float, float] = (1.0, 1.0),
-                 small_person_prob: float = 0.25, seed: int = 0, camera_degrade: float = 0.0) -> None:
+                 small_person_prob: float = 0.25, seed: int = 0, camera_degrade: float = 0.0,
+                 ranges: FilmRanges | None = None) -> None:
         if crop % 16:
             raise ValueError(f"crop must be a multiple of 16, got {crop}")
         self.samples = list(samples)
         self.crop, self.long_side, self.layers = int(crop), tuple(long_side), tuple(layers)
         self.severity, self.small_person_prob, self.seed = tuple(severity), float(small_person_prob), int(seed)
         self.camera_degrade = float(camera_degrade)
+        self.ranges = ranges   # a fitted film's ranges (film spec) instead of the severity scale's
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -285,7 +287,7 @@ class PoseFilmSamples(torch.utils.data.Dataset):
         # 3. film
         n_layers = int(rng.choice(self.layers))
         severity = float(rng.uniform(*self.severity))
-        film = simulate(canvas, n_layers, rng, ranges=severity_ranges(severity))
+        film = simulate(canvas, n_layers, rng, ranges=self.ranges or severity_ranges(severity))
         # 4. a generic camera on top, from a generator of its own: the other draws (and the
         # samples of runs without it) stay as they were
         camera = np.random.default_rng([self.seed, CAMERA_STREAM, int(epoch), int(i)])

@@ -1,0 +1,66 @@
+"""The command that learns a user's film: `adapt`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+#: adapt ran, but no candidate passed the ship rules: nothing was written (the shipped network stays).
+EXIT_REFUSED = 1
+
+
+def cmd_adapt(args: argparse.Namespace) -> int:
+    from ..pose.adapt import Adapt
+
+    job = Adapt(footage=args.footage, out=Path(args.out), minutes=args.minutes, clear=args.clear or [],
+                base=args.base, resume=args.resume, data=Path(args.data),
+                figure=Path(args.figure) if args.figure else None, progress=not args.quiet)
+    job.check()   # every bad input before any work
+    try:
+        result = job.run()
+    except KeyboardInterrupt:
+        print(f"shadowpose: stopped; `shadowpose adapt ... --out {args.out} --resume` goes on from {job.state}",
+              file=sys.stderr)
+        raise
+    j = result.judged
+    for name, v in j.items():
+        print(f"{name:16s} fitted-film PCK {v['film_pck']:.3f}  clear PCK {v['clear_pck']:.3f}  "
+              f"{v['false_people']:.2f} people per empty room")
+    print(f"film spec: {result.spec_path} ({result.minutes:.1f} min in all)")
+    if result.written is None:
+        print("not written: " + "; ".join(result.reasons) + f" — the shipped {args.base} stays the better choice "
+              f"(details: {job.state / 'ship.json'})")
+        return EXIT_REFUSED
+    name = args.base
+    print(f"weights: {result.written} ({result.chosen}); use --backend {name}:{result.written}")
+    return 0
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Register this module's commands on the ``shadowpose`` parser."""
+    from ..pose.adapt import BASES
+
+    p = sub.add_parser("adapt", help="learn your film from covered footage and fine-tune the pose network to it",
+                       description="Fit the film simulator to unlabeled footage of your covered camera (images, "
+                                   "folders, videos), fine-tune the shipped pose network on that film within "
+                                   "--minutes, and write the weights only if they beat the shipped ones on held-out "
+                                   "photos through the fitted film, keep clear photos within 0.02 PCK and report "
+                                   "no more people in empty rooms (exit 1 and nothing written otherwise). The state "
+                                   "(film spec, statistics, checkpoints) is kept in OUT.adapt/ for --resume. No "
+                                   "footage frame is written unless --figure names a file.")
+    p.add_argument("footage", nargs="+", metavar="FOOTAGE", help="covered images, folders of images or videos")
+    p.add_argument("--out", required=True, metavar="WEIGHTS", help="the weights file to write (*.safetensors; never overwritten)")
+    p.add_argument("--minutes", type=float, default=20.0, help="the whole command's budget in minutes (default 20)")
+    p.add_argument("--clear", nargs="+", metavar="PHOTOS",
+                   help="clear photos (or folders) of the scene without the film, to fit the film on "
+                        "(default: the photos bundled with scikit-image); also added to the training photos")
+    p.add_argument("--base", choices=list(BASES), default="openpose-film",
+                   help="the shipped network to start from (default openpose-film)")
+    p.add_argument("--resume", action="store_true", help="continue the interrupted run of OUT.adapt/")
+    p.add_argument("--data", default="../shared/data", metavar="DIR",
+                   help="training and validation photos: DIR/lspet (labelled, required), DIR/sots_indoor/clear "
+                        "(empty rooms, required), DIR/coco_person and DIR/coco_extra if present (default ../shared/data)")
+    p.add_argument("--figure", metavar="PNG", help="also draw footage frames beside the fitted film (shows your frames)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_adapt, outputs=[("out", "file"), ("figure", "figure")])

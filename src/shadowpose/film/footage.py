@@ -1,0 +1,118 @@
+"""Frames of a covered camera's footage (images, folders of images, videos) for film identification.
+
+Frames are read, sampled evenly over all the footage, resized to the fitting size and kept in
+memory only: nothing here writes a frame anywhere.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..errors import InputError
+from ..io import is_image_path, iter_image_paths, load_image
+from .fit import FIT_LONG_SIDE, STAT_NAMES, fit_size, image_statistics
+from .video import is_video_path
+
+#: Fewer frames than this give statistics too noisy to fit a film to.
+MIN_FRAMES = 20
+#: At most this many frames are used (spread evenly over the footage).
+MAX_FRAMES = 120
+
+
+def _video_frame_count(path: Path) -> int:
+    """Decodable frames of a video (counted by grabbing them: containers' counts lie)."""
+    cap = cv2.VideoCapture(str(path))
+    if not cap.isOpened():
+        raise InputError(f"{path}: cannot open as a video")
+    n = 0
+    try:
+        while cap.grab():
+            n += 1
+    finally:
+        cap.release()
+    if n == 0:
+        raise InputError(f"{path}: no decodable frame")
+    return n
+
+
+def footage_index(inputs: Sequence[str | os.PathLike]) -> list[tuple[Path, int | None]]:
+    """Every frame of the footage as (path, frame index of a video or None for an image).
+
+    Raises:
+        InputError: an input that does not exist, a folder without images, a video that
+            cannot be opened or holds no decodable frame, an unsupported file.
+    """
+    refs: list[tuple[Path, int | None]] = []
+    for raw in inputs:
+        p = Path(raw)
+        if not p.exists():
+            raise InputError(f"{p}: no such file or folder")
+        if p.is_file() and is_video_path(p):
+            refs += [(p, k) for k in range(_video_frame_count(p))]
+        elif p.is_dir() or is_image_path(p):
+            refs += [(q, None) for q in iter_image_paths([p])]
+        else:
+            raise InputError(f"{p}: neither an image, a folder of images nor a video")
+    return refs
+
+
+def read_frames(inputs: Sequence[str | os.PathLike], max_frames: int = MAX_FRAMES,
+                long_side: int = FIT_LONG_SIDE, min_frames: int = MIN_FRAMES) -> list[np.ndarray]:
+    """Up to ``max_frames`` frames spread evenly over the footage, at ``long_side`` (RGB uint8).
+
+    Raises:
+        InputError: as :func:`footage_index`, an image that cannot be decoded, or fewer than
+            ``min_frames`` frames in all.
+    """
+    refs = footage_index(inputs)
+    if len(refs) < min_frames:
+        raise InputError(f"{', '.join(map(str, inputs))}: {len(refs)} frame{'s' if len(refs) != 1 else ''}; "
+                         f"adapt needs at least {min_frames} frames of covered footage")
+    picked = [refs[i] for i in np.unique(np.linspace(0, len(refs) - 1, min(max_frames, len(refs))).round().astype(int))]
+    frames: list[np.ndarray] = []
+    by_video: dict[Path, list[int]] = {}
+    for path, k in picked:
+        if k is None:
+            frames.append(fit_size(load_image(path), long_side))
+        else:
+            by_video.setdefault(path, []).append(k)
+    for path, wanted in by_video.items():
+        cap = cv2.VideoCapture(str(path))
+        want, k = set(wanted), 0
+        try:
+            while want and cap.grab():
+                if k in want:
+                    ok, bgr = cap.retrieve()
+                    if ok:
+                        frames.append(fit_size(np.ascontiguousarray(bgr[:, :, ::-1]), long_side))
+                    want.discard(k)
+                k += 1
+        finally:
+            cap.release()
+    if len(frames) < min_frames:
+        raise InputError(f"{', '.join(map(str, inputs))}: {len(frames)} decodable frames; adapt needs at least "
+                         f"{min_frames}")
+    return frames
+
+
+#: A frame "looks unfiltered" when its dark channel is near black (the dark channel prior of
+#: haze-free images: He et al. 2009; film's scattered light lifts it) and its edges are sharp
+#: (the 90th percentile of the luminance gradient). Measured on COCO photos at the fitting
+#: size: clear median 0.20 / −1.99; every film model's 1 layer above 0.29 / below −2.46.
+UNFILTERED_DARK = 0.25
+UNFILTERED_GRADIENT = -2.3
+#: Footage looks unfiltered when this share of its frames does.
+UNFILTERED_SHARE = 0.7
+
+
+def unfiltered_share(frames: Sequence[np.ndarray]) -> float:
+    """The share of ``frames`` (at the fitting size) that look like a camera without film."""
+    dark, grad = STAT_NAMES.index("dark_mean"), STAT_NAMES.index("grad_p90")
+    looks = [float(s[dark]) < UNFILTERED_DARK and float(s[grad]) > UNFILTERED_GRADIENT
+             for s in (image_statistics(f) for f in frames)]
+    return float(np.mean(looks)) if looks else 0.0

@@ -1,0 +1,418 @@
+"""``shadowpose adapt``: learn the user's film from unlabeled covered footage, then the network for it.
+
+1. **Identify the film** (:func:`shadowpose.film.fit.identify`): the simulator's film fitted to
+   the footage's statistics on clear photos (the user's ``--clear`` photos of the scene, or the
+   photos bundled with scikit-image), by two methods judged by a held-out distance; saved as a
+   film spec (``STATE/film.json``), its statistics before/after in ``STATE/fit.json``.
+2. **Judge the shipped network** on held-out photos through the fitted film: LSPET validation
+   photos (PCK@0.1 against their labels, on the film and on the clear photo) and held-out empty
+   rooms (SOTS indoor, ids divisible by 5: people reported per room).
+3. **Fine-tune** from the shipped weights with the pose trainer (:mod:`.train`): the teacher on
+   the clear twin, ground-truth maps on the labelled photos, hard negatives (the training rooms),
+   the L2 anchor to the shipped weights, the film drawn from the fitted spec (and some images with
+   no film, for the clear photos' sake).
+4. **Ship rules**: candidates (the last step, the best validated step, and their weight average
+   with the shipped network: WiSE-FT) are judged as in 2.; one is written only if it is at least
+   as good on the fitted film, loses at most ``MAX_CLEAR_LOSS`` PCK on clear photos and reports no
+   more people in empty rooms than the shipped network. Otherwise nothing is written and the rule
+   that failed is said: the shipped network stays the better choice.
+
+``--minutes`` bounds the whole command; the state folder ``OUT.adapt/`` (film spec, fit
+statistics, the training run's checkpoints, the judgements) lets ``--resume`` continue after
+Ctrl-C. No footage frame is written anywhere (not into the weights, the state or a cache) unless
+``figure`` names a file for that purpose.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..assets import bundled_photos
+from ..io import check_output_file, iter_image_paths, load_image, read_json, write_json
+
+#: The bases adapt starts from: backend name → its number of stages.
+BASES = {"openpose-film": 6, "openpose-film-fast": 2}
+#: Ship rule: at most this much PCK lost on clear photos against the shipped network.
+MAX_CLEAR_LOSS = 0.02
+#: Share of the budget (and bounds, seconds) spent identifying the film.
+FIT_SHARE, FIT_SECONDS = 0.12, (10.0, 150.0)
+
+
+@dataclass
+class AdaptSizes:
+    """How much data each stage uses (the defaults are the command's; tests shrink them)."""
+
+    max_frames: int = 120
+    min_frames: int = 20
+    fit_photos: int = 8          # clear photos used for the fit (the bundled set has 5)
+    val_photos: int = 40         # LSPET validation photos judged
+    rooms: int = 10              # held-out empty rooms judged
+    crop: int = 224
+    long_side: tuple[int, int] = (320, 480)
+    batch_size: int = 8
+    val_every: int = 100
+    fit_seconds: tuple[float, float] = FIT_SECONDS   # bounds of the identification's time
+    load_s_per_photo: float = 0.012   # the trainer's photo loading, taken off its time budget
+
+
+@dataclass
+class AdaptResult:
+    written: Path | None
+    chosen: str | None
+    reasons: list[str]
+    judged: dict
+    spec_path: Path
+    minutes: float
+
+
+@dataclass
+class Adapt:
+    """One ``shadowpose adapt`` (see the module docstring); :meth:`check` before :meth:`run`."""
+
+    footage: list[str]
+    out: Path
+    minutes: float = 20.0
+    clear: list[str] = field(default_factory=list)
+    base: str = "openpose-film"
+    resume: bool = False
+    data: Path = Path("../shared/data")
+    figure: Path | None = None
+    progress: bool = True
+    seed: int = 0
+    sizes: AdaptSizes = field(default_factory=AdaptSizes)
+
+    def __post_init__(self) -> None:
+        self.out, self.data = Path(self.out), Path(self.data)
+        self.state = self.out.with_name(self.out.name + ".adapt")
+        self.frames: list[np.ndarray] | None = None
+        self.clear_photos: list[np.ndarray] | None = None
+
+    # ------------------------------------------------------------ before any work
+    def check(self) -> None:
+        """Every bad input, one :class:`InputError` each, before any work (nothing written)."""
+        from ..film.footage import UNFILTERED_SHARE, read_frames, unfiltered_share
+        from . import shipped_weights
+
+        if not (self.minutes > 0 and np.isfinite(self.minutes)):
+            raise InputError(f"--minutes must be above 0, got {self.minutes:g}")
+        if self.base not in BASES:
+            raise InputError(f"--base must be one of {', '.join(BASES)}, got {self.base!r}")
+        if self.out.exists():
+            raise InputError(f"{self.out}: already exists; adapt never overwrites weights (choose another --out)")
+        if self.out.suffix != ".safetensors":
+            raise InputError(f"{self.out}: name the weights file *.safetensors")
+        check_output_file(self.out)
+        if self.state.exists() and not self.resume:
+            raise InputError(f"{self.state}: holds an earlier adapt run; pass --resume to continue it, or delete it")
+        if self.resume and not (self.state / "budget.json").is_file():
+            raise InputError(f"{self.state}: no adapt run to resume")
+        for need, what in (("lspet/joints.json", "labelled validation photos"),
+                           ("sots_indoor/clear", "empty rooms")):
+            if not (self.data / need).exists():
+                raise InputError(f"{self.data / need}: missing; adapt's ship rules need {what} (--data DIR: the "
+                                 "folder holding lspet/, sots_indoor/, and coco_person/, coco_extra/ if present)")
+        shipped_weights(self.base)
+        clear = iter_image_paths(self.clear) if self.clear else []
+        frames = read_frames(self.footage, self.sizes.max_frames, min_frames=self.sizes.min_frames)
+        share = unfiltered_share(frames)
+        if share >= UNFILTERED_SHARE:
+            raise InputError(f"{', '.join(self.footage)}: looks unfiltered ({share:.0%} of the frames have a black dark "
+                             "channel and sharp edges); adapt needs footage of the camera covered by its film")
+        self.frames = frames
+        self.clear_photos = [load_image(p) for p in clear] if clear else bundled_photos()
+        if len(self.clear_photos) < 2:
+            raise InputError(f"{self.clear[0]}: give at least 2 clear photos (--clear)")
+
+    # ------------------------------------------------------------ the work
+    def run(self) -> AdaptResult:
+        if self.frames is None:
+            self.check()
+        t_start = time.perf_counter()
+        self.state.mkdir(parents=True, exist_ok=True)
+        budget_path = self.state / "budget.json"
+        used0 = float(read_json(budget_path)["used_s"]) if budget_path.is_file() else 0.0
+        total = self.minutes * 60.0
+
+        def used() -> float:
+            return used0 + time.perf_counter() - t_start
+
+        def save_budget() -> None:
+            write_json(budget_path, {"used_s": round(used(), 1), "minutes": self.minutes})
+
+        save_budget()
+        try:
+            spec_path = self._identify(total)
+            save_budget()
+            judge, shipped_net, grouping = self._judge_setup(spec_path)
+            shipped = self._cached_judgement("shipped", judge, shipped_net)
+            t_judge = max(5.0, shipped.pop("seconds", 10.0))
+            save_budget()
+            reserve = 3 * t_judge + 10.0
+            train_s = total - used() - reserve
+            final = self._train(spec_path, train_s) if train_s > 20 else None
+            save_budget()
+            result = self._ship(judge, shipped, shipped_net, grouping, final, spec_path, total - used())
+        except KeyboardInterrupt:
+            save_budget()
+            raise
+        save_budget()
+        result.minutes = round(used() / 60.0, 2)
+        return result
+
+    def _say(self, text: str) -> None:
+        if self.progress:
+            print(f"adapt: {text}", file=sys.stderr, flush=True)
+
+    def _identify(self, total: float) -> Path:
+        from ..film.fit import identify
+
+        path = self.state / "film.json"
+        if path.is_file():
+            self._say(f"film spec {path} (fitted before)")
+            return path
+        seconds = float(np.clip(FIT_SHARE * total, *self.sizes.fit_seconds))
+        self._say(f"identify film: {len(self.frames)} frames, {len(self.clear_photos)} clear photos, {seconds:.0f} s")
+        ident = identify(self.frames, self.clear_photos[: self.sizes.fit_photos], seconds=seconds, seed=self.seed,
+                         progress=self._say)
+        write_json(self.state / "fit.json", {"before": ident.before, "after": ident.after,
+                                             "methods": ident.methods, "statistics": ident.statistics}, indent=1)
+        if self.figure is not None:
+            fit_figure(self.frames, self.clear_photos[: self.sizes.fit_photos], ident, self.figure)
+            self._say(f"figure: {self.figure}")
+        ident.spec.write(path)
+        print(fit_report(ident), flush=True)
+        return path
+
+    def _judge_setup(self, spec_path: Path):
+        from ..film.spec import read_film_spec
+        from .trainset import lspet_samples
+        from . import shipped_weights
+        from .paf import PafConfig
+        from .torch_openpose import load_weights
+
+        spec = read_film_spec(spec_path)
+        hi = max(self.sizes.long_side)
+        val = lspet_samples(self.data / "lspet", hi, part="val")[: self.sizes.val_photos]
+        rooms = _held_out_rooms(self.data / "sots_indoor" / "clear", hi)[: self.sizes.rooms]
+        net, meta = load_weights(shipped_weights(self.base))
+        grouping = meta.get("grouping")
+        return Judge(val, rooms, spec, PafConfig.from_metadata(grouping), self.seed), net, grouping
+
+    def _cached_judgement(self, name: str, judge: "Judge", net) -> dict:
+        path = self.state / f"judged_{name}.json"
+        if path.is_file():
+            return read_json(path)
+        self._say(f"judge {name} on held-out fitted-film photos")
+        t0 = time.perf_counter()
+        j = judge(net)
+        j["seconds"] = time.perf_counter() - t0
+        write_json(path, j, indent=1)
+        self._say(f"{name}: film PCK {j['film_pck']:.3f}, clear PCK {j['clear_pck']:.3f}, "
+                  f"{j['false_people']:.2f} people per empty room")
+        return dict(j)
+
+    def _train(self, spec_path: Path, seconds: float) -> Path | None:
+        import torch
+
+        from ..film.spec import read_film_spec
+        from ..runs import FINAL_WEIGHTS
+        from . import shipped_weights
+        from .train import PoseTrainConfig, train_pose
+
+        run = self.state / "run"
+        if (run / FINAL_WEIGHTS).is_file():
+            return run / FINAL_WEIGHTS
+        spec = read_film_spec(spec_path)
+        d = self.data
+        have = lambda p: p.exists()  # noqa: E731
+        cfg = PoseTrainConfig(
+            num_stages=BASES[self.base], init=str(shipped_weights(self.base)),
+            coco_dirs=[str(d / "coco_person")] if have(d / "coco_person" / "person_keypoints.json") else [],
+            lspet_dirs=[str(d / "lspet")],
+            clear_dirs=([str(d / "coco_extra")] if have(d / "coco_extra") else []) + [str(c) for c in self.clear],
+            exclude_test_split=[str(d / "coco_extra")] if have(d / "coco_extra") else [],
+            negative_dirs=[str(d / "sots_indoor" / "clear")], negative_repeat=2,
+            long_side=list(self.sizes.long_side), crop=self.sizes.crop, layers=[0] + [spec.layers] * 3,
+            film=str(spec_path), batch_size=self.sizes.batch_size, lr=3e-5, max_minutes=1.0,
+            checkpoint_every=25, log_every=5, val_every=self.sizes.val_every, val_photos=min(30, self.sizes.val_photos),
+            seed=self.seed, num_workers=1, threads=2, device="cuda" if torch.cuda.is_available() else "cpu",
+            foreground=20.0, anchor=0.02, symmetric=True, false_peaks="background")
+        folders = [Path(x) / "images" for x in cfg.coco_dirs] + [Path(x) for x in cfg.clear_dirs + cfg.negative_dirs]
+        photos = sum(len(list(x.iterdir())) for x in folders if x.is_dir()) + len(read_json(d / "lspet" / "joints.json").get("images", []))
+        seconds -= self.sizes.load_s_per_photo * photos
+        cfg.max_minutes = max(0.05, seconds / 60.0)
+        resume = (run / "ckpt" / "latest.json").is_file()
+        self._say(f"fine-tune {self.base} on the fitted film for {seconds / 60:.1f} min "
+                  f"({'resumed' if resume else 'from the shipped weights'})")
+        return train_pose(cfg, run, resume=resume, progress=self.progress)
+
+    def _ship(self, judge: "Judge", shipped: dict, shipped_net, grouping, final: Path | None, spec_path: Path,
+              seconds_left: float) -> AdaptResult:
+        from .torch_openpose import load_weights, save_weights
+
+        judged = {"shipped": shipped}
+        nets = {}
+        if final is not None:
+            tuned, info = load_weights(final)
+            nets["adapted"] = tuned
+            nets["adapted+shipped"] = average_weights(tuned, shipped_net, 0.5)
+            best = final.parent / "best.safetensors"
+            if best.is_file() and info.get("steps") != read_json(final.parent / "best.json").get("step"):
+                nets["best validated"] = load_weights(best)[0]
+        t0 = time.perf_counter()
+        for name, net in nets.items():
+            if judged and time.perf_counter() - t0 > seconds_left and name != "adapted":
+                break   # out of time: what was judged decides
+            judged[name] = self._cached_judgement(name.replace(" ", "_").replace("+", "_"), judge, net)
+            judged[name].pop("seconds", None)
+        reasons, passing = {}, []
+        for name in nets:
+            if name not in judged:
+                continue
+            failed = ship_rules(judged[name], shipped)
+            reasons[name] = failed
+            if not failed:
+                passing.append(name)
+        write_json(self.state / "ship.json", {"judged": judged, "failed_rules": reasons}, indent=1)
+        if not nets:
+            return AdaptResult(None, None, ["no time left to fine-tune (raise --minutes)"], judged, spec_path, 0.0)
+        if not passing:
+            best = max(reasons, key=lambda n: judged[n]["film_pck"])
+            return AdaptResult(None, None, [f"{best}: {r}" for r in reasons[best]], judged, spec_path, 0.0)
+        chosen = max(passing, key=lambda n: (judged[n]["film_pck"], judged[n]["clear_pck"]))
+        from ..film.spec import read_film_spec
+
+        spec = read_film_spec(spec_path)
+        save_weights(self.out, nets[chosen], **({"grouping": grouping} if grouping else {}), adapted_from=self.base,
+                     adapt={"chosen": chosen, "judged": judged, "film_spec": spec.to_json()})
+        return AdaptResult(self.out, chosen, [], judged, spec_path, 0.0)
+
+
+def ship_rules(candidate: dict, shipped: dict) -> list[str]:
+    """The ship rules a candidate fails against the shipped network (empty: it may ship)."""
+    failed = []
+    if candidate["film_pck"] < shipped["film_pck"]:
+        failed.append(f"worse on the fitted film (validation PCK {candidate['film_pck']:.3f} < shipped "
+                      f"{shipped['film_pck']:.3f})")
+    if candidate["clear_pck"] < shipped["clear_pck"] - MAX_CLEAR_LOSS:
+        failed.append(f"loses more than {MAX_CLEAR_LOSS} PCK on clear photos ({candidate['clear_pck']:.3f} against "
+                      f"{shipped['clear_pck']:.3f})")
+    if candidate["false_people"] > shipped["false_people"]:
+        failed.append(f"more false people in empty rooms ({candidate['false_people']:.2f} per room against "
+                      f"{shipped['false_people']:.2f})")
+    return failed
+
+
+class Judge:
+    """A network's validation PCK on held-out photos through the fitted film and clear, and the
+    people it reports per held-out empty room through the fitted film."""
+
+    def __init__(self, val, rooms, spec, paf, seed: int = 0) -> None:
+        from ..film import simulate
+        from .train import Validation
+
+        self.validation = Validation(val, seed=seed + 1, ranges=spec.ranges, layers=spec.layers)
+        self.rooms = [simulate(r.image, spec.layers, np.random.default_rng([seed, 5, i]), ranges=spec.ranges)
+                      for i, r in enumerate(rooms)]
+        self.paf = paf
+
+    def __call__(self, net) -> dict:
+        from .openpose import OpenPoseEstimator
+
+        clear_pck, film_pck = self.validation(net, paf=self.paf)
+        est = OpenPoseEstimator(weights=net, paf=self.paf)
+        people = [len(est.predict(r)) for r in self.rooms]
+        return {"film_pck": film_pck, "clear_pck": clear_pck,
+                "false_people": float(np.mean(people)) if people else 0.0, "photos": len(self.validation.samples),
+                "rooms": len(self.rooms)}
+
+
+def _held_out_rooms(folder: Path, long_side: int):
+    """The empty rooms no training run sees (numbered ids divisible by 5)."""
+    from ..data import coco_id_from_name, in_split
+    from .trainset import Sample, _fit
+
+    out = []
+    for p in iter_image_paths([folder]):
+        image_id = coco_id_from_name(p)
+        if image_id is not None and in_split(image_id, "test"):
+            out.append(Sample(_fit(load_image(p), long_side)[0], np.zeros((0, 18, 3), np.float32), p.name))
+    return out
+
+
+def average_weights(a, b, alpha: float):
+    """θ = α·θ_a + (1 − α)·θ_b of two networks with the same stages (frozen, eval mode)."""
+    from .torch_openpose import MobilenetThin
+
+    sa, sb = a.state_dict(), b.state_dict()
+    mixed = MobilenetThin(a.num_stages)
+    mixed.load_state_dict({k: alpha * sa[k] + (1 - alpha) * sb[k].to(sa[k]) for k in sa})
+    mixed.eval()
+    for p in mixed.parameters():
+        p.requires_grad_(False)
+    return mixed
+
+
+def fit_report(ident) -> str:
+    """The fit as text: the methods compared and the statistics before/after (held-out halves)."""
+    lines = [f"film identification (held-out distance, in frame-to-frame spreads: default film "
+             f"{ident.before:.3f} → fitted {ident.after:.3f}; chosen: {ident.spec.fit.get('method')})"]
+    for m, r in ident.methods.items():
+        lines.append(f"  {m:8s} {r['layers']} layer(s), fit {r['fit_loss']:.3f}, held-out {r['held_out']:.3f}, "
+                     f"{r['evaluations']} renders in {r['seconds']:.0f} s, JPEG {r['jpeg_quality'] or 'none'}")
+    lines.append(f"  {'statistic':20s} {'footage':>9s} {'default':>9s} {'fitted':>9s}")
+    for name, v in ident.statistics.items():
+        lines.append(f"  {name:20s} {v['footage']:9.4f} {v['before']:9.4f} {v['after']:9.4f}")
+    return "\n".join(lines)
+
+
+def fit_figure(frames, clear, ident, path: Path) -> Path:
+    """Footage frames beside the fitted film on clear photos (asked for with ``--figure``: it
+    shows the user's covered frames), and the statistics before/after."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..film import simulate
+    from ..io import atomic_path
+
+    k = min(3, len(frames), len(clear))
+    fig, axes = plt.subplots(3, k + 1, figsize=(3 * (k + 1), 7.5), squeeze=False)
+    for i in range(k):
+        axes[0, i].imshow(frames[i * max(1, len(frames) // k)])
+        axes[0, i].set_title("footage", fontsize=8)
+        axes[1, i].imshow(simulate(clear[i], ident.spec.layers, rng=i, ranges=ident.spec.ranges))
+        axes[1, i].set_title("fitted film on a clear photo", fontsize=8)
+        axes[2, i].imshow(clear[i])
+        axes[2, i].set_title("the clear photo", fontsize=8)
+    for ax in axes.flat:
+        ax.set_xticks([])
+        ax.set_yticks([])
+    gs = axes[0, k].get_gridspec()
+    for ax in axes[:, k]:
+        ax.remove()
+    bar = fig.add_subplot(gs[:, k])
+    names = list(ident.statistics)
+    z = lambda key: [ident.statistics[n][key] - ident.statistics[n]["footage"] for n in names]  # noqa: E731
+    y = np.arange(len(names))
+    bar.barh(y - 0.2, z("before"), 0.4, label="default film")
+    bar.barh(y + 0.2, z("after"), 0.4, label="fitted film")
+    bar.set_yticks(y, names, fontsize=6)
+    bar.axvline(0, color="k", lw=0.5)
+    bar.set_title("statistic − footage's", fontsize=8)
+    bar.legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=90, format=Path(path).suffix.lstrip(".") or "png")
+    plt.close(fig)
+    return Path(path)
+
+
+__all__ = ["Adapt", "AdaptResult", "AdaptSizes", "BASES", "MAX_CLEAR_LOSS", "ship_rules"]
