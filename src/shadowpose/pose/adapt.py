@@ -151,11 +151,11 @@ class Adapt:
             save_budget()
             judge, shipped_net, grouping = self._judge_setup(spec_path)
             shipped = self._cached_judgement("shipped", judge, shipped_net)
-            t_judge = max(5.0, shipped.pop("seconds", 10.0))
+            t_judge = max(1.0, shipped.pop("seconds", 10.0))
             save_budget()
-            reserve = 3 * t_judge + 10.0
+            reserve = 3 * t_judge + 5.0   # judging three candidates, and writing
             train_s = total - used() - reserve
-            final = self._train(spec_path, train_s) if train_s > 20 else None
+            final = self._train(spec_path, train_s) if train_s > 10 else None
             save_budget()
             result = self._ship(judge, shipped, shipped_net, grouping, final, spec_path, total - used())
         except KeyboardInterrupt:

@@ -1,0 +1,231 @@
+"""The "unknown film" protocol of `shadowpose adapt`: a user's film no network was trained on.
+
+Usage (each step is one command, so that each can run under the CPU lock by itself):
+    .venv/bin/python benchmarks/pose/unknown_film.py make --family second|third|sim16 [--out bench_out/unknown_film]
+    .venv/bin/shadowpose adapt OUT/FAMILY/footage --clear OUT/FAMILY/clear --out OUT/FAMILY/adapted.safetensors --minutes 15
+    .venv/bin/python benchmarks/pose/unknown_film.py evaluate --family FAMILY [--out ...]
+    .venv/bin/python benchmarks/pose/unknown_film.py report [--out ...]
+
+For each film family — (a) the second film model (`shadowpose.film.second`), (b) the third
+family (`shadowpose.film.third`), (c) the simulator at severity 1.6 — one film is drawn (the
+user's bag: seed 31) and ``make`` writes, from photos and videos that are **not** the
+evaluation photos:
+
+- ``FAMILY/footage/``: unlabeled covered footage, 2 layers of that film: every 12th frame of
+  four videos of ../shared/data/videos (at most 20 each) and 40 photos of coco_extra (train split);
+- ``FAMILY/clear/``: the user's clear photos of the scenes, other frames of the same videos
+  (6 frames later) and 20 other coco_extra photos (`adapt --clear`);
+- ``FAMILY/pairs/``: the 40 test photos of coco_person through the same film at 1, 2, 3 layers
+  (fresh noise per photo), with their ground truth; ``FAMILY/rooms/``: the 10 held-out SOTS
+  rooms through 2 layers of it.
+
+``evaluate`` scores the shipped ``openpose-film``, the weights adapt wrote (if it wrote any)
+and the run's last step (``adapted.safetensors.adapt/run/model.safetensors``, what the ship
+rules judged): KR against the original network on the clear photo, PCK@0.1 against the
+ground truth by layers, PCK on the clear test photos, people per empty room. ``report`` prints
+the Markdown table of docs/BENCHMARKS.md and draws OUT/unknown_film.png (validation PCK on the
+fitted film over the minutes of each run, and test PCK before/after). Frames of people are
+written only under OUT (benchmark data, never in the repository).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from shadowpose.data import in_split
+from shadowpose.film.dataset import rekey_annotations
+from shadowpose.io import iter_image_paths, load_image, read_json, write_image, write_json
+from shadowpose.io.reports import fmt, save_figure
+from shadowpose.pose.formats import CocoGroundTruth
+
+SHARED = Path("../shared/data")
+VIDEOS = ["lab_1person_cam1.mp4", "lab_1person_cam3.mp4", "indoor_walk_1person.mp4", "indoor_fitness_1person.mp4"]
+FAMILIES = {"second": "the second film model", "third": "the third family", "sim16": "the simulator at severity 1.6"}
+FILM_SEED = 31
+FOOTAGE_LAYERS = 2
+LAYERS = (1, 2, 3)
+
+
+class UserFilm:
+    """One film of a family (the user's bag), rendering any photo at 1–3 layers with fresh noise."""
+
+    def __init__(self, family: str, seed: int = FILM_SEED) -> None:
+        self.family, self.seed = family, seed
+
+    def __call__(self, rgb: np.ndarray, layers: int, noise_seed: int) -> np.ndarray:
+        g = np.random.default_rng([self.seed, 97, noise_seed])
+        if self.family == "second":
+            from shadowpose.film.second import render_second, sample_second
+
+            return render_second(rgb, sample_second(np.random.default_rng(self.seed), layers), g)
+        if self.family == "third":
+            from shadowpose.film.third import render_third, sample_third
+
+            return render_third(rgb, sample_third(np.random.default_rng(self.seed), layers), g)
+        from shadowpose.film import render, sample_fields, sample_params, severity_ranges
+
+        params = sample_params(np.random.default_rng(self.seed), layers, severity_ranges(1.6))
+        return render(rgb, params, sample_fields(g, params, rgb.shape[0], rgb.shape[1]))
+
+
+def _fit(rgb: np.ndarray, long_side: int = 480) -> np.ndarray:
+    s = long_side / max(rgb.shape[:2])
+    return cv2.resize(rgb, (round(rgb.shape[1] * s), round(rgb.shape[0] * s)), interpolation=cv2.INTER_AREA) if s < 1 else rgb
+
+
+def video_frames(path: Path, every: int, offset: int, limit: int) -> list[tuple[str, np.ndarray]]:
+    cap, k, out = cv2.VideoCapture(str(path)), 0, []
+    while len(out) < limit:
+        ok, bgr = cap.read()
+        if not ok:
+            break
+        if k % every == offset:
+            out.append((f"{path.stem}_{k:05d}", _fit(np.ascontiguousarray(bgr[:, :, ::-1]))))
+        k += 1
+    cap.release()
+    return out
+
+
+def make(family: str, out: Path) -> None:
+    film = UserFilm(family)
+    root = out / family
+    extra = [p for p in iter_image_paths([SHARED / "coco_extra"]) if in_split(int(p.stem), "train")]
+    n = 0
+    for v in VIDEOS:
+        for name, rgb in video_frames(SHARED / "videos" / v, 12, 0, 20):
+            write_image(root / "footage" / f"{name}.png", film(_fit(rgb), FOOTAGE_LAYERS, n))
+            n += 1
+        for name, rgb in video_frames(SHARED / "videos" / v, 36, 6, 5):
+            write_image(root / "clear" / f"{name}.png", rgb)
+    for i, p in enumerate(extra[:40]):
+        write_image(root / "footage" / f"{p.stem}.png", film(_fit(load_image(p)), FOOTAGE_LAYERS, 1000 + i))
+    for p in extra[40:60]:
+        write_image(root / "clear" / f"{p.stem}.png", _fit(load_image(p)))
+    gt = CocoGroundTruth(SHARED / "coco_person" / "person_keypoints.json")
+    test = [p for p in iter_image_paths([SHARED / "coco_person" / "images"]) if in_split(gt.image_id(p), "test")]
+    for p in test:
+        clear = load_image(p)
+        write_image(root / "pairs" / "clear" / f"{p.stem}.png", clear)
+        for layers in LAYERS:
+            write_image(root / "pairs" / f"shadow_L{layers}" / f"{p.stem}.png", film(clear, layers, gt.image_id(p)))
+    with open(root / "pairs" / "meta.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["name", "layers", "model"])
+        w.writerows([f"{p.stem}.png", n_, family] for p in test for n_ in LAYERS)
+    write_json(root / "pairs" / "annotations.json", rekey_annotations(gt, test))
+    rooms = [p for p in iter_image_paths([SHARED / "sots_indoor" / "clear"]) if in_split(int(p.stem), "test")]
+    for p in rooms:
+        write_image(root / "rooms" / f"{p.stem}.png", film(load_image(p), FOOTAGE_LAYERS, int(p.stem)))
+    print(f"{root}: {len(list((root / 'footage').iterdir()))} footage frames, "
+          f"{len(list((root / 'clear').iterdir()))} clear photos, {len(test)} test photos, {len(rooms)} rooms")
+
+
+def candidates(root: Path) -> dict[str, str]:
+    out = {"shipped": "openpose-film"}
+    written = root / "adapted.safetensors"
+    if written.is_file():
+        out["adapted (written)"] = f"openpose-film:{written}"
+    last = root / "adapted.safetensors.adapt" / "run" / "model.safetensors"
+    if last.is_file():
+        out["adapted (last step)"] = f"openpose-film:{last}"
+    return out
+
+
+def evaluate(family: str, out: Path) -> dict:
+    from shadowpose.experiments.evaluate import EvalConfig, evaluate_pairs
+    from shadowpose.metrics.groundtruth import pck
+    from shadowpose.pose import create_estimator
+
+    root = out / family
+    results = read_json(root / "results.json") if (root / "results.json").is_file() else {}
+    gt = CocoGroundTruth(root / "pairs" / "annotations.json")
+    for name, backend in candidates(root).items():
+        key = f"{name}|{backend}"
+        if key in results:
+            continue
+        cfg = EvalConfig(enhancer="none", backend=backend, reference_backend="openpose")
+        m = evaluate_pairs(root / "pairs", root / "eval" / name.replace(" ", "_").replace("(", "").replace(")", ""),
+                           cfg, progress=False)
+        est = create_estimator(backend)
+        clear_preds = {gt.image_id(p): est.predict(load_image(p)) for p in sorted((root / "pairs" / "clear").glob("*.png"))}
+        rooms = [len(est.predict(load_image(p))) for p in sorted((root / "rooms").glob("*.png"))]
+        results[key] = {"name": name, "backend": backend,
+                        "by_layers": {n: {k: g.get(k) for k in ("kr", "pck_test")} for n, g in m["by_layers"].items()},
+                        "clear_pck": pck(gt, clear_preds).pck, "people_per_room": float(np.mean(rooms))}
+        write_json(root / "results.json", results, indent=1)
+        print(name, results[key], flush=True)
+    return results
+
+
+def run_minutes(root: Path) -> float | None:
+    b = root / "adapted.safetensors.adapt" / "budget.json"
+    return float(read_json(b)["used_s"]) / 60 if b.is_file() else None
+
+
+def report(out: Path) -> None:
+    print("| film | network | KR 1 / 2 / 3 layers | PCK 1 / 2 / 3 layers | clear PCK | people per empty room | minutes |")
+    print("|---|---|---|---|---|---|---|")
+    curves = {}
+    for family, label in FAMILIES.items():
+        root = out / family
+        if not (root / "results.json").is_file():
+            continue
+        for r in read_json(root / "results.json").values():
+            by = r["by_layers"]
+            kr = " / ".join(fmt(by[str(n)]["kr"]) for n in LAYERS)
+            pk = " / ".join(fmt(by[str(n)]["pck_test"]) for n in LAYERS)
+            minutes = "" if r["name"] == "shipped" else fmt(run_minutes(root), 1)
+            print(f"| {label} | {r['name']} | {kr} | {pk} | {fmt(r['clear_pck'])} | {r['people_per_room']:.2f} | {minutes} |")
+        log = root / "adapted.safetensors.adapt" / "run" / "metrics.csv"
+        if log.is_file():
+            with open(log) as f:
+                rows = [r for r in csv.DictReader(f) if r.get("val_film2_pck")]
+            curves[label] = [(float(r["elapsed_s"]) / 60, float(r["val_film2_pck"]), float(r["val_clear_pck"]))
+                             for r in rows]
+    ship = {f: read_json(out / f / "adapted.safetensors.adapt" / "ship.json") for f in FAMILIES
+            if (out / f / "adapted.safetensors.adapt" / "ship.json").is_file()}
+    for f, s in ship.items():
+        print(f"\n{FAMILIES[f]}: ship rules: " + "; ".join(f"{k}: {', '.join(v) or 'passes'}" for k, v in s["failed_rules"].items()))
+    if curves:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6.4, 3.6))
+        for label, pts in curves.items():
+            pts = np.array(pts)
+            line, = ax.plot(pts[:, 0], pts[:, 1], marker="o", label=f"{label}: fitted film")
+            ax.plot(pts[:, 0], pts[:, 2], ls="--", color=line.get_color(), label=f"{label}: clear")
+        ax.set_xlabel("minutes of fine-tuning (2 CPU cores)")
+        ax.set_ylabel("validation PCK@0.1 (LSPET val)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6)
+        print(f"\nfigure: {save_figure(fig, out / 'unknown_film.png', 'adapt: validation PCK over the minutes of fine-tuning')}")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("step", choices=("make", "evaluate", "report"))
+    ap.add_argument("--family", choices=list(FAMILIES))
+    ap.add_argument("--out", default="bench_out/unknown_film", type=Path)
+    args = ap.parse_args()
+    if args.step != "report" and not args.family:
+        ap.error(f"{args.step} needs --family")
+    if args.step == "make":
+        make(args.family, args.out)
+    elif args.step == "evaluate":
+        evaluate(args.family, args.out)
+    else:
+        report(args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

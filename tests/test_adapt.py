@@ -1,0 +1,211 @@
+"""`shadowpose adapt`: the third film family, film identification, film spec files, adapt's
+bad input, a tiny run end to end and its resumption."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shadowpose.assets import bundled_photos
+from shadowpose.cli import main
+from shadowpose.film import render, sample_fields
+from shadowpose.film.fit import default_values, film_params, fit_size, identify, spec_from_fit
+from shadowpose.film.spec import read_film_spec
+from shadowpose.film.third import sample_third, simulate_third
+from shadowpose.io import write_image
+
+SHARED = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+
+
+def small_photos(side: int = 128) -> list[np.ndarray]:
+    return [fit_size(p, side) for p in bundled_photos()]
+
+
+def test_third_family_is_deterministic_and_hides_more_with_layers():
+    rgb = small_photos(160)[0]
+    a, film = simulate_third(rgb, 2, seed=5)
+    b, _ = simulate_third(rgb, 2, seed=5)
+    assert a.shape == rgb.shape and a.dtype == np.uint8 and np.array_equal(a, b)
+    assert not np.array_equal(a, simulate_third(rgb, 2, seed=6)[0])
+    assert sample_third(np.random.default_rng(5), 3).scatter[:2] == film.scatter   # layers added, not redrawn
+    detail = [float(np.abs(np.diff(simulate_third(rgb, n, seed=5)[0].astype(float), axis=1)).mean()) for n in (1, 3)]
+    assert detail[1] < detail[0]
+
+
+def footage_of(values: dict, layers: int, photos: list[np.ndarray], copies: int) -> list[np.ndarray]:
+    out = []
+    for k in range(copies):
+        for i, p in enumerate(photos):
+            params = film_params(values, layers, veil_direction=float(k), jpeg_quality=0)
+            out.append(render(p, params, sample_fields(np.random.default_rng([k, i]), params, *p.shape[:2])))
+    return out
+
+
+def test_fit_recovers_a_known_film_from_footage_the_simulator_made():
+    """Footage of a film much heavier than the default (haze 0.45 per layer, 2 layers, darker
+    exposure): the fitted film's unscattered share and exposure come back, and the fit is nearer
+    the footage than the default film on held-out frames."""
+    photos = small_photos(128)
+    truth = {**default_values(), "haze": 0.45, "exposure": 0.8, "stray_light": 0.3}
+    frames = footage_of(truth, 2, photos, copies=4)
+    ident = identify(frames, photos, seconds=12, methods=("gradient",))
+    fit = ident.spec.fitted
+    unscattered = (1 - fit["haze"]) ** ident.spec.layers
+    assert abs(unscattered - (1 - 0.45) ** 2) < 0.12, (fit, ident.spec.layers)
+    assert abs(fit["exposure"] - 0.8) < 0.12
+    assert ident.after < ident.before
+    assert set(ident.statistics["dark_mean"]) == {"footage", "before", "after"}
+
+
+def test_the_search_method_fits_too():
+    photos = small_photos(96)
+    truth = {**default_values(), "haze": 0.5}
+    ident = identify(footage_of(truth, 2, photos, copies=2), photos, seconds=5, methods=("gradient", "search"))
+    assert set(ident.methods) == {"gradient", "search"}
+    assert ident.spec.fit["method"] in ident.methods
+    assert ident.after == min(m["held_out"] for m in ident.methods.values())
+
+
+def test_a_film_spec_renders_through_simulate(tmp_path, capsys):
+    values = {**default_values(), "haze": 0.5}
+    spec = spec_from_fit(values, 2, 80)
+    spec.write(tmp_path / "film.json")
+    back = read_film_spec(tmp_path / "film.json")
+    assert back.layers == 2 and back.ranges == spec.ranges
+    photos = tmp_path / "photos"
+    for i, p in enumerate(small_photos(64)[:2]):
+        write_image(photos / f"p{i}.png", p)
+    assert main(["simulate", str(photos), "--film", str(tmp_path / "film.json"), "--out", str(tmp_path / "pairs"),
+                 "-q"]) == 0
+    assert sorted(d.name for d in (tmp_path / "pairs").iterdir() if d.is_dir()) == ["clear", "shadow_L2"]
+    with open(tmp_path / "pairs" / "meta.csv") as f:
+        rows = list(csv.DictReader(f))
+    lo, hi = spec.ranges.haze
+    assert all(lo <= float(r["haze_1"]) <= hi and lo <= float(r["haze_2"]) <= hi for r in rows)
+    assert all(int(r["jpeg_quality"]) > 0 for r in rows)
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({**spec.to_json(), "layers": 7}))
+    assert main(["simulate", str(photos), "--film", str(bad), "--out", str(tmp_path / "p2"), "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bad.json" in err[0] and "layers" in err[0]
+
+
+@pytest.fixture()
+def data_root(tmp_path) -> Path:
+    """A data folder with the files adapt checks for (contents unused by the bad-input tests)."""
+    root = tmp_path / "data"
+    (root / "lspet").mkdir(parents=True)
+    (root / "lspet" / "joints.json").write_text('{"images": []}')
+    (root / "sots_indoor" / "clear").mkdir(parents=True)
+    return root
+
+
+def covered_folder(path: Path, n: int) -> Path:
+    photos = small_photos(96)
+    for i in range(n):
+        write_image(path / f"f{i:02d}.png", simulate_third(photos[i % len(photos)], 2, seed=i)[0])
+    return path
+
+
+def adapt_error(capsys, *argv) -> str:
+    assert main(["adapt", *argv]) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    return lines[0]
+
+
+def test_adapt_refuses_bad_input_before_any_work(tmp_path, data_root, capsys):
+    footage = covered_folder(tmp_path / "footage", 22)
+    out = tmp_path / "w.safetensors"
+    common = ["--out", str(out), "--data", str(data_root)]
+    assert "--minutes must be above 0" in adapt_error(capsys, str(footage), *common, "--minutes", "0")
+    assert "--minutes must be above 0" in adapt_error(capsys, str(footage), *common, "--minutes", "-3")
+    few = covered_folder(tmp_path / "few", 5)
+    assert "at least 20 frames" in adapt_error(capsys, str(few), *common)
+    broken = tmp_path / "broken.mp4"
+    broken.write_bytes(b"not a video at all")
+    msg = adapt_error(capsys, str(broken), *common)
+    assert "broken.mp4" in msg and ("cannot open" in msg or "no decodable frame" in msg)
+    clear = tmp_path / "clear"
+    photos = bundled_photos()
+    for i in range(24):
+        p = photos[i % len(photos)]
+        write_image(clear / f"c{i:02d}.png", fit_size(p[(i % 3) * 20:, (i % 4) * 20:], 256))
+    assert "looks unfiltered" in adapt_error(capsys, str(clear), *common)
+    out.write_bytes(b"keep me")
+    assert "already exists" in adapt_error(capsys, str(footage), *common)
+    assert out.read_bytes() == b"keep me"
+    (tmp_path / "a_file").write_text("")
+    assert "is a file" in adapt_error(capsys, str(footage), "--out", str(tmp_path / "a_file" / "w.safetensors"),
+                                      "--data", str(data_root))
+    no_data = tmp_path / "nodata"
+    assert "lspet" in adapt_error(capsys, str(footage), "--out", str(tmp_path / "x.safetensors"), "--data", str(no_data))
+    assert not (tmp_path / "x.safetensors.adapt").exists() and not (tmp_path / "w.safetensors.adapt").exists()
+
+
+@pytest.mark.skipif(not (SHARED / "lspet" / "joints.json").is_file() or not (SHARED / "sots_indoor").is_dir(),
+                    reason="needs ../shared/data (lspet, sots_indoor)")
+def test_a_tiny_adapt_run_writes_loadable_weights_or_refuses_and_resumes(tmp_path, monkeypatch):
+    from shadowpose.pose import create_estimator
+    from shadowpose.pose import train as pose_train
+    from shadowpose.pose.adapt import Adapt, AdaptSizes
+    from shadowpose.pose.torch_openpose import load_weights
+
+    root = tmp_path / "data"
+    (root / "lspet").mkdir(parents=True)
+    doc = json.loads((SHARED / "lspet" / "joints.json").read_text())
+    (root / "lspet" / "joints.json").write_text(json.dumps({**doc, "images": doc["images"][:50]}))
+    os.symlink((SHARED / "lspet" / "images").resolve(), root / "lspet" / "images")
+    (root / "sots_indoor" / "clear").mkdir(parents=True)
+    for n in (1400, 1401, 1402, 1405):
+        os.symlink((SHARED / "sots_indoor" / "clear" / f"{n}.jpg").resolve(), root / "sots_indoor" / "clear" / f"{n}.jpg")
+    footage = covered_folder(tmp_path / "footage", 20)
+    sizes = AdaptSizes(max_frames=20, fit_photos=4, val_photos=2, rooms=1, crop=64, long_side=(96, 128),
+                       batch_size=2, val_every=4, fit_seconds=(3, 3))
+    out = tmp_path / "mine.safetensors"
+    job = Adapt([str(footage)], out, minutes=0.75, data=root, base="openpose-film-fast", progress=False, sizes=sizes)
+    job.check()
+
+    calls = {"n": 0}
+    real = pose_train.Validation.__call__
+
+    def interrupt_once(self, net, **kw):   # Ctrl-C at the first validation after step 0
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+        return real(self, net, **kw)
+
+    monkeypatch.setattr(pose_train.Validation, "__call__", interrupt_once)
+    with pytest.raises(KeyboardInterrupt):
+        job.run()
+    state = tmp_path / "mine.safetensors.adapt"
+    assert not out.exists()
+    assert json.loads((state / "run" / "ckpt" / "latest.json").read_text())["step"] >= 4
+    fit_written = (state / "fit.json").stat().st_mtime
+    with pytest.raises(Exception, match="--resume"):
+        Adapt([str(footage)], out, minutes=0.75, data=root, base="openpose-film-fast", sizes=sizes).check()
+
+    monkeypatch.setattr(pose_train.Validation, "__call__", real)
+    again = Adapt([str(footage)], out, minutes=0.75, data=root, base="openpose-film-fast", progress=False,
+                  sizes=sizes, resume=True)
+    again.check()
+    result = again.run()
+    assert (state / "fit.json").stat().st_mtime == fit_written   # the film was not fitted again
+    assert (state / "run" / "model.safetensors").is_file()
+    ship = json.loads((state / "ship.json").read_text())
+    assert "shipped" in ship["judged"]
+    if result.written is not None:
+        net, meta = load_weights(out)
+        assert net.num_stages == 2 and meta["adapted_from"] == "openpose-film-fast"
+        assert create_estimator(f"openpose-film-fast:{out}").predict(small_photos(128)[0]) is not None
+    else:
+        assert result.reasons and not out.exists()
+    # no footage frame in the state: only JSON numbers and network weights
+    kinds = {p.suffix for p in state.rglob("*") if p.is_file()}
+    assert kinds <= {".json", ".safetensors", ".pt", ".csv"}, kinds
