@@ -175,9 +175,9 @@ def test_a_tiny_adapt_run_writes_loadable_weights_or_refuses_and_resumes(tmp_pat
     calls = {"n": 0}
     real = pose_train.Validation.__call__
 
-    def interrupt_once(self, net, **kw):   # Ctrl-C at the first validation after step 0
-        calls["n"] += 1
-        if calls["n"] == 2:
+    def interrupt_once(self, net, **kw):   # Ctrl-C at the trainer's validation of step 4
+        calls["n"] += 1   # 1: judging the shipped network, 2: the trainer's step 0, 3: its step 4
+        if calls["n"] == 3:
             raise KeyboardInterrupt
         return real(self, net, **kw)
 

@@ -19,9 +19,9 @@ evaluation photos:
   (fresh noise per photo), with their ground truth; ``FAMILY/rooms/``: the 10 held-out SOTS
   rooms through 2 layers of it.
 
-``evaluate`` scores the shipped ``openpose-film``, the weights adapt wrote (if it wrote any)
-and the run's last step (``adapted.safetensors.adapt/run/model.safetensors``, what the ship
-rules judged): KR against the original network on the clear photo, PCK@0.1 against the
+``evaluate`` scores the shipped ``openpose-film`` and the weights adapt wrote, or, when it
+refused to write any, the run's last step (``adapted.safetensors.adapt/run/model.safetensors``,
+which the ship rules judged): KR against the original network on the clear photo, PCK@0.1 against the
 ground truth by layers, PCK on the clear test photos, people per empty room. ``report`` prints
 the Markdown table of docs/BENCHMARKS.md and draws OUT/unknown_film.png (validation PCK on the
 fitted film over the minutes of each run, and test PCK before/after). Frames of people are
@@ -132,7 +132,7 @@ def candidates(root: Path) -> dict[str, str]:
     if written.is_file():
         out["adapted (written)"] = f"openpose-film:{written}"
     last = root / "adapted.safetensors.adapt" / "run" / "model.safetensors"
-    if last.is_file():
+    if last.is_file() and not written.is_file():   # refused: what the rules judged, for the record
         out["adapted (last step)"] = f"openpose-film:{last}"
     return out
 

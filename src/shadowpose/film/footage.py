@@ -103,9 +103,10 @@ def read_frames(inputs: Sequence[str | os.PathLike], max_frames: int = MAX_FRAME
 #: A frame "looks unfiltered" when its dark channel is near black (the dark channel prior of
 #: haze-free images: He et al. 2009; film's scattered light lifts it) and its edges are sharp
 #: (the 90th percentile of the luminance gradient). Measured on COCO photos at the fitting
-#: size: clear median 0.20 / −1.99; every film model's 1 layer above 0.29 / below −2.46.
+#: size: clear median 0.20 / −1.99 (the bundled photos: 0.11–0.22 / −1.5 to −2.7); every film model's
+#: 1 layer of median dark channel above 0.29.
 UNFILTERED_DARK = 0.25
-UNFILTERED_GRADIENT = -2.3
+UNFILTERED_GRADIENT = -2.8
 #: Footage looks unfiltered when this share of its frames does.
 UNFILTERED_SHARE = 0.7
 

@@ -12,8 +12,8 @@
    the L2 anchor to the shipped weights, the film drawn from the fitted spec (and some images with
    no film, for the clear photos' sake).
 4. **Ship rules**: candidates (the last step, the best validated step, and their weight average
-   with the shipped network: WiSE-FT) are judged as in 2.; one is written only if it is at least
-   as good on the fitted film, loses at most ``MAX_CLEAR_LOSS`` PCK on clear photos and reports no
+   with the shipped network: WiSE-FT) are judged as in 2.; one is written only if it is better on
+   the fitted film, loses at most ``MAX_CLEAR_LOSS`` PCK on clear photos and reports no
    more people in empty rooms than the shipped network. Otherwise nothing is written and the rule
    that failed is said: the shipped network stays the better choice.
 
@@ -56,6 +56,7 @@ class AdaptSizes:
     crop: int = 224
     long_side: tuple[int, int] = (320, 480)
     batch_size: int = 8
+    lr: float = 1.5e-5           # 3e-5 first lost validation PCK for 200 steps (docs/BENCHMARKS.md)
     val_every: int = 100
     fit_seconds: tuple[float, float] = FIT_SECONDS   # bounds of the identification's time
     load_s_per_photo: float = 0.012   # the trainer's photo loading, taken off its time budget
@@ -165,6 +166,12 @@ class Adapt:
         result.minutes = round(used() / 60.0, 2)
         return result
 
+    def _fit_photos(self) -> list[np.ndarray]:
+        """At most ``sizes.fit_photos`` clear photos, spread evenly over those given."""
+        n = len(self.clear_photos)
+        idx = np.unique(np.linspace(0, n - 1, min(n, self.sizes.fit_photos)).round().astype(int))
+        return [self.clear_photos[i] for i in idx]
+
     def _say(self, text: str) -> None:
         if self.progress:
             print(f"adapt: {text}", file=sys.stderr, flush=True)
@@ -178,12 +185,12 @@ class Adapt:
             return path
         seconds = float(np.clip(FIT_SHARE * total, *self.sizes.fit_seconds))
         self._say(f"identify film: {len(self.frames)} frames, {len(self.clear_photos)} clear photos, {seconds:.0f} s")
-        ident = identify(self.frames, self.clear_photos[: self.sizes.fit_photos], seconds=seconds, seed=self.seed,
+        ident = identify(self.frames, self._fit_photos(), seconds=seconds, seed=self.seed,
                          progress=self._say)
         write_json(self.state / "fit.json", {"before": ident.before, "after": ident.after,
                                              "methods": ident.methods, "statistics": ident.statistics}, indent=1)
         if self.figure is not None:
-            fit_figure(self.frames, self.clear_photos[: self.sizes.fit_photos], ident, self.figure)
+            fit_figure(self.frames, self._fit_photos(), ident, self.figure)
             self._say(f"figure: {self.figure}")
         ident.spec.write(path)
         print(fit_report(ident), flush=True)
@@ -239,15 +246,16 @@ class Adapt:
             exclude_test_split=[str(d / "coco_extra")] if have(d / "coco_extra") else [],
             negative_dirs=[str(d / "sots_indoor" / "clear")], negative_repeat=2,
             long_side=list(self.sizes.long_side), crop=self.sizes.crop, layers=[0] + [spec.layers] * 3,
-            film=str(spec_path), batch_size=self.sizes.batch_size, lr=3e-5, max_minutes=1.0,
+            film=str(spec_path), batch_size=self.sizes.batch_size, lr=self.sizes.lr, max_minutes=1.0,
             checkpoint_every=25, log_every=5, val_every=self.sizes.val_every, val_photos=min(30, self.sizes.val_photos),
             seed=self.seed, num_workers=1, threads=2, device="cuda" if torch.cuda.is_available() else "cpu",
             foreground=20.0, anchor=0.02, symmetric=True, false_peaks="background")
         folders = [Path(x) / "images" for x in cfg.coco_dirs] + [Path(x) for x in cfg.clear_dirs + cfg.negative_dirs]
         photos = sum(len(list(x.iterdir())) for x in folders if x.is_dir()) + len(read_json(d / "lspet" / "joints.json").get("images", []))
         seconds -= self.sizes.load_s_per_photo * photos
-        cfg.max_minutes = max(0.05, seconds / 60.0)
         resume = (run / "ckpt" / "latest.json").is_file()
+        done = float(read_json(run / "ckpt" / "latest.json").get("elapsed_s", 0.0)) if resume else 0.0
+        cfg.max_minutes = max(0.05, (done + seconds) / 60.0)   # the trainer counts its time over resumptions
         self._say(f"fine-tune {self.base} on the fitted film for {seconds / 60:.1f} min "
                   f"({'resumed' if resume else 'from the shipped weights'})")
         return train_pose(cfg, run, resume=resume, progress=self.progress)
@@ -263,13 +271,16 @@ class Adapt:
             nets["adapted"] = tuned
             nets["adapted+shipped"] = average_weights(tuned, shipped_net, 0.5)
             best = final.parent / "best.safetensors"
-            if best.is_file() and info.get("steps") != read_json(final.parent / "best.json").get("step"):
+            best_step = read_json(final.parent / "best.json").get("step") if best.is_file() else None
+            # step 0's "best" is the shipped network itself, and the last step is judged already
+            if best_step and best_step != info.get("steps"):
                 nets["best validated"] = load_weights(best)[0]
         t0 = time.perf_counter()
         for name, net in nets.items():
-            if judged and time.perf_counter() - t0 > seconds_left and name != "adapted":
+            cached = (self.state / f"judged_{_file_name(name)}.json").is_file()
+            if not cached and time.perf_counter() - t0 > seconds_left and name != "adapted":
                 break   # out of time: what was judged decides
-            judged[name] = self._cached_judgement(name.replace(" ", "_").replace("+", "_"), judge, net)
+            judged[name] = self._cached_judgement(_file_name(name), judge, net)
             judged[name].pop("seconds", None)
         reasons, passing = {}, []
         for name in nets:
@@ -294,11 +305,15 @@ class Adapt:
         return AdaptResult(self.out, chosen, [], judged, spec_path, 0.0)
 
 
+def _file_name(candidate: str) -> str:
+    return candidate.replace(" ", "_").replace("+", "_")
+
+
 def ship_rules(candidate: dict, shipped: dict) -> list[str]:
     """The ship rules a candidate fails against the shipped network (empty: it may ship)."""
     failed = []
-    if candidate["film_pck"] < shipped["film_pck"]:
-        failed.append(f"worse on the fitted film (validation PCK {candidate['film_pck']:.3f} < shipped "
+    if candidate["film_pck"] <= shipped["film_pck"]:
+        failed.append(f"no better on the fitted film (validation PCK {candidate['film_pck']:.3f}, shipped "
                       f"{shipped['film_pck']:.3f})")
     if candidate["clear_pck"] < shipped["clear_pck"] - MAX_CLEAR_LOSS:
         failed.append(f"loses more than {MAX_CLEAR_LOSS} PCK on clear photos ({candidate['clear_pck']:.3f} against "
