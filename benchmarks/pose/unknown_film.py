@@ -174,9 +174,8 @@ def report(out: Path) -> None:
     curves = {}
     for family, label in FAMILIES.items():
         root = out / family
-        if not (root / "results.json").is_file():
-            continue
-        for r in read_json(root / "results.json").values():
+        results = read_json(root / "results.json") if (root / "results.json").is_file() else {}
+        for r in results.values():
             by = r["by_layers"]
             kr = " / ".join(fmt(by[str(n)]["kr"]) for n in LAYERS)
             pk = " / ".join(fmt(by[str(n)]["pck_test"]) for n in LAYERS)
@@ -186,7 +185,8 @@ def report(out: Path) -> None:
         if log.is_file():
             with open(log) as f:
                 rows = [r for r in csv.DictReader(f) if r.get("val_film2_pck")]
-            curves[label] = [(float(r["elapsed_s"]) / 60, float(r["val_film2_pck"]), float(r["val_clear_pck"]))
+            lr = read_json(log.parent / "config.json").get("lr")
+            curves[f"{label} (lr {lr:g})"] = [(float(r["elapsed_s"]) / 60, float(r["val_film2_pck"]), float(r["val_clear_pck"]))
                              for r in rows]
     ship = {f: read_json(out / f / "adapted.safetensors.adapt" / "ship.json") for f in FAMILIES
             if (out / f / "adapted.safetensors.adapt" / "ship.json").is_file()}
