@@ -53,7 +53,7 @@ def test_fit_recovers_a_known_film_from_footage_the_simulator_made():
     photos = small_photos(128)
     truth = {**default_values(), "haze": 0.45, "exposure": 0.8, "stray_light": 0.3}
     frames = footage_of(truth, 2, photos, copies=4)
-    ident = identify(frames, photos, seconds=12, methods=("gradient",))
+    ident = identify(frames, photos, seconds=600, methods=("gradient",), max_steps=40)   # steps, not seconds
     fit = ident.spec.fitted
     unscattered = (1 - fit["haze"]) ** ident.spec.layers
     assert abs(unscattered - (1 - 0.45) ** 2) < 0.12, (fit, ident.spec.layers)
@@ -65,7 +65,8 @@ def test_fit_recovers_a_known_film_from_footage_the_simulator_made():
 def test_the_search_method_fits_too():
     photos = small_photos(96)
     truth = {**default_values(), "haze": 0.5}
-    ident = identify(footage_of(truth, 2, photos, copies=2), photos, seconds=5, methods=("gradient", "search"))
+    ident = identify(footage_of(truth, 2, photos, copies=2), photos, seconds=600, methods=("gradient", "search"),
+                     max_steps=10, max_rounds=4)
     assert set(ident.methods) == {"gradient", "search"}
     assert ident.spec.fit["method"] in ident.methods
     assert ident.after == min(m["held_out"] for m in ident.methods.values())

@@ -276,7 +276,7 @@ def fit_gradient(renderer: Renderer, target: Target, seconds: float, layers=(1, 
 
 
 def fit_search(renderer: Renderer, target: Target, seconds: float, layers=(1, 2, 3), population: int = 8,
-               seed: int = 0) -> FitResult:
+               seed: int = 0, max_rounds: int = 10**6) -> FitResult:
     """An evolution strategy in the squashed space: the default film and random films for
     each layer count, then rounds of ``population`` Gaussian steps around the best (the step
     shrinking from 1.0 to 0.1 over the time budget), no gradients."""
@@ -297,8 +297,10 @@ def fit_search(renderer: Renderer, target: Target, seconds: float, layers=(1, 2,
         s = score(z, n)
         if s < best[0]:
             best = (s, z, n)
-    while time.perf_counter() - t0 < seconds:
-        progress = (time.perf_counter() - t0) / seconds
+    rounds = 0
+    while time.perf_counter() - t0 < seconds and rounds < max_rounds:
+        rounds += 1
+        progress = max((time.perf_counter() - t0) / seconds, rounds / max_rounds)
         sigma = 1.0 * (0.1 ** progress)
         for _ in range(population):
             z = (best[1] + rng.normal(0.0, sigma, len(FREE))).astype(np.float32)
@@ -332,10 +334,13 @@ class Identification:
 
 
 def identify(frames: list[np.ndarray], clear: list[np.ndarray], seconds: float = 60.0,
-             methods=("gradient", "search"), seed: int = 0, progress=None) -> Identification:
+             methods=("gradient", "search"), seed: int = 0, progress=None, max_steps: int = 200,
+             max_rounds: int = 10**6) -> Identification:
     """Fit the film of ``frames`` (covered footage) with each method on halves of the frames
     and the ``clear`` photos (all at :data:`FIT_LONG_SIDE`), judge each by the held-out
-    distance, and return the best as a :class:`FilmSpec` (``seconds``: the whole budget)."""
+    distance, and return the best as a :class:`FilmSpec` (``seconds``: the whole budget;
+    ``max_steps`` per layer count of the gradient fit, ``max_rounds`` of the search: limits
+    that do not depend on the machine's speed)."""
     if len(frames) < 2 or len(clear) < 2:
         raise ValueError("identify needs at least 2 frames and 2 clear photos")
     frames = [fit_size(f) for f in frames]
@@ -349,7 +354,8 @@ def identify(frames: list[np.ndarray], clear: list[np.ndarray], seconds: float =
     for m in methods:
         if progress:
             progress(f"identify film ({m})")
-        fit = fit_gradient(fitting, target, share) if m == "gradient" else fit_search(fitting, target, share, seed=seed)
+        fit = fit_gradient(fitting, target, share, max_steps=max_steps) if m == "gradient" else \
+            fit_search(fitting, target, share, seed=seed, max_rounds=max_rounds)
         q = choose_jpeg(fitting, target, fit.values, fit.layers)
         stats = held.numpy_stats(fit.values, fit.layers, q, seed=seed + 2)
         results[m] = {"layers": fit.layers, "values": fit.values, "jpeg_quality": q, "fit_loss": fit.loss,

@@ -156,7 +156,8 @@ class Adapt:
             save_budget()
             reserve = 3 * t_judge + 5.0   # judging three candidates, and writing
             train_s = total - used() - reserve
-            final = self._train(spec_path, train_s) if train_s > 10 else None
+            finished = (self.state / "run" / "model.safetensors").is_file()   # a resumed run's, judged whatever the time
+            final = self._train(spec_path, train_s) if train_s > 10 or finished else None
             save_budget()
             result = self._ship(judge, shipped, shipped_net, grouping, final, spec_path, total - used())
         except KeyboardInterrupt:
