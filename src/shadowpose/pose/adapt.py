@@ -296,7 +296,8 @@ class Adapt:
             return AdaptResult(None, None, ["no time left to fine-tune (raise --minutes)"], judged, spec_path, 0.0)
         if not passing:
             best = max(reasons, key=lambda n: judged[n]["film_pck"])
-            return AdaptResult(None, None, [f"{best}: {r}" for r in reasons[best]], judged, spec_path, 0.0)
+            return AdaptResult(None, None, [f"{best} (the best on the film): " + "; ".join(reasons[best])], judged,
+                               spec_path, 0.0)
         chosen = max(passing, key=lambda n: (judged[n]["film_pck"], judged[n]["clear_pck"]))
         from ..film.spec import read_film_spec
 
