@@ -36,7 +36,7 @@ from shadowpose.io.cache import file_sha256
 from shadowpose.pose import backend_weights
 from shadowpose.pose.keypoints import Person
 from shadowpose.stream.pipeline import Pipeline
-from shadowpose.stream.tracking import Track, Tracker, keypoint_box, match_cost
+from shadowpose.stream.tracking import FALLBACK_FPS, Track, Tracker, keypoint_box, match_cost
 
 #: (film video stem prefix, truth) — "one": one person; "sides": one person per half of the frame
 VIDEOS = {"lab_1person_cam4": "one", "indoor_1person": "one", "lab_1person_cam4+indoor_1person": "sides"}

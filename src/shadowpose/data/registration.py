@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ..errors import InputError
+
 
 @dataclass
 class Registration:
