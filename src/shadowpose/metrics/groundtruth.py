@@ -47,6 +47,7 @@ def coco_oks_ap(gt: CocoGroundTruth, predictions: Mapping[int, Sequence[Person]]
         coco_dt = coco_gt.loadRes(results)
         ev = COCOeval(coco_gt, coco_dt, "keypoints")
         ev.params.imgIds = image_ids
+        ev.params.catIds = [1]   # people: a file's other categories have no keypoints
         ev.evaluate()
         ev.accumulate()
         ev.summarize()

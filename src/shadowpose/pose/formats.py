@@ -119,36 +119,84 @@ def read_coco_results(path: str | os.PathLike) -> dict[int, list[Person]]:
     return by_image
 
 
-def _validate_coco(path: Path, doc: Mapping) -> None:
-    """Check every image and person annotation up front (pycocotools would fail deep inside,
-    after the whole pose run), naming the entry and the field; a missing ``area`` is the box's."""
-    from pydantic import BaseModel, ConfigDict, Field, ValidationError
+#: The person category of a COCO file that has none (pycocotools needs one to score results).
+PERSON_CATEGORY = {"id": 1, "name": "person", "supercategory": "person"}
+
+
+def _coco_models():
+    """The pydantic schema of a COCO ground-truth file: exact types (a keypoint given as the
+    string "12.0" is refused, not converted), finite numbers, 17 × 3 keypoints, a 4-number box."""
+    from typing import Annotated
+
+    from pydantic import BaseModel, ConfigDict, Field
+
+    number = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+    integer = Annotated[int, Field(strict=True)]
 
     class Image(BaseModel):
         model_config = ConfigDict(extra="allow")
-        id: int
-        file_name: str = Field(min_length=1)
+        id: integer
+        file_name: Annotated[str, Field(strict=True, min_length=1)]
 
-    class Annotation(BaseModel):
+    class Entry(BaseModel):   # every annotation: pycocotools indexes them all by image and id
         model_config = ConfigDict(extra="allow")
-        image_id: int
-        keypoints: list[float] = Field(min_length=3 * 17, max_length=3 * 17)
-        bbox: list[float] = Field(min_length=4, max_length=4)
-        iscrowd: int = 0
+        image_id: integer
+        id: integer | None = None
+        category_id: integer = 1
 
-    for kind, entries, model in (("images", doc["images"], Image), ("annotations", doc["annotations"], Annotation)):
+    class Person(Entry):      # a person annotation: read by the metrics
+        keypoints: Annotated[list[number], Field(min_length=3 * 17, max_length=3 * 17)]
+        bbox: Annotated[list[Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0)]],
+                        Field(min_length=4, max_length=4)]
+        iscrowd: Annotated[int, Field(strict=True, ge=0, le=1)] = 0
+        area: Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0)] | None = None
+        num_keypoints: Annotated[int, Field(strict=True, ge=0, le=17)] | None = None
+
+    class Category(BaseModel):
+        model_config = ConfigDict(extra="allow")
+        id: integer
+
+    return Image, Entry, Person, Category
+
+
+def _validate_coco(path: Path, doc: dict) -> None:
+    """Check every image, annotation and category up front with one schema (pycocotools and
+    numpy would fail deep inside, after the whole pose run), naming the file, the entry and
+    the field of the first problem. Completes what pycocotools needs and COCO files may
+    leave out: a person annotation's ``area`` (its box's) and ``num_keypoints``, an
+    annotation's ``id``, ``category_id`` (1) and ``iscrowd`` (0), and the person category."""
+    from pydantic import ValidationError
+
+    Image, Entry, Person, Category = _coco_models()
+    doc.setdefault("categories", [dict(PERSON_CATEGORY)])
+    if not isinstance(doc["categories"], list):
+        raise InputError(f"{path}: categories must be a list, got {type(doc['categories']).__name__}")
+    for kind, entries in (("images", doc["images"]), ("annotations", doc["annotations"]),
+                          ("categories", doc["categories"])):
         for i, entry in enumerate(entries):
-            if kind == "annotations" and (not isinstance(entry, Mapping) or "keypoints" not in entry
-                                          or entry.get("category_id", 1) != 1):
-                continue   # not a person with keypoints: never read
+            if not isinstance(entry, Mapping):
+                raise InputError(f"{path}: {kind}[{i}] is {type(entry).__name__}, not an object")
+            model = {"images": Image, "categories": Category}.get(kind)
+            if model is None:
+                # category 1 (the default) is a person and must have keypoints; other objects only need ids
+                model = Person if entry.get("category_id", 1) == 1 else Entry
             try:
                 model.model_validate(entry)
             except ValidationError as exc:
                 err = exc.errors()[0]
                 field = ".".join(map(str, err["loc"])) or "entry"
                 raise InputError(f"{path}: {kind}[{i}] {field}: {err['msg']}") from None
-            if kind == "annotations" and "area" not in entry:
-                entry["area"] = float(entry["bbox"][2] * entry["bbox"][3])
+    used = {a["id"] for a in doc["annotations"] if a.get("id") is not None}
+    fresh = max(used, default=0) + 1
+    for a in doc["annotations"]:
+        a.setdefault("category_id", 1)
+        a.setdefault("iscrowd", 0)
+        if a.get("id") is None:
+            a["id"], fresh = fresh, fresh + 1
+        if a["category_id"] == 1 and a.get("area") is None:
+            a["area"] = float(a["bbox"][2] * a["bbox"][3])
+        if a.get("num_keypoints") is None:   # COCOeval ignores people with none
+            a["num_keypoints"] = sum(1 for v in a["keypoints"][2::3] if v > 0) if a["category_id"] == 1 else 0
 
 
 class CocoGroundTruth:
@@ -172,7 +220,7 @@ class CocoGroundTruth:
         self.images = {int(im["id"]): im for im in doc["images"]}
         self._anns: dict[int, list[dict]] = {}
         for a in doc["annotations"]:
-            if a.get("category_id", 1) == 1 and "keypoints" in a:
+            if a["category_id"] == 1:
                 self._anns.setdefault(int(a["image_id"]), []).append(a)
 
     def image_id(self, image_path: str | os.PathLike) -> int:
