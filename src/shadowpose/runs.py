@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from pydantic import BaseModel, ConfigDict, Field, NonNegativeInt, ValidationError
 
 from .errors import InputError, Terminated
 from .io import atomic_path, write_json
@@ -70,8 +71,6 @@ def config_from_doc(cls, doc: dict, source: str | os.PathLike, sections: dict[st
     a ``check()`` method for rules across settings (raising ``ValueError("key: message")``).
     Unknown sections and settings are refused, as is a setting in another section than its own.
     """
-    from pydantic import ValidationError
-
     flat, where, cfg = {}, {}, None
     for section, values in doc.items():
         if section not in sections:
@@ -118,6 +117,18 @@ def read_run_config(run: Path) -> dict | None:
     return doc
 
 
+def check_device(device: str) -> None:
+    """Raise ``ValueError("device: …")`` when a training config's ``device`` is not on this machine."""
+    if not device.startswith("cuda"):
+        return
+    if not torch.cuda.is_available():
+        raise ValueError("device: CUDA is not available on this machine (no GPU, or a PyTorch built "
+                         "without CUDA); use device = \"cpu\"")
+    index = int(device.partition(":")[2] or 0)
+    if index >= torch.cuda.device_count():
+        raise ValueError(f"device: there is no GPU {index} (this machine has {torch.cuda.device_count()})")
+
+
 def init_distributed() -> tuple[int, int]:
     """(rank, world size); initialises torch.distributed (gloo) under torchrun."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
@@ -125,6 +136,33 @@ def init_distributed() -> tuple[int, int]:
         torch.distributed.init_process_group("gloo")
     rank = torch.distributed.get_rank() if world > 1 else 0
     return rank, world
+
+
+class CheckpointRecord(BaseModel):
+    """ckpt/latest.json: where a run is (exact types: the step names the checkpoint's files)."""
+
+    model_config = ConfigDict(extra="allow", strict=True)
+    step: NonNegativeInt
+    epoch: NonNegativeInt
+    batch: NonNegativeInt
+    elapsed_s: float = Field(ge=0, allow_inf_nan=False)
+
+
+def torch_load(path: str | os.PathLike, what: str):
+    """``torch.load(path, weights_only=True)``, a file that is not such a tensor file (garbage,
+    a pickle with code, a truncated file) being a one-line InputError naming it as ``what``."""
+    import pickle
+    import zipfile
+
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file ({what})") from None
+    except (pickle.UnpicklingError, EOFError, RuntimeError, ValueError, zipfile.BadZipFile, OSError,
+            AttributeError, ImportError, IndexError, KeyError, TypeError) as exc:
+        # torch.load's errors for a bad file come from pickle, zipfile and its own checks
+        detail = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:120]
+        raise InputError(f"{path}: not a {what} ({detail})") from None
 
 
 class Checkpoints:
@@ -149,12 +187,11 @@ class Checkpoints:
         if not p.is_file():
             return None
         try:
-            state = json.loads(p.read_text())
-            int(state["step"])
-        except (ValueError, KeyError, TypeError):
+            state = json.loads(p.read_bytes().decode("utf-8"))
+            return {**state, **CheckpointRecord.model_validate(state).model_dump()}
+        except (ValueError, TypeError, ValidationError):   # not UTF-8, not JSON, not a record
             raise InputError(f"{p}: damaged (not a checkpoint record); delete the run folder or choose another --out") \
                 from None
-        return state
 
     def save(self, model: torch.nn.Module, optimizer: torch.optim.Optimizer, state: dict) -> None:
         self.dir.mkdir(parents=True, exist_ok=True)
@@ -177,8 +214,10 @@ class Checkpoints:
         optim = self.dir / f"step_{state['step']}.optim.pt"
         try:
             model.load_state_dict(load_file(str(weights)))
-            optimizer.load_state_dict(torch.load(optim, weights_only=True))
-        except (OSError, RuntimeError, SafetensorError, ValueError, KeyError) as exc:
+            optimizer.load_state_dict(torch_load(optim, "PyTorch optimiser state"))
+        except InputError as exc:
+            raise InputError(f"{self.dir}: checkpoint of step {state['step']} cannot be loaded ({exc})") from None
+        except (OSError, RuntimeError, SafetensorError, ValueError, KeyError, TypeError, IndexError) as exc:
             raise InputError(f"{self.dir}: checkpoint of step {state['step']} cannot be loaded "
                              f"({str(exc).splitlines()[0]})") from None
         return state
@@ -264,6 +303,16 @@ class EpochBatchSampler(torch.utils.data.Sampler):
         return 2**31
 
 
+def quiet_worker(worker_id: int) -> None:
+    """A DataLoader worker ignores SIGTERM and Ctrl-C: a terminal's Ctrl-C and a service
+    manager's SIGTERM reach the whole process group, and the main process alone stops the run
+    (checkpoint, then exit 130 / 143) and then ends its workers. Without this a worker dies
+    of the signal (or of the main process's SIGTERM handler it inherited) and the main process
+    prints "DataLoader worker … killed by signal" tracebacks."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def epoch_loader(data, cfg, rank: int, world: int, state: dict):
     """A DataLoader over ``data`` in :class:`EpochBatchSampler` order from the run's position
     (``state``'s epoch and batch), and the batches per epoch."""
@@ -271,7 +320,7 @@ def epoch_loader(data, cfg, rank: int, world: int, state: dict):
     if sampler.batches_per_epoch() == 0:
         raise InputError(f"{len(data)} training samples are fewer than one batch of {cfg.batch_size} per process")
     loader = torch.utils.data.DataLoader(data, batch_sampler=sampler, num_workers=cfg.num_workers,
-                                         persistent_workers=cfg.num_workers > 0)
+                                         persistent_workers=cfg.num_workers > 0, worker_init_fn=quiet_worker)
     return loader, sampler.batches_per_epoch()
 
 

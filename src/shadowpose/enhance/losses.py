@@ -95,15 +95,23 @@ class ResNet50Res2a(nn.Module):
 
     def __init__(self, state_dict_path: str) -> None:
         super().__init__()
-        sd = torch.load(state_dict_path, map_location="cpu", weights_only=True)
+        from ..runs import torch_load
+
+        what = "torchvision ResNet-50 state dict (feature_net = resnet50:PATH)"
+        sd = torch_load(state_dict_path, what)
         self.conv1 = nn.Conv2d(3, 64, 7, 2, 3, bias=False)
         self.bn1 = nn.BatchNorm2d(64)
         self.branch = nn.Conv2d(64, 64, 1, bias=False)
         self.bn_branch = nn.BatchNorm2d(64)
-        self.conv1.load_state_dict({"weight": sd["conv1.weight"]})
-        self.bn1.load_state_dict({k: sd[f"bn1.{k}"] for k in ("weight", "bias", "running_mean", "running_var")})
-        self.branch.load_state_dict({"weight": sd["layer1.0.conv1.weight"]})
-        self.bn_branch.load_state_dict({k: sd[f"layer1.0.bn1.{k}"] for k in ("weight", "bias", "running_mean", "running_var")})
+        bn = ("weight", "bias", "running_mean", "running_var")
+        try:
+            self.conv1.load_state_dict({"weight": sd["conv1.weight"]})
+            self.bn1.load_state_dict({k: sd[f"bn1.{k}"] for k in bn})
+            self.branch.load_state_dict({"weight": sd["layer1.0.conv1.weight"]})
+            self.bn_branch.load_state_dict({k: sd[f"layer1.0.bn1.{k}"] for k in bn})
+        except (KeyError, TypeError, RuntimeError) as exc:   # another network's tensors, or not a dict
+            raise InputError(f"{state_dict_path}: not a {what} ({type(exc).__name__}: "
+                             f"{(str(exc).splitlines() or [''])[0][:120]})") from None
         self.register_buffer("mean", torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1))
         self.register_buffer("std", torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1))
         self.eval()

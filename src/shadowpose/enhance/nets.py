@@ -303,3 +303,40 @@ ARCHITECTURES.add("mbllen", MBLLEN, "MBLLEN, Lv et al. 2018")
 def create_model(name: str, **kwargs) -> nn.Module:
     """An untrained network by architecture name (``default`` is ``fast``)."""
     return ARCHITECTURES.create("fast" if name == "default" else name, **kwargs)
+
+
+#: The most parameters an enhancer may have: the largest of ours has 0.5 million; a hundred
+#: times that is a setting gone wrong, not a network a CPU trains or runs on camera frames.
+MAX_PARAMETERS = 50_000_000
+
+
+def check_architecture(name: str, kwargs: dict, side: int = 256) -> None:
+    """Raise ``ValueError`` naming the problem when the network ``name`` cannot be built with
+    ``kwargs`` or does not map a ``side`` x ``side`` image to one of its size: whole-number
+    arguments must be positive, numbers finite, the network at most :data:`MAX_PARAMETERS`.
+    The network is built and run on PyTorch's meta device: shapes only, no memory, no time."""
+    import inspect
+    import math
+
+    factory = ARCHITECTURES.get("fast" if name == "default" else name).factory
+    params = inspect.signature(factory).parameters
+    for key, value in kwargs.items():
+        kind = params[key].annotation if key in params else None
+        if kind in ("int", int) and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+            raise ValueError(f"{key} = {value!r}: {name} takes a positive whole number here")
+        if kind in ("float", float) and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                         or not math.isfinite(value)):
+            raise ValueError(f"{key} = {value!r}: {name} takes a finite number here")
+    try:
+        with torch.device("meta"):
+            net = create_model(name, **kwargs)
+            size = sum(p.numel() for p in net.parameters())
+            if size > MAX_PARAMETERS:
+                raise ValueError(f"{name} with {kwargs} has {size / 1e6:.0f} million parameters (at most "
+                                 f"{MAX_PARAMETERS // 1_000_000} million)")
+            out = net(torch.empty(1, 3, side, side))
+    except (TypeError, RuntimeError, ZeroDivisionError, OverflowError) as exc:
+        raise ValueError(f"{name} cannot be built with {kwargs} ({(str(exc).splitlines() or [''])[0]})") from None
+    out = out[-1] if isinstance(out, (list, tuple)) else out
+    if tuple(out.shape) != (1, 3, side, side):
+        raise ValueError(f"{name} with {kwargs} turns a {side}x{side} image into {tuple(out.shape[1:])}")

@@ -131,8 +131,9 @@ class TrainConfig:
         """Rules across settings; ``ValueError("key: message")``."""
         import inspect
 
+        from ..runs import check_device
         from .losses import FEATURE_NETS
-        from .nets import ARCHITECTURES
+        from .nets import ARCHITECTURES, check_architecture
 
         if self.arch not in ARCHITECTURES and self.arch != "default":
             raise ValueError(f"arch: unknown architecture (choose from {', '.join(ARCHITECTURES.names())})")
@@ -141,6 +142,11 @@ class TrainConfig:
         if unknown:
             raise ValueError(f"kwargs: {self.arch} takes no argument {', '.join(unknown)} "
                              f"(it takes {', '.join(p for p in params if p != 'self') or 'none'})")
+        try:
+            check_architecture(self.arch, self.kwargs, self.crop)
+        except ValueError as exc:
+            raise ValueError(f"kwargs: {exc}") from None
+        check_device(self.device)
         if self.feature_net.partition(":")[0] not in FEATURE_NETS:
             raise ValueError(f"feature_net: unknown perceptual network (choose from {', '.join(FEATURE_NETS.names())})")
         if not (self.structural or self.perceptual or self.edge or self.pose):
@@ -162,6 +168,19 @@ class TrainConfig:
 
 #: Settings a resumed run may change (they do not change what is learnt at each step).
 RESUMABLE_CHANGES = {"max_steps", "max_minutes", "checkpoint_every", "log_every", "num_workers", "threads", "device"}
+
+
+def _load_init(model: torch.nn.Module, cfg: TrainConfig) -> None:
+    """Start ``model`` from the config's ``init`` weights; weights of another shape (other
+    ``kwargs``) are a one-line error naming the file."""
+    from .weights import load_model
+
+    start, meta = load_model(cfg.init, expected_arch=cfg.arch)
+    try:
+        model.load_state_dict(start.state_dict())
+    except RuntimeError:
+        raise InputError(f"{cfg.init}: the config's init holds a {meta.get('arch')} network with kwargs "
+                         f"{meta.get('kwargs') or {}}, which does not fit kwargs = {cfg.kwargs}") from None
 
 
 def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, resume: bool = False,
@@ -197,13 +216,19 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
             if changed:
                 raise InputError(f"{run}: was started with other settings ({', '.join(changed)}); "
                                  f"resume with the same ones (see {run / 'config.json'})")
+    # everything that can be refused is checked before anything is written or loaded at length
+    torch.set_num_threads(max(1, cfg.threads))
+    torch.manual_seed(cfg.seed)   # the network's initial weights
+    model = create_model(cfg.arch, **cfg.kwargs)
+    if cfg.init and not resume:
+        _load_init(model, cfg)
+    criterion = PaperLoss(LossWeights(cfg.structural, cfg.perceptual, cfg.edge, cfg.pose), cfg.feature_net,
+                          pose_weights=cfg.pose_weights or None)
     if rank == 0:
         run.mkdir(parents=True, exist_ok=True)
         if not isinstance(config, TrainConfig) and not (run / "config.toml").exists():
             shutil.copyfile(config, run / "config.toml")
         write_json(run / "config.json", effective, indent=1)
-    torch.set_num_threads(max(1, cfg.threads))
-    torch.manual_seed(cfg.seed)
     device = torch.device(cfg.device)
     if device.type == "cuda" and world > 1:
         device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
@@ -214,21 +239,15 @@ def train(config: str | os.PathLike | TrainConfig, run_dir: str | os.PathLike, r
         paths = training_images(cfg.clear_dirs, cfg.exclude_test_split)
         data = FilmPairs(paths, cfg.long_side, cfg.crop, cfg.layers, cfg.seed, progress=progress and rank == 0,
                          severity=tuple(cfg.severity))
-    model = create_model(cfg.arch, **cfg.kwargs).to(device)
+    model = model.to(device)
+    criterion = criterion.to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     state = {"step": 0, "epoch": 0, "batch": 0, "elapsed_s": 0.0}
     if resume:
         state = ckpts.load(model, optimizer)
-    elif cfg.init:
-        from .weights import load_model
-
-        start, _ = load_model(cfg.init, expected_arch=cfg.arch)
-        model.load_state_dict(start.state_dict())
     net = model
     if world > 1:
         net = torch.nn.parallel.DistributedDataParallel(model)
-    criterion = PaperLoss(LossWeights(cfg.structural, cfg.perceptual, cfg.edge, cfg.pose), cfg.feature_net,
-                          pose_weights=cfg.pose_weights or None).to(device)
     loader, batches_per_epoch = epoch_loader(data, cfg, rank, world, state)
 
     log = CsvLog(run / "metrics.csv", CSV_FIELDS)

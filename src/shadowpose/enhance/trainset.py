@@ -20,6 +20,7 @@ from ..data import coco_id_from_name, in_split
 from ..errors import InputError
 from ..film import DEFAULT_RANGES, FilmRanges, severity_ranges, simulate
 from ..io import iter_image_paths, load_image
+from .batch import MIN_SIDE
 
 
 def training_images(dirs: Sequence[str | Path], exclude_test_split_of: Sequence[str | Path] = ()) -> list[Path]:
@@ -37,6 +38,20 @@ def training_images(dirs: Sequence[str | Path], exclude_test_split_of: Sequence[
     if not out:
         raise InputError("no training images left after removing the test split")
     return out
+
+
+def _report_small(small: Sequence[tuple[Path, np.ndarray]], what: str, any_left: bool) -> None:
+    """Say that training ``what`` below the enhancers' minimum side were skipped (enlarged to
+    the crop, a 3x3 photo is a few flat colours, nothing an enhancer learns from); none left
+    to train on is an InputError."""
+    if not small:
+        return
+    path, img = small[0]
+    line = (f"{len(small)} training {what} smaller than {MIN_SIDE}x{MIN_SIDE} pixels (the enhancers' minimum), "
+            f"e.g. {path} ({img.shape[1]}x{img.shape[0]})")
+    if not any_left:
+        raise InputError(f"no training {what} left: {line}")
+    print(f"shadowpose: warning: skipped {line}", file=sys.stderr)
 
 
 def _fit(img: np.ndarray, long_side: int) -> np.ndarray:
@@ -99,9 +114,14 @@ class FilmPairs(torch.utils.data.Dataset):
         self.crop, self.layers, self.seed, self.ranges = int(crop), tuple(layers), int(seed), ranges
         # severity (1, 1) draws nothing extra, so existing configs keep their random streams
         self.severity = tuple(severity) if severity and tuple(severity) != (1.0, 1.0) else None
-        self.images = []
+        self.images, small = [], []
         for p in tqdm(paths, desc="loading images", disable=not progress or None, file=sys.stderr):
-            self.images.append(_prepare(load_image(p), long_side, crop))
+            img = load_image(p)
+            if min(img.shape[:2]) < MIN_SIDE:
+                small.append((p, img))
+                continue
+            self.images.append(_prepare(img, long_side, crop))
+        _report_small(small, "photos", bool(self.images))
 
     def __len__(self) -> int:
         return len(self.images)
@@ -142,11 +162,16 @@ class FixedPairs(torch.utils.data.Dataset):
             raise InputError(f"no training pairs in {', '.join(map(str, roots))}")
         self.pairs = []
         cache: dict[Path, np.ndarray] = {}   # RESIDE: ten hazy images share one clear image
+        small = []
         for pair in tqdm(pairs, desc="loading pairs", disable=not progress or None, file=sys.stderr):
             clear, shadow = pair.load()
+            if min(clear.shape[:2]) < MIN_SIDE:
+                small.append((pair.clear_path, clear))
+                continue
             if pair.clear_path not in cache:
                 cache[pair.clear_path] = _prepare(clear, self.long_side, self.crop)
             self.pairs.append((_prepare(shadow, self.long_side, self.crop), cache[pair.clear_path]))
+        _report_small(small, "pairs", bool(self.pairs))
 
     def __len__(self) -> int:
         return len(self.pairs)

@@ -18,7 +18,7 @@ from safetensors.torch import load_file, save_file
 
 from ..errors import ModelError, ShadowposeError
 from ..io import atomic_path
-from .nets import create_model
+from .nets import check_architecture, create_model
 
 
 def save_weights(path: str | os.PathLike, model: torch.nn.Module, arch: str, kwargs: dict | None = None,
@@ -70,6 +70,7 @@ def load_model(path: str | os.PathLike, expected_arch: str | None = None) -> tup
     if not isinstance(kwargs, dict):
         raise ModelError(f"{path}: damaged metadata (kwargs is {kwargs!r}, not a JSON object)")
     try:
+        check_architecture(arch, kwargs)   # shapes only: a huge width is refused, not allocated
         model = create_model(arch, **kwargs)
     except (TypeError, ValueError, RuntimeError, ShadowposeError) as exc:   # e.g. a negative width
         raise ModelError(f"{path}: its metadata describes no network shadowpose can build ({exc})") from None

@@ -79,6 +79,29 @@ class EvalConfig:
         return key
 
 
+def _record_check(cfg: EvalConfig):
+    """The check of a cached record (:class:`~shadowpose.io.cache.ResultCache`): a clear image's
+    or a twin's result with every field the report reads, of the right type."""
+    from typing import Annotated, Optional
+
+    from pydantic import BaseModel, Field, create_model
+
+    number = Annotated[float, Field(strict=True)]
+    triple = Annotated[list[number], Field(min_length=3, max_length=3)]
+
+    class CachedPerson(BaseModel):
+        k: Annotated[list[triple], Field(min_length=18, max_length=18)]
+        s: number
+
+    quality = {m: (number, ...) for m in ("sseq", "brisque") if getattr(cfg, m)}
+    clear = create_model("ClearRecord", people=(list[CachedPerson], ...), **quality,
+                         shape=(Annotated[list[Annotated[int, Field(strict=True, gt=0)]],
+                                          Field(min_length=2, max_length=2)], ...))
+    twin = create_model("TwinRecord", people=(list[CachedPerson], ...), **quality,
+                        psnr=(Optional[number], ...), ssim=(number, ...))
+    return lambda rec: (clear if rec["key"].startswith("clear/") else twin).model_validate(rec)
+
+
 def _people_to_json(people: Sequence[Person]) -> list:
     return [{"k": np.round(p.keypoints, 2).tolist(), "s": round(float(p.score), 4)} for p in people]
 
@@ -135,7 +158,7 @@ def evaluate_pairs(
         cfg.reference_backend or cfg.backend, net_resolution=cfg.net_resolution, multi_person=cfg.multi_person)
     key = {**cfg.cache_key(), "estimator": type(estimator).__name__, "pairs": str(folder.root.resolve()),
            "pairs_meta_sha256": file_sha256(folder.root / "meta.csv")}
-    cache = ResultCache(out / "cache", key)
+    cache = ResultCache(out / "cache", key, check=_record_check(cfg))
 
     pairs = list(folder)
     todo = [p for p in pairs if cache.get(f"twin/{p.layers}/{p.name}") is None]

@@ -93,7 +93,8 @@ from ..film import FILM_VERSION, MAX_SEVERITY, SEVERITY_VERSION, simulate
 from ..io import read_json, write_json
 from ..io.files import sha256_of
 from ..runs import (
-    FINAL_WEIGHTS, STRICT, Checkpoints, CsvLog, config_from_doc, epoch_loader, init_distributed, read_run_config,
+    FINAL_WEIGHTS, STRICT, Checkpoints, CsvLog, check_device, config_from_doc, epoch_loader, init_distributed,
+    read_run_config,
     train_loop, write_run_weights,
 )
 from .keypoints import NUM_COCO18
@@ -181,6 +182,7 @@ class PoseTrainConfig:
             raise ValueError(f"crop: larger than the photos' long side ({self.long_side[1]})")
         if not (self.coco_dirs or self.lspet_dirs or self.clear_dirs or self.videos):
             raise ValueError("coco_dirs: no training photos (give coco_dirs, lspet_dirs, clear_dirs or videos)")
+        check_device(self.device)
 
     @classmethod
     def from_dict(cls, doc: dict, source: str) -> "PoseTrainConfig":
@@ -301,6 +303,19 @@ def _check_resumable(run: Path, saved: dict, effective: dict) -> None:
               f"assuming {effective['init']} holds the weights it started from", file=sys.stderr)
 
 
+def _best_score(run: Path) -> float:
+    """The score of the run's best validated step (best.json; -1 before the first)."""
+    path = run / "best.json"
+    if not path.is_file():
+        return -1.0
+    best = read_json(path)
+    score = best.get("score") if isinstance(best, dict) else None
+    if isinstance(score, bool) or not isinstance(score, (int, float)) or score != score:
+        raise InputError(f"{path}: damaged (no score of a validated step); delete it to keep the next "
+                         "validated step as the best")
+    return float(score)
+
+
 def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = False, progress: bool = True,
                config_path: str | os.PathLike | None = None) -> Path:
     """Train (or resume) a film-adapted pose network; returns the final weights' path."""
@@ -325,6 +340,15 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
     saved = read_run_config(run) if resume else None
     if saved is not None:
         _check_resumable(run, saved, effective)
+    student = None
+    if cfg.init:   # also when resuming: the checkpoint replaces the weights, not the anchor's θ₀
+        from .torch_openpose import load_weights
+
+        student, _ = load_weights(cfg.init)   # refused before anything is written
+        if student.num_stages != cfg.num_stages:
+            raise InputError(f"{cfg.init}: has {student.num_stages} stages, the config asks for {cfg.num_stages}")
+    if resume:
+        _best_score(run)   # a damaged best.json is refused now, not at the first validation
     if rank == 0:
         run.mkdir(parents=True, exist_ok=True)
         if config_path is not None and not (run / "config.toml").exists():
@@ -339,13 +363,7 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
                            cfg.small_person_prob, cfg.seed, cfg.camera_degrade)
     validation = Validation(val_samples, cfg.seed) if val_samples and rank == 0 and cfg.val_every else None
     teacher = MobilenetThin.from_graph().to(device)
-    if cfg.init:   # also when resuming: the checkpoint replaces the weights, not the anchor's θ₀
-        from .torch_openpose import load_weights
-
-        student, _ = load_weights(cfg.init)
-        if student.num_stages != cfg.num_stages:
-            raise InputError(f"{cfg.init}: has {student.num_stages} stages, the config asks for {cfg.num_stages}")
-    else:
+    if student is None:
         student = MobilenetThin.from_graph(num_stages=cfg.num_stages)
     student = student.to(device)
     for p in student.parameters():
@@ -374,8 +392,7 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
         if validation is None or state["step"] % every:
             return None
         clear_pck, film_pck = validation(student)
-        best = read_json(run / "best.json") if (run / "best.json").is_file() else {"score": -1.0}
-        if clear_pck + film_pck > best["score"]:   # the loss alone hides a drift: keep the best validated step
+        if clear_pck + film_pck > _best_score(run):   # the loss alone hides a drift: keep the best validated step
             save_weights(run / "best.safetensors", student, **provenance, steps=state["step"])
             write_json(run / "best.json", {"score": clear_pck + film_pck, "step": state["step"],
                                            "val_clear_pck": clear_pck, "val_film2_pck": film_pck})

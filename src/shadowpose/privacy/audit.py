@@ -73,6 +73,36 @@ class AuditConfig:
                 "min_face_confidence": self.min_face_confidence}
 
 
+def _record_check(kinds: list[str]):
+    """The check of a cached record (:class:`~shadowpose.io.cache.ResultCache`): a clear image's
+    faces, or every image kind's faces, PSNR and SSIM of a twin, of the right types."""
+    from typing import Annotated, Optional
+
+    from pydantic import BaseModel, Field
+
+    number = Annotated[float, Field(strict=True)]
+
+    class CachedFace(BaseModel):
+        box: Annotated[list[number], Field(min_length=4, max_length=4)]
+        score: number
+
+    class Clear(BaseModel):
+        faces: list[CachedFace]
+
+    class Kind(Clear):
+        psnr: Optional[number]
+        ssim: number
+
+    def check(rec: dict) -> None:
+        if rec["key"].startswith("clear/"):
+            Clear.model_validate(rec)
+        else:   # attack specs may be any text (paths), so not field names of a model
+            for kind in kinds:
+                Kind.model_validate(rec[kind])
+
+    return check
+
+
 def _faces_json(faces: list[Face]) -> list:
     return [{"box": np.round(f.box, 1).tolist(), "score": round(f.score, 4)} for f in faces]
 
@@ -101,7 +131,7 @@ def privacy_audit(pair_dir: str | os.PathLike, out_dir: str | os.PathLike, cfg: 
     detector = FaceDetector(cfg.min_face_confidence)
     out = Path(out_dir)
     key = {**cfg.cache_key(), "pairs": str(folder.root.resolve()), "pairs_meta_sha256": file_sha256(folder.root / "meta.csv")}
-    cache = ResultCache(out / "cache", key)
+    cache = ResultCache(out / "cache", key, check=_record_check(kinds))
     pairs = list(folder)
     todo = [p for p in pairs if cache.get(f"twin/{p.layers}/{p.name}") is None]
     try:
