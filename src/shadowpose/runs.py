@@ -24,6 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field, NonNegativeInt, ValidationErr
 
 from .errors import InputError, Terminated
 from .io import atomic_path, write_json
+from .io.files import not_there, resolved
 
 
 def read_toml(path: str | os.PathLike, _seen: tuple[Path, ...] = ()) -> dict:
@@ -37,8 +38,8 @@ def read_toml(path: str | os.PathLike, _seen: tuple[Path, ...] = ()) -> dict:
 
     p = Path(path)
     if not p.is_file():
-        raise InputError(f"{p}: no such config file")
-    if p.resolve() in _seen:
+        raise InputError(not_there(p, "config file"))
+    if resolved(p) in _seen:
         raise InputError(f"{p}: inherits from itself (base = … forms a loop)")
     try:
         doc = tomllib.loads(p.read_text(encoding="utf-8"))
@@ -49,7 +50,7 @@ def read_toml(path: str | os.PathLike, _seen: tuple[Path, ...] = ()) -> dict:
         return doc
     if not isinstance(base, str):
         raise InputError(f"{p}: base must be a path to another config, got {base!r}")
-    merged = read_toml(p.parent / base, (*_seen, p.resolve()))
+    merged = read_toml(p.parent / base, (*_seen, resolved(p)))
     for section, values in doc.items():
         if isinstance(values, dict) and isinstance(merged.get(section), dict):
             merged[section] = {**merged[section], **values}

@@ -32,6 +32,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import IMAGE_SUFFIXES, is_image_path, load_image
+from ..io.files import not_there
 
 
 @dataclass
@@ -86,7 +87,7 @@ class PairFolder:
     def __init__(self, root: str | os.PathLike, layers: Sequence[int] | None = None) -> None:
         self.root = Path(root)
         if not self.root.is_dir():
-            raise InputError(f"{self.root}: no such folder")
+            raise InputError(not_there(self.root, "folder"))
         clear_dir = self.root / "clear"
         if not clear_dir.is_dir():
             raise InputError(f"{self.root}: not a pair folder (no clear/ subfolder; see `shadowpose simulate`)")
@@ -223,7 +224,7 @@ def open_pairs(root: str | os.PathLike) -> PairFolder | ResidePairs | RigPairs:
     (``shadow_L<n>/``: pair folder; ``hazy/``: RESIDE; ``shadow/``: rig pairs)."""
     root = Path(root)
     if not root.is_dir():
-        raise InputError(f"{root}: no such folder")
+        raise InputError(not_there(root, "folder"))
     if (root / "hazy").is_dir():
         return ResidePairs(root)
     if (root / "shadow").is_dir():

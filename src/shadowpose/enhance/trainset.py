@@ -20,6 +20,7 @@ from ..data import coco_id_from_name, in_split
 from ..errors import InputError
 from ..film import DEFAULT_RANGES, FilmRanges, severity_ranges, simulate
 from ..io import iter_image_paths, load_image
+from ..io.files import resolved
 from .batch import MIN_SIDE
 
 
@@ -27,10 +28,10 @@ def training_images(dirs: Sequence[str | Path], exclude_test_split_of: Sequence[
     """Image files of ``dirs``; photos of the COCO test split (id % 5 == 0) are dropped from
     the folders listed in ``exclude_test_split_of``."""
     paths = iter_image_paths(dirs)
-    guarded = {Path(d).resolve() for d in exclude_test_split_of}
+    guarded = {resolved(d) for d in exclude_test_split_of}
     out = []
     for p in paths:
-        if p.parent.resolve() in guarded:
+        if resolved(p.parent) in guarded:
             image_id = coco_id_from_name(p)
             if image_id is None or not in_split(image_id, "train"):
                 continue

@@ -29,7 +29,7 @@ from ..enhance import create_enhancer, weights_fingerprint
 from ..errors import InputError
 from ..io import write_json
 from ..io.cache import ResultCache, file_sha256
-from ..io.files import json_safe
+from ..io.files import json_safe, resolved
 from ..metrics.quality import shadow_ratio
 from ..metrics.pose import PAPER_FRAME_PX, PAPER_THRESHOLD_PX, TwinCounts, keypoint_threshold, twin_counts
 from ..pose import augmentation_options, backend_weights, create_estimator
@@ -156,7 +156,7 @@ def evaluate_pairs(
     same = cfg.reference_backend in (None, cfg.backend) and not cfg.pose_options()
     reference = estimator if same else create_estimator(
         cfg.reference_backend or cfg.backend, net_resolution=cfg.net_resolution, multi_person=cfg.multi_person)
-    key = {**cfg.cache_key(), "estimator": type(estimator).__name__, "pairs": str(folder.root.resolve()),
+    key = {**cfg.cache_key(), "estimator": type(estimator).__name__, "pairs": str(resolved(folder.root)),
            "pairs_meta_sha256": file_sha256(folder.root / "meta.csv")}
     cache = ResultCache(out / "cache", key, check=_record_check(cfg))
 

@@ -25,6 +25,7 @@ from tqdm import tqdm
 
 from ..errors import InputError
 from ..io import atomic_path, write_json
+from ..io.files import not_there
 from .forward import render
 from .params import DEFAULT_RANGES, FilmParams, FilmRanges, sample_fields, sample_params, sample_sensor_noise
 
@@ -66,7 +67,7 @@ def render_video(src: str | os.PathLike, out: str | os.PathLike, render_frame: C
     """
     src, out = Path(src), Path(out)
     if not src.is_file():
-        raise InputError(f"{src}: no such file")
+        raise InputError(not_there(src, "file"))
     if out.suffix.lower() != ".mp4":
         raise InputError(f"{out}: the film video is written as MP4 (mp4v); name it *.mp4")
     cap = cv2.VideoCapture(str(src))

@@ -87,11 +87,30 @@ def write_json(dest: str | os.PathLike, obj: Any, indent: int | None = None) -> 
     return Path(dest)
 
 
+def not_there(path: str | os.PathLike, what: str = "file or folder") -> str:
+    """Why ``path`` cannot be read although it was named: no such ``what``, or a symbolic link
+    that leads nowhere (a loop, or its target is gone)."""
+    p = Path(path)
+    if p.is_symlink():
+        return f"{p}: a symbolic link that leads nowhere (it loops, or its target is gone)"
+    return f"{p}: no such {what}"
+
+
+def resolved(path: str | os.PathLike) -> Path:
+    """``Path(path).resolve()``; a symbolic link loop (Python raises RuntimeError or an OSError
+    for it) is a one-line InputError naming the path."""
+    p = Path(path)
+    try:
+        return p.resolve()
+    except (RuntimeError, OSError):
+        raise InputError(f"{p}: a symbolic link loop (it leads back to itself)") from None
+
+
 def read_json(path: str | os.PathLike) -> Any:
     """Read a JSON file, turning a missing or malformed file into a one-line InputError."""
     p = Path(path)
     if not p.is_file():
-        raise InputError(f"{p}: no such file")
+        raise InputError(not_there(p, "file"))
     try:
         return json.loads(p.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError) as exc:
@@ -104,6 +123,8 @@ def _writable_parent(path: Path) -> None:
     """The nearest existing folder above ``path`` is a folder this process can write into."""
     parent = path.parent
     while not parent.exists() and parent != parent.parent:
+        if parent.is_symlink():
+            raise InputError(f"{path}: {not_there(parent).split(': ', 1)[1]} ({parent})")
         parent = parent.parent
     if not parent.is_dir():
         raise InputError(f"{path}: {parent} is a file, not a folder")
@@ -135,9 +156,9 @@ def check_output_dir(path: str | os.PathLike, inputs: tuple[str | os.PathLike, .
         raise InputError(f"{p}: cannot write into the folder (permission denied)")
     if not p.exists():
         _writable_parent(p)
-    target = p.resolve()
+    target = resolved(p)
     for given in inputs:
-        q = Path(given).resolve()
+        q = resolved(given)
         if target == (q if q.is_dir() else q.parent):
             raise InputError(f"{p}: is where the inputs are ({given}); the outputs would replace them — "
                              "choose another --out")

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
-from .files import atomic_path
+from .files import atomic_path, not_there, resolved
 
 # What OpenCV's imgcodecs decodes in the opencv-contrib-python wheels.
 IMAGE_SUFFIXES = frozenset(
@@ -80,7 +80,7 @@ def load_image(path: str | os.PathLike) -> np.ndarray:
     """
     p = Path(path)
     if not p.exists():
-        raise InputError(f"{p}: no such file")
+        raise InputError(not_there(p, "file"))
     if p.is_dir():
         raise InputError(f"{p}: is a folder, not an image file")
     if not is_image_path(p):
@@ -166,7 +166,7 @@ def iter_image_paths(inputs: Iterable[str | os.PathLike]) -> list[Path]:
     for raw in inputs:
         p = Path(raw)
         if not p.exists():
-            raise InputError(f"{p}: no such file or folder")
+            raise InputError(not_there(p))
         if p.is_dir():
             found = sorted(q for q in p.iterdir() if q.is_file() and is_image_path(q))
             if not found:
@@ -178,7 +178,7 @@ def iter_image_paths(inputs: Iterable[str | os.PathLike]) -> list[Path]:
                 raise InputError(_unsupported_format(p))
             found = [p]
         for q in found:
-            key = q.resolve()
+            key = resolved(q)
             if key not in seen:
                 seen.add(key)
                 paths.append(q)

@@ -36,6 +36,7 @@ from ..data import coco_id_from_name, in_split
 from ..errors import InputError
 from ..film import simulate, severity_ranges
 from ..io import iter_image_paths, load_image, read_json
+from ..io.files import resolved
 from .formats import CocoGroundTruth
 from .keypoints import FLIP_COCO18_INDEX, NUM_COCO18
 from .openpose import MAP_OFFSET, NET_STRIDE
@@ -170,10 +171,10 @@ def folder_samples(dirs: Sequence[str | Path], long_side: int, exclude_test_spli
                    ) -> list[Sample]:
     """Unlabelled photos of ``dirs`` (COCO test-split photos dropped from the folders in
     ``exclude_test_split_of``)."""
-    guarded = {Path(d).resolve() for d in exclude_test_split_of}
+    guarded = {resolved(d) for d in exclude_test_split_of}
     out = []
     for p in iter_image_paths(dirs):
-        if p.parent.resolve() in guarded:
+        if resolved(p.parent) in guarded:
             image_id = coco_id_from_name(p)
             if image_id is None or not in_split(image_id, "train"):
                 continue

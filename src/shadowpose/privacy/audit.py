@@ -117,7 +117,7 @@ def privacy_audit(pair_dir: str | os.PathLike, out_dir: str | os.PathLike, cfg: 
     cfg = cfg or AuditConfig()
     from ..enhance import create_enhancer
     from ..io.cache import ResultCache, file_sha256
-    from ..io.files import json_safe
+    from ..io.files import json_safe, resolved
     from ..metrics.quality import SSIM_WINDOW, psnr, ssim
 
     folder = PairFolder(pair_dir, layers=cfg.layers)
@@ -130,7 +130,7 @@ def privacy_audit(pair_dir: str | os.PathLike, out_dir: str | os.PathLike, cfg: 
     attackers = {a: create_attack(a, cfg.wiener_k) for a in cfg.attacks}
     detector = FaceDetector(cfg.min_face_confidence)
     out = Path(out_dir)
-    key = {**cfg.cache_key(), "pairs": str(folder.root.resolve()), "pairs_meta_sha256": file_sha256(folder.root / "meta.csv")}
+    key = {**cfg.cache_key(), "pairs": str(resolved(folder.root)), "pairs_meta_sha256": file_sha256(folder.root / "meta.csv")}
     cache = ResultCache(out / "cache", key, check=_record_check(kinds))
     pairs = list(folder)
     todo = [p for p in pairs if cache.get(f"twin/{p.layers}/{p.name}") is None]

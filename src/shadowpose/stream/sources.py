@@ -32,6 +32,7 @@ import numpy as np
 from ..checks import check_image
 from ..errors import InputError, ShadowposeError
 from ..io import is_image_path, iter_image_paths, load_image
+from ..io.files import not_there
 
 log = logging.getLogger(__name__)
 
@@ -258,7 +259,7 @@ def open_source(spec: str | int | os.PathLike, fps: float = 30.0, retries: int =
     if p.is_dir():
         return FolderSource(spec, fps)
     if not p.exists():
-        raise InputError(f"{p}: no such file or folder")
+        raise InputError(not_there(p))
     if is_image_path(p):
         return FolderSource(spec, fps)
     return CaptureSource(spec, live=False)
