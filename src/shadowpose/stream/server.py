@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 import sys
 import threading
+import time
 from importlib import resources
 
 from ..errors import InputError
@@ -29,6 +31,34 @@ from ..pose.keypoints import COCO18_NAMES, DRAWN_LIMBS
 #: Records queued per client; a slower client loses the oldest (as a live camera's frames are).
 CLIENT_QUEUE = 8
 LOCALHOST = "127.0.0.1"
+#: At most one line per this many seconds about bad requests (a scanner sends thousands).
+LOG_EVERY_S = 10.0
+
+
+class OneLineLog(logging.Handler):
+    """What aiohttp and the event loop report (a malformed request, a client gone mid-write)
+    as one line on stderr, never a traceback, and at most one line per ``every`` seconds
+    (the lines skipped meanwhile are counted in the next). ``lines``: the lines written."""
+
+    def __init__(self, every: float = LOG_EVERY_S) -> None:
+        super().__init__(logging.WARNING)
+        self.every, self.last, self.skipped, self.lines = every, -float("inf"), 0, 0
+
+    def emit(self, record: logging.LogRecord) -> None:
+        exc = record.exc_info[1] if record.exc_info else None
+        self.say(record.getMessage().replace("Error handling request", "bad HTTP request"), exc)
+
+    def say(self, message: str, exc: BaseException | None = None) -> None:
+        now = time.monotonic()
+        if now - self.last < self.every:
+            self.skipped += 1
+            return
+        # aiohttp's HTTP errors carry the status and the reason ("400, message: Too many headers")
+        detail = " ".join(str(exc).split())[:120] if exc is not None else ""
+        more = f"; {self.skipped} more since the last line" if self.skipped else ""
+        print(f"shadowpose: warning: live server: {message}" + (f" ({detail})" if detail else "") + more,
+              file=sys.stderr)
+        self.last, self.skipped, self.lines = now, 0, self.lines + 1
 
 
 def parse_serve(spec: str) -> tuple[str, int]:
@@ -63,6 +93,9 @@ class LiveServer:
         self._ready = threading.Event()
         self._error: BaseException | None = None
         self._stopping: asyncio.Event | None = None
+        self.log = OneLineLog()
+        self._logger = logging.Logger("shadowpose.serve")   # its own, unregistered: never the root's tracebacks
+        self._logger.addHandler(self.log)
 
     # -- the thread's side ----------------------------------------------------------------
 
@@ -111,7 +144,7 @@ class LiveServer:
         from aiohttp import web
 
         async def main():
-            runner = web.AppRunner(self._app(), handle_signals=False)
+            runner = web.AppRunner(self._app(), handle_signals=False, logger=self._logger)
             await runner.setup()
             site = web.TCPSite(runner, self.host, self.port)
             try:
@@ -131,6 +164,7 @@ class LiveServer:
             await runner.cleanup()
 
         self._loop = asyncio.new_event_loop()
+        self._loop.set_exception_handler(lambda loop, ctx: self.log.say(ctx.get("message", "error"), ctx.get("exception")))
         try:
             self._loop.run_until_complete(main())
         finally:
