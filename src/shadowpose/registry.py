@@ -30,12 +30,14 @@ from .io.files import sha256_of
 
 @dataclass(frozen=True)
 class ShippedWeights:
-    """Weights that ship inside the package: ``file`` (a path), its ``sha256``, and the
-    training run folder (relative to the repository) whose summary says how it was made."""
+    """Weights that ship inside the package: ``file`` (a path), its ``sha256``, the training
+    run folder (relative to the repository) whose summary says how it was made, and the
+    weights' ``licence`` (``models list`` shows it)."""
 
     file: Path
     sha256: str
     run: str
+    licence: str = "MIT (shadowpose's own training)"
 
     def verified(self) -> Path:
         """The file, after checking its checksum (a damaged install is a one-line ModelError)."""
@@ -46,6 +48,14 @@ class ShippedWeights:
             raise ModelError(f"{self.file}: checksum {digest[:12]}… is not the shipped {self.sha256[:12]}… "
                              "(damaged install; reinstall shadowpose)")
         return self.file
+
+    def state(self) -> str:
+        """A word on the installed file: checksum verified, damaged or missing (never raises)."""
+        try:
+            self.verified()
+        except ModelError as exc:
+            return "missing (reinstall shadowpose)" if not self.file.is_file() else f"checksum FAILS: {str(exc).split(': ', 1)[1]}"
+        return "checksum verified"
 
 
 @dataclass(frozen=True)

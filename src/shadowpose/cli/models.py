@@ -31,7 +31,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     enh = create_enhancer(args.enhancer or "default")
     if not isinstance(enh, NetworkEnhancer):
         raise InputError(f"enhancer {args.enhancer or 'default'!r} is not a trained network that can be exported")
-    print(f"exported {export_onnx(enh.model, args.onnx)}")
+    arch = enh.meta.get("arch")   # recorded in the file: it runs under this architecture's names only
+    print(f"exported {export_onnx(enh.model, args.onnx, arch=arch, kwargs=enh.meta.get('kwargs'))}")
     return 0
 
 
@@ -67,13 +68,8 @@ def cmd_models(args: argparse.Namespace) -> int:
     from ..assets import ASSETS, fetch_model, find_model
 
     if args.action == "list":
-        for a in ASSETS.values():
-            try:
-                p = find_model(a)
-                state = f"ready: {p}" if p else f"not fetched (would go to {a.cache_path})"
-            except ShadowposeError as exc:
-                state = f"invalid: {exc}"
-            print(f"{a.name}  [{a.licence}, {a.size / 1e6:.1f} MB from {a.requirement}]  {state}")
+        for line in model_list():
+            print(line)
         return 0
     names = args.names or list(ASSETS)
     for name in names:
@@ -94,14 +90,47 @@ def cmd_models(args: argparse.Namespace) -> int:
 
 
 
+def model_list() -> list[str]:
+    """One line per selectable model: the downloadable OpenPose graph (fetched or not), then the
+    pose and enhancer weights shipped in the package, each with its size, licence, the training
+    run that made it and whether the installed file's checksum verifies."""
+    from ..assets import ASSETS, find_model
+    from ..enhance import ENHANCERS
+    from ..pose import BACKENDS
+
+    lines = ["downloadable (`shadowpose models fetch`):"]
+    for a in ASSETS.values():
+        try:
+            p = find_model(a)
+            state = f"checksum verified: {p}" if p else f"not fetched (would go to {a.cache_path})"
+        except ShadowposeError as exc:
+            state = f"checksum FAILS: {exc}"
+        lines.append(f"  {a.name}  [{a.licence}; {a.size / 1e6:.1f} MB from {a.requirement}; "
+                     f"--backend openpose]  {state}")
+    for title, registry, option in (("pose networks", BACKENDS, "--backend"), ("enhancers", ENHANCERS, "--enhancer")):
+        lines.append(f"shipped {title} ({option} NAME):")
+        listed = set()
+        for entry in registry:
+            w = entry.weights
+            if w is None or w in listed:
+                continue
+            listed.add(w)
+            size = _size(w.file.stat().st_size) if w.file.is_file() else "size unknown"
+            same = [e.name for e in registry if e.weights == w and e.name != entry.name]
+            alias = f" (= {', '.join(same)})" if same else ""
+            lines.append(f"  {entry.name}{alias}  [{w.licence}; {size}; trained in {w.run}]  {w.state()}: {w.file}")
+    return lines
+
+
+def _size(n: int) -> str:
+    return f"{n / 1e6:.1f} MB" if n >= 100_000 else f"{n / 1e3:.0f} kB"
+
+
 def _export_pose(backend: str, onnx: str) -> int:
     """Export a film-adapted pose network with the grouping its weights file recommends."""
     from ..pose import SHIPPED, parse_backend, shipped_weights
     from ..pose.torch_openpose import export_onnx, load_weights
 
-    if not str(onnx).endswith(".onnx"):   # the pose backends recognise an ONNX file by its suffix
-        raise InputError(f"{onnx}: a pose network's ONNX file must end in .onnx (it then runs as "
-                         f"--backend {parse_backend(backend)[0]}:{onnx})")
     name, weights = parse_backend(backend)
     if weights is None and name in SHIPPED:
         weights = shipped_weights(name)   # checksum checked, as when it runs
@@ -137,7 +166,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     what.add_argument("--backend", type=backend_spec, default=None, metavar="NAME[:WEIGHTS]",
                       help="a film-adapted pose network instead (openpose-film, openpose-film-fast, or NAME:WEIGHTS)")
     p.add_argument("--onnx", required=True, metavar="PATH")
-    p.set_defaults(func=cmd_export, outputs=[("onnx", "file")])
+    p.set_defaults(func=cmd_export, outputs=[("onnx", "onnx")])   # NAME:FILE.onnx runs on ONNX Runtime by its suffix
 
     p = sub.add_parser("train", help="train an enhancement network on simulated film",
                        description="Train an enhancer on clear photos through freshly simulated film "
@@ -151,8 +180,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train, outputs=[("out", "dir")])
 
-    p = sub.add_parser("models", help="fetch or list the downloadable models",
-                       description="Fetch models into the user cache (verified by SHA-256) or list them.")
+    p = sub.add_parser("models", help="fetch the downloadable models, or list every selectable one",
+                       description="Fetch models into the user cache (verified by SHA-256), or list every model "
+                                   "a command can select: the downloadable OpenPose graph and the pose and enhancer "
+                                   "weights shipped in the package, with size, licence, training run and whether "
+                                   "the checksum verifies.")
     p.add_argument("action", choices=("fetch", "list"))
     p.add_argument("names", nargs="*", help="models to fetch (default: all)")
     p.add_argument("--from", dest="source", metavar="PATH",

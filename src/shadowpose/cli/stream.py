@@ -123,7 +123,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="camera index (0), video file, image folder, or rtsp://, http:// URL")
     from ..stream.pipeline import RUN_BACKEND, RUN_ENHANCER, RUN_NET_RESOLUTION
 
-    p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER) + "; none: off")
+    p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER))
     add_backend_args(p, default=RUN_BACKEND, net_resolution=RUN_NET_RESOLUTION)
     p.add_argument("--jsonl", metavar="PATH", help="write one JSON line per frame here ('-': standard output)")
     p.add_argument("--openpose-json", metavar="DIR", help="also write <source>_<frame:012d>_keypoints.json per frame")
@@ -153,7 +153,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--topic", metavar="TOPIC", help="a sensor_msgs/Image topic: the covered camera")
     where.add_argument("--source", metavar="SRC", help="or any `run` source: camera index, video, folder, URL")
-    p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER) + "; none: off")
+    p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER))
     add_backend_args(p, default=RUN_BACKEND, net_resolution=RUN_NET_RESOLUTION)
     p.add_argument("--node-name", default="shadowpose", help="the ROS node's name (default: shadowpose)")
     p.add_argument("--frame-id", default="camera",

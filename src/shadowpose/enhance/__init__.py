@@ -130,7 +130,7 @@ def _network(arch: str, name: str):
                                  f"--enhancer {name}:PATH (train them with `shadowpose train`)")
             weights = str(ENHANCERS.get(name).weights.verified())
         if str(weights).endswith(".onnx"):
-            return OnnxEnhancer(weights, name=name)
+            return OnnxEnhancer(weights, name=name, expected_arch=arch)
         model, meta = load_model(weights, expected_arch=arch)
         return NetworkEnhancer(model, name, meta=meta)
 

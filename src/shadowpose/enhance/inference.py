@@ -61,8 +61,17 @@ class NetworkEnhancer:
         return self.enhance_batch([rgb])[0]
 
 
-def export_onnx(model: torch.nn.Module, path: str | os.PathLike, opset: int = 17) -> Path:
-    """Export ``model`` to ONNX with dynamic batch, height and width (atomically)."""
+#: The keys of an exported enhancer's ONNX metadata that hold its architecture and its kwargs
+#: (JSON), as a weights file's metadata does.
+ONNX_ARCH_KEY, ONNX_KWARGS_KEY = "arch", "kwargs"
+
+
+def export_onnx(model: torch.nn.Module, path: str | os.PathLike, opset: int = 17, arch: str | None = None,
+                kwargs: dict | None = None) -> Path:
+    """Export ``model`` to ONNX with dynamic batch, height and width (atomically); ``arch`` (and
+    its ``kwargs``) are recorded in the file's metadata, where :class:`OnnxEnhancer` checks them."""
+    import json
+
     model = model.eval()
     with atomic_path(path) as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation and tracer notes
@@ -70,13 +79,27 @@ def export_onnx(model: torch.nn.Module, path: str | os.PathLike, opset: int = 17
                           output_names=["enhanced"], opset_version=opset, dynamo=False,
                           dynamic_axes={"image": {0: "batch", 2: "height", 3: "width"},
                                         "enhanced": {0: "batch", 2: "height", 3: "width"}})
+        if arch:
+            import onnx
+
+            graph = onnx.load(str(tmp))
+            onnx.helper.set_model_props(graph, {ONNX_ARCH_KEY: _architecture(arch),
+                                                ONNX_KWARGS_KEY: json.dumps(kwargs or {})})
+            onnx.save(graph, str(tmp))
     return Path(path)
+
+
+def _architecture(name: str) -> str:
+    return "fast" if name == "default" else name
 
 
 class OnnxEnhancer:
     """An exported network run by ONNX Runtime (CPU)."""
 
-    def __init__(self, path: str | os.PathLike, name: str = "onnx", threads: int | None = None) -> None:
+    def __init__(self, path: str | os.PathLike, name: str = "onnx", threads: int | None = None,
+                 expected_arch: str | None = None) -> None:
+        """``expected_arch``: refuse a file whose metadata records another architecture (files
+        exported before the architecture was recorded carry none and are taken as they are)."""
         try:
             import onnxruntime as ort
         except ImportError:
@@ -96,6 +119,10 @@ class OnnxEnhancer:
                 or len(outputs) < 1 or len(outputs[0].shape) != 4 or outputs[0].shape[1] != 3:
             raise ModelError(f"{p}: not an exported enhancer (expects one input 'image' of (N, 3, H, W) and an "
                              "(N, 3, H, W) output; `shadowpose export` writes one)")
+        self.arch = self.session.get_modelmeta().custom_metadata_map.get(ONNX_ARCH_KEY)
+        if expected_arch and self.arch and self.arch != _architecture(expected_arch):
+            raise ModelError(f"{p}: holds a {self.arch!r} network, not {_architecture(expected_arch)!r} "
+                             f"(run it as --enhancer {self.arch}:{p})")
         self.name = name
 
     def enhance_batch(self, images: Sequence[np.ndarray]) -> list[np.ndarray]:
@@ -116,7 +143,8 @@ def with_onnx_runtime(enhancer, threads: int | None = None):
     import tempfile
 
     tmpdir = tempfile.TemporaryDirectory(prefix="shadowpose-onnx-")
-    path = export_onnx(enhancer.model, Path(tmpdir.name) / "model.onnx")
+    path = export_onnx(enhancer.model, Path(tmpdir.name) / "model.onnx", arch=enhancer.meta.get("arch"),
+                       kwargs=enhancer.meta.get("kwargs"))
     return OnnxEnhancer(path, enhancer.name, threads), tmpdir
 
 

@@ -73,14 +73,16 @@ def _mediapipe(net_resolution=None, threads=None, multi_person=False, video_mode
 
 
 MODELS_DIR = Path(__file__).resolve().parent / "models"
+#: The film-adapted weights are the downloaded mobilenet_thin graph's, fine-tuned: its licence holds.
+FILM_LICENCE = "Apache-2.0 (fine-tuned from tf-pose-estimation's mobilenet_thin)"
 #: The trained pose networks that ship in the package (their runs are in the repository's training/).
 SHIPPED = {
     "openpose-film": ShippedWeights(MODELS_DIR / "openpose-film.safetensors", FILM_SHA256,
                                     "training/openpose-film-r1 + training/openpose-film-camera + "
-                                    "training/openpose-film-camera-negatives"),
+                                    "training/openpose-film-camera-negatives", FILM_LICENCE),
     "openpose-film-fast": ShippedWeights(MODELS_DIR / "openpose-film-fast.safetensors", FILM_FAST_SHA256,
                                          "training/openpose-film-2stage + training/openpose-film-2stage-r3 + "
-                                         "training/openpose-film-2stage-camera"),
+                                         "training/openpose-film-2stage-camera", FILM_LICENCE),
 }
 
 
