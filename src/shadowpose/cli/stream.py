@@ -31,7 +31,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                     pose_options=augmentation(args))
     from ..stream.sources import open_source
 
-    source = open_source(args.source, fps=args.fps, retries=args.retries)
+    source = open_source(args.source, fps=args.fps, retries=args.retries, loop=args.loop)
     server = None
     if args.serve:
         from ..stream.server import LiveServer, parse_serve
@@ -140,6 +140,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--save-annotated", metavar="DIR", help="write each enhanced frame with skeletons drawn")
     p.add_argument("--fps", type=POSITIVE, default=30.0, help="stream time of an image folder (frames/s, default 30)")
     p.add_argument("--retries", type=NON_NEGATIVE_INT, default=5, help="URL reconnection attempts before giving up (default 5)")
+    p.add_argument("--loop", action="store_true",
+                   help="a video file or an image folder starts again after its last frame, without end "
+                        "(frame numbers go on; stop with --max-frames or Ctrl-C): a soak test, a demonstration")
     p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
     p.set_defaults(func=cmd_run, outputs=[("jsonl", "file"), ("openpose_json", "dir"), ("save_enhanced", "dir"),
                                      ("save_annotated", "dir")])

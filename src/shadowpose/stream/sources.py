@@ -9,6 +9,8 @@
 - a folder: its images in name order (at ``fps`` frames per second of stream time);
 - a file: a video (or one image).
 
+A file or a folder can ``loop``: after its last frame it starts again, without end.
+
 A source iterates :class:`Frame` objects. A corrupt frame (an unreadable image in a folder,
 an undecodable frame inside a video) is skipped and counted, and the stream goes on.
 Nothing here writes anything.
@@ -116,13 +118,16 @@ class FrameSource:
 
 
 class FolderSource(FrameSource):
-    def __init__(self, spec: str, fps: float = 30.0) -> None:
+    def __init__(self, spec: str, fps: float = 30.0, loop: bool = False) -> None:
         super().__init__(spec)
-        self.fps = float(fps)
+        self.fps, self.loop = float(fps), bool(loop)
         self.paths = iter_image_paths([spec])
 
     def __iter__(self) -> Iterator[Frame]:
-        for i, p in enumerate(self.paths):
+        import itertools
+
+        names = itertools.cycle(self.paths) if self.loop else self.paths
+        for i, p in enumerate(names):
             t0 = time.perf_counter()
             try:
                 rgb = load_image(p)
@@ -141,9 +146,10 @@ URL_TIMEOUT_MS = 5000
 class CaptureSource(FrameSource):
     """OpenCV VideoCapture: video files, cameras and URLs."""
 
-    def __init__(self, spec: str, live: bool, retries: int = 5, backoff: tuple[float, float] = (0.5, 8.0)) -> None:
+    def __init__(self, spec: str, live: bool, retries: int = 5, backoff: tuple[float, float] = (0.5, 8.0),
+                 loop: bool = False) -> None:
         super().__init__(spec)
-        self.live = live
+        self.live, self.loop = live, bool(loop) and not live
         self.retries = int(retries)
         self.backoff = backoff
         self.is_url = bool(URL_RE.match(spec))
@@ -185,7 +191,7 @@ class CaptureSource(FrameSource):
         raise SourceError(f"{self.spec}: cannot open as a video")
 
     def __iter__(self) -> Iterator[Frame]:
-        index, corrupt_run, start = 0, 0, time.perf_counter()
+        index, corrupt_run, start, lap_start = 0, 0, time.perf_counter(), 0
         while True:
             t0 = time.perf_counter()
             ok, bgr = self.cap.read()
@@ -204,12 +210,17 @@ class CaptureSource(FrameSource):
                 log.warning("%s: stream interrupted; reconnecting", self.spec)
                 self.cap = self._connect()
                 continue
-            if not self.live and self.frame_count and index < self.frame_count and corrupt_run < MAX_CORRUPT_RUN:
+            lap = index - lap_start
+            if not self.live and self.frame_count and lap < self.frame_count and corrupt_run < MAX_CORRUPT_RUN:
                 # an undecodable frame inside a file: skip it and go on
                 self.corrupt += 1
                 corrupt_run += 1
                 index += 1
                 log.warning("%s: skipping an undecodable frame (%d)", self.spec, index - 1)
+                continue
+            if self.loop and lap > 0:   # --loop: the file again from its first frame (frame numbers go on)
+                self.cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+                lap_start, corrupt_run = index, 0
                 continue
             return  # end of the file, or a camera that stopped
 
@@ -238,11 +249,13 @@ class ArraySource(FrameSource):
 
 
 def open_source(spec: str | int | os.PathLike, fps: float = 30.0, retries: int = 5,
-                backoff: tuple[float, float] = (0.5, 8.0)) -> FrameSource:
+                backoff: tuple[float, float] = (0.5, 8.0), loop: bool = False) -> FrameSource:
     """A frame source by spec (see the module docstring).
 
     Args:
         fps: stream time of image folders (frames per second).
+        loop: a video file or an image folder starts again after its last frame, without end
+            (frame numbers and stream time go on; a soak test, a demonstration).
         retries: URL reconnection attempts before giving up.
         backoff: (first delay, cap) in seconds of the reconnection backoff.
 
@@ -251,15 +264,17 @@ def open_source(spec: str | int | os.PathLike, fps: float = 30.0, retries: int =
         InputError: a path that does not exist, or a folder without images.
     """
     spec = str(spec)
+    if loop and (spec.isdigit() or URL_RE.match(spec)):
+        raise InputError(f"--loop: {spec} is a live source (only a video file or an image folder can loop)")
     if spec.isdigit():
         return CaptureSource(spec, live=True, retries=0)
     if URL_RE.match(spec):
         return CaptureSource(spec, live=True, retries=retries, backoff=backoff)
     p = Path(spec)
     if p.is_dir():
-        return FolderSource(spec, fps)
+        return FolderSource(spec, fps, loop=loop)
     if not p.exists():
         raise InputError(not_there(p))
     if is_image_path(p):
-        return FolderSource(spec, fps)
-    return CaptureSource(spec, live=False)
+        return FolderSource(spec, fps, loop=loop)
+    return CaptureSource(spec, live=False, loop=loop)
