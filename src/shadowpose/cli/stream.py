@@ -86,12 +86,15 @@ def cmd_ros(args: argparse.Namespace) -> int:
     from ..stream.sources import open_source
 
     ros.check_master()   # a missing ROS or master is reported before the networks load
-    source = open_source(args.source, fps=args.fps) if args.source else None
+    if args.loop and not args.source:
+        raise InputError("--loop needs --source (a video file or an image folder)")
+    source = open_source(args.source, fps=args.fps, loop=args.loop) if args.source else None
     pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
                     smooth=not args.no_smooth, min_hits=args.min_hits, threads=args.threads,
                     onnx=not args.no_onnx, multi_person=args.multi_person, pose_options=augmentation(args))
     ros.init_node(args.node_name)
     publisher = None
+    watch = ros.MasterWatch().start()   # roscore stopped and started again: the node joins the new one
     try:
         source = source or ros.TopicSource(args.topic)
         publisher = ros.BodyPublisher(frame_id=args.frame_id)
@@ -101,6 +104,7 @@ def cmd_ros(args: argparse.Namespace) -> int:
         for r in pipe.stream(source, max_frames=args.max_frames):
             publisher.publish(r, *(r.source_meta or (None, None)))   # a topic's image: its stamp and frame_id
     finally:   # Ctrl-C or SIGTERM too: leave the ROS graph, print the summary, then exit 130 / 143
+        watch.stop()
         if publisher is not None:
             publisher.close()
         if source is not None:
@@ -165,5 +169,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-smooth", action="store_true", help="no One-Euro smoothing of keypoints")
     add_min_hits(p)
     p.add_argument("--fps", type=POSITIVE, default=30.0, help="stream time of an image folder (frames/s, default 30)")
+    p.add_argument("--loop", action="store_true",
+                   help="with --source: a video file or an image folder starts again after its last frame "
+                        "(frame numbers go on)")
     p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
     p.set_defaults(func=cmd_ros)

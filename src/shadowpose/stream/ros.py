@@ -127,6 +127,87 @@ def check_master() -> None:
         raise InputError(f"no ROS master at {rosgraph.get_master_uri()}: start roscore, or set ROS_MASTER_URI")
 
 
+class MasterWatch:
+    """Keeps the node in the ROS graph when roscore stops and starts again (a robot's master is
+    restarted; a ROS 1 node does not re-register by itself, so new subscribers would never
+    find its topics). A thread asks the master for its pid every ``every_s`` seconds: while
+    it is gone, one warning line, and publishing goes on to the subscribers already connected
+    (ROS 1 topics are peer to peer); when a master answers again with another pid, every
+    topic this node publishes or subscribes to is registered with it (and a subscription
+    learns the topic's publishers), with one line saying so. ``restarts``: masters re-joined."""
+
+    def __init__(self, every_s: float = 1.0) -> None:
+        import threading
+
+        import rosgraph
+
+        self.rospy = import_rospy()
+        self.master = rosgraph.Master(self.rospy.get_name())
+        self.every_s, self.restarts, self.lost = float(every_s), 0, False
+        self._pid = self._ask()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="shadowpose-ros-master", daemon=True)
+
+    def start(self) -> "MasterWatch":
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(5)
+
+    def _ask(self) -> int | None:
+        """The master's pid, or None when no master answers."""
+        import xmlrpc.client
+
+        import rosgraph
+
+        try:
+            return int(self.master.getPid())
+        except (OSError, rosgraph.MasterException, xmlrpc.client.Error):
+            return None
+
+    def _run(self) -> None:
+        import rosgraph
+
+        while not self._stop.wait(self.every_s):
+            pid = self._ask()
+            if pid is None:
+                if not self.lost:
+                    print(f"shadowpose ros: warning: the ROS master at {rosgraph.get_master_uri()} is gone; "
+                          "publishing to connected subscribers goes on, waiting for it to return", file=sys.stderr)
+                self.lost = True
+            elif self.lost or pid != self._pid:
+                n = self._register()
+                if n is None:
+                    continue   # it went again: the next poll tries once more
+                self.restarts += 1
+                print(f"shadowpose ros: the ROS master is back (pid {pid}); {n} topics registered again",
+                      file=sys.stderr)
+                self._pid, self.lost = pid, False
+
+    def _register(self) -> int | None:
+        """Register this node's topics with the master that answers now (None: it did not)."""
+        import xmlrpc.client
+
+        import rosgraph
+        from rospy.impl.registration import get_topic_manager
+
+        api = self.rospy.core.get_node_uri()
+        topics = get_topic_manager()
+        try:
+            publications, subscriptions = topics.get_publications(), topics.get_subscriptions()
+            for topic, kind in publications:
+                self.master.registerPublisher(topic, kind, api)
+            for topic, kind in subscriptions:
+                publishers = self.master.registerSubscriber(topic, kind, api)
+                # as the master itself would tell the node: the publishers it now knows of
+                xmlrpc.client.ServerProxy(api).publisherUpdate("/master", topic, publishers)
+        except (OSError, rosgraph.MasterException, xmlrpc.client.Error):
+            return None
+        return len(publications) + len(subscriptions)
+
+
 def init_node(name: str = "shadowpose") -> None:
     """Register this process with the ROS master as node ``name``; Ctrl-C and SIGTERM stay
     the command's (rospy's signal handlers are off). Raises ``InputError`` as :func:`check_master`."""
