@@ -62,7 +62,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     m = evaluate_pairs(args.pair_dir, args.out, cfg, gt=args.gt, sseq_model=args.sseq_model,
                        progress=not args.quiet, estimator=estimator)
     for n, g in sorted(m["by_layers"].items(), key=lambda kv: int(kv[0])):
-        extra = f"  SSEQ {g['sseq_test']:.2f} (clear {g['sseq_clear']:.2f}, SR {g['sr']:.3f})" if "sr" in g else ""
+        extra = (f"  SSEQ {fmt(g['sseq_test'], 2)} (clear {fmt(g['sseq_clear'], 2)}, SR {fmt(g['sr'])})" if "sr" in g else "")
         print(f"{n} layer(s): KR {fmt(g['kr'])}  DR {fmt(g['dr'])}  SmAP {fmt(g['smap'])}{extra}")
     print(f"report: {Path(args.out) / 'report.md'}")
     return 0

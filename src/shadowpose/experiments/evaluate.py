@@ -110,14 +110,19 @@ def _people_from_json(doc: list) -> list[Person]:
     return [Person(np.asarray(d["k"], np.float32), d["s"]) for d in doc]
 
 
-def _quality(image: np.ndarray, cfg: EvalConfig, sseq_model) -> dict:
+def _quality(image: np.ndarray, cfg: EvalConfig, sseq_model, where: str) -> dict:
+    """SSEQ / BRISQUE of ``image`` as asked; an image they cannot score (below 32 px, uniform)
+    is a one-line error naming ``where`` (a score that is not a number is never averaged in)."""
     from ..metrics.quality import brisque, sseq
 
     out = {}
-    if cfg.sseq:
-        out["sseq"] = sseq(image, sseq_model)
-    if cfg.brisque:
-        out["brisque"] = brisque(image)
+    try:
+        if cfg.sseq:
+            out["sseq"] = sseq(image, sseq_model)
+        if cfg.brisque:
+            out["brisque"] = brisque(image)
+    except ValueError as exc:
+        raise InputError(f"{where}: {exc} (evaluate without --sseq/--brisque, or leave the image out)") from None
     return out
 
 
@@ -174,13 +179,13 @@ def evaluate_pairs(
             crec = cache.get(clear_key)
             if crec is None:
                 crec = cache.put(clear_key, {"people": _people_to_json(reference.predict(clear)),
-                                             **_quality(clear, cfg, sseq_model), "shape": list(clear.shape[:2])})
+                                             **_quality(clear, cfg, sseq_model, str(pair.clear_path)), "shape": list(clear.shape[:2])})
             enhanced = enhancer.enhance(shadow)
             if enhanced.shape != clear.shape:
                 raise InputError(f"enhancer {cfg.enhancer} changed the size of {pair.shadow_path}")
             cache.put(f"twin/{pair.layers}/{pair.name}", {
                 "people": _people_to_json(estimator.predict(enhanced)),
-                **_quality(enhanced, cfg, sseq_model),
+                **_quality(enhanced, cfg, sseq_model, f"{pair.shadow_path} enhanced by {cfg.enhancer}"),
                 "psnr": json_safe(psnr(clear, enhanced)), "ssim": ssim(clear, enhanced),
             })
             bar.update(1)
@@ -244,7 +249,10 @@ def aggregate(rows: list[dict], gt: CocoGroundTruth | None = None, per_layer_ap:
             out[f"{m}_clear"] = float(np.mean(list(clear.values())))
             out[f"{m}_test"] = float(np.mean([r[f"{m}_test"] for r in rows]))
             if m == "sseq":
-                out["sr"] = shadow_ratio(out["sseq_test"], out["sseq_clear"])
+                try:
+                    out["sr"] = shadow_ratio(out["sseq_test"], out["sseq_clear"])
+                except ValueError:   # a clear SSEQ that is not positive: no ratio to report
+                    out["sr"] = None
     finite_psnr = [r["psnr"] for r in rows if r["psnr"] is not None]
     out["psnr"] = float(np.mean(finite_psnr)) if finite_psnr else None
     out["ssim"] = float(np.mean([r["ssim"] for r in rows])) if rows else None

@@ -7,8 +7,8 @@
 
 from .groundtruth import PckResult, coco_oks_ap, pck
 from .pose import TwinCounts, keypoint_threshold, match_people, twin_counts
-from .quality import brisque, psnr, shadow_ratio, ssim
-from .sseq import sseq, sseq_features
+from .quality import brisque, psnr, shadow_ratio, sseq, ssim
+from .sseq import sseq_features
 
 __all__ = [
     "PckResult", "TwinCounts", "brisque", "coco_oks_ap", "keypoint_threshold", "match_people", "pck", "psnr",

@@ -39,6 +39,9 @@ from ..metrics.quality import RECOMMENDED_SR as ADVISED_SR
 from ..metrics.quality import shadow_ratio
 
 STATISTICS = ("sr", "contrast", "veil")
+#: Statistics that disagree by more layers than this mean frames unlike the reference: a
+#: warning, and no advice on the film.
+MAX_SPREAD = 1.0
 
 
 def rms_contrast(rgb: np.ndarray) -> float:
@@ -79,13 +82,50 @@ def load_calibration(path: str | os.PathLike | None = None) -> dict:
         doc = json.loads(Path(path).read_text("utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputError(f"{path}: not a calibration file ({exc})") from None
-    curves = doc.get("curves") if isinstance(doc, dict) else None
-    if not isinstance(curves, dict) or not isinstance(doc.get("sseq_clear"), (int, float)) \
-            or not isinstance(doc.get("expected"), dict) \
-            or any(not isinstance(curves.get(s), dict) or not curves[s] for s in STATISTICS):
-        raise InputError(f"{path}: not a calibration file (needs sseq_clear, expected and curves for "
-                         f"{', '.join(STATISTICS)}, as benchmarks/film/calibrate_simulator.py writes)")
+    try:
+        _calibration_schema().model_validate(doc)
+    except ValueError as exc:   # pydantic's ValidationError
+        err = exc.errors()[0] if hasattr(exc, "errors") else {"loc": (), "msg": str(exc)}
+        where = ".".join(map(str, err["loc"])) or "file"
+        raise InputError(f"{path}: not a calibration file ({where}: {err['msg']}; it needs a positive sseq_clear, "
+                         f"and expected, faces and curves for {', '.join(STATISTICS)} by layer count, as "
+                         "benchmarks/film/calibrate_simulator.py writes)") from None
     return doc
+
+
+def _calibration_schema():
+    """A calibration file: finite numbers by layer count ("0".."3"), so that no statistic of
+    the frames is compared with a curve that is not a number."""
+    from typing import Annotated, Optional
+
+    from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
+
+    number = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+    layer = Annotated[str, StringConstraints(pattern=r"^\d$")]
+    curve = Annotated[dict[layer, number], Field(min_length=2)]
+
+    class Curves(BaseModel):
+        model_config = ConfigDict(extra="allow")
+        sr: curve
+        contrast: curve
+        veil: curve
+
+    class Calibration(BaseModel):
+        model_config = ConfigDict(extra="allow")
+        sseq_clear: Annotated[float, Field(strict=True, gt=0, allow_inf_nan=False)]
+        curves: Curves
+        expected: Annotated[dict[layer, dict[str, Optional[number]]], Field(min_length=1)]
+        faces: dict[layer, dict[str, Optional[number]]] = {}
+
+        @model_validator(mode="after")
+        def expected_metrics(self):
+            for n, row in self.expected.items():
+                missing = {"kr", "dr", "smap"} - set(row)
+                if missing:
+                    raise ValueError(f"expected.{n} has no {', '.join(sorted(missing))}")
+            return self
+
+    return Calibration
 
 
 def equivalent_layers(value: float, curve: dict) -> float:
@@ -208,10 +248,29 @@ def recommend(sr: float, measured_sr: float) -> str:
     return f"{said} is within the paper's advised range [{lo}, {hi}]: keep this film."
 
 
-def _mean_statistics(frames: list[np.ndarray], sseq_model, desc: str) -> dict:
+def _mean_statistics(frames: list[np.ndarray], sseq_model, desc: str, source: str, warnings: list[str]) -> dict:
+    """The mean statistics of the frames SSEQ can score (a uniform frame, e.g. a covered lens
+    in the dark, has none and is left out, with a warning); none scoreable is an InputError."""
     from tqdm import tqdm
 
-    stats = [frame_statistics(f, sseq_model) for f in tqdm(frames, desc=desc, unit="frame", disable=None, leave=False)]
+    from ..metrics.quality import NO_REFERENCE_MIN_SIDE
+
+    small = [f for f in frames if min(f.shape[:2]) < NO_REFERENCE_MIN_SIDE]
+    if small:
+        raise InputError(f"{source}: frames of {small[0].shape[1]}x{small[0].shape[0]} are too small to calibrate "
+                         f"(SSEQ needs at least {NO_REFERENCE_MIN_SIDE}x{NO_REFERENCE_MIN_SIDE})")
+    stats = []
+    for f in tqdm(frames, desc=desc, unit="frame", disable=None, leave=False):
+        try:
+            stats.append(frame_statistics(f, sseq_model))
+        except ValueError:   # SSEQ undefined: no texture at all
+            continue
+    if not stats:
+        raise InputError(f"{source}: none of its {len(frames)} frames can be scored (uniform frames have no "
+                         "natural-scene statistics): nothing to calibrate from")
+    if len(stats) < len(frames):
+        warnings.append(f"{len(frames) - len(stats)} of the {len(frames)} frames of {source} are uniform "
+                        "(no statistics) and were left out")
     return {k: float(np.mean([s[k] for s in stats])) for k in ("sseq", "contrast", "veil")}
 
 
@@ -234,9 +293,18 @@ def calibrate(frames: list[np.ndarray], sseq_model: str | os.PathLike, source: s
             removes most of the scene's influence (SR is then the paper's definition).
     """
     cal = calibration or load_calibration()
-    stats = _mean_statistics(frames, sseq_model, "calibrate")
+    warnings: list[str] = []
+    if clear_frames and clear_frames[0].shape != frames[0].shape:
+        # the same camera gives one size: other frames are of another camera or scene
+        raise InputError(f"--clear: its frames are {clear_frames[0].shape[1]}x{clear_frames[0].shape[0]}, those of "
+                         f"{source} {frames[0].shape[1]}x{frames[0].shape[0]}; the clear reference must be frames "
+                         "of the same camera and scene without the film")
+    stats = _mean_statistics(frames, sseq_model, "calibrate", source, warnings)
     if clear_frames:
-        clear = _mean_statistics(clear_frames, sseq_model, "clear frames")
+        clear = _mean_statistics(clear_frames, sseq_model, "clear frames", "--clear", warnings)
+        if clear["contrast"] <= 0 or clear["veil"] >= 1 or clear["sseq"] <= 0:
+            raise InputError("--clear: its frames have no contrast (or no SSEQ to compare with): no reference "
+                             "for the changes the film makes")
         stats["sr"] = shadow_ratio(stats["sseq"], clear["sseq"])
         compared = {"sr": stats["sr"], "contrast": stats["contrast"] / clear["contrast"],
                     "veil": (stats["veil"] - clear["veil"]) / (1 - clear["veil"])}
@@ -246,15 +314,19 @@ def calibrate(frames: list[np.ndarray], sseq_model: str | os.PathLike, source: s
         stats["sr"] = shadow_ratio(stats["sseq"], cal["sseq_clear"])
         compared, curves = stats, cal["curves"]
     by_stat = {k: equivalent_layers(compared[k], curves[k]) for k in STATISTICS}
-    layers = float(np.median(list(by_stat.values())))
+    usable = [v for v in by_stat.values() if math.isfinite(v)]
+    if not usable:   # never a number made of NaN, nor advice from it
+        raise InputError(f"{source}: its statistics give no equivalent film (not a number for any of "
+                         f"{', '.join(STATISTICS)})")
+    by_stat = {k: (v if math.isfinite(v) else None) for k, v in by_stat.items()}
+    layers = float(np.median(usable))
     expected = {m: interpolate_by_layers({n: v[m] for n, v in cal["expected"].items()}, layers)
                 for m in ("kr", "dr", "smap")}
-    kinds = sorted({k for v in cal["faces"].values() for k in v})
+    kinds = sorted({k for v in cal.get("faces", {}).values() for k in v})
     faces = {k: interpolate_by_layers({n: v.get(k) for n, v in cal["faces"].items()}, layers) for k in kinds}
     implied_sr = interpolate_by_layers(cal["curves"]["sr"], layers)
-    warnings = []
-    spread = max(by_stat.values()) - min(by_stat.values())
-    if spread > 1.0:
+    spread = max(usable) - min(usable)
+    if spread > MAX_SPREAD:
         warnings.append(f"the statistics disagree by {spread:.1f} layers (a scene unlike the calibration photos, "
                         "or a film unlike the simulator's); the estimate is their median"
                         + ("" if clear_frames else "; --clear frames of the same scene without the film help most"))
@@ -265,6 +337,14 @@ def calibrate(frames: list[np.ndarray], sseq_model: str | os.PathLike, source: s
     reference = {k: cal[k] for k in ("made_from", "sseq_clear", "film_version") if k in cal}
     if clear is not None:
         reference.update(clear_frames=len(clear_frames), sseq_clear=clear["sseq"], clear_statistics=clear)
+    if spread > MAX_SPREAD or len(usable) < len(STATISTICS):
+        # the frames are not comparable with the reference: a median of disagreeing or missing
+        # statistics is no ground for advice on the film
+        advice = (f"none: the statistics {'disagree by %.1f layers' % spread if spread > MAX_SPREAD else 'are incomplete'}, "
+                  "so the equivalent film is too uncertain to advise on"
+                  + ("" if clear_frames else " (--clear frames of the same scene without the film make it comparable)"))
+    else:
+        advice = recommend(implied_sr, stats["sr"])
     return Calibration(source=source, n_frames=len(frames), statistics=stats, layers_by_statistic=by_stat,
                        layers=layers, expected=expected, faces=faces, implied_sr=implied_sr,
-                       recommendation=recommend(implied_sr, stats["sr"]), warnings=warnings, reference=reference)
+                       recommendation=advice, warnings=warnings, reference=reference)
