@@ -198,3 +198,294 @@ def test_a_silent_server_costs_seconds_not_half_a_minute():
         CaptureSource(f"http://127.0.0.1:{server.getsockname()[1]}/stream.mjpg", live=True, retries=0)
     assert time.monotonic() - start < URL_TIMEOUT_MS / 1000 + 10
     server.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# Issue 30: each class of fault at least twice, in different commands (README "Exit status").
+
+def _gt(t, annotations, images=None):
+    doc = {"images": images or [{"id": 1, "file_name": "a.png"}], "annotations": annotations}
+    return _write(t / "gt.json", __import__("json").dumps(doc))
+
+
+PERSON = {"image_id": 1, "keypoints": [10.0, 20.0, 2] * 17, "bbox": [0, 0, 50, 120]}
+
+
+def _pairs(t, p, annotations=None, photos=None):
+    """A one-layer pair folder of the photos (with annotations.json when given)."""
+    out = t / "pairs"
+    assert main(["simulate", str(photos or p), "--out", str(out), "--layers", "1", "-q"]) == 0
+    if annotations is not None:
+        _write(out / "annotations.json", __import__("json").dumps(
+            {"images": [{"id": 1, "file_name": "a.png"}], "annotations": annotations}))
+    return out
+
+
+def _damaged_cache(t, name, files):
+    for rel, content in files.items():
+        _write(_mkdirs(t / name / "cache" / rel), content)
+    return t / name
+
+
+def _mkdirs(path):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def _loop(t):
+    link = t / "loop"
+    link.symlink_to(link)
+    return link
+
+
+def _uniform(t, size=(64, 64)):
+    folder = t / "uniform"
+    for i in range(2):
+        write_image(folder / f"u{i}.png", np.full((*size, 3), 128, np.uint8))
+    return folder
+
+
+def _sseq_model():
+    import os
+    from pathlib import Path
+
+    shared = Path(os.environ.get("SHADOWPOSE_SHARED", Path(__file__).resolve().parents[2] / "shared"))
+    path = shared / "models" / "sseq" / "model.mat"
+    if not path.is_file():
+        pytest.skip(f"{path} is absent (the SSEQ model of ../shared)")
+    return str(path)
+
+
+def _fast_onnx(t):
+    from shadowpose.enhance import create_enhancer
+    from shadowpose.enhance.inference import export_onnx
+
+    enh = create_enhancer("fast")
+    return export_onnx(enh.model, t / "fast.onnx", arch=enh.meta["arch"], kwargs=enh.meta.get("kwargs"))
+
+
+def _shipped_fast():
+    from shadowpose.enhance import shipped_weights
+
+    return shipped_weights("fast")
+
+
+CLASS_CASES = {
+    # ground truth of the wrong types or missing fields, wherever a command reads it
+    "gt: keypoints as strings (pose --gt)": (
+        lambda t, p: ["pose", str(p), "--out", str(t / "r.json"), "--format", "coco", "--gt",
+                      str(_gt(t, [{**PERSON, "keypoints": ["12.0"] * 51}]))], "annotations[0] keypoints.0"),
+    "gt: a person without keypoints (evaluate)": (
+        lambda t, p: ["evaluate", str(_pairs(t, p, [{"image_id": 1, "bbox": [0, 0, 1, 1]}])), "--out", str(t / "e")],
+        "annotations[0] keypoints: Field required"),
+    "gt: an annotation that is not an object (simulate --gt)": (
+        lambda t, p: ["simulate", str(p), "--out", str(t / "s"), "--gt", str(_gt(t, [[1, 2]]))],
+        "annotations[0] is list, not an object"),
+    "gt: a box of NaN (pose --gt)": (
+        lambda t, p: ["pose", str(p), "--out", str(t / "r.json"), "--format", "coco", "--gt",
+                      str(_write(t / "gt.json", '{"images": [{"id": 1, "file_name": "a.png"}], "annotations": '
+                                 '[{"image_id": 1, "keypoints": [' + ",".join(["1"] * 51) + '], "bbox": [0, 0, NaN, 1]}]}'))],
+        "annotations[0] bbox.2"),
+    # damaged resume state: reported, never trusted
+    "cache: binary results (evaluate)": (
+        lambda t, p: ["evaluate", str(_pairs(t, p)), "--out",
+                      str(_damaged_cache(t, "e", {"results.jsonl": b"\xff\xfe\x00\x01garbage\n"}))],
+        "damaged cache (line 1 is not JSON text)"),
+    "cache: config.json not an object (evaluate)": (
+        lambda t, p: ["evaluate", str(_pairs(t, p)), "--out", str(_damaged_cache(t, "e", {"config.json": "[1, 2]\n"}))],
+        "damaged cache (not the settings of a cache)"),
+    "cache: lines that are not records (privacy-audit)": (
+        lambda t, p: ["privacy-audit", str(_pairs(t, p)), "--attack", "wiener", "--out",
+                      str(_damaged_cache(t, "a", {"results.jsonl": "[1, 2]\n"}))], "line 1 is not a result record"),
+    "run folder: latest.json of binary bytes (train --resume)": (
+        lambda t, p: ["train", "--config", str(config(t, p, "")), "--out",
+                      str(_write(_mkdirs(t / "run" / "ckpt" / "latest.json"), b"\xff\xfe").parent.parent), "--resume"],
+        "damaged (not a checkpoint record)"),
+    "run folder: latest.json that is not a record (train --resume)": (
+        lambda t, p: ["train", "--config", str(config(t, p, "")), "--out",
+                      str(_write(_mkdirs(t / "run" / "ckpt" / "latest.json"), '{"step": "3"}').parent.parent),
+                      "--resume"], "damaged (not a checkpoint record)"),
+    # training settings that cannot run: one line before any work
+    "train: device cuda without CUDA": (
+        lambda t, p: ["train", "--config", str(config(t, p, '[train]\ndevice = "cuda"\n')), "--out", str(t / "run")],
+        "CUDA is not available"),
+    "train: a negative width": (
+        lambda t, p: ["train", "--config", str(config(t, p, "[model]\nkwargs = {width = -3}\n")), "--out", str(t / "run")],
+        "width = -3"),
+    "train: a network of absurd size": (
+        lambda t, p: ["train", "--config", str(config(t, p, '[model]\narch = "mbllen"\nkwargs = {k = 200}\n')),
+                      "--out", str(t / "run")], "million parameters"),
+    "train: feature_net weights that are garbage": (
+        lambda t, p: ["train", "--config", str(config(t, p, f'[loss]\nfeature_net = "resnet50:{_write(t / "g.pt", b"garbage")}"\n')),
+                      "--out", str(t / "run")], "not a torchvision ResNet-50 state dict"),
+    "train: init weights that do not fit the kwargs": (
+        lambda t, p: ["train", "--config", str(config(t, p, f'[model]\ninit = "{_shipped_fast()}"\nkwargs = {{width = 16}}\n')),
+                      "--out", str(t / "run")], "does not fit kwargs"),
+    "train: only photos below the enhancers' minimum": (
+        lambda t, p: ["train", "--config", str(_write(t / "c.toml", f'[data]\nclear_dirs = ["{_tiny(t).parent}"]\n'
+                                                      "long_side = 64\ncrop = 32\n")), "--out", str(t / "run")],
+        "no training photos left"),
+    # a symbolic link loop as an input, an output or a config
+    "symlink loop as the input (pose)": (lambda t, p: ["pose", str(_loop(t)), "--out", str(t / "k")], "symbolic link"),
+    "symlink loop as the output (enhance)": (
+        lambda t, p: ["enhance", str(p), "--out", str(_loop(t)), "--enhancer", "clahe"], "symbolic link loop"),
+    "symlink loop as the config (train)": (
+        lambda t, p: ["train", "--config", str(_loop(t)), "--out", str(t / "run")], "symbolic link that leads nowhere"),
+    # exports that would not run as named
+    "export an enhancer without .onnx": (lambda t, p: ["export", "--enhancer", "fast", "--onnx", str(t / "fast")],
+                                         "(use .onnx)"),
+    "export a pose network without .onnx": (
+        lambda t, p: ["export", "--backend", "openpose-film", "--onnx", str(t / "pose")], "(use .onnx)"),
+    "an ONNX enhancer under another architecture's name (enhance)": (
+        lambda t, p: ["enhance", str(p), "--out", str(t / "o"), "--enhancer", f"minires:{_fast_onnx(t)}"],
+        "holds a 'fast' network, not 'minires'"),
+    "an ONNX enhancer under another architecture's name (run)": (
+        lambda t, p: ["run", "--source", str(p), "--enhancer", f"aodnet:{_fast_onnx(t)}", "--backend", "openpose"],
+        "holds a 'fast' network, not 'aodnet'"),
+    # numbers from too little: never a result, never advice
+    "a uniform image scored (quality)": (lambda t, p: ["quality", str(_uniform(t)), "--metric", "brisque"],
+                                         "BRISQUE is undefined"),
+    "uniform photos scored (evaluate --brisque)": (
+        lambda t, p: ["evaluate", str(_pairs(t, p, photos=_uniform(t))), "--out", str(t / "e"), "--brisque"],
+        "BRISQUE is undefined"),
+    "uniform frames calibrated (calibrate)": (
+        lambda t, p: ["calibrate", str(_uniform(t)), "--sseq-model", _sseq_model()], "none of its 2 frames can be scored"),
+    "tiny frames calibrated (calibrate)": (
+        lambda t, p: ["calibrate", str(_tiny(t).parent), "--sseq-model", _sseq_model()], "too small to calibrate"),
+    "a clear reference of another size (calibrate --clear)": (
+        lambda t, p: ["calibrate", str(p), "--clear", str(_uniform(t, (40, 90))), "--sseq-model", _sseq_model()],
+        "the clear reference must be frames of the same camera"),
+}
+
+
+@pytest.mark.parametrize("case", list(CLASS_CASES))
+def test_each_class_of_fault_is_one_line_everywhere(case, tmp_path, photos, capsys, monkeypatch):
+    monkeypatch.setitem(CASES, case, CLASS_CASES[case])
+    test_bad_input_is_one_line_and_harms_nothing(case, tmp_path, photos, capsys, monkeypatch)
+
+
+def _train_config(t, photos, text=""):
+    return _write(t / "cfg.toml", f'[data]\nclear_dirs = ["{photos}"]\nlong_side = 64\ncrop = 32\n[train]\nbatch_size = 1\n'
+                                  f"max_steps = 2\ncheckpoint_every = 1\nthreads = 1\nnum_workers = 0\n[loss]\n"
+                                  f'perceptual = 0.0\nfeature_net = "none"\n{text}')
+
+
+def test_a_garbage_optimiser_state_on_resume_is_one_line(tmp_path, photos, capsys):
+    cfg = _train_config(tmp_path, photos)
+    assert main(["train", "--config", str(cfg), "--out", str(tmp_path / "run"), "-q"]) == 0
+    optim = next((tmp_path / "run" / "ckpt").glob("*.optim.pt"))
+    optim.write_bytes(b"\x80\x04garbage that is no pickle")
+    capsys.readouterr()
+    cfg.write_text(cfg.read_text().replace("max_steps = 2", "max_steps = 4"))
+    assert main(["train", "--config", str(cfg), "--out", str(tmp_path / "run"), "--resume", "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot be loaded" in err and "not a PyTorch optimiser state" in err, err
+
+
+def test_training_photos_below_the_minimum_are_skipped_with_a_word(tmp_path, photos, capsys):
+    write_image(photos / "tiny.png", np.full((3, 3, 3), 128, np.uint8))
+    assert main(["train", "--config", str(_train_config(tmp_path, photos)), "--out", str(tmp_path / "run"), "-q"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: skipped 1 training photos smaller than 16x16" in err and "tiny.png (3x3)" in err
+
+
+def test_sigterm_while_training_with_workers_checkpoints_quietly(tmp_path, photos):
+    """A real process group gets SIGTERM (a service manager's stop): the DataLoader worker
+    ignores it, the main process checkpoints and exits 143 without worker tracebacks."""
+    import os
+    import signal
+    import time
+
+    cfg = _train_config(tmp_path, photos).read_text().replace("max_steps = 2", "max_steps = 100000") \
+        .replace("num_workers = 0", "num_workers = 1")
+    (tmp_path / "cfg.toml").write_text(cfg)
+    proc = subprocess.Popen([sys.executable, "-m", "shadowpose.cli", "train", "--config", str(tmp_path / "cfg.toml"),
+                             "--out", str(tmp_path / "run"), "-q"], stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    latest = tmp_path / "run" / "ckpt" / "latest.json"
+    deadline = time.monotonic() + 120
+    while not latest.is_file() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    time.sleep(1.0)   # a few steps with the worker running
+    os.killpg(proc.pid, signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "Traceback" not in err and "DataLoader worker" not in err, err
+    assert err.strip().splitlines()[-1] == "shadowpose: terminated"
+    assert __import__("json").loads(latest.read_text())["step"] > 0
+
+
+def test_malformed_http_is_answered_400_with_one_line_at_most(capfd):
+    import socket
+
+    from shadowpose.stream.server import LiveServer
+
+    server = LiveServer("127.0.0.1", 0).start()
+    requests = [b"GET / HTTP/1.1\r\nHost: x\r\nX-Long: " + b"a" * 100_000 + b"\r\n\r\n",
+                b"GET / HTTP/1.1\r\n" + b"".join(b"X-%d: v\r\n" % i for i in range(300)) + b"\r\n",
+                b"\x16\x03\x01 not HTTP at all\r\n\r\n"]
+    try:
+        for raw in requests * 2:
+            with socket.create_connection(("127.0.0.1", server.port), timeout=10) as s:
+                s.sendall(raw)
+                assert b" 400 Bad Request" in s.recv(64)
+        with socket.create_connection(("127.0.0.1", server.port), timeout=10) as s:   # still serving
+            s.sendall(b"GET /skeleton.json HTTP/1.1\r\nHost: x\r\n\r\n")
+            assert s.recv(64).startswith(b"HTTP/1.1 200")
+    finally:
+        server.stop()
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and err.count("\n") <= 1, err
+    assert server.log.lines == 1 and server.log.skipped >= 1   # the rest within 10 s: counted, not printed
+
+
+def test_the_enhancer_help_names_none_once(capsys):
+    from shadowpose.cli import build_parser
+
+    for command in ("run", "ros", "evaluate", "enhance"):
+        sub = build_parser()._subparsers._group_actions[0].choices[command]
+        text = next(a.help for a in sub._actions if "--enhancer" in a.option_strings)
+        assert text.count("none:") == 1, (command, text)
+
+
+def test_models_list_shows_every_selectable_model_and_a_damaged_one(capsys, monkeypatch, tmp_path):
+    from dataclasses import replace
+
+    from shadowpose.enhance import ENHANCERS, SHIPPED
+    from shadowpose.pose import SHIPPED as POSE_SHIPPED
+
+    assert main(["models", "list"]) == 0
+    out = capsys.readouterr().out
+    for name in [*POSE_SHIPPED, *(n for n in SHIPPED), "openpose-mobilenet-thin"]:
+        assert f"  {name}" in out, name
+    assert out.count("checksum verified") >= len(POSE_SHIPPED) + len(SHIPPED)
+    assert "Apache-2.0" in out and "MIT" in out and "training/fast" in out and "MB" in out
+    damaged = _write(tmp_path / "aodnet.safetensors", b"not the shipped file")
+    entry = ENHANCERS.get("aodnet")
+    monkeypatch.setitem(ENHANCERS._entries, "aodnet", replace(entry, weights=replace(entry.weights, file=damaged)))
+    assert main(["models", "list"]) == 0
+    line = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("  aodnet"))
+    assert "checksum FAILS" in line
+
+
+def test_an_onnx_enhancer_records_its_architecture(tmp_path):
+    import onnx
+
+    path = _fast_onnx(tmp_path)
+    props = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
+    assert props["arch"] == "fast" and isinstance(__import__("json").loads(props["kwargs"]), dict)
+    from shadowpose.enhance import create_enhancer
+
+    assert create_enhancer(f"default:{path}").arch == "fast"   # default is fast: accepted
+    assert create_enhancer(f"attacker:{path}").arch == "fast"
+
+
+def test_calibrate_gives_no_advice_from_statistics_that_disagree(tmp_path, capsys):
+    model = _sseq_model()
+    rng = np.random.default_rng(0)
+    for i in range(2):   # noise: nothing like the calibration photos, the statistics disagree by layers
+        write_image(tmp_path / "noise" / f"n{i}.png", rng.integers(0, 256, (120, 160, 3), dtype=np.uint8))
+    assert main(["calibrate", str(tmp_path / "noise"), "--sseq-model", model]) == 0
+    out = capsys.readouterr().out
+    advice = next(line for line in out.splitlines() if line.startswith("**Recommendation:**"))
+    assert "none: the statistics disagree by" in advice and "layer —" not in advice and "keep" not in advice

@@ -248,3 +248,75 @@ def test_the_node_publishes_ros4hri_bodies_from_a_covered_camera_topic(roscore, 
     drawn = [m for m in got["markers"] if 5 in m["types"]]
     assert drawn and drawn[0]["types"] == [0, 5, 7, 9] and drawn[0]["points"][1] >= 2 * 9
     assert drawn[0]["texts"][3] == ids[0][0]
+
+
+def _start_roscore(env: dict) -> subprocess.Popen:
+    import xmlrpc.client
+
+    core = subprocess.Popen(["roscore", "-p", env["ROS_MASTER_URI"].rsplit(":", 1)[1]], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.monotonic() + 30
+    while True:
+        try:
+            xmlrpc.client.ServerProxy(env["ROS_MASTER_URI"]).getPid("/test")
+            return core
+        except OSError:
+            if time.monotonic() > deadline or core.poll() is not None:
+                os.killpg(core.pid, signal.SIGKILL)
+                pytest.fail("roscore did not start within 30 s")
+            time.sleep(0.3)
+
+
+def _stop_roscore(core: subprocess.Popen) -> None:
+    os.killpg(core.pid, signal.SIGINT)
+    try:
+        core.wait(timeout=15)
+    except subprocess.TimeoutExpired:
+        os.killpg(core.pid, signal.SIGKILL)
+
+
+def _published_by(env: dict, node: str) -> set[str]:
+    import xmlrpc.client
+
+    try:
+        code, _, (publishers, _, _) = xmlrpc.client.ServerProxy(env["ROS_MASTER_URI"]).getSystemState("/test")
+    except OSError:
+        return set()
+    return {topic for topic, nodes in publishers if node in nodes}
+
+
+@needs_ros
+def test_the_node_waits_for_a_restarted_roscore_and_registers_again(tmp_path):
+    """roscore stopped and started again mid-run (decided: wait and reconnect): the node says
+    so in one line each way, and the new master knows its topics, so new subscribers find it."""
+    from shadowpose.io import write_image
+
+    env = {**os.environ, "ROS_MASTER_URI": f"http://127.0.0.1:{_free_port()}", "ROS_HOSTNAME": "127.0.0.1",
+           "ROS_HOME": str(tmp_path / "ros_home")}
+    core = _start_roscore(env)
+    for i in range(3):
+        write_image(tmp_path / "frames" / f"f{i}.png", np.full((48, 64, 3), 60 * i, np.uint8))
+    node = subprocess.Popen([sys.executable, "-m", "shadowpose.cli", "ros", "--source", str(tmp_path / "frames"),
+                             "--loop", "--fps", "5", "--enhancer", "none", "--backend", "openpose", "--threads", "1"],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 90
+        while ros.TRACKED_TOPIC not in _published_by(env, "/shadowpose"):
+            assert node.poll() is None and time.monotonic() < deadline, "the node did not start"
+            time.sleep(0.3)
+        _stop_roscore(core)   # roscore goes; another answers on the same port
+        time.sleep(3)
+        assert node.poll() is None, "the node must wait for the master"
+        core = _start_roscore(env)
+        deadline = time.monotonic() + 20
+        while ros.TRACKED_TOPIC not in _published_by(env, "/shadowpose"):
+            assert time.monotonic() < deadline, "the node did not register with the new master"
+            time.sleep(0.3)
+    finally:
+        node.send_signal(signal.SIGINT)
+        _, err = node.communicate(timeout=60)
+        if core.poll() is None:
+            _stop_roscore(core)
+    assert node.returncode == 130, err
+    assert "Traceback" not in err, err
+    assert err.count("the ROS master at") == 1 and err.count("the ROS master is back") == 1, err

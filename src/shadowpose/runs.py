@@ -155,8 +155,12 @@ def torch_load(path: str | os.PathLike, what: str):
     import pickle
     import zipfile
 
+    import warnings
+
     try:
-        return torch.load(path, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")   # its notes on a garbage file's pickle protocol: the error says it
+            return torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError:
         raise InputError(f"{path}: no such file ({what})") from None
     except (pickle.UnpicklingError, EOFError, RuntimeError, ValueError, zipfile.BadZipFile, OSError,
