@@ -333,9 +333,9 @@ CLASS_CASES = {
         lambda t, p: ["train", "--config", str(_loop(t)), "--out", str(t / "run")], "symbolic link that leads nowhere"),
     # exports that would not run as named
     "export an enhancer without .onnx": (lambda t, p: ["export", "--enhancer", "fast", "--onnx", str(t / "fast")],
-                                         "(use .onnx)"),
+                                         "must end in .onnx"),
     "export a pose network without .onnx": (
-        lambda t, p: ["export", "--backend", "openpose-film", "--onnx", str(t / "pose")], "(use .onnx)"),
+        lambda t, p: ["export", "--backend", "openpose-film", "--onnx", str(t / "pose")], "must end in .onnx"),
     "an ONNX enhancer under another architecture's name (enhance)": (
         lambda t, p: ["enhance", str(p), "--out", str(t / "o"), "--enhancer", f"minires:{_fast_onnx(t)}"],
         "holds a 'fast' network, not 'minires'"),

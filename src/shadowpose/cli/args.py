@@ -145,7 +145,7 @@ FIGURE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pdf", ".svg")
 def check_outputs(args: argparse.Namespace) -> None:
     """The one output-path check, before any work: each output a command declares (its parser's
     ``outputs`` default: ``(dest, kind)`` pairs, or a function of the arguments giving them) is
-    the right kind (``figure`` and ``onnx`` files: by suffix, as the readers recognise them), writable, and no folder of outputs (kind ``images-dir``) is where its input
+    the right kind (``figure`` and ``onnx`` files by suffix: the readers recognise them by it), writable, and no folder of outputs (kind ``images-dir``) is where its input
     images are."""
     from ..io import check_output_dir, check_output_file
 
@@ -158,4 +158,7 @@ def check_outputs(args: argparse.Namespace) -> None:
         if kind in ("dir", "images-dir"):
             check_output_dir(value, images_in if kind == "images-dir" else ())
         else:
-            check_output_file(value, {"figure": FIGURE_SUFFIXES, "onnx": (".onnx",)}.get(kind, ()))
+            check_output_file(value, FIGURE_SUFFIXES if kind == "figure" else ())
+            if kind == "onnx" and not str(value).lower().endswith(".onnx"):
+                raise InputError(f"{value}: an ONNX file must end in .onnx (--enhancer and --backend NAME:FILE "
+                                 "pick ONNX Runtime by that suffix)")
