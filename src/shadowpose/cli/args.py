@@ -145,8 +145,8 @@ FIGURE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pdf", ".svg")
 def check_outputs(args: argparse.Namespace) -> None:
     """The one output-path check, before any work: each output a command declares (its parser's
     ``outputs`` default: ``(dest, kind)`` pairs, or a function of the arguments giving them) is
-    the right kind (``figure`` and ``onnx`` files by suffix: the readers recognise them by it), writable, and no folder of outputs (kind ``images-dir``) is where its input
-    images are."""
+    the right kind (``figure`` and ``onnx`` files also by suffix: readers recognise them by it),
+    writable, and no folder of outputs (kind ``images-dir``) is where its input images are."""
     from ..io import check_output_dir, check_output_file
 
     outputs = getattr(args, "outputs", ())

@@ -127,7 +127,12 @@ class FolderSource(FrameSource):
         import itertools
 
         names = itertools.cycle(self.paths) if self.loop else self.paths
+        good_in_lap = 0
         for i, p in enumerate(names):
+            if self.loop and i and i % len(self.paths) == 0:
+                if not good_in_lap:   # a whole lap of corrupt images: looping would spin forever
+                    return
+                good_in_lap = 0
             t0 = time.perf_counter()
             try:
                 rgb = load_image(p)
@@ -135,6 +140,7 @@ class FolderSource(FrameSource):
                 self.corrupt += 1
                 log.warning("skipping a corrupt frame: %s", exc)
                 continue
+            good_in_lap += 1
             now = time.perf_counter()
             yield Frame(i, i / self.fps, rgb, p.stem, (now - t0) * 1e3, now)
 
@@ -191,7 +197,7 @@ class CaptureSource(FrameSource):
         raise SourceError(f"{self.spec}: cannot open as a video")
 
     def __iter__(self) -> Iterator[Frame]:
-        index, corrupt_run, start, lap_start = 0, 0, time.perf_counter(), 0
+        index, corrupt_run, start, lap_start, good_in_lap = 0, 0, time.perf_counter(), 0, 0
         while True:
             t0 = time.perf_counter()
             ok, bgr = self.cap.read()
@@ -202,6 +208,7 @@ class CaptureSource(FrameSource):
                 t = (now - start) if self.live else index / self.fps
                 yield Frame(index, t, rgb, None, (now - t0) * 1e3, now)
                 index += 1
+                good_in_lap += 1
                 continue
             if self.is_url:
                 # a network stream that stops delivering: reconnect (or give up with an error)
@@ -218,9 +225,9 @@ class CaptureSource(FrameSource):
                 index += 1
                 log.warning("%s: skipping an undecodable frame (%d)", self.spec, index - 1)
                 continue
-            if self.loop and lap > 0:   # --loop: the file again from its first frame (frame numbers go on)
+            if self.loop and good_in_lap:   # --loop: the file again from its first frame (frame numbers go on)
                 self.cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
-                lap_start, corrupt_run = index, 0
+                lap_start, corrupt_run, good_in_lap = index, 0, 0
                 continue
             return  # end of the file, or a camera that stopped
 
