@@ -297,6 +297,9 @@ CLASS_CASES = {
     "cache: lines that are not records (privacy-audit)": (
         lambda t, p: ["privacy-audit", str(_pairs(t, p)), "--attack", "wiener", "--out",
                       str(_damaged_cache(t, "a", {"results.jsonl": "[1, 2]\n"}))], "line 1 is not a result record"),
+    "pair folder: simulate.json of binary bytes (simulate)": (
+        lambda t, p: ["simulate", str(p), "--out", str(_write(_mkdirs(t / "pairs" / "simulate.json"), b"\xff\x00").parent),
+                      "--layers", "1"], "simulate.json: damaged"),
     "run folder: latest.json of binary bytes (train --resume)": (
         lambda t, p: ["train", "--config", str(config(t, p, "")), "--out",
                       str(_write(_mkdirs(t / "run" / "ckpt" / "latest.json"), b"\xff\xfe").parent.parent), "--resume"],

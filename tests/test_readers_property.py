@@ -168,6 +168,22 @@ def test_run_folders_in_any_shape(latest, config, log):
         _one_line_or_result(lambda p: CsvLog(p, ["step", "loss"]).truncate(3), run / "metrics.csv")
 
 
+@FAST
+@given(manifest=raw_bytes | json_values | st.fixed_dictionaries(
+    {"film_version": st.just("1.0") | scalars, "seed": st.just(0) | scalars},
+    optional={"ranges": json_values, "layers": st.lists(st.integers(0, 3) | scalars, max_size=3) | json_values}))
+def test_pair_folder_manifests_in_any_shape(manifest):
+    from shadowpose.film import DEFAULT_RANGES
+    from shadowpose.film.dataset import MANIFEST, _check_manifest
+
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d)
+        (out / MANIFEST).write_bytes(_as_bytes(manifest))
+        layers = _one_line_or_result(lambda p: _check_manifest(out, 0, DEFAULT_RANGES, [1]), out / MANIFEST)
+        if layers is not None:
+            assert 1 in layers and all(type(n) is int for n in layers)
+
+
 # ---------------------------------------------------------------------------- configs
 
 toml_value = st.recursive(st.booleans() | st.integers(-3, 10**6) | st.floats(allow_nan=False) | st.text(max_size=6),

@@ -339,3 +339,33 @@ def test_a_url_that_disconnects_is_reconnected_with_backoff(monkeypatch):
     assert frames == [0, 1, 2, 3, 4]                     # indices continue across the reconnect
     assert src.reconnects == 2
     assert sleeps == [0.5, 0.5, 1.0, 1.5]                # doubling, capped at 1.5 s
+
+
+def test_loop_starts_a_file_or_a_folder_again_and_refuses_live_sources(tmp_path, capsys):
+    from shadowpose.cli import main
+    from shadowpose.errors import InputError
+    from shadowpose.io import write_image
+    from shadowpose.stream.sources import open_source
+
+    for i in range(3):
+        write_image(tmp_path / "frames" / f"f{i}.png", np.full((32, 48, 3), 40 * i, np.uint8))
+    folder = open_source(str(tmp_path / "frames"), loop=True)
+    got = [(f.index, f.name) for f, _ in zip(folder, range(7))]
+    assert got == [(0, "f0"), (1, "f1"), (2, "f2"), (3, "f0"), (4, "f1"), (5, "f2"), (6, "f0")]
+    video = tmp_path / "v.mp4"
+    w = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 10, (48, 32))
+    for i in range(4):
+        w.write(np.full((32, 48, 3), 50 * i, np.uint8))
+    w.release()
+    assert [f.index for f in open_source(str(video))] == [0, 1, 2, 3]          # without --loop: once
+    looped = open_source(str(video), loop=True)
+    frames = [f for f, _ in zip(looped, range(10))]
+    assert [f.index for f in frames] == list(range(10)) and frames[9].time == pytest.approx(0.9)
+    np.testing.assert_allclose(frames[4].rgb.mean(), frames[0].rgb.mean(), atol=3)   # the first frame again
+    for live in ("0", "http://127.0.0.1:9/x.mjpg"):
+        with pytest.raises(InputError, match="--loop: .* is a live source"):
+            open_source(live, loop=True)
+    out = tmp_path / "k.jsonl"
+    assert main(["run", "--source", str(tmp_path / "frames"), "--loop", "--max-frames", "7", "--enhancer", "none",
+                 "--backend", "openpose", "--jsonl", str(out)]) == 0
+    assert [json.loads(line)["frame"] for line in out.read_text().splitlines()] == list(range(7))

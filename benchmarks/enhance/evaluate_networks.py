@@ -71,7 +71,7 @@ def main() -> int:
         for n, g in sorted(m["by_layers"].items(), key=lambda kv: int(kv[0])):
             gain = g["kr"] - base[n]["kr"]
             print(f"| {label} | {n} | {g['kr']:.3f} | {gain:+.3f} | {g['dr']:.3f} | {g['smap']:.3f} | "
-                  f"{g.get('oks_ap_test', float('nan')):.3f} |")
+                  f"{g.get('oks_ap_test') if g.get('oks_ap_test') is not None else float('nan'):.3f} |")
     return 0
 
 

@@ -268,9 +268,13 @@ def aggregate(rows: list[dict], gt: CocoGroundTruth | None = None, per_layer_ap:
         if ids:
             clear_people = {i: r["_clear_people"] for i, r in zip(ids, rows)}
             twin_people = {i: r["_twin_people"] for i, r in zip(ids, rows)}
-            out["oks_ap_clear"] = coco_oks_ap(gt, clear_people)["ap"]
-            out["oks_ap_test"] = coco_oks_ap(gt, twin_people)["ap"]
+            # COCOeval's -1 (no labelled person in these images) and a PCK over no labelled
+            # keypoint are not results: None ("—" in the report)
+            ap = {k: coco_oks_ap(gt, people)["ap"] for k, people in (("clear", clear_people), ("test", twin_people))}
+            out["oks_ap_clear"], out["oks_ap_test"] = (v if v >= 0 else None for v in (ap["clear"], ap["test"]))
             scored = pck(gt, clear_people), pck(gt, twin_people)
-            out["pck_clear"], out["pck_test"] = scored[0].pck, scored[1].pck
-            out["pck_precision_clear"], out["pck_precision_test"] = scored[0].precision, scored[1].precision
+            defined = scored[0].n_labelled > 0
+            out["pck_clear"], out["pck_test"] = (s.pck if defined else None for s in scored)
+            out["pck_precision_clear"], out["pck_precision_test"] = (
+                s.precision if s.n_reported else None for s in scored)
     return out

@@ -158,9 +158,14 @@ def _check_manifest(out: Path, seed: int, ranges: FilmRanges, layers: list[int])
     want = {"film_version": FILM_VERSION, "seed": int(seed), "ranges": asdict(ranges)}
     if path.exists():
         try:
-            have = json.loads(path.read_text())
-        except json.JSONDecodeError:
-            raise InputError(f"{path}: is not valid JSON; delete the folder or choose another --out") from None
+            have = json.loads(path.read_bytes().decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError):
+            have = None
+        if not isinstance(have, dict) or not isinstance(have.get("ranges", {}), dict) \
+                or not isinstance(have.get("layers", []), list) \
+                or not all(type(n) is int for n in have.get("layers", [])):
+            raise InputError(f"{path}: damaged (not the settings a pair folder was made with); delete the folder "
+                             "or choose another --out")
         # folders made before the severity scale existed were made at severity 1
         have_ranges = {"severity": 1.0,
                        **{k: tuple(v) if isinstance(v, list) else v for k, v in have.get("ranges", {}).items()}}
