@@ -186,6 +186,10 @@ def _validate_coco(path: Path, doc: dict) -> None:
                 err = exc.errors()[0]
                 field = ".".join(map(str, err["loc"])) or "entry"
                 raise InputError(f"{path}: {kind}[{i}] {field}: {err['msg']}") from None
+    first: dict[int, int] = {}
+    for i, im in enumerate(doc["images"]):   # one id, one image: results are keyed by it
+        if first.setdefault(im["id"], i) != i:
+            raise InputError(f"{path}: images[{i}] id: {im['id']} is also the id of images[{first[im['id']]}]")
     used = {a["id"] for a in doc["annotations"] if a.get("id") is not None}
     fresh = max(used, default=0) + 1
     for a in doc["annotations"]:

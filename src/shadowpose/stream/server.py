@@ -11,8 +11,9 @@ An aiohttp server in a background thread of the running pipeline:
   keypoint names and the limbs the page draws.
 
 There is no route that serves image bytes, whatever the pipeline keeps. The server binds
-127.0.0.1 unless told otherwise. Each client has a small queue: a client that is slow or
-gone loses the oldest records (counted), so it never stalls the pipeline or other clients.
+127.0.0.1 unless told otherwise. Each client has a small queue and a small send buffer: a
+client that is slow or gone loses the oldest records (counted), so it never stalls the
+pipeline or other clients, and never reads records minutes old.
 """
 
 from __future__ import annotations
@@ -49,6 +50,8 @@ class OneLineLog(logging.Handler):
         self.say(record.getMessage().replace("Error handling request", "bad HTTP request"), exc)
 
     def say(self, message: str, exc: BaseException | None = None) -> None:
+        if isinstance(exc, (ConnectionError, asyncio.CancelledError)):
+            return   # a client that went away mid-stream: what a live stream expects, not news
         now = time.monotonic()
         if now - self.last < self.every:
             self.skipped += 1
@@ -117,6 +120,7 @@ class LiveServer:
             return web.Response(text=skeleton, content_type="application/json", charset="utf-8")
 
         async def events(request):
+            _small_send_buffers(request.transport)
             response = web.StreamResponse(headers={"Content-Type": "text/event-stream", "Cache-Control": "no-cache"})
             await response.prepare(request)
             queue: asyncio.Queue = asyncio.Queue(CLIENT_QUEUE)
@@ -205,6 +209,23 @@ class LiveServer:
             self._loop.call_soon_threadsafe(self._stopping.set)
         if self._thread is not None:
             self._thread.join(10)
+
+
+#: Bytes a slow client's connection may hold unsent (kernel and event loop): a few records.
+#: The kernel's default would buffer megabytes — minutes of stale records — before the
+#: client's queue filled and dropped the oldest, as a live stream should.
+SEND_BUFFER = 16384
+
+
+def _small_send_buffers(transport) -> None:
+    import socket
+
+    if transport is None:
+        return
+    transport.set_write_buffer_limits(high=SEND_BUFFER)
+    sock = transport.get_extra_info("socket")
+    if sock is not None:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER)
 
 
 def _offer(queue: asyncio.Queue, item) -> bool:
