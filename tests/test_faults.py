@@ -492,3 +492,30 @@ def test_calibrate_gives_no_advice_from_statistics_that_disagree(tmp_path, capsy
     out = capsys.readouterr().out
     advice = next(line for line in out.splitlines() if line.startswith("**Recommendation:**"))
     assert "none: the statistics disagree by" in advice and "layer —" not in advice and "keep" not in advice
+
+
+def test_the_server_stops_in_seconds_with_clients_that_stopped_reading():
+    import socket
+    import time
+
+    from shadowpose.stream.server import STOP_TIMEOUT_S, LiveServer
+
+    server = LiveServer("127.0.0.1", 0).start()
+    clients = []
+    for _ in range(3):   # connected, a 4 KB window, never read: their handlers block in a write
+        c = socket.socket()
+        c.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        c.connect(("127.0.0.1", server.port))
+        c.sendall(b"GET /events HTTP/1.1\r\nHost: x\r\n\r\n")
+        clients.append(c)
+    time.sleep(0.3)
+    for i in range(300):
+        server.publish({"frame": i, "people": [{"k": [[1.5] * 3] * 18}]})
+        time.sleep(0.002)
+    time.sleep(0.3)
+    start = time.monotonic()
+    server.stop()
+    assert time.monotonic() - start < STOP_TIMEOUT_S + 4 and not server._thread.is_alive()
+    assert server.dropped > 0   # their queues lost the oldest records (the send buffers are small)
+    for c in clients:
+        c.close()

@@ -34,6 +34,8 @@ CLIENT_QUEUE = 8
 LOCALHOST = "127.0.0.1"
 #: At most one line per this many seconds about bad requests (a scanner sends thousands).
 LOG_EVERY_S = 10.0
+#: How long stop() lets the clients' handlers finish before it cancels them.
+STOP_TIMEOUT_S = 1.0
 
 
 class OneLineLog(logging.Handler):
@@ -148,7 +150,10 @@ class LiveServer:
         from aiohttp import web
 
         async def main():
-            runner = web.AppRunner(self._app(), handle_signals=False, logger=self._logger)
+            # shutdown_timeout: a client that stopped reading holds its handler in a write; on stop
+            # it is cancelled after a second, not waited for aiohttp's default minute
+            runner = web.AppRunner(self._app(), handle_signals=False, logger=self._logger,
+                                   shutdown_timeout=STOP_TIMEOUT_S)
             await runner.setup()
             site = web.TCPSite(runner, self.host, self.port)
             try:
