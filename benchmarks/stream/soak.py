@@ -74,6 +74,22 @@ def proc_stats(pid: int) -> dict:
             "fds": len(os.listdir(f"/proc/{pid}/fd")), "threads": int(fields["Threads"])}
 
 
+def _default_sigint() -> None:
+    """A child takes Ctrl-C as a user's terminal would (a shell's background job ignores it)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _interrupt(proc: subprocess.Popen, timeout: float = 60.0):
+    """Ctrl-C for ``proc``; its exit status, or "did not stop within 60 s" (then killed)."""
+    proc.send_signal(signal.SIGINT)
+    try:
+        return proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        return f"did not stop within {timeout:g} s of SIGINT (killed)"
+
+
 def wait_for(predicate, timeout: float, what: str) -> None:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -167,7 +183,7 @@ def soak_serve(video: Path, out: Path, minutes: float, max_clients: int, seed: i
     err_path = out / "serve.stderr"
     cmd = [PYTHON, "-m", "shadowpose.cli", "run", "--source", str(video), "--loop", "--serve", f"127.0.0.1:{port}"]
     with open(err_path, "w") as err:
-        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, preexec_fn=_default_sigint)
     rng = random.Random(seed)
     clients: list[Client] = []
     samples, bad_answers, t0 = {}, [], time.monotonic()
@@ -205,8 +221,7 @@ def soak_serve(video: Path, out: Path, minutes: float, max_clients: int, seed: i
                 raise SystemExit(f"soak: the server exited with {proc.returncode}")
             time.sleep(1.0)
     finally:
-        proc.send_signal(signal.SIGINT)
-        code = proc.wait(60)
+        code = _interrupt(proc)
     stderr = err_path.read_text()
     per_client = [c.summary() for c in clients]
     delivered = [c["delivered"] for c in per_client]
@@ -293,7 +308,7 @@ def soak_url(video: Path, out: Path, seconds: float, outage_s: float = 10.0) -> 
     err_path = out / "url.stderr"
     arrivals: list[float] = []
     with open(err_path, "w") as err:
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err, text=True)
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err, text=True, preexec_fn=_default_sigint)
     reader = threading.Thread(target=lambda: [arrivals.append(time.monotonic()) for _ in proc.stdout], daemon=True)
     reader.start()
     wait_for(lambda: len(arrivals) > 0, 120, "the first record from the URL")
@@ -305,8 +320,7 @@ def soak_url(video: Path, out: Path, seconds: float, outage_s: float = 10.0) -> 
     server.start()
     back = time.monotonic()
     time.sleep(seconds - seconds / 3)
-    proc.send_signal(signal.SIGINT)
-    code = proc.wait(60)
+    code = _interrupt(proc)
     server.stop()
     reader.join(5)
     stderr = err_path.read_text()
@@ -360,7 +374,7 @@ def soak_ros(video: Path, out: Path, seconds: float, outage_s: float = 5.0) -> d
     err_path = out / "ros.stderr"
     cmd = [PYTHON, "-m", "shadowpose.cli", "ros", "--source", str(video), "--loop"]
     with open(err_path, "w") as err:
-        node = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=err)
+        node = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=err, preexec_fn=_default_sigint)
     first, second = [], []
     sub_a = subscriber("soak_a")
     lines(sub_a, first)
@@ -377,8 +391,7 @@ def soak_ros(video: Path, out: Path, seconds: float, outage_s: float = 5.0) -> d
         lines(sub_b, second)
         time.sleep(seconds / 2)
     finally:
-        node.send_signal(signal.SIGINT)
-        code = node.wait(60)
+        code = _interrupt(node)
         for p in (sub_a, locals().get("sub_b")):
             if p is not None:
                 p.kill()
@@ -422,7 +435,8 @@ def main() -> int:
     (out / "soak.json").write_text(json.dumps(results, indent=1))
     print(json.dumps({k: {kk: vv for kk, vv in v.items() if kk != "per_client"} if isinstance(v, dict) else v
                       for k, v in results.items()}, indent=1))
-    ok = all(r.get("tracebacks", 0) == 0 for r in results.values() if isinstance(r, dict))
+    ok = all(r.get("tracebacks", 0) == 0 and r.get("exit_status", 130) == 130
+             for r in results.values() if isinstance(r, dict))
     if "serve" in results:
         ok &= all(g <= 0.10 for g in results["serve"]["growth"].values())
     return 0 if ok else 1
