@@ -160,8 +160,8 @@ OUTPUT_SUFFIXES = {"figure": FIGURE_SUFFIXES, "mcap": (".mcap",)}
 def check_outputs(args: argparse.Namespace) -> None:
     """The one output-path check, before any work: each output a command declares (its parser's
     ``outputs`` default: ``(dest, kind)`` pairs, or a function of the arguments giving them) is
-    the right kind, writable, and no folder of outputs (kind ``images-dir``) is where its input
-    images are."""
+    the right kind (``figure`` and ``onnx`` files also by suffix: readers recognise them by it),
+    writable, and no folder of outputs (kind ``images-dir``) is where its input images are."""
     from ..io import check_output_dir, check_output_file
 
     outputs = getattr(args, "outputs", ())
@@ -174,3 +174,6 @@ def check_outputs(args: argparse.Namespace) -> None:
             check_output_dir(value, images_in if kind == "images-dir" else ())
         else:
             check_output_file(value, OUTPUT_SUFFIXES.get(kind, ()))
+            if kind == "onnx" and not str(value).lower().endswith(".onnx"):
+                raise InputError(f"{value}: an ONNX file must end in .onnx (--enhancer and --backend NAME:FILE "
+                                 "pick ONNX Runtime by that suffix)")

@@ -48,7 +48,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise InputError(f"--mcap and --mcap-json name the same file ({args.mcap})")
     camera = camera_name(args.camera) if args.camera else None
     mqtt = _mqtt_publisher(args, camera or "camera")   # every option checked before anything opens
-    source = open_source(args.source, fps=args.fps, retries=args.retries, realtime=args.realtime)
+    source = open_source(args.source, fps=args.fps, retries=args.retries, realtime=args.realtime, loop=args.loop)
     sinks: list = []
     pipe = None
     guard = DeferSignals()
@@ -120,13 +120,16 @@ def cmd_ros(args: argparse.Namespace) -> int:
     from ..stream.sources import open_source
 
     ros.check_master()   # a missing ROS or master is reported before the networks load
-    source = open_source(args.source, fps=args.fps, realtime=args.realtime) if args.source else None
+    if args.loop and not args.source:
+        raise InputError("--loop needs --source (a video file or an image folder)")
+    source = open_source(args.source, fps=args.fps, realtime=args.realtime, loop=args.loop) if args.source else None
     pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
                     smooth=not args.no_smooth, min_hits=args.min_hits, threads=args.threads,
                     onnx=not args.no_onnx, multi_person=args.multi_person, pose_options=augmentation(args),
                     pose_workers=args.pose_workers)
     ros.init_node(args.node_name)
     publisher = None
+    watch = ros.MasterWatch().start()   # roscore stopped and started again: the node joins the new one
     try:
         source = source or ros.TopicSource(args.topic)
         publisher = ros.BodyPublisher(frame_id=args.frame_id)
@@ -136,6 +139,7 @@ def cmd_ros(args: argparse.Namespace) -> int:
         for r in pipe.stream(source, max_frames=args.max_frames):
             publisher.publish(r, *(r.source_meta or (None, None)))   # a topic's image: its stamp and frame_id
     finally:   # Ctrl-C or SIGTERM too: leave the ROS graph, print the summary, then exit 130 / 143
+        watch.stop()
         if publisher is not None:
             publisher.close()
         if source is not None:
@@ -158,7 +162,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="camera index (0), video file, image folder, or rtsp://, http:// URL")
     from ..stream.pipeline import RUN_BACKEND, RUN_ENHANCER, RUN_NET_RESOLUTION
 
-    p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER) + "; none: off")
+    p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER))
     add_backend_args(p, default=RUN_BACKEND, net_resolution=RUN_NET_RESOLUTION)
     p.add_argument("--pose-workers", type=POSITIVE_INT, default=None, metavar="N",
                    help="frames whose pose network runs at once, one thread each with the default --threads "
@@ -204,6 +208,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="play a video file or image folder at its frame rate, as a camera would: the newest frame "
                         "only, dropped frames counted, so the latency a camera would see is measured offline")
     p.add_argument("--retries", type=NON_NEGATIVE_INT, default=5, help="URL reconnection attempts before giving up (default 5)")
+    p.add_argument("--loop", action="store_true",
+                   help="a video file or an image folder starts again after its last frame, without end "
+                        "(frame numbers go on; stop with --max-frames or Ctrl-C): a soak test, a demonstration")
     p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
     p.set_defaults(func=cmd_run, outputs=[("jsonl", "file"), ("openpose_json", "dir"), ("save_enhanced", "dir"),
                                      ("save_annotated", "dir"), ("mcap", "mcap"), ("mcap_json", "mcap")])
@@ -217,7 +224,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--topic", metavar="TOPIC", help="a sensor_msgs/Image topic: the covered camera")
     where.add_argument("--source", metavar="SRC", help="or any `run` source: camera index, video, folder, URL")
-    p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER) + "; none: off")
+    p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER))
     add_backend_args(p, default=RUN_BACKEND, net_resolution=RUN_NET_RESOLUTION)
     p.add_argument("--pose-workers", type=POSITIVE_INT, default=None, metavar="N",
                    help="frames whose pose network runs at once, one thread each with the default --threads "
@@ -232,5 +239,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--realtime", action="store_true",
                    help="play a video file or image folder at its frame rate, as a camera would: the newest frame "
                         "only, dropped frames counted, so the latency a camera would see is measured offline")
+    p.add_argument("--loop", action="store_true",
+                   help="with --source: a video file or an image folder starts again after its last frame "
+                        "(frame numbers go on)")
     p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
     p.set_defaults(func=cmd_ros)

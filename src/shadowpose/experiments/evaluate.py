@@ -29,7 +29,7 @@ from ..enhance import create_enhancer, weights_fingerprint
 from ..errors import InputError
 from ..io import write_json
 from ..io.cache import ResultCache, file_sha256
-from ..io.files import json_safe
+from ..io.files import json_safe, resolved
 from ..metrics.quality import shadow_ratio
 from ..metrics.pose import PAPER_FRAME_PX, PAPER_THRESHOLD_PX, TwinCounts, keypoint_threshold, twin_counts
 from ..pose import augmentation_options, backend_weights, create_estimator
@@ -79,6 +79,29 @@ class EvalConfig:
         return key
 
 
+def _record_check(cfg: EvalConfig):
+    """The check of a cached record (:class:`~shadowpose.io.cache.ResultCache`): a clear image's
+    or a twin's result with every field the report reads, of the right type."""
+    from typing import Annotated, Optional
+
+    from pydantic import BaseModel, Field, create_model
+
+    number = Annotated[float, Field(strict=True)]
+    triple = Annotated[list[number], Field(min_length=3, max_length=3)]
+
+    class CachedPerson(BaseModel):
+        k: Annotated[list[triple], Field(min_length=18, max_length=18)]
+        s: number
+
+    quality = {m: (number, ...) for m in ("sseq", "brisque") if getattr(cfg, m)}
+    clear = create_model("ClearRecord", people=(list[CachedPerson], ...), **quality,
+                         shape=(Annotated[list[Annotated[int, Field(strict=True, gt=0)]],
+                                          Field(min_length=2, max_length=2)], ...))
+    twin = create_model("TwinRecord", people=(list[CachedPerson], ...), **quality,
+                        psnr=(Optional[number], ...), ssim=(number, ...))
+    return lambda rec: (clear if rec["key"].startswith("clear/") else twin).model_validate(rec)
+
+
 def _people_to_json(people: Sequence[Person]) -> list:
     return [{"k": np.round(p.keypoints, 2).tolist(), "s": round(float(p.score), 4)} for p in people]
 
@@ -87,14 +110,19 @@ def _people_from_json(doc: list) -> list[Person]:
     return [Person(np.asarray(d["k"], np.float32), d["s"]) for d in doc]
 
 
-def _quality(image: np.ndarray, cfg: EvalConfig, sseq_model) -> dict:
+def _quality(image: np.ndarray, cfg: EvalConfig, sseq_model, where: str) -> dict:
+    """SSEQ / BRISQUE of ``image`` as asked; an image they cannot score (below 32 px, uniform)
+    is a one-line error naming ``where`` (a score that is not a number is never averaged in)."""
     from ..metrics.quality import brisque, sseq
 
     out = {}
-    if cfg.sseq:
-        out["sseq"] = sseq(image, sseq_model)
-    if cfg.brisque:
-        out["brisque"] = brisque(image)
+    try:
+        if cfg.sseq:
+            out["sseq"] = sseq(image, sseq_model)
+        if cfg.brisque:
+            out["brisque"] = brisque(image)
+    except ValueError as exc:
+        raise InputError(f"{where}: {exc} (evaluate without --sseq/--brisque, or leave the image out)") from None
     return out
 
 
@@ -133,9 +161,9 @@ def evaluate_pairs(
     same = cfg.reference_backend in (None, cfg.backend) and not cfg.pose_options()
     reference = estimator if same else create_estimator(
         cfg.reference_backend or cfg.backend, net_resolution=cfg.net_resolution, multi_person=cfg.multi_person)
-    key = {**cfg.cache_key(), "estimator": type(estimator).__name__, "pairs": str(folder.root.resolve()),
+    key = {**cfg.cache_key(), "estimator": type(estimator).__name__, "pairs": str(resolved(folder.root)),
            "pairs_meta_sha256": file_sha256(folder.root / "meta.csv")}
-    cache = ResultCache(out / "cache", key)
+    cache = ResultCache(out / "cache", key, check=_record_check(cfg))
 
     pairs = list(folder)
     todo = [p for p in pairs if cache.get(f"twin/{p.layers}/{p.name}") is None]
@@ -151,13 +179,13 @@ def evaluate_pairs(
             crec = cache.get(clear_key)
             if crec is None:
                 crec = cache.put(clear_key, {"people": _people_to_json(reference.predict(clear)),
-                                             **_quality(clear, cfg, sseq_model), "shape": list(clear.shape[:2])})
+                                             **_quality(clear, cfg, sseq_model, str(pair.clear_path)), "shape": list(clear.shape[:2])})
             enhanced = enhancer.enhance(shadow)
             if enhanced.shape != clear.shape:
                 raise InputError(f"enhancer {cfg.enhancer} changed the size of {pair.shadow_path}")
             cache.put(f"twin/{pair.layers}/{pair.name}", {
                 "people": _people_to_json(estimator.predict(enhanced)),
-                **_quality(enhanced, cfg, sseq_model),
+                **_quality(enhanced, cfg, sseq_model, f"{pair.shadow_path} enhanced by {cfg.enhancer}"),
                 "psnr": json_safe(psnr(clear, enhanced)), "ssim": ssim(clear, enhanced),
             })
             bar.update(1)
@@ -221,7 +249,10 @@ def aggregate(rows: list[dict], gt: CocoGroundTruth | None = None, per_layer_ap:
             out[f"{m}_clear"] = float(np.mean(list(clear.values())))
             out[f"{m}_test"] = float(np.mean([r[f"{m}_test"] for r in rows]))
             if m == "sseq":
-                out["sr"] = shadow_ratio(out["sseq_test"], out["sseq_clear"])
+                try:
+                    out["sr"] = shadow_ratio(out["sseq_test"], out["sseq_clear"])
+                except ValueError:   # a clear SSEQ that is not positive: no ratio to report
+                    out["sr"] = None
     finite_psnr = [r["psnr"] for r in rows if r["psnr"] is not None]
     out["psnr"] = float(np.mean(finite_psnr)) if finite_psnr else None
     out["ssim"] = float(np.mean([r["ssim"] for r in rows])) if rows else None
@@ -237,9 +268,13 @@ def aggregate(rows: list[dict], gt: CocoGroundTruth | None = None, per_layer_ap:
         if ids:
             clear_people = {i: r["_clear_people"] for i, r in zip(ids, rows)}
             twin_people = {i: r["_twin_people"] for i, r in zip(ids, rows)}
-            out["oks_ap_clear"] = coco_oks_ap(gt, clear_people)["ap"]
-            out["oks_ap_test"] = coco_oks_ap(gt, twin_people)["ap"]
+            # COCOeval's -1 (no labelled person in these images) and a PCK over no labelled
+            # keypoint are not results: None ("—" in the report)
+            ap = {k: coco_oks_ap(gt, people)["ap"] for k, people in (("clear", clear_people), ("test", twin_people))}
+            out["oks_ap_clear"], out["oks_ap_test"] = (v if v >= 0 else None for v in (ap["clear"], ap["test"]))
             scored = pck(gt, clear_people), pck(gt, twin_people)
-            out["pck_clear"], out["pck_test"] = scored[0].pck, scored[1].pck
-            out["pck_precision_clear"], out["pck_precision_test"] = scored[0].precision, scored[1].precision
+            defined = scored[0].n_labelled > 0
+            out["pck_clear"], out["pck_test"] = (s.pck if defined else None for s in scored)
+            out["pck_precision_clear"], out["pck_precision_test"] = (
+                s.precision if s.n_reported else None for s in scored)
     return out

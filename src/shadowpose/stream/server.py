@@ -11,16 +11,19 @@ An aiohttp server in a background thread of the running pipeline:
   keypoint names and the limbs the page draws.
 
 There is no route that serves image bytes, whatever the pipeline keeps. The server binds
-127.0.0.1 unless told otherwise. Each client has a small queue: a client that is slow or
-gone loses the oldest records (counted), so it never stalls the pipeline or other clients.
+127.0.0.1 unless told otherwise. Each client has a small queue and a small send buffer: a
+client that is slow or gone loses the oldest records (counted), so it never stalls the
+pipeline or other clients, and never reads records minutes old.
 """
 
 from __future__ import annotations
 
 import asyncio
 import json
+import logging
 import sys
 import threading
+import time
 from importlib import resources
 
 from ..errors import InputError
@@ -29,6 +32,38 @@ from ..pose.keypoints import COCO18_NAMES, DRAWN_LIMBS
 #: Records queued per client; a slower client loses the oldest (as a live camera's frames are).
 CLIENT_QUEUE = 8
 LOCALHOST = "127.0.0.1"
+#: At most one line per this many seconds about bad requests (a scanner sends thousands).
+LOG_EVERY_S = 10.0
+#: How long stop() lets the clients' handlers finish before it cancels them.
+STOP_TIMEOUT_S = 1.0
+
+
+class OneLineLog(logging.Handler):
+    """What aiohttp and the event loop report (a malformed request, a client gone mid-write)
+    as one line on stderr, never a traceback, and at most one line per ``every`` seconds
+    (the lines skipped meanwhile are counted in the next). ``lines``: the lines written."""
+
+    def __init__(self, every: float = LOG_EVERY_S) -> None:
+        super().__init__(logging.WARNING)
+        self.every, self.last, self.skipped, self.lines = every, -float("inf"), 0, 0
+
+    def emit(self, record: logging.LogRecord) -> None:
+        exc = record.exc_info[1] if record.exc_info else None
+        self.say(record.getMessage().replace("Error handling request", "bad HTTP request"), exc)
+
+    def say(self, message: str, exc: BaseException | None = None) -> None:
+        if isinstance(exc, (ConnectionError, asyncio.CancelledError)):
+            return   # a client that went away mid-stream: what a live stream expects, not news
+        now = time.monotonic()
+        if now - self.last < self.every:
+            self.skipped += 1
+            return
+        # aiohttp's HTTP errors carry the status and the reason ("400, message: Too many headers")
+        detail = " ".join(str(exc).split())[:120] if exc is not None else ""
+        more = f"; {self.skipped} more since the last line" if self.skipped else ""
+        print(f"shadowpose: warning: live server: {message}" + (f" ({detail})" if detail else "") + more,
+              file=sys.stderr)
+        self.last, self.skipped, self.lines = now, 0, self.lines + 1
 
 
 def parse_serve(spec: str) -> tuple[str, int]:
@@ -63,6 +98,9 @@ class LiveServer:
         self._ready = threading.Event()
         self._error: BaseException | None = None
         self._stopping: asyncio.Event | None = None
+        self.log = OneLineLog()
+        self._logger = logging.Logger("shadowpose.serve")   # its own, unregistered: never the root's tracebacks
+        self._logger.addHandler(self.log)
 
     # -- the thread's side ----------------------------------------------------------------
 
@@ -84,6 +122,7 @@ class LiveServer:
             return web.Response(text=skeleton, content_type="application/json", charset="utf-8")
 
         async def events(request):
+            _small_send_buffers(request.transport)
             response = web.StreamResponse(headers={"Content-Type": "text/event-stream", "Cache-Control": "no-cache"})
             await response.prepare(request)
             queue: asyncio.Queue = asyncio.Queue(CLIENT_QUEUE)
@@ -111,7 +150,10 @@ class LiveServer:
         from aiohttp import web
 
         async def main():
-            runner = web.AppRunner(self._app(), handle_signals=False)
+            # shutdown_timeout: a client that stopped reading holds its handler in a write; on stop
+            # it is cancelled after a second, not waited for aiohttp's default minute
+            runner = web.AppRunner(self._app(), handle_signals=False, logger=self._logger,
+                                   shutdown_timeout=STOP_TIMEOUT_S)
             await runner.setup()
             site = web.TCPSite(runner, self.host, self.port)
             try:
@@ -131,6 +173,7 @@ class LiveServer:
             await runner.cleanup()
 
         self._loop = asyncio.new_event_loop()
+        self._loop.set_exception_handler(lambda loop, ctx: self.log.say(ctx.get("message", "error"), ctx.get("exception")))
         try:
             self._loop.run_until_complete(main())
         finally:
@@ -182,6 +225,23 @@ class LiveServer:
             self._loop.call_soon_threadsafe(self._stopping.set)
         if self._thread is not None:
             self._thread.join(10)
+
+
+#: Bytes a slow client's connection may hold unsent (kernel and event loop): a few records.
+#: The kernel's default would buffer megabytes — minutes of stale records — before the
+#: client's queue filled and dropped the oldest, as a live stream should.
+SEND_BUFFER = 16384
+
+
+def _small_send_buffers(transport) -> None:
+    import socket
+
+    if transport is None:
+        return
+    transport.set_write_buffer_limits(high=SEND_BUFFER)
+    sock = transport.get_extra_info("socket")
+    if sock is not None:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER)
 
 
 def _offer(queue: asyncio.Queue, item) -> bool:

@@ -9,6 +9,8 @@
 - a folder: its images in name order (at ``fps`` frames per second of stream time);
 - a file: a video (or one image).
 
+A file or a folder can ``loop``: after its last frame it starts again, without end.
+
 A source iterates :class:`Frame` objects. A corrupt frame (an unreadable image in a folder,
 an undecodable frame inside a video) is skipped and counted, and the stream goes on.
 Nothing here writes anything.
@@ -32,6 +34,7 @@ import numpy as np
 from ..checks import check_image
 from ..errors import InputError, ShadowposeError
 from ..io import is_image_path, iter_image_paths, load_image
+from ..io.files import not_there
 
 log = logging.getLogger(__name__)
 
@@ -117,13 +120,21 @@ class FrameSource:
 
 
 class FolderSource(FrameSource):
-    def __init__(self, spec: str, fps: float = 30.0) -> None:
+    def __init__(self, spec: str, fps: float = 30.0, loop: bool = False) -> None:
         super().__init__(spec)
-        self.fps = float(fps)
+        self.fps, self.loop = float(fps), bool(loop)
         self.paths = iter_image_paths([spec])
 
     def __iter__(self) -> Iterator[Frame]:
-        for i, p in enumerate(self.paths):
+        import itertools
+
+        names = itertools.cycle(self.paths) if self.loop else self.paths
+        good_in_lap = 0
+        for i, p in enumerate(names):
+            if self.loop and i and i % len(self.paths) == 0:
+                if not good_in_lap:   # a whole lap of corrupt images: looping would spin forever
+                    return
+                good_in_lap = 0
             t0 = time.perf_counter()
             try:
                 rgb = load_image(p)
@@ -131,6 +142,7 @@ class FolderSource(FrameSource):
                 self.corrupt += 1
                 log.warning("skipping a corrupt frame: %s", exc)
                 continue
+            good_in_lap += 1
             yield Frame(i, i / self.fps, rgb, p.stem, (time.perf_counter() - t0) * 1e3, t0)
 
 
@@ -141,9 +153,10 @@ URL_TIMEOUT_MS = 5000
 class CaptureSource(FrameSource):
     """OpenCV VideoCapture: video files, cameras and URLs."""
 
-    def __init__(self, spec: str, live: bool, retries: int = 5, backoff: tuple[float, float] = (0.5, 8.0)) -> None:
+    def __init__(self, spec: str, live: bool, retries: int = 5, backoff: tuple[float, float] = (0.5, 8.0),
+                 loop: bool = False) -> None:
         super().__init__(spec)
-        self.live = live
+        self.live, self.loop = live, bool(loop) and not live
         self.retries = int(retries)
         self.backoff = backoff
         self.is_url = bool(URL_RE.match(spec))
@@ -185,7 +198,7 @@ class CaptureSource(FrameSource):
         raise SourceError(f"{self.spec}: cannot open as a video")
 
     def __iter__(self) -> Iterator[Frame]:
-        index, corrupt_run, start = 0, 0, time.perf_counter()
+        index, corrupt_run, start, lap_start, good_in_lap = 0, 0, time.perf_counter(), 0, 0
         while True:
             t0 = time.perf_counter()
             ok, bgr = self.cap.read()
@@ -196,6 +209,7 @@ class CaptureSource(FrameSource):
                 t = (now - start) if self.live else index / self.fps
                 yield Frame(index, t, rgb, None, (now - t0) * 1e3, t0)
                 index += 1
+                good_in_lap += 1
                 continue
             if self.is_url:
                 # a network stream that stops delivering: reconnect (or give up with an error)
@@ -204,12 +218,17 @@ class CaptureSource(FrameSource):
                 log.warning("%s: stream interrupted; reconnecting", self.spec)
                 self.cap = self._connect()
                 continue
-            if not self.live and self.frame_count and index < self.frame_count and corrupt_run < MAX_CORRUPT_RUN:
+            lap = index - lap_start
+            if not self.live and self.frame_count and lap < self.frame_count and corrupt_run < MAX_CORRUPT_RUN:
                 # an undecodable frame inside a file: skip it and go on
                 self.corrupt += 1
                 corrupt_run += 1
                 index += 1
                 log.warning("%s: skipping an undecodable frame (%d)", self.spec, index - 1)
+                continue
+            if self.loop and good_in_lap:   # --loop: the file again from its first frame (frame numbers go on)
+                self.cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+                lap_start, corrupt_run, good_in_lap = index, 0, 0
                 continue
             return  # end of the file, or a camera that stopped
 
@@ -276,11 +295,14 @@ class RealtimeSource(FrameSource):
 
 
 def open_source(spec: str | int | os.PathLike, fps: float = 30.0, retries: int = 5,
-                backoff: tuple[float, float] = (0.5, 8.0), realtime: bool = False) -> FrameSource:
+                backoff: tuple[float, float] = (0.5, 8.0), realtime: bool = False,
+                loop: bool = False) -> FrameSource:
     """A frame source by spec (see the module docstring).
 
     Args:
         fps: stream time of image folders (frames per second).
+        loop: a video file or an image folder starts again after its last frame, without end
+            (frame numbers and stream time go on; a soak test, a demonstration).
         retries: URL reconnection attempts before giving up.
         backoff: (first delay, cap) in seconds of the reconnection backoff.
         realtime: play a video file or image folder at its frame rate, as a camera would
@@ -295,13 +317,20 @@ def open_source(spec: str | int | os.PathLike, fps: float = 30.0, retries: int =
     if realtime and (spec.isdigit() or URL_RE.match(spec)):
         raise InputError(f"{spec}: a camera or stream plays in real time already (real-time replay is for video "
                          "files and image folders)")
+    if loop and (spec.isdigit() or URL_RE.match(spec)):
+        raise InputError(f"--loop: {spec} is a live source (only a video file or an image folder can loop)")
     if spec.isdigit():
         source: FrameSource = CaptureSource(spec, live=True, retries=0)
     elif URL_RE.match(spec):
         source = CaptureSource(spec, live=True, retries=retries, backoff=backoff)
     else:
         p = Path(spec)
-        if not p.exists():
-            raise InputError(f"{p}: no such file or folder")
-        source = FolderSource(spec, fps) if p.is_dir() or is_image_path(p) else CaptureSource(spec, live=False)
+        if p.is_dir():
+            source = FolderSource(spec, fps, loop=loop)
+        elif not p.exists():
+            raise InputError(not_there(p))
+        elif is_image_path(p):
+            source = FolderSource(spec, fps, loop=loop)
+        else:
+            source = CaptureSource(spec, live=False, loop=loop)
     return RealtimeSource(source) if realtime else source
