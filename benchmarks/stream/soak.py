@@ -75,8 +75,16 @@ def proc_stats(pid: int) -> dict:
 
 
 def _default_sigint() -> None:
-    """A child takes Ctrl-C as a user's terminal would (a shell's background job ignores it)."""
+    """A child takes Ctrl-C as a user's terminal would (a shell's background job ignores it), and
+    is terminated if the soak itself dies (Linux's parent-death signal): a killed soak must not
+    leave a `run --loop` behind, using the CPU for ever."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass   # not Linux: the soak's own clean-up still stops its children
 
 
 def _interrupt(proc: subprocess.Popen, timeout: float = 60.0):
