@@ -61,13 +61,14 @@ def cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def start_broker(folder: Path) -> tuple[subprocess.Popen, int]:
+def start_broker(folder: Path, extra: str = "max_queued_messages 100000\n") -> tuple[subprocess.Popen, int]:
+    """A mosquitto of its own on a free loopback port (``extra``: more lines of its config); (process, port)."""
     mosquitto = shutil.which("mosquitto") or "/usr/sbin/mosquitto"
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     config = folder / "mosquitto.conf"
-    config.write_text(f"listener {port} 127.0.0.1\nallow_anonymous true\npersistence false\nmax_queued_messages 100000\n"
+    config.write_text(f"listener {port} 127.0.0.1\nallow_anonymous true\npersistence false\n{extra}"
                       + ("user root\n" if os.geteuid() == 0 else ""))
     proc = subprocess.Popen([mosquitto, "-c", str(config)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     for _ in range(100):

@@ -36,9 +36,7 @@ import sys
 import time
 from pathlib import Path
 
-import cv2
-
-from shadowpose.film.video import simulate_video
+from stream_speed import film_video_640   # a sibling script: the same covered video
 
 SHADOWPOSE = [sys.executable, "-m", "shadowpose.cli"]
 CONFIGS = {
@@ -49,28 +47,6 @@ CONFIGS = {
 SUMMARY = re.compile(r"(?P<frames>\d+) frames in (?P<wall>[\d.]+) s \((?P<fps>[\d.]+) frames/s\); dropped (?P<dropped>\d+) "
                      r"\((?P<drop_pct>[\d.]+) %\).*?(latency p50 (?P<p50>[\d.]+) ms, p95 (?P<p95>[\d.]+) ms)?"
                      r"(; first record after (?P<first>[\d.]+) s)?; per frame: .*?pose (?P<pose>[\d.]+) ms")
-
-
-def covered_video(video: Path, frames: int, out: Path) -> Path:
-    """The first ``frames`` frames of ``video``, centre-cropped to 4:3, at 640x480, through 2 layers of film."""
-    film = out / f"film_640x480_L2_{video.stem}_{frames}.mp4"
-    if film.exists():
-        return film
-    clear = out / f"clear_640x480_{video.stem}_{frames}.mp4"
-    cap = cv2.VideoCapture(str(video))
-    fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
-    writer = cv2.VideoWriter(str(clear), cv2.VideoWriter_fourcc(*"mp4v"), fps, (640, 480))
-    for _ in range(frames):
-        ok, f = cap.read()
-        if not ok:
-            break
-        h0, w0 = f.shape[:2]
-        cw = min(w0, h0 * 4 // 3)
-        x0 = (w0 - cw) // 2
-        writer.write(cv2.resize(f[:, x0:x0 + cw], (640, 480), interpolation=cv2.INTER_AREA))
-    writer.release()
-    simulate_video(clear, film, layers=2, seed=0, progress=False)
-    return film
 
 
 def busy_cpu_s() -> float:
@@ -137,7 +113,7 @@ def main() -> int:
     args = ap.parse_args()
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
-    film = covered_video(Path(args.video), args.frames, out)
+    film = film_video_640(Path(args.video), out, args.frames)
     subprocess.run([*SHADOWPOSE, "run", "--source", str(film), "--max-frames", "1", "--jsonl", str(out / "warm.jsonl")],
                    check=True, capture_output=True)   # the ONNX export is cached once, as on a user's machine
     print(f"input: {film} ({args.frames} frames, 640x480, 2 layers); {args.repeats} rounds; os.cpu_count() = "

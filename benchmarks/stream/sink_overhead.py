@@ -24,8 +24,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import shutil
-import socket
 import statistics
 import subprocess
 import sys
@@ -34,6 +32,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import mqtt_throughput  # noqa: E402  (its broker)
 from stream_speed import film_video_640  # noqa: E402  (the same 640x480 covered video)
 
 from shadowpose.stream.mcap_writer import JsonRecorder, McapRecorder  # noqa: E402
@@ -53,21 +52,7 @@ BLOCK, SETTLE = 20, 4
 
 
 def start_broker(folder: Path) -> tuple[subprocess.Popen, int]:
-    mosquitto = shutil.which("mosquitto") or "/usr/sbin/mosquitto"
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    config = folder / "mosquitto.conf"
-    config.write_text(f"listener {port} 127.0.0.1\nallow_anonymous true\npersistence false\n"
-                      + ("user root\n" if os.geteuid() == 0 else ""))
-    proc = subprocess.Popen([mosquitto, "-c", str(config)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    for _ in range(100):
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
-            return proc, port
-        except OSError:
-            time.sleep(0.05)
-    raise SystemExit("mosquitto did not start")
+    return mqtt_throughput.start_broker(folder, extra="")
 
 
 def open_sinks(kinds: tuple[str, ...], port: int, folder: Path, camera: str = "walk") -> list:

@@ -41,18 +41,22 @@ CONFIGS = [
 ]
 
 
-def film_video_640(video: Path, out: Path) -> Path:
-    film = out / "film_640x480_L2.mp4"
+def film_video_640(video: Path, out: Path, frames: int | None = None) -> Path:
+    """``video`` (its first ``frames`` frames, or all) centre-cropped to 4:3 at 640x480 through 2 layers
+    of film (seed 0), made once in ``out``."""
+    tag = "" if frames is None else f"_{video.stem}_{frames}"
+    film = out / f"film_640x480_L2{tag}.mp4"
     if film.exists():
         return film
-    clear = out / "clear_640x480.mp4"
+    clear = out / f"clear_640x480{tag}.mp4"
     cap = cv2.VideoCapture(str(video))
     fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
     w = cv2.VideoWriter(str(clear), cv2.VideoWriter_fourcc(*"mp4v"), fps, (640, 480))
-    while True:
+    while frames is None or frames > 0:
         ok, f = cap.read()
         if not ok:
             break
+        frames = None if frames is None else frames - 1
         h0, w0 = f.shape[:2]           # centre crop to 4:3, then 640x480
         cw = min(w0, h0 * 4 // 3)
         x0 = (w0 - cw) // 2
