@@ -451,8 +451,9 @@ def test_run_defaults_to_the_fast_film_network_and_no_enhanced_image(astronaut):
     assert est.name == "openpose-film-fast" and est.predict(simulate(astronaut, 2, rng=0))
     pipe = Pipeline()
     assert pipe.enhancer.name == "none" and pipe.estimator.name == "openpose-film-fast"
-    if (os.cpu_count() or 1) <= 2:   # no enhancer: the pose network gets every core
-        assert pipe.threads == os.cpu_count()
+    if (os.cpu_count() or 1) <= 2:   # no enhancer: the pose network gets every core, one frame on each
+        assert pipe.threads == 1 and pipe.pose_workers == os.cpu_count()
+        assert Pipeline(pose_workers=1).threads == os.cpu_count()   # one frame at a time: all the cores for it
         assert Pipeline(enhancer="clahe", backend="openpose").threads == 1
 
 
