@@ -91,3 +91,17 @@ def test_a_start_with_a_cached_export_imports_no_pytorch(tmp_path):
     assert first.stdout.strip() == "True"                         # the first start exports (PyTorch)
     again = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert again.returncode == 0 and again.stdout.strip() == "False", again.stderr[-2000:]
+
+
+def test_a_cache_that_cannot_be_written_exports_for_the_process_only(cache, monkeypatch):
+    import shadowpose.pose.onnx_runtime as onnx_runtime
+
+    def refuse(dest):
+        raise PermissionError(13, "Permission denied", str(dest))
+
+    monkeypatch.setattr(onnx_runtime, "atomic_path", refuse)   # a read-only cache folder
+    calls: list = []
+    weights = shipped_weights("openpose-film-fast")
+    path = cached_export(weights, _export_counting(calls)(weights))
+    assert path.is_file() and path.parent != cache and len(calls) == 1
+    assert OnnxNetwork(path)(np.zeros((1, 3, 192, 256), np.float32)).shape == (1, 57, 24, 32)

@@ -353,7 +353,7 @@ def test_frame_parallel_needs_an_estimator_that_allows_it():
         Pipeline(enhancer="none", backend=FakeEstimator(), pose_workers=2)
     assert Pipeline(enhancer="none", backend=FakeEstimator()).pose_workers == 1
     cores = os.cpu_count() or 1
-    assert Pipeline(enhancer="none", backend=ConcurrentEstimator()).pose_workers == cores
+    assert Pipeline(enhancer="none", backend=ConcurrentEstimator()).pose_workers == (cores if cores <= 2 else 1)
 
 
 def test_realtime_replay_keeps_the_clock_drops_and_measures_latency(tmp_path):

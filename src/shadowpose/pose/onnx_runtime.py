@@ -116,7 +116,8 @@ def cached_export(weights: str | Path, export: Callable[[Path], Path]) -> Path:
             temporary path that is renamed into the cache when it returns).
 
     Returns:
-        the cached ``.onnx`` file, whose checksum was checked against the one recorded beside it.
+        the cached ``.onnx`` file, whose checksum was checked against the one recorded beside it
+        (where the cache cannot be written — read-only, full — a temporary export, removed at exit).
     """
     weights = Path(weights)
     entry = export_cache_dir() / f"{weights.stem}-{sha256_of(weights)[:16]}-v{EXPORT_VERSION}.onnx"
@@ -126,8 +127,17 @@ def cached_export(weights: str | Path, export: Callable[[Path], Path]) -> Path:
             return entry
     except (OSError, UnicodeDecodeError):
         pass   # missing, unreadable or half-written: (re)built below
-    with atomic_path(entry) as tmp:
-        export(tmp)
-    with atomic_path(recorded) as tmp:   # after the file: a checksum never vouches for another file
-        tmp.write_text(sha256_of(entry) + "\n", encoding="ascii")
+    try:
+        with atomic_path(entry) as tmp:
+            export(tmp)
+        with atomic_path(recorded) as tmp:   # after the file: a checksum never vouches for another file
+            tmp.write_text(sha256_of(entry) + "\n", encoding="ascii")
+    except OSError:   # a read-only or full cache: export for this process only, as before there was a cache
+        import atexit
+        import shutil
+        import tempfile
+
+        folder = tempfile.mkdtemp(prefix="shadowpose-pose-onnx-")
+        atexit.register(shutil.rmtree, folder, True)
+        return export(Path(folder) / entry.name)
     return entry

@@ -177,7 +177,7 @@ class Pipeline:
             that runs one frame per core, else all of them for the pose network; on more cores
             the libraries' default).
         pose_workers: frames whose pose network runs at once (frame-parallel; results are put
-            back in order before tracking). None: one per core when no enhancer runs and the
+            back in order before tracking). None: on ≤ 2 cores, one per core when no enhancer runs and the
             estimator allows concurrent calls (ONNX Runtime: :attr:`OpenPoseEstimator.concurrent`),
             else 1. One single-threaded pass per core does more frames per second than one pass
             on all cores, idle and beside other work (docs/BENCHMARKS.md). A live source (camera,
@@ -204,7 +204,7 @@ class Pipeline:
                  pose_workers: int | None = None) -> None:
         import os
 
-        self._created = time.perf_counter()
+        self._created, self._streamed = time.perf_counter(), False
         from ..enhance import create_enhancer
         from ..pose import create_estimator
         self.enhancer = create_enhancer(enhancer) if isinstance(enhancer, str) else enhancer
@@ -234,7 +234,9 @@ class Pipeline:
         concurrent = bool(getattr(self.estimator, "concurrent", False))
         pose_workers_asked = pose_workers is not None
         if pose_workers is None:
-            pose_workers = cores if pose_only and concurrent else 1
+            # measured on 2 cores (docs/BENCHMARKS.md); on more, each pass would take ONNX Runtime's
+            # whole thread pool, so one frame at a time there
+            pose_workers = cores if pose_only and concurrent and cores <= 2 else 1
         elif int(pose_workers) > 1 and not concurrent:
             raise ValueError(f"pose backend {getattr(self.estimator, 'name', backend)!r} runs one frame at a time "
                              "(pose_workers > 1 needs the ONNX Runtime engine)")
@@ -297,6 +299,8 @@ class Pipeline:
             src = open_source(source)
         else:
             src = ArraySource(source)
+        first_stream, self._streamed = not self._streamed, True
+        t_called = self._created if first_stream else time.perf_counter()
         self.stats = stats = StreamStats()
         stop = threading.Event()
         errors: list[BaseException] = []
@@ -335,12 +339,20 @@ class Pipeline:
                     stop.set()
             return run
 
+        drop_lock = threading.Lock()
+
+        def count_drop(lost: bool) -> None:
+            """Two threads drop frames (the reader and the enhancer stage): one counter, no lost update."""
+            if lost:
+                with drop_lock:
+                    stats.dropped += 1
+
         def reader() -> None:
             for frame in src:
                 if stop.is_set():
                     return
                 if src.live:   # keep only the newest frame: drop the waiting one, count it
-                    stats.dropped += put_newest(q_in, frame)
+                    count_drop(put_newest(q_in, frame))
                 else:
                     put(q_in, frame)
             put(q_in, _END)
@@ -355,7 +367,8 @@ class Pipeline:
                     put(q_dst, _END)
                     return
                 if src.live:
-                    stats.dropped += put_newest(q_dst, work(item))
+                    out = work(item)   # (not inside the +=: the reader counts its own drops meanwhile)
+                    count_drop(put_newest(q_dst, out))
                 else:
                     put(q_dst, work(item))
 
@@ -432,9 +445,9 @@ class Pipeline:
                 result.latency_ms = {"decode": frame.decode_ms, "enhance": enhance_ms, "pose": pose_ms,
                                      "track": track_ms, "total": (time.perf_counter() - frame.captured) * 1e3}
                 result.dropped = stats.dropped
-                if stats.frames == 0:
-                    age = process_age_s()
-                    stats.startup_s = age if age is not None else time.perf_counter() - self._created
+                if stats.frames == 0:   # the process's first stream: from its start; a later one: from its call
+                    age = process_age_s() if first_stream else None
+                    stats.startup_s = age if age is not None else time.perf_counter() - t_called
                 stats.frames += 1
                 for k in STAGES:
                     stats.stage_ms[k].append(result.latency_ms[k])
