@@ -349,7 +349,9 @@ def test_frame_parallel_pose_keeps_frame_order_and_tracks_as_one_worker():
 
 
 def test_frame_parallel_needs_an_estimator_that_allows_it():
-    with pytest.raises(ValueError, match="one frame at a time"):
+    from shadowpose.errors import InputError
+
+    with pytest.raises(InputError, match="one frame at a time"):
         Pipeline(enhancer="none", backend=FakeEstimator(), pose_workers=2)
     assert Pipeline(enhancer="none", backend=FakeEstimator()).pose_workers == 1
     cores = os.cpu_count() or 1
@@ -374,6 +376,12 @@ def test_realtime_replay_keeps_the_clock_drops_and_measures_latency(tmp_path):
     assert 0 < s["drop_rate"] < 1 and s["latency_p95_ms"] >= s["latency_p50_ms"] >= 80
     assert all(r.latency_ms["total"] < 400 for r in results)        # newest frames only: no queue builds up
     assert s["startup_s"] is not None and "p95" in pipe.stats.line() and "first record after" in pipe.stats.line()
+
+
+def test_pose_workers_for_a_network_that_runs_one_frame_at_a_time_is_one_line(film_video, capsys):
+    assert main(["run", "--source", str(film_video), "--backend", "openpose", "--pose-workers", "2", "--jsonl", "-"]) == 2
+    err = capsys.readouterr().err
+    assert "one frame at a time" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
 def test_realtime_replay_is_for_files_and_folders(capsys):

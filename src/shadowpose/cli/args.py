@@ -118,7 +118,8 @@ def add_backend_args(p: argparse.ArgumentParser, default: str = "openpose",
     p.add_argument("--multi-person", action="store_true",
                    help="mediapipe: run BlazePose on each person box found by openpose "
                         "(BlazePose alone finds one person per image)")
-    p.add_argument("--threads", type=POSITIVE_INT, default=None, help="CPU threads of the pose network (default: the libraries' choice; run on ≤ 2 cores: 1 per network stage, all for the pose network with --enhancer none)")
+    p.add_argument("--threads", type=POSITIVE_INT, default=None, help="CPU threads of each pose network pass (default: the libraries' choice; run on ≤ 2 cores: 1 per pass, "
+                        "or all of them when one frame runs at a time with --enhancer none)")
 
 
 def add_min_hits(p: argparse.ArgumentParser) -> None:

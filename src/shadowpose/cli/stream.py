@@ -152,6 +152,28 @@ def cmd_ros(args: argparse.Namespace) -> int:
 
 
 
+def _add_pipeline_args(p: argparse.ArgumentParser) -> None:
+    """The pipeline's options that `run` and `ros` share: enhancer, pose backend, pose workers."""
+    from ..stream.pipeline import RUN_BACKEND, RUN_ENHANCER, RUN_NET_RESOLUTION
+
+    p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER))
+    p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
+    add_backend_args(p, default=RUN_BACKEND, net_resolution=RUN_NET_RESOLUTION)
+    p.add_argument("--pose-workers", type=POSITIVE_INT, default=None, metavar="N",
+                   help="frames whose pose network runs at once, one thread each with the default --threads "
+                        "(default: on ≤ 2 cores one per core when no enhancer runs and the network runs on ONNX "
+                        "Runtime, else 1; a live source: 1)")
+
+
+def _add_replay_args(p: argparse.ArgumentParser, loop_help: str) -> None:
+    """How `run` and `ros` play a video file or an image folder."""
+    p.add_argument("--fps", type=POSITIVE, default=30.0, help="stream time of an image folder (frames/s, default 30)")
+    p.add_argument("--realtime", action="store_true",
+                   help="play a video file or image folder at its frame rate, as a camera would: the newest frame "
+                        "only, dropped frames counted, so the latency a camera would see is measured offline")
+    p.add_argument("--loop", action="store_true", help=loop_help)
+
+
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Register this module's commands on the ``shadowpose`` parser."""
     p = sub.add_parser("run", help="real-time pipeline: film camera → pose (→ enhancement first, if asked) → keypoint stream",
@@ -160,13 +182,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                                    "No frame is written anywhere unless --save-enhanced/--save-annotated ask for it.")
     p.add_argument("--source", required=True, metavar="SRC",
                    help="camera index (0), video file, image folder, or rtsp://, http:// URL")
-    from ..stream.pipeline import RUN_BACKEND, RUN_ENHANCER, RUN_NET_RESOLUTION
-
-    p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER))
-    add_backend_args(p, default=RUN_BACKEND, net_resolution=RUN_NET_RESOLUTION)
-    p.add_argument("--pose-workers", type=POSITIVE_INT, default=None, metavar="N",
-                   help="frames whose pose network runs at once, one thread each with the default --threads "
-                        "(default: one per core when no enhancer runs and the network runs on ONNX Runtime, else 1)")
+    _add_pipeline_args(p)
     p.add_argument("--jsonl", metavar="PATH", help="write one JSON line per frame here ('-': standard output)")
     p.add_argument("--openpose-json", metavar="DIR", help="also write <source>_<frame:012d>_keypoints.json per frame")
     p.add_argument("--show", action="store_true", help="show the skeletons in a window (on a blank canvas)")
@@ -203,15 +219,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     add_min_hits(p)
     p.add_argument("--save-enhanced", metavar="DIR", help="write each enhanced frame (images of people: only if you need them)")
     p.add_argument("--save-annotated", metavar="DIR", help="write each enhanced frame with skeletons drawn")
-    p.add_argument("--fps", type=POSITIVE, default=30.0, help="stream time of an image folder (frames/s, default 30)")
-    p.add_argument("--realtime", action="store_true",
-                   help="play a video file or image folder at its frame rate, as a camera would: the newest frame "
-                        "only, dropped frames counted, so the latency a camera would see is measured offline")
     p.add_argument("--retries", type=NON_NEGATIVE_INT, default=5, help="URL reconnection attempts before giving up (default 5)")
-    p.add_argument("--loop", action="store_true",
-                   help="a video file or an image folder starts again after its last frame, without end "
+    _add_replay_args(p, "a video file or an image folder starts again after its last frame, without end "
                         "(frame numbers go on; stop with --max-frames or Ctrl-C): a soak test, a demonstration")
-    p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
     p.set_defaults(func=cmd_run, outputs=[("jsonl", "file"), ("openpose_json", "dir"), ("save_enhanced", "dir"),
                                      ("save_annotated", "dir"), ("mcap", "mcap"), ("mcap_json", "mcap")])
 
@@ -224,23 +234,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--topic", metavar="TOPIC", help="a sensor_msgs/Image topic: the covered camera")
     where.add_argument("--source", metavar="SRC", help="or any `run` source: camera index, video, folder, URL")
-    p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER))
-    add_backend_args(p, default=RUN_BACKEND, net_resolution=RUN_NET_RESOLUTION)
-    p.add_argument("--pose-workers", type=POSITIVE_INT, default=None, metavar="N",
-                   help="frames whose pose network runs at once, one thread each with the default --threads "
-                        "(default: one per core when no enhancer runs and the network runs on ONNX Runtime, else 1)")
+    _add_pipeline_args(p)
     p.add_argument("--node-name", default="shadowpose", help="the ROS node's name (default: shadowpose)")
     p.add_argument("--frame-id", default="camera",
                    help="the headers' frame_id for --source (a topic's images keep theirs; default: camera)")
     p.add_argument("--max-frames", type=POSITIVE_INT, default=None, metavar="N", help="stop after N frames")
     p.add_argument("--no-smooth", action="store_true", help="no One-Euro smoothing of keypoints")
     add_min_hits(p)
-    p.add_argument("--fps", type=POSITIVE, default=30.0, help="stream time of an image folder (frames/s, default 30)")
-    p.add_argument("--realtime", action="store_true",
-                   help="play a video file or image folder at its frame rate, as a camera would: the newest frame "
-                        "only, dropped frames counted, so the latency a camera would see is measured offline")
-    p.add_argument("--loop", action="store_true",
-                   help="with --source: a video file or an image folder starts again after its last frame "
+    _add_replay_args(p, "with --source: a video file or an image folder starts again after its last frame "
                         "(frame numbers go on)")
-    p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
     p.set_defaults(func=cmd_ros)

@@ -133,11 +133,16 @@ def cached_export(weights: str | Path, export: Callable[[Path], Path]) -> Path:
         with atomic_path(recorded) as tmp:   # after the file: a checksum never vouches for another file
             tmp.write_text(sha256_of(entry) + "\n", encoding="ascii")
     except OSError:   # a read-only or full cache: export for this process only, as before there was a cache
-        import atexit
-        import shutil
-        import tempfile
-
-        folder = tempfile.mkdtemp(prefix="shadowpose-pose-onnx-")
-        atexit.register(shutil.rmtree, folder, True)
-        return export(Path(folder) / entry.name)
+        return temporary_export(export, entry.name)
     return entry
+
+
+def temporary_export(export: Callable[[Path], Path], name: str = "pose.onnx") -> Path:
+    """``export`` into a temporary folder of this process (weights, never images), removed at exit."""
+    import atexit
+    import shutil
+    import tempfile
+
+    folder = tempfile.mkdtemp(prefix="shadowpose-pose-onnx-")
+    atexit.register(shutil.rmtree, folder, True)
+    return export(Path(folder) / name)

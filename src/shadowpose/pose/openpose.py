@@ -327,21 +327,15 @@ def _onnx_network(weights, model_path, threads):
     cache (:func:`~shadowpose.pose.onnx_runtime.cached_export`: keyed by its checksum, weights,
     never images; PyTorch is imported only to export); a built network is exported to a
     temporary file, removed at exit."""
-    from .onnx_runtime import OnnxNetwork, cached_export
+    from .onnx_runtime import OnnxNetwork, cached_export, temporary_export
 
     if weights is not None and str(weights).endswith(".onnx"):
         network = OnnxNetwork(weights, threads)
         return network, Path(weights), network.metadata
-    if weights is not None and not isinstance(weights, (str, Path)):   # a built network
-        import atexit
-        import shutil
-        import tempfile
-
+    if weights is not None and not isinstance(weights, (str, Path)):   # a built network: nothing to key a cache by
         from .torch_openpose import export_onnx
 
-        folder = tempfile.mkdtemp(prefix="shadowpose-pose-onnx-")
-        atexit.register(shutil.rmtree, folder, True)
-        return OnnxNetwork(export_onnx(weights, Path(folder) / "pose.onnx"), threads), None, {}
+        return OnnxNetwork(temporary_export(lambda dest: export_onnx(weights, dest)), threads), None, {}
     if weights is not None:
         source = Path(weights)
 

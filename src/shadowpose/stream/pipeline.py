@@ -31,6 +31,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..errors import InputError
 from ..io import write_image
 from ..pose.keypoints import Person
 from .sources import ArraySource, Frame, FrameSource, open_source, put_newest
@@ -222,7 +223,7 @@ class Pipeline:
         if threads:
             cv2.setNumThreads(int(threads))
         self._onnx_dir = None
-        if onnx and getattr(self.enhancer, "name", None) != "none":   # (no network: no PyTorch import)
+        if onnx and not pose_only:   # (no enhancer network: no PyTorch import)
             from ..enhance.inference import with_onnx_runtime
 
             # ONNX Runtime runs the small networks about twice as fast as PyTorch on a CPU;
@@ -232,16 +233,15 @@ class Pipeline:
                                           multi_person=multi_person, video_mode=True, **(pose_options or {})) \
             if isinstance(backend, str) else backend
         concurrent = bool(getattr(self.estimator, "concurrent", False))
-        pose_workers_asked = pose_workers is not None
+        self._workers_asked = pose_workers is not None
         if pose_workers is None:
             # measured on 2 cores (docs/BENCHMARKS.md); on more, each pass would take ONNX Runtime's
             # whole thread pool, so one frame at a time there
             pose_workers = cores if pose_only and concurrent and cores <= 2 else 1
         elif int(pose_workers) > 1 and not concurrent:
-            raise ValueError(f"pose backend {getattr(self.estimator, 'name', backend)!r} runs one frame at a time "
-                             "(pose_workers > 1 needs the ONNX Runtime engine)")
+            raise InputError(f"pose backend {getattr(self.estimator, 'name', backend)!r} runs one frame at a time "
+                             "(--pose-workers above 1 needs the ONNX Runtime engine)")
         self.pose_workers = int(pose_workers)
-        self._workers_asked = pose_workers_asked
         if auto_threads and pose_only and self.pose_workers == 1 and threads != cores:
             # one frame at a time: the pose network has all the cores (19.9 against 17.9
             # frames/s on 2 cores: docs/BENCHMARKS.md); cv2.dnn and PyTorch read it per call
@@ -379,10 +379,10 @@ class Pipeline:
             return frame, enhanced, scale, (time.perf_counter() - t0) * 1e3
 
         def pose(item):
-            seq, (frame, enhanced, scale, enhance_ms) = item
+            frame, enhanced, scale, enhance_ms = item
             t0 = time.perf_counter()
             people = self.estimator.predict(enhanced)
-            return seq, (frame, enhanced, scale, enhance_ms, people, (time.perf_counter() - t0) * 1e3)
+            return frame, enhanced, scale, enhance_ms, people, (time.perf_counter() - t0) * 1e3
 
         counter = iter(range(2 ** 62))
         taking = threading.Lock()
@@ -405,7 +405,7 @@ class Pipeline:
                 if item is _END:
                     put(q_out, _END)
                     return
-                put(q_out, pose((seq, item)))
+                put(q_out, (seq, pose(item)))
 
         threads = [threading.Thread(target=guarded(reader), name="shadowpose-reader", daemon=True),
                    threading.Thread(target=guarded(stage), args=(q_in, q_enh, enhance), name="shadowpose-enhance",
@@ -417,6 +417,7 @@ class Pipeline:
         t_start = time.perf_counter()
         for t in threads:
             t.start()
+
         def in_order() -> Iterator[tuple]:
             """The pose results in frame order (workers finish out of order), until every worker ended."""
             waiting: dict[int, tuple] = {}
