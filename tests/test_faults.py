@@ -392,6 +392,28 @@ def test_training_photos_below_the_minimum_are_skipped_with_a_word(tmp_path, pho
     assert "warning: skipped 1 training photos smaller than 16x16" in err and "tiny.png (3x3)" in err
 
 
+def test_a_worker_whose_batch_hand_over_is_cut_off_prints_no_traceback(tmp_path):
+    """The CI failure behind the test below, made certain: a DataLoader worker shares a tensor
+    through multiprocessing's resource sharer, the main process stops mid-hand-over and hangs up;
+    the worker's sharer thread reported that as a traceback. Other exceptions still report."""
+    script = tmp_path / "worker.py"
+    script.write_text(
+        "import os, socket, sys, time\n"
+        "from multiprocessing import resource_sharer\n"
+        "from shadowpose.runs import quiet_worker\n"
+        "quiet_worker(0)\n"
+        "shared = resource_sharer.DupFd(os.open(os.devnull, os.O_RDONLY))\n"
+        "address, _ = shared._id\n"
+        "for _ in range(3):\n"
+        "    s = socket.socket(socket.AF_UNIX); s.connect(address); s.close()\n"
+        "time.sleep(0.5)\n"
+        "sys.excepthook(ValueError, ValueError('still reported'), None)\n")
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr and "BrokenPipe" not in done.stderr, done.stderr
+    assert "ValueError: still reported" in done.stderr
+
+
 def test_sigterm_while_training_with_workers_checkpoints_quietly(tmp_path, photos):
     """A real process group gets SIGTERM (a service manager's stop): the DataLoader worker
     ignores it, the main process checkpoints and exits 143 without worker tracebacks."""

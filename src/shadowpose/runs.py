@@ -14,7 +14,9 @@ import csv
 import json
 import os
 import signal
+import sys
 import time
+import traceback
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
@@ -313,9 +315,28 @@ def quiet_worker(worker_id: int) -> None:
     manager's SIGTERM reach the whole process group, and the main process alone stops the run
     (checkpoint, then exit 130 / 143) and then ends its workers. Without this a worker dies
     of the signal (or of the main process's SIGTERM handler it inherited) and the main process
-    prints "DataLoader worker … killed by signal" tracebacks."""
+    prints "DataLoader worker … killed by signal" tracebacks.
+
+    And a batch handed over while the main process stops: the worker shares a tensor's memory
+    through multiprocessing's resource sharer, whose thread reports a connection the main
+    process dropped mid-hand-over (its signal arrived then) through ``sys.excepthook`` as a
+    traceback (CI saw one). That connection error is expected there and is dropped; any other
+    exception is reported as before."""
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sys.excepthook = _without_hand_over_hang_ups(sys.excepthook)
+
+
+def _without_hand_over_hang_ups(report: Callable) -> Callable:
+    """``report`` (an excepthook) except for connection errors raised in multiprocessing's
+    resource sharer, which mean only that the receiving process went away."""
+    def excepthook(exc_type, exc, tb):
+        in_sharer = any(f.f_code.co_filename.endswith(os.path.join("multiprocessing", "resource_sharer.py"))
+                        for f, _ in traceback.walk_tb(tb))
+        if in_sharer and issubclass(exc_type, (EOFError, OSError)):
+            return
+        report(exc_type, exc, tb)
+    return excepthook
 
 
 def epoch_loader(data, cfg, rank: int, world: int, state: dict):
