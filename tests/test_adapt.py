@@ -210,3 +210,50 @@ def test_a_tiny_adapt_run_writes_loadable_weights_or_refuses_and_resumes(tmp_pat
     # no footage frame in the state: only JSON numbers and network weights
     kinds = {p.suffix for p in state.rglob("*") if p.is_file()}
     assert kinds <= {".json", ".safetensors", ".pt", ".csv"}, kinds
+
+
+def astronaut_views(folder: Path, n: int) -> Path:
+    """``n`` different clear photos with a person in view: crops, mirrors and sizes of the astronaut."""
+    photo = bundled_photos()[0]
+    for i in range(n):
+        view = photo[(i % 4) * 16:, (i // 4 % 4) * 16:]
+        view = view[:, ::-1] if i % 2 else view
+        write_image(folder / f"view{i:02d}.png", fit_size(np.ascontiguousarray(view), 224 + 16 * (i % 3)))
+    return folder
+
+
+def test_without_labelled_photos_adapt_judges_on_held_out_clear_photos(tmp_path, capsys):
+    """A user's machine has no LSPET or SOTS: every other --clear photo is held out, labelled by
+    the original network, and the empty rooms are photos in which it finds no one; too few
+    --clear photos, or photos without people, are one line before any work."""
+    from shadowpose.pose.adapt import MIN_JUDGED_PHOTOS, Adapt, AdaptSizes
+
+    footage = covered_folder(tmp_path / "footage", 20)
+    empty_data = tmp_path / "no_data"
+    views = astronaut_views(tmp_path / "clear", 2 * MIN_JUDGED_PHOTOS)
+    few = astronaut_views(tmp_path / "few", 2 * MIN_JUDGED_PHOTOS - 1)
+    msg = adapt_error(capsys, str(footage), "--out", str(tmp_path / "a.safetensors"), "--data", str(empty_data),
+                      "--clear", str(few))
+    assert "lspet" in msg and f"at least {2 * MIN_JUDGED_PHOTOS} clear photos" in msg and "15 --clear photos" in msg
+    nobody = tmp_path / "nobody"
+    coffee = bundled_photos()[1]
+    for i in range(2 * MIN_JUDGED_PHOTOS):
+        write_image(nobody / f"c{i:02d}.png", fit_size(coffee[i * 4:, i * 3:], 200))
+    msg = adapt_error(capsys, str(footage), "--out", str(tmp_path / "b.safetensors"), "--data", str(empty_data),
+                      "--clear", str(nobody))
+    assert "finds people in only 0 of the 8 held-out clear photos" in msg, msg
+    assert not list(tmp_path.glob("*.adapt"))
+
+    sizes = AdaptSizes(max_frames=20, fit_photos=4, val_photos=8, rooms=3, crop=64, long_side=(96, 224),
+                       batch_size=2, val_every=0, fit_seconds=(3, 3))
+    job = Adapt([str(footage)], tmp_path / "mine.safetensors", minutes=0.6, clear=[str(views)], data=empty_data,
+                base="openpose-film-fast", progress=False, sizes=sizes)
+    job.check()
+    assert len(job.judged_photos) == MIN_JUDGED_PHOTOS and job.empty_scenes   # bundled photos without people
+    assert len(job.clear_train) == MIN_JUDGED_PHOTOS and all("view" in p for p in job.clear_train)
+    assert not set(job.clear_train) & {str(views / f"view{i:02d}.png") for i in range(1, 16, 2)}   # held out
+    job.run()
+    ship = json.loads((tmp_path / "mine.safetensors.adapt" / "ship.json").read_text())
+    shipped = ship["judged"]["shipped"]
+    assert shipped["photos"] == MIN_JUDGED_PHOTOS and shipped["rooms"] == len(job.empty_scenes)
+    assert shipped["clear_pck"] > 0.5   # the fast network agrees with the original on clear photos

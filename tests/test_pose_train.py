@@ -352,6 +352,26 @@ def test_train_and_resume_a_tiny_run(tmp_path, coco_person, openpose_model_path)
     assert meta["steps"] == 3 and meta["stopped"] is False
 
 
+def test_a_surgical_run_changes_only_the_first_layers(tmp_path, coco_person, openpose_model_path, capsys):
+    """trainable = "trunk:K": the first convolution and K trunk blocks learn, the rest stay
+    the original's bit for bit; a K past the trunk is one line."""
+    from shadowpose.cli import main
+    from shadowpose.pose.torch_openpose import MobilenetThin, load_weights
+
+    config = tiny_pose_config(tmp_path / "tiny.toml", coco_person, max_steps=2, model='trainable = "trunk:2"')
+    assert main(["train", "--config", str(config), "--out", str(tmp_path / "run"), "-q"]) == 0
+    tuned = load_weights(tmp_path / "run" / "model.safetensors")[0].state_dict()
+    original = MobilenetThin.from_graph(num_stages=2).state_dict()
+    changed = {k for k in original if not torch.equal(tuned[k], original[k].to(tuned[k]))}
+    assert changed and changed <= {k for k in original if k.startswith(("conv0.", "trunk.0.", "trunk.1."))}, changed
+    assert "conv0.weight" in changed
+    capsys.readouterr()
+    bad = tiny_pose_config(tmp_path / "bad.toml", coco_person, max_steps=2, model='trainable = "trunk:12"')
+    assert main(["train", "--config", str(bad), "--out", str(tmp_path / "bad"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "trainable" in err and "11 blocks" in err, err
+
+
 def test_a_run_from_init_resumes_to_the_weights_of_an_uninterrupted_run(tmp_path, coco_person, openpose_model_path,
                                                                        monkeypatch, capsys):
     """The anchor's θ₀ is ``init``'s weights after a resume too, and another init is refused."""

@@ -54,13 +54,16 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--minutes", type=float, default=20.0, help="the whole command's budget in minutes (default 20)")
     p.add_argument("--clear", nargs="+", metavar="PHOTOS",
                    help="clear photos (or folders) of the scene without the film, to fit the film on "
-                        "(default: the photos bundled with scikit-image); also added to the training photos")
+                        "(default: the photos bundled with scikit-image); also added to the training photos. "
+                        "Without DIR/lspet, at least 16 with people in view: every other one is held out, "
+                        "labelled by the original network, to judge on")
     p.add_argument("--base", choices=list(BASES), default="openpose-film",
                    help="the shipped network to start from (default openpose-film)")
     p.add_argument("--resume", action="store_true", help="continue the interrupted run of OUT.adapt/")
     p.add_argument("--data", default="../shared/data", metavar="DIR",
-                   help="training and validation photos: DIR/lspet (labelled, required), DIR/sots_indoor/clear "
-                        "(empty rooms, required), DIR/coco_person and DIR/coco_extra if present (default ../shared/data)")
+                   help="training and validation photos, each used if present: DIR/lspet (labelled; else "
+                        "--clear photos are judged on), DIR/sots_indoor/clear (empty rooms; else held-out clear "
+                        "photos without people), DIR/coco_person, DIR/coco_extra (default ../shared/data)")
     p.add_argument("--figure", metavar="PNG", help="also draw footage frames beside the fitted film (shows your frames)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_adapt, outputs=[("out", "file"), ("figure", "figure")])

@@ -6,7 +6,12 @@
    film spec (``STATE/film.json``), its statistics before/after in ``STATE/fit.json``.
 2. **Judge the shipped network** on held-out photos through the fitted film: LSPET validation
    photos (PCK@0.1 against their labels, on the film and on the clear photo) and held-out empty
-   rooms (SOTS indoor, ids divisible by 5: people reported per room).
+   rooms (SOTS indoor, ids divisible by 5: people reported per room). Without LSPET under
+   ``--data`` (a user's machine), every other ``--clear`` photo is held out instead and
+   labelled by the original network on the clear photo (its confident keypoints: the
+   teacher's view, so PCK there is agreement with the original); held-out photos in which it
+   finds no one, and scikit-image's photos without people, are the empty rooms when SOTS is
+   absent too.
 3. **Fine-tune** from the shipped weights with the pose trainer (:mod:`.train`): the teacher on
    the clear twin, ground-truth maps on the labelled photos, hard negatives (the training rooms),
    the L2 anchor to the shipped weights, the film drawn from the fitted spec (and some images with
@@ -40,6 +45,9 @@ from ..io import check_output_file, iter_image_paths, load_image, read_json, wri
 BASES = {"openpose-film": 6, "openpose-film-fast": 2}
 #: Ship rule: at most this much PCK lost on clear photos against the shipped network.
 MAX_CLEAR_LOSS = 0.02
+#: Without labelled photos: held-out --clear photos in which the original network finds people,
+#: at least (so twice as many --clear photos), and the keypoint score that labels a part there.
+MIN_JUDGED_PHOTOS, LABEL_SCORE = 8, 0.3
 #: Share of the budget (and bounds, seconds) spent identifying the film.
 FIT_SHARE, FIT_SECONDS = 0.12, (10.0, 150.0)
 
@@ -93,6 +101,9 @@ class Adapt:
         self.state = self.out.with_name(self.out.name + ".adapt")
         self.frames: list[np.ndarray] | None = None
         self.clear_photos: list[np.ndarray] | None = None
+        self.clear_train: list[str] = []          # --clear photos the trainer may see
+        self.judged_photos = None                 # without LSPET: held-out clear photos labelled by the original
+        self.empty_scenes = None                  # without SOTS: photos in which the original finds no one
 
     # ------------------------------------------------------------ before any work
     def check(self) -> None:
@@ -113,13 +124,14 @@ class Adapt:
             raise InputError(f"{self.state}: holds an earlier adapt run; pass --resume to continue it, or delete it")
         if self.resume and not (self.state / "budget.json").is_file():
             raise InputError(f"{self.state}: no adapt run to resume")
-        for need, what in (("lspet/joints.json", "labelled validation photos"),
-                           ("sots_indoor/clear", "empty rooms")):
-            if not (self.data / need).exists():
-                raise InputError(f"{self.data / need}: missing; adapt's ship rules need {what} (--data DIR: the "
-                                 "folder holding lspet/, sots_indoor/, and coco_person/, coco_extra/ if present)")
         shipped_weights(self.base)
         clear = iter_image_paths(self.clear) if self.clear else []
+        labelled = self.has_lspet()
+        if not labelled and len(clear) < 2 * MIN_JUDGED_PHOTOS:
+            given = f"{len(clear)} --clear photos" if clear else "no --clear photos"
+            raise InputError(f"{self.data / 'lspet' / 'joints.json'}: missing, and {given}: adapt's ship rules judge "
+                             f"on labelled photos; give at least {2 * MIN_JUDGED_PHOTOS} clear photos of the scene "
+                             f"with people in view (--clear; half are held out), or --data DIR holding lspet/")
         frames = read_frames(self.footage, self.sizes.max_frames, min_frames=self.sizes.min_frames)
         share = unfiltered_share(frames)
         if share >= UNFILTERED_SHARE:
@@ -129,6 +141,23 @@ class Adapt:
         self.clear_photos = [load_image(p) for p in clear] if clear else bundled_photos()
         if len(self.clear_photos) < 2:
             raise InputError(f"{self.clear[0]}: give at least 2 clear photos (--clear)")
+        self.clear_train = [str(p) for p in clear]
+        if not labelled:
+            self.clear_train = [str(p) for p in clear[0::2]]
+            held_out = self.clear_photos[1::2]
+            self.judged_photos, empty = photos_labelled_by_the_original(held_out, max(self.sizes.long_side))
+            if len(self.judged_photos) < MIN_JUDGED_PHOTOS:
+                raise InputError(f"{', '.join(self.clear)}: the original network finds people in only "
+                                 f"{len(self.judged_photos)} of the {len(held_out)} held-out clear photos; adapt "
+                                 f"needs {MIN_JUDGED_PHOTOS} to judge on (more photos with people in view, or --data "
+                                 "DIR holding lspet/)")
+            self.judged_photos = self.judged_photos[: self.sizes.val_photos]
+            if not (self.data / "sots_indoor" / "clear").is_dir():
+                _, more = photos_labelled_by_the_original(bundled_photos()[1:], max(self.sizes.long_side))
+                self.empty_scenes = (empty + more)[: self.sizes.rooms]
+
+    def has_lspet(self) -> bool:
+        return (self.data / "lspet" / "joints.json").is_file()
 
     # ------------------------------------------------------------ the work
     def run(self) -> AdaptResult:
@@ -206,8 +235,14 @@ class Adapt:
 
         spec = read_film_spec(spec_path)
         hi = max(self.sizes.long_side)
-        val = lspet_samples(self.data / "lspet", hi, part="val")[: self.sizes.val_photos]
-        rooms = _held_out_rooms(self.data / "sots_indoor" / "clear", hi)[: self.sizes.rooms]
+        if self.judged_photos is not None:
+            val = self.judged_photos
+        else:
+            val = lspet_samples(self.data / "lspet", hi, part="val")[: self.sizes.val_photos]
+        if self.empty_scenes is not None:
+            rooms = self.empty_scenes
+        else:
+            rooms = _held_out_rooms(self.data / "sots_indoor" / "clear", hi)[: self.sizes.rooms]
         net, meta = load_weights(shipped_weights(self.base))
         grouping = meta.get("grouping")
         return Judge(val, rooms, spec, PafConfig.from_metadata(grouping), self.seed), net, grouping
@@ -242,17 +277,19 @@ class Adapt:
         cfg = PoseTrainConfig(
             num_stages=BASES[self.base], init=str(shipped_weights(self.base)),
             coco_dirs=[str(d / "coco_person")] if have(d / "coco_person" / "person_keypoints.json") else [],
-            lspet_dirs=[str(d / "lspet")],
-            clear_dirs=([str(d / "coco_extra")] if have(d / "coco_extra") else []) + [str(c) for c in self.clear],
+            lspet_dirs=[str(d / "lspet")] if self.has_lspet() else [],
+            clear_dirs=([str(d / "coco_extra")] if have(d / "coco_extra") else []) + self.clear_train,
             exclude_test_split=[str(d / "coco_extra")] if have(d / "coco_extra") else [],
-            negative_dirs=[str(d / "sots_indoor" / "clear")], negative_repeat=2,
+            negative_dirs=[str(d / "sots_indoor" / "clear")] if have(d / "sots_indoor" / "clear") else [],
+            negative_repeat=2,
             long_side=list(self.sizes.long_side), crop=self.sizes.crop, layers=[0] + [spec.layers] * 3,
             film=str(spec_path), batch_size=self.sizes.batch_size, lr=self.sizes.lr, max_minutes=1.0,
             checkpoint_every=25, log_every=5, val_every=self.sizes.val_every, val_photos=min(30, self.sizes.val_photos),
             seed=self.seed, num_workers=1, threads=2, device="cuda" if torch.cuda.is_available() else "cpu",
             foreground=20.0, anchor=0.02, symmetric=True, false_peaks="background")
         folders = [Path(x) / "images" for x in cfg.coco_dirs] + [Path(x) for x in cfg.clear_dirs + cfg.negative_dirs]
-        photos = sum(len(list(x.iterdir())) for x in folders if x.is_dir()) + len(read_json(d / "lspet" / "joints.json").get("images", []))
+        photos = sum(len(list(x.iterdir())) if x.is_dir() else 1 for x in folders if x.exists())
+        photos += len(read_json(d / "lspet" / "joints.json").get("images", [])) if self.has_lspet() else 0
         seconds -= self.sizes.load_s_per_photo * photos
         resume = (run / "ckpt" / "latest.json").is_file()
         done = float(read_json(run / "ckpt" / "latest.json").get("elapsed_s", 0.0)) if resume else 0.0
@@ -348,6 +385,33 @@ class Judge:
         return {"film_pck": film_pck, "clear_pck": clear_pck,
                 "false_people": float(np.mean(people)) if people else 0.0, "photos": len(self.validation.samples),
                 "rooms": len(self.rooms)}
+
+
+def photos_labelled_by_the_original(photos: list[np.ndarray], long_side: int):
+    """(samples, empty): the photos in which the original network finds a person with at least
+    six parts of score ≥ ``LABEL_SCORE``, as samples labelled with those parts (the others
+    unlabelled), and the photos in which it finds no one, as samples holding nobody; photos
+    with only weak people are in neither. Each photo at most ``long_side`` pixels."""
+    from .openpose import OpenPoseEstimator
+    from .trainset import Sample, _fit
+
+    est = OpenPoseEstimator()
+    labelled, empty = [], []
+    for i, photo in enumerate(photos):
+        image = _fit(photo, long_side)[0]
+        people = est.predict(image)
+        if not people:
+            empty.append(Sample(image, np.zeros((0, 18, 3), np.float32), f"empty{i}"))
+            continue
+        kept = []
+        for person in people:
+            kp = np.array(person.keypoints, np.float32)
+            sure = kp[:, 2] >= LABEL_SCORE
+            if sure.sum() >= 6:
+                kept.append(np.where(sure[:, None], np.c_[kp[:, :2], np.full(len(kp), 2.0)], 0.0))
+        if kept:
+            labelled.append(Sample(image, np.stack(kept).astype(np.float32), f"clear{i}"))
+    return labelled, empty
 
 
 def _held_out_rooms(folder: Path, long_side: int):

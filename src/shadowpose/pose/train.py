@@ -34,6 +34,7 @@ Run folder, resume, SIGTERM and torchrun as :mod:`shadowpose.enhance.train`. The
     arch = "mobilenet-thin"       # what makes this a pose run
     num_stages = 6                # 1..6 refinement stages of the student
     init = ""                     # start from these pose weights ("" = the original network)
+    trainable = "all"             # or "trunk:K": only the first convolution and K trunk blocks learn
     [data]
     coco_dirs = ["../shared/data/coco_person"]   # images/ + person_keypoints.json (train split)
     lspet_dirs = ["../shared/data/lspet"]        # images/ + joints.json (val photos left out)
@@ -99,7 +100,7 @@ from ..runs import (
     train_loop, write_run_weights,
 )
 from .keypoints import NUM_COCO18
-from .torch_openpose import ARCH, NUM_STAGES, MobilenetThin, save_weights
+from .torch_openpose import ARCH, NUM_STAGES, TRUNK, MobilenetThin, save_weights
 from .trainset import (
     PoseFilmSamples, Sample, coco_samples, folder_samples, load_samples, lspet_samples, negative_samples,
     video_samples,
@@ -119,7 +120,7 @@ RESUMABLE_CHANGES = {"max_steps", "max_minutes", "checkpoint_every", "log_every"
 
 #: The sections of a pose config file and their settings.
 SECTIONS = {
-    "model": ("arch", "num_stages", "init"),
+    "model": ("arch", "num_stages", "init", "trainable"),
     "data": ("coco_dirs", "lspet_dirs", "clear_dirs", "exclude_test_split", "negative_dirs",
              "negative_repeat", "videos", "video_every", "long_side",
              "crop", "layers", "severity", "film", "small_person_prob", "camera_degrade"),
@@ -173,6 +174,7 @@ class PoseTrainConfig:
     anchor: Weight = 0.02
     symmetric: bool = True
     false_peaks: Literal["everywhere", "background"] = "everywhere"
+    trainable: Annotated[str, Field(pattern=r"^(all|trunk:\d+)$")] = "all"
 
     def check(self) -> None:
         """Rules across settings; ``ValueError("key: message")``."""
@@ -182,6 +184,8 @@ class PoseTrainConfig:
             raise ValueError("severity: give [low, high] with low ≤ high")
         if self.crop > self.long_side[1]:
             raise ValueError(f"crop: larger than the photos' long side ({self.long_side[1]})")
+        if self.trainable != "all" and int(self.trainable.split(":")[1]) > len(TRUNK) - 1:
+            raise ValueError(f"trainable: the trunk has {len(TRUNK) - 1} blocks, got {self.trainable!r}")
         if not (self.coco_dirs or self.lspet_dirs or self.clear_dirs or self.videos):
             raise ValueError("coco_dirs: no training photos (give coco_dirs, lspet_dirs, clear_dirs or videos)")
         check_device(self.device)
@@ -271,6 +275,25 @@ class Validation:
         net.train(was_training)
         return pck(self.gt, clear, min_keypoints=6, min_box_height=60).pck, \
             pck(self.gt, film, min_keypoints=6, min_box_height=60).pck
+
+
+def trainable_parameters(student: MobilenetThin, trainable: str = "all") -> list[torch.nn.Parameter]:
+    """Let ``trainable``'s parameters learn and freeze the rest; returns those that learn.
+
+    ``"all"``, or ``"trunk:K"``: the first convolution and the first K trunk blocks only
+    (surgical fine-tuning: for a shift of the input's low-level statistics, such as a new
+    film, tuning the first layers adapts better and forgets less than tuning all of them;
+    Lee et al., "Surgical Fine-Tuning Improves Adaptation to Distribution Shifts", ICLR 2023).
+    """
+    if trainable == "all":
+        chosen = dict(student.named_parameters())
+    else:
+        k = int(trainable.split(":")[1])
+        prefixes = ("conv0.",) + tuple(f"trunk.{i}." for i in range(k))
+        chosen = {n: p for n, p in student.named_parameters() if n.startswith(prefixes)}
+    for name, p in student.named_parameters():
+        p.requires_grad_(name in chosen)
+    return list(chosen.values())
 
 
 def _samples(cfg: PoseTrainConfig, progress: bool) -> tuple[list[Sample], list[Sample]]:
@@ -378,10 +401,9 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
     if student is None:
         student = MobilenetThin.from_graph(num_stages=cfg.num_stages)
     student = student.to(device)
-    for p in student.parameters():
-        p.requires_grad_(True)
+    learning = trainable_parameters(student, cfg.trainable)
     criterion = DistillLoss(student, cfg.foreground, cfg.intermediate, cfg.anchor, cfg.symmetric, cfg.false_peaks)
-    optimizer = torch.optim.Adam(student.parameters(), lr=cfg.lr)
+    optimizer = torch.optim.Adam(learning, lr=cfg.lr)
     state = {"step": 0, "epoch": 0, "batch": 0, "elapsed_s": 0.0}
     if resume:
         state = ckpts.load(student, optimizer)
