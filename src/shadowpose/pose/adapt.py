@@ -12,7 +12,8 @@
    teacher's view, so PCK there is agreement with the original); held-out photos in which it
    finds no one, and scikit-image's photos without people, are the empty rooms when SOTS is
    absent too.
-3. **Fine-tune** from the shipped weights with the pose trainer (:mod:`.train`): the teacher on
+3. **Fine-tune** the shipped network's input layers (the first convolution and three trunk
+   blocks; ``AdaptSizes.trainable``) with the pose trainer (:mod:`.train`): the teacher on
    the clear twin, ground-truth maps on the labelled photos, hard negatives (the training rooms),
    the L2 anchor to the shipped weights, the film drawn from the fitted spec (and some images with
    no film, for the clear photos' sake).
@@ -64,7 +65,10 @@ class AdaptSizes:
     crop: int = 224
     long_side: tuple[int, int] = (320, 480)
     batch_size: int = 8
-    lr: float = 1.5e-5           # 3e-5 first lost validation PCK for 200 steps (docs/BENCHMARKS.md)
+    # Only the input layers learn (surgical fine-tuning): with every layer learning, 80 steps
+    # lost validation PCK at every rate tried (5e-6 … 3e-5); docs/BENCHMARKS.md "adapt's recipe"
+    trainable: str = "trunk:3"
+    lr: float = 5e-5
     val_every: int = 100
     fit_seconds: tuple[float, float] = FIT_SECONDS   # bounds of the identification's time
     load_s_per_photo: float = 0.012   # the trainer's photo loading, taken off its time budget
@@ -284,6 +288,7 @@ class Adapt:
             negative_repeat=2,
             long_side=list(self.sizes.long_side), crop=self.sizes.crop, layers=[0] + [spec.layers] * 3,
             film=str(spec_path), batch_size=self.sizes.batch_size, lr=self.sizes.lr, max_minutes=1.0,
+            trainable=self.sizes.trainable,
             checkpoint_every=25, log_every=5, val_every=self.sizes.val_every, val_photos=min(30, self.sizes.val_photos),
             seed=self.seed, num_workers=1, threads=2, device="cuda" if torch.cuda.is_available() else "cpu",
             foreground=20.0, anchor=0.02, symmetric=True, false_peaks="background")
