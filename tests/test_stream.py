@@ -16,7 +16,6 @@ import pytest
 
 from shadowpose.cli import main
 from shadowpose.stream.pipeline import SCHEMA_PATH, Pipeline, show_canvas
-from shadowpose.pose.keypoints import Person
 from shadowpose.stream.sources import Frame, FrameSource, SourceError, open_source
 
 IMAGE_MAGIC = (b"\x89PNG", b"\xff\xd8\xff", b"BM", b"GIF8", b"RIFF", b"II*\x00", b"MM\x00*")

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..io import IMAGE_SUFFIXES, is_image_path, load_image
+from ..io import is_image_path, load_image
 from ..io.files import not_there
 
 
