@@ -32,7 +32,7 @@ def test_audit_counts_faces_and_fidelity_per_kind(pairs, tmp_path):
         # enhancer "none" leaves the film image as it is: the same faces, the same PSNR
         assert k["enhanced"] == k["shadow"]
         assert all(v["face_rate"] in (0.0, 1.0) for v in k.values())
-        assert g["privacy_kept"] == pytest.approx(1 - max(v["face_rate"] for v in k.values()))
+        assert g["privacy_kept"] is None   # one clear face: too few to state it from
         # the white-box attack gets closer to the clear image than the film image is
         assert k["wiener"]["psnr"] > k["shadow"]["psnr"] + 0.5, (n, k)
         best = g["best_attack_by_psnr"]
@@ -105,3 +105,21 @@ def test_audit_says_when_the_clear_images_hold_no_face(tmp_path):
     g = audit["by_layers"]["1"]
     assert g["faces_clear"] == 0 and g["privacy_kept"] is None and g["kinds"]["wiener"]["psnr"] is not None
     assert NO_FACES_NOTE in (tmp_path / "audit" / "audit.md").read_text()
+
+
+def test_privacy_kept_is_stated_only_from_enough_clear_faces():
+    """19 clear faces: the rates are there, the privacy kept is not (one face moves a rate by
+    more than 0.05), and the report says why; 20: it is stated."""
+    from shadowpose.privacy.audit import MIN_CLEAR_FACES, few_faces_note, summarize
+
+    def rows(faces):   # one pair per face, found again in the film image for every third
+        return [{"faces_clear": 1, "faces_found_shadow": int(i % 3 == 0), "psnr_shadow": 20.0, "ssim_shadow": 0.5}
+                for i in range(faces)]
+
+    few = summarize(rows(MIN_CLEAR_FACES - 1), ["shadow"])
+    assert few["privacy_kept"] is None and few["kinds"]["shadow"]["face_rate"] == pytest.approx(7 / 19)
+    note = few_faces_note({"1": few})
+    assert note and "19 faces" in note and f"fewer than {MIN_CLEAR_FACES}" in note
+    enough = summarize(rows(MIN_CLEAR_FACES), ["shadow"])
+    assert enough["privacy_kept"] == pytest.approx(1 - 7 / 20) and few_faces_note({"1": enough}) is None
+    assert few_faces_note({"1": summarize([], ["shadow"])}) is None   # no face at all: the other note

@@ -81,7 +81,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_privacy_audit(args: argparse.Namespace) -> int:
     from ..privacy.attacks import default_attacks
-    from ..privacy.audit import AuditConfig, found_clear_faces, privacy_audit
+    from ..privacy.audit import AuditConfig, few_faces_note, found_clear_faces, privacy_audit
 
     cfg = AuditConfig(enhancer=args.enhancer, attacks=args.attack or default_attacks(), wiener_k=args.wiener_k,
                       min_face_confidence=args.min_face_confidence, layers=args.layers)
@@ -92,6 +92,8 @@ def cmd_privacy_audit(args: argparse.Namespace) -> int:
     if not found_clear_faces(audit["by_layers"]):
         print("note: no face was found in the clear images, so the face rates are undefined here "
               "(the PSNR/SSIM in the report still hold)", file=sys.stderr)
+    elif few_faces_note(audit["by_layers"]):
+        print(f"note: {few_faces_note(audit['by_layers'])}", file=sys.stderr)
     print(f"report: {Path(args.out) / 'audit.md'}")
     return 0
 

@@ -15,7 +15,8 @@ Measured per image kind and number of layers: the **face detection rate** (the s
 faces MediaPipe finds in the clear images that it finds again, IoU ≥ 0.3), and PSNR / SSIM
 against the clear image. The **privacy kept** at a layer count is 1 − the highest face
 detection rate over the film image, the enhanced image and every attack: the share of faces
-that no tested adversary made detectable again. The **privacy margin** is how far the best
+that no tested adversary made detectable again; it is stated only from at least
+:data:`MIN_CLEAR_FACES` faces in the clear images (the rates are shown either way). The **privacy margin** is how far the best
 attack (by PSNR) gets beyond the enhanced image: positive when an adversary recovers more
 than the pose pipeline needs. A face detector finding a face is the first
 step of identifying someone, not identification itself, so this is an upper bound on the
@@ -45,6 +46,22 @@ from .faces import Face, FaceDetector, matched_faces
 
 NO_FACES_NOTE = ("The face detector found no face in the clear images (people too small, or not facing the "
                  "camera), so the face rates say nothing about these pairs; PSNR and SSIM still do.")
+
+
+#: The privacy kept is stated only from this many faces in the clear images at the least: with
+#: fewer, one face found again or not moves a rate by more than 0.05.
+MIN_CLEAR_FACES = 20
+
+
+def few_faces_note(by_layers: dict) -> str | None:
+    """The note an audit needs when some layer count found faces, but fewer than
+    :data:`MIN_CLEAR_FACES`, in its clear images (its privacy kept is not stated)."""
+    few = sorted({g["faces_clear"] for g in by_layers.values() if 0 < g["faces_clear"] < MIN_CLEAR_FACES})
+    if not few:
+        return None
+    return (f"The clear images hold {' / '.join(map(str, few))} faces, fewer than {MIN_CLEAR_FACES}: the privacy kept "
+            "is not stated from so few (each face moves a rate by 1 / that count); the face rates are "
+            "shown, audit more pairs with faces to state it.")
 
 
 def found_clear_faces(by_layers: dict) -> bool:
@@ -198,7 +215,7 @@ def summarize(rows: list[dict], kinds: list[str]) -> dict:
                               "psnr": float(np.mean(ps)) if ps else None,
                               "ssim": float(np.mean([r[f"ssim_{kind}"] for r in rows])) if rows else None}
     rates = [k["face_rate"] for k in out["kinds"].values() if k["face_rate"] is not None]
-    out["privacy_kept"] = 1.0 - max(rates) if rates else None
+    out["privacy_kept"] = 1.0 - max(rates) if rates and faces >= MIN_CLEAR_FACES else None
     attacks = [k for k in kinds if k not in ("shadow", "enhanced")]
     if attacks:
         best = max(attacks, key=lambda k: out["kinds"][k]["psnr"] or -1.0)
@@ -250,6 +267,8 @@ def write_audit_report(out: Path, audit: dict, rows: list[dict]) -> Path:
                      + " | ".join(fmt(g["kinds"][k]["face_rate"]) for k in kinds) + f" | {fmt(g['privacy_kept'])} |")
     if not found_clear_faces(audit["by_layers"]):
         lines += ["", f"> {NO_FACES_NOTE}"]
+    if few_faces_note(audit["by_layers"]):
+        lines += ["", f"> {few_faces_note(audit['by_layers'])}"]
     lines += ["", "Fidelity to the clear image (mean over images):", "",
               "| layers | " + " | ".join(f"PSNR {k} (dB)" for k in kinds) + " | "
               + " | ".join(f"SSIM {k}" for k in kinds) + " |",
