@@ -20,8 +20,9 @@ evaluation photos:
   rooms through 2 layers of it.
 
 ``evaluate`` scores the shipped ``openpose-film`` and the weights adapt wrote, or, when it
-refused to write any, the run's last step (``adapted.safetensors.adapt/run/model.safetensors``,
-which the ship rules judged): KR against the original network on the clear photo, PCK@0.1 against the
+refused to write any, the two candidates the ship rules judged (:func:`rebuilt_candidates`:
+the run's last step and its weight averages with the shipped network, with the shipped
+network's grouping, as adapt judges them): KR against the original network on the clear photo, PCK@0.1 against the
 ground truth by layers, PCK on the clear test photos, people per empty room. ``report`` prints
 the Markdown table of docs/BENCHMARKS.md and draws OUT/unknown_film.png (validation PCK on the
 fitted film over the minutes of each run, and test PCK before/after). Frames of people are
@@ -132,9 +133,34 @@ def candidates(root: Path) -> dict[str, str]:
     if written.is_file():
         out["adapted (written)"] = f"openpose-film:{written}"
     last = root / "adapted.safetensors.adapt" / "run" / "model.safetensors"
-    if last.is_file() and not written.is_file():   # refused: what the rules judged, for the record
-        out["adapted (last step)"] = f"openpose-film:{last}"
+    if last.is_file() and not written.is_file():   # refused: the candidates the rules judged, for the record
+        for name, path in rebuilt_candidates(root, last).items():
+            out[name] = f"openpose-film:{path}"
     return out
+
+
+def rebuilt_candidates(root: Path, last: Path) -> dict[str, Path]:
+    """The two networks adapt's ship rules judged and refused, as weights files under
+    ``eval/`` with the shipped network's grouping (adapt judges every candidate with it, and
+    writes it with the weights it ships): the run's last step, and its averages with the
+    shipped network (``adapt.WISE_ALPHAS``)."""
+    from shadowpose.pose import shipped_weights
+    from shadowpose.pose.adapt import WISE_ALPHAS, average_name, average_weights
+    from shadowpose.pose.torch_openpose import load_weights, save_weights
+
+    shipped, meta = load_weights(shipped_weights("openpose-film"))
+    grouping = {"grouping": meta["grouping"]} if meta.get("grouping") else {}
+    tuned = load_weights(last)[0]
+    nets = {"adapted, last step": lambda: tuned}
+    nets.update({average_name(a): (lambda a=a: average_weights(tuned, shipped, a)) for a in WISE_ALPHAS})
+    paths = {}
+    for name, build in nets.items():
+        path = root / "eval" / (name.replace(" ", "_").replace(",", "") + ".safetensors")
+        if not path.is_file():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            save_weights(path, build(), **grouping)
+        paths[f"{name} (refused)"] = path
+    return paths
 
 
 def evaluate(family: str, out: Path) -> dict:

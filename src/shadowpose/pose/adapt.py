@@ -17,11 +17,12 @@
    the clear twin, ground-truth maps on the labelled photos, hard negatives (the training rooms),
    the L2 anchor to the shipped weights, the film drawn from the fitted spec (and some images with
    no film, for the clear photos' sake).
-4. **Ship rules**: candidates (the last step, the best validated step, and their weight average
-   with the shipped network: WiSE-FT) are judged as in 2.; one is written only if it is better on
-   the fitted film, loses at most ``MAX_CLEAR_LOSS`` PCK on clear photos and reports no
-   more people in empty rooms than the shipped network. Otherwise nothing is written and the rule
-   that failed is said: the shipped network stays the better choice.
+4. **Ship rules**: candidates (the last step, the best validated step, and the last step's
+   weight averages with the shipped network at ``WISE_ALPHAS``: WiSE-FT) are judged as in 2.;
+   one is written only if it is better on the fitted film, loses at most ``MAX_CLEAR_LOSS``
+   PCK on clear photos and reports no more people in empty rooms than the shipped network.
+   Otherwise nothing is written and the rule that failed is said: the shipped network stays
+   the better choice.
 
 ``--minutes`` bounds the whole command; the state folder ``OUT.adapt/`` (film spec, fit
 statistics, the training run's checkpoints, the judgements) lets ``--resume`` continue after
@@ -44,6 +45,9 @@ from ..io import check_output_file, iter_image_paths, load_image, read_json, wri
 
 #: The bases adapt starts from: backend name → its number of stages.
 BASES = {"openpose-film": 6, "openpose-film-fast": 2}
+#: The weight averages judged beside the run's own weights: α × adapted + (1 − α) × shipped
+#: (WiSE-FT); a smaller α keeps more of the shipped network (its clear photos, its empty rooms).
+WISE_ALPHAS = (0.5, 0.25)
 #: Ship rule: at most this much PCK lost on clear photos against the shipped network.
 MAX_CLEAR_LOSS = 0.02
 #: Without labelled photos: held-out --clear photos in which the original network finds people,
@@ -187,7 +191,7 @@ class Adapt:
             shipped = self._cached_judgement("shipped", judge, shipped_net)
             t_judge = max(1.0, shipped.pop("seconds", 10.0))
             save_budget()
-            reserve = 3 * t_judge + 5.0   # judging three candidates, and writing
+            reserve = (2 + len(WISE_ALPHAS)) * t_judge + 5.0   # judging every candidate, and writing
             train_s = total - used() - reserve
             finished = (self.state / "run" / "model.safetensors").is_file()   # a resumed run's, judged whatever the time
             final = self._train(spec_path, train_s) if train_s > 10 or finished else None
@@ -312,7 +316,8 @@ class Adapt:
         if final is not None:
             tuned, info = load_weights(final)
             nets["adapted"] = tuned
-            nets["adapted+shipped"] = average_weights(tuned, shipped_net, 0.5)
+            for alpha in WISE_ALPHAS:
+                nets[average_name(alpha)] = average_weights(tuned, shipped_net, alpha)
             best = final.parent / "best.safetensors"
             best_step = read_json(final.parent / "best.json").get("step") if best.is_file() else None
             # step 0's "best" is the shipped network itself, and the last step is judged already
@@ -347,6 +352,12 @@ class Adapt:
         save_weights(self.out, nets[chosen], **({"grouping": grouping} if grouping else {}), adapted_from=self.base,
                      adapt={"chosen": chosen, "judged": judged, "film_spec": spec.to_json()})
         return AdaptResult(self.out, chosen, [], judged, spec_path, 0.0)
+
+
+def average_name(alpha: float) -> str:
+    """The candidate name of the weight average with α = ``alpha`` (0.5: "adapted+shipped",
+    as adapt has always called it)."""
+    return "adapted+shipped" if alpha == 0.5 else f"{alpha:g} adapted+shipped"
 
 
 def _file_name(candidate: str) -> str:
