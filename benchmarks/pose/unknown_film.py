@@ -211,8 +211,8 @@ def report(out: Path) -> None:
         if log.is_file():
             with open(log) as f:
                 rows = [r for r in csv.DictReader(f) if r.get("val_film2_pck")]
-            lr = read_json(log.parent / "config.json").get("lr")
-            curves[f"{label} (lr {lr:g})"] = [(float(r["elapsed_s"]) / 60, float(r["val_film2_pck"]), float(r["val_clear_pck"]))
+            config = read_json(log.parent / "config.json")
+            curves[f"{label} ({config.get('trainable', 'all')}, lr {config.get('lr'):g})"] = [(float(r["elapsed_s"]) / 60, float(r["val_film2_pck"]), float(r["val_clear_pck"]))
                              for r in rows]
     ship = {f: read_json(out / f / "adapted.safetensors.adapt" / "ship.json") for f in FAMILIES
             if (out / f / "adapted.safetensors.adapt" / "ship.json").is_file()}
@@ -224,7 +224,7 @@ def report(out: Path) -> None:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        fig, ax = plt.subplots(figsize=(6.4, 3.6))
+        fig, ax = plt.subplots(figsize=(6.4, 4.6))
         for label, pts in curves.items():
             pts = np.array(pts)
             line, = ax.plot(pts[:, 0], pts[:, 1], marker="o", label=f"{label}: fitted film")
@@ -232,7 +232,8 @@ def report(out: Path) -> None:
         ax.set_xlabel("minutes of fine-tuning (2 CPU cores)")
         ax.set_ylabel("validation PCK@0.1 (LSPET val)")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=6)
+        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=2)
+        fig.tight_layout()
         print(f"\nfigure: {save_figure(fig, out / 'unknown_film.png', 'adapt: validation PCK over the minutes of fine-tuning')}")
 
 
