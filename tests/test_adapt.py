@@ -257,3 +257,51 @@ def test_without_labelled_photos_adapt_judges_on_held_out_clear_photos(tmp_path,
     shipped = ship["judged"]["shipped"]
     assert shipped["photos"] == MIN_JUDGED_PHOTOS and shipped["rooms"] == len(job.empty_scenes)
     assert shipped["clear_pck"] > 0.5   # the fast network agrees with the original on clear photos
+
+
+def test_the_film_rule_asks_for_a_gain_beyond_the_photos_noise():
+    """Paired bootstrap over the validation photos: a gain on most photos passes; the same
+    mean gain from one photo, or a tie, fails and says its lower bound; older judgements
+    without per-photo counts keep the plain comparison."""
+    from shadowpose.pose.adapt import film_gain_lower_bound, ship_rules
+
+    rng = np.random.default_rng(0)
+    labelled = rng.integers(8, 15, size=40)
+    shipped = np.c_[(labelled * 0.3).astype(int), labelled]
+    steady = shipped.copy()
+    steady[:, 0] += 1                                        # one more keypoint on every photo
+    lucky = shipped.copy()
+    lucky[0, 0] = lucky[0, 1]                                # all on one photo, nothing elsewhere
+    assert film_gain_lower_bound(steady, shipped) > 0.05
+    assert film_gain_lower_bound(lucky, shipped) <= 0 < film_gain_lower_bound(steady, shipped)
+    assert film_gain_lower_bound(shipped, shipped) == 0
+
+    def judged(counts):
+        return {"film_pck": counts[:, 0].sum() / counts[:, 1].sum(), "clear_pck": 0.5, "false_people": 0.0,
+                "film_counts": counts.tolist()}
+
+    assert ship_rules(judged(steady), judged(shipped)) == []
+    failed = ship_rules(judged(lucky), judged(shipped))
+    assert len(failed) == 1 and "95% confidence" in failed[0] and "over 40 photos" in failed[0], failed
+    old = {k: v for k, v in judged(lucky).items() if k != "film_counts"}
+    assert ship_rules(old, judged(shipped)) == []            # higher PCK, no counts: the plain rule
+    with pytest.raises(ValueError, match="same photos"):
+        film_gain_lower_bound(steady[:10], shipped)
+
+
+def test_validation_counts_per_photo_add_up_to_its_pck():
+    """Validation's PCK is its per-photo counts' ratio (the paired rule compares those)."""
+    from shadowpose.pose.torch_openpose import MobilenetThin
+    from shadowpose.pose.train import Validation, pck_of_counts
+    from shadowpose.pose.trainset import Sample
+
+    photo = fit_size(bundled_photos()[0], 224)
+    est_people = __import__("shadowpose.pose.openpose", fromlist=["OpenPoseEstimator"]).OpenPoseEstimator().predict(photo)
+    assert est_people
+    kp = np.array(est_people[0].keypoints, np.float32)
+    label = np.where((kp[:, 2] > 0)[:, None], np.c_[kp[:, :2], np.full(18, 2.0)], 0.0)[None].astype(np.float32)
+    val = Validation([Sample(photo, label, "a"), Sample(photo[:, ::-1].copy(), label * 0, "b")], seed=0)
+    net = MobilenetThin.from_graph(num_stages=2)
+    clear, film = val.counts(net)
+    assert clear.shape == film.shape == (2, 2) and clear[0, 1] >= 6 and clear[1, 1] == 0
+    assert val(net) == (pck_of_counts(clear), pck_of_counts(film))

@@ -4,6 +4,7 @@ Usage (each step is one command, so that each can run under the CPU lock by itse
     .venv/bin/python benchmarks/pose/unknown_film.py make --family second|third|sim16 [--out bench_out/unknown_film]
     .venv/bin/shadowpose adapt OUT/FAMILY/footage --clear OUT/FAMILY/clear --out OUT/FAMILY/adapted.safetensors --minutes 15
     .venv/bin/python benchmarks/pose/unknown_film.py evaluate --family FAMILY [--out ...]
+    .venv/bin/python benchmarks/pose/unknown_film.py rejudge --family FAMILY [--out ...]   # today's ship rules on that run
     .venv/bin/python benchmarks/pose/unknown_film.py report [--out ...]
 
 For each film family — (a) the second film model (`shadowpose.film.second`), (b) the third
@@ -189,6 +190,34 @@ def evaluate(family: str, out: Path) -> dict:
     return results
 
 
+def rejudge(family: str, out: Path) -> dict:
+    """adapt's judging and ship rules of today's code over a finished run's candidates (the
+    shipped network, and the written network or the refused ones, as :func:`candidates`),
+    with the run's own fitted film: what the current rules say of it. Writes
+    ``FAMILY/rejudged.json``."""
+    from shadowpose.pose.adapt import Adapt, film_gain_lower_bound, ship_rules
+    from shadowpose.pose.torch_openpose import load_weights
+
+    root = out / family
+    job = Adapt([str(root / "footage")], root / "adapted.safetensors", clear=[str(root / "clear")], progress=False)
+    judge, shipped_net, _ = job._judge_setup(job.state / "film.json")
+    nets = {"shipped": shipped_net}
+    nets.update({name: load_weights(Path(backend.split(":", 1)[1]))[0]
+                 for name, backend in candidates(root).items() if name != "shipped"})
+    judged = {name: judge(net) for name, net in nets.items()}
+    verdicts = {}
+    for name, j in judged.items():
+        if name == "shipped":
+            continue
+        bound = film_gain_lower_bound(j["film_counts"], judged["shipped"]["film_counts"])
+        verdicts[name] = {"film_pck": j["film_pck"], "clear_pck": j["clear_pck"], "false_people": j["false_people"],
+                          "gain_lower_bound": bound, "failed_rules": ship_rules(j, judged["shipped"])}
+        print(f"{family}: {name}: film PCK {j['film_pck']:.3f} (shipped {judged['shipped']['film_pck']:.3f}), "
+              f"95 % lower bound of the gain {bound:+.3f}: {'; '.join(verdicts[name]['failed_rules']) or 'passes'}")
+    write_json(root / "rejudged.json", {"judged": judged, "verdicts": verdicts}, indent=1)
+    return verdicts
+
+
 def run_minutes(root: Path) -> float | None:
     b = root / "adapted.safetensors.adapt" / "budget.json"
     return float(read_json(b)["used_s"]) / 60 if b.is_file() else None
@@ -239,7 +268,7 @@ def report(out: Path) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("step", choices=("make", "evaluate", "report"))
+    ap.add_argument("step", choices=("make", "evaluate", "rejudge", "report"))
     ap.add_argument("--family", choices=list(FAMILIES))
     ap.add_argument("--out", default="bench_out/unknown_film", type=Path)
     args = ap.parse_args()
@@ -249,6 +278,8 @@ def main() -> int:
         make(args.family, args.out)
     elif args.step == "evaluate":
         evaluate(args.family, args.out)
+    elif args.step == "rejudge":
+        rejudge(args.family, args.out)
     else:
         report(args.out)
     return 0

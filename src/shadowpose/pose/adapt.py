@@ -19,7 +19,8 @@
    no film, for the clear photos' sake).
 4. **Ship rules**: candidates (the last step, the best validated step, and the last step's
    weight averages with the shipped network at ``WISE_ALPHAS``: WiSE-FT) are judged as in 2.;
-   one is written only if it is better on the fitted film, loses at most ``MAX_CLEAR_LOSS``
+   one is written only if it is better on the fitted film (with ``CONFIDENCE``, by a paired
+   bootstrap over the validation photos), loses at most ``MAX_CLEAR_LOSS``
    PCK on clear photos and reports no more people in empty rooms than the shipped network.
    Otherwise nothing is written and the rule that failed is said: the shipped network stays
    the better choice.
@@ -48,6 +49,8 @@ BASES = {"openpose-film": 6, "openpose-film-fast": 2}
 #: The weight averages judged beside the run's own weights: α × adapted + (1 − α) × shipped
 #: (WiSE-FT); a smaller α keeps more of the shipped network (its clear photos, its empty rooms).
 WISE_ALPHAS = (0.5, 0.25)
+#: Ship rule: better on the fitted film with this confidence (a paired bootstrap over the photos).
+CONFIDENCE = 0.95
 #: Ship rule: at most this much PCK lost on clear photos against the shipped network.
 MAX_CLEAR_LOSS = 0.02
 #: Without labelled photos: held-out --clear photos in which the original network finds people,
@@ -364,10 +367,34 @@ def _file_name(candidate: str) -> str:
     return candidate.replace(" ", "_").replace("+", "_")
 
 
+def film_gain_lower_bound(candidate_counts, shipped_counts, confidence: float = CONFIDENCE,
+                          resamples: int = 2000, seed: int = 0) -> float:
+    """The one-sided ``confidence`` lower bound of the candidate's PCK gain over the shipped
+    network, by a paired bootstrap over the validation photos (both networks' [found,
+    labelled] counts per photo, the same photos resampled for both; Efron & Tibshirani, "An
+    Introduction to the Bootstrap", 1993, ch. 13's percentile interval)."""
+    a, b = np.asarray(candidate_counts, float).reshape(-1, 2), np.asarray(shipped_counts, float).reshape(-1, 2)
+    if len(a) != len(b) or not len(a):
+        raise ValueError("the candidate and the shipped network must be judged on the same photos")
+    idx = np.random.default_rng(seed).integers(0, len(a), size=(resamples, len(a)))
+    labelled = np.maximum(a[idx, 1].sum(axis=1), 1.0)   # the same photos: the same labels
+    gains = (a[idx, 0].sum(axis=1) - b[idx, 0].sum(axis=1)) / labelled
+    return float(np.quantile(gains, 1.0 - confidence))
+
+
 def ship_rules(candidate: dict, shipped: dict) -> list[str]:
-    """The ship rules a candidate fails against the shipped network (empty: it may ship)."""
+    """The ship rules a candidate fails against the shipped network (empty: it may ship).
+    Better on the fitted film means better with ``CONFIDENCE`` over the validation photos
+    (:func:`film_gain_lower_bound` above 0) when both judgements hold per-photo counts, else
+    (judgements cached by an older adapt) a higher PCK."""
     failed = []
-    if candidate["film_pck"] <= shipped["film_pck"]:
+    if "film_counts" in candidate and "film_counts" in shipped:
+        bound = film_gain_lower_bound(candidate["film_counts"], shipped["film_counts"])
+        if bound <= 0:
+            failed.append(f"not better on the fitted film with {CONFIDENCE:.0%} confidence (validation PCK "
+                          f"{candidate['film_pck']:.3f} against {shipped['film_pck']:.3f}; the gain's lower bound "
+                          f"{bound:+.3f} over {len(candidate['film_counts'])} photos)")
+    elif candidate["film_pck"] <= shipped["film_pck"]:
         failed.append(f"no better on the fitted film (validation PCK {candidate['film_pck']:.3f}, shipped "
                       f"{shipped['film_pck']:.3f})")
     if candidate["clear_pck"] < shipped["clear_pck"] - MAX_CLEAR_LOSS:
@@ -394,20 +421,23 @@ class Judge:
 
     def __call__(self, net) -> dict:
         from .openpose import OpenPoseEstimator
+        from .train import pck_of_counts
 
-        clear_pck, film_pck = self.validation(net, paf=self.paf)
+        clear, film = self.validation.counts(net, paf=self.paf)
         est = OpenPoseEstimator(weights=net, paf=self.paf)
         people = [len(est.predict(r)) for r in self.rooms]
-        return {"film_pck": film_pck, "clear_pck": clear_pck,
+        return {"film_pck": pck_of_counts(film), "clear_pck": pck_of_counts(clear),
                 "false_people": float(np.mean(people)) if people else 0.0, "photos": len(self.validation.samples),
-                "rooms": len(self.rooms)}
+                "rooms": len(self.rooms), "film_counts": film.tolist()}
 
 
 def photos_labelled_by_the_original(photos: list[np.ndarray], long_side: int):
     """(samples, empty): the photos in which the original network finds a person with at least
-    six parts of score ≥ ``LABEL_SCORE``, as samples labelled with those parts (the others
-    unlabelled), and the photos in which it finds no one, as samples holding nobody; photos
-    with only weak people are in neither. Each photo at most ``long_side`` pixels."""
+    six parts of score ≥ ``LABEL_SCORE`` besides the neck (PCK scores COCO-17), as samples
+    labelled with those parts (the others unlabelled), and the photos in which it finds no
+    one, as samples holding nobody; photos with only weak people are in neither. Each photo
+    at most ``long_side`` pixels."""
+    from .keypoints import NECK
     from .openpose import OpenPoseEstimator
     from .trainset import Sample, _fit
 
@@ -423,7 +453,7 @@ def photos_labelled_by_the_original(photos: list[np.ndarray], long_side: int):
         for person in people:
             kp = np.array(person.keypoints, np.float32)
             sure = kp[:, 2] >= LABEL_SCORE
-            if sure.sum() >= 6:
+            if sure[np.arange(len(sure)) != NECK].sum() >= 6:   # PCK scores COCO-17: no neck
                 kept.append(np.where(sure[:, None], np.c_[kp[:, :2], np.full(len(kp), 2.0)], 0.0))
         if kept:
             labelled.append(Sample(image, np.stack(kept).astype(np.float32), f"clear{i}"))
@@ -512,4 +542,5 @@ def fit_figure(frames, clear, ident, path: Path) -> Path:
     return Path(path)
 
 
-__all__ = ["Adapt", "AdaptResult", "AdaptSizes", "BASES", "MAX_CLEAR_LOSS", "ship_rules"]
+__all__ = ["Adapt", "AdaptResult", "AdaptSizes", "BASES", "CONFIDENCE", "MAX_CLEAR_LOSS", "film_gain_lower_bound",
+           "ship_rules"]

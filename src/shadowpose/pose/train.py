@@ -264,17 +264,35 @@ class Validation:
     def __call__(self, net: MobilenetThin, **estimator_options) -> tuple[float, float]:
         """(clear PCK, 2-layer film PCK); ``estimator_options`` go to the
         :class:`~shadowpose.pose.openpose.OpenPoseEstimator` (e.g. test-time augmentation)."""
+        clear, film = self.counts(net, **estimator_options)
+        return pck_of_counts(clear), pck_of_counts(film)
+
+    def counts(self, net: MobilenetThin, **estimator_options) -> tuple[np.ndarray, np.ndarray]:
+        """Per photo (clear, film): (P, 2) int arrays of [keypoints found, keypoints labelled]
+        (PCK over the photos is their column sums' ratio: :func:`pck_of_counts`), for paired
+        comparisons of two networks photo by photo."""
         from ..metrics.groundtruth import pck
         from .openpose import OpenPoseEstimator
 
         was_training = net.training
         net.eval()
         est = OpenPoseEstimator(weights=net, **estimator_options)
-        clear = {i: est.predict(s.image) for i, s in enumerate(self.samples)}
-        film = {i: est.predict(im) for i, im in enumerate(self.film)}
+        out = []
+        for images in ([s.image for s in self.samples], self.film):
+            rows = []
+            for i, image in enumerate(images):
+                r = pck(self.gt, {i: est.predict(image)}, min_keypoints=6, min_box_height=60)
+                rows.append((r.n_correct, r.n_labelled))
+            out.append(np.array(rows, np.int64).reshape(-1, 2))
         net.train(was_training)
-        return pck(self.gt, clear, min_keypoints=6, min_box_height=60).pck, \
-            pck(self.gt, film, min_keypoints=6, min_box_height=60).pck
+        return out[0], out[1]
+
+
+def pck_of_counts(counts: np.ndarray) -> float:
+    """PCK from per-photo [found, labelled] counts (0 when nothing is labelled)."""
+    counts = np.asarray(counts).reshape(-1, 2)
+    labelled = int(counts[:, 1].sum())
+    return float(counts[:, 0].sum() / labelled) if labelled else 0.0
 
 
 def trainable_parameters(student: MobilenetThin, trainable: str = "all") -> list[torch.nn.Parameter]:
