@@ -228,3 +228,30 @@ def test_a_signal_while_a_frame_is_written_waits_for_the_frame():
     with pytest.raises(OSError, match="disk full"):
         close_all([ok, Failing()])                    # the last opened first, the others still closed
     assert ok.closed
+
+
+def test_our_marker_encoder_writes_the_bytes_of_mcap_ros2_supports():
+    """``stream.marker_cdr`` (what --mcap encodes its markers with) against the generic encoder
+    compiled from the embedded definition: the same bytes for the recorder's own markers (0 to
+    3 people) and for a marker with every optional field set (unicode text, colours, UVs,
+    texture and mesh bytes, booleans) or none."""
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from shadowpose.stream.marker_cdr import encode_marker_array
+    from shadowpose.stream.mcap_writer import McapRecorder, ros2_definition
+
+    name = "visualization_msgs/MarkerArray"
+    generic = serialize_dynamic(name, ros2_definition(name))[name]
+    rng = np.random.default_rng(0)
+    header = {"stamp": {"sec": 1766000000, "nanosec": 123456789}, "frame_id": "camera"}
+    people = [(t, f"b{t}", np.c_[rng.uniform(0, 640, 18), rng.uniform(0, 480, 18),
+                                 rng.uniform(0, 1, 18) * (rng.random(18) > 0.3)]) for t in (1, 2, 3)]
+    messages = [{"markers": McapRecorder._markers(people[:k], 640, 480, header)} for k in range(4)]
+    messages += [{"markers": []}, {"markers": [{}]}, {"markers": [{
+        "header": header, "ns": "x", "id": -4, "text": "é€✓", "frame_locked": True, "points": [{"x": 1.0}],
+        "colors": [{"r": 0.5, "g": 1.0, "b": 0.0, "a": 1.0}], "uv_coordinates": [{"u": 0.1, "v": 0.2}, {"u": 0.3}],
+        "texture": {"header": header, "format": "png", "data": b"\x01\x02\x03"}, "texture_resource": "t://x",
+        "mesh_file": {"filename": "m.dae", "data": b"abcde"}, "mesh_use_embedded_materials": True,
+        "mesh_resource": "package://y"}]}]
+    for message in messages:
+        assert encode_marker_array(message) == generic(message)

@@ -40,6 +40,7 @@ from ..errors import InputError
 from .rep155 import (ADD, DELETEALL, JOINT_SIZE, LABEL_HEIGHT, LIMB_WIDTH, LINE_LIST, MARKER_LIFETIME_S, MARKER_NS,
                      ROI_TOPIC, SKELETON_TOPIC, SPHERE_LIST, TEXT_VIEW_FACING, TRACKED_TOPIC, body_box, body_markers,
                      body_prefix, skeleton_points)
+from .marker_cdr import encode_marker_array
 from .sinks import StreamClock
 
 ROS2_MSG_DIR = Path(__file__).with_name("ros2_msgs")
@@ -190,7 +191,10 @@ class McapRecorder(_Recording):
             text = ros2_definition(type_name)
             schema_name = f"{package}/msg/{name}"   # rosbag2's spelling of the type
             schema_id = self.writer.register_schema(schema_name, "ros2msg", text.encode())
-            self._schemas[type_name] = (schema_id, self._serialize_dynamic(type_name, text)[type_name])
+            # the markers by our own encoder (the same bytes, a fraction of the generic one's time)
+            encode = encode_marker_array if type_name == "visualization_msgs/MarkerArray" else \
+                self._serialize_dynamic(type_name, text)[type_name]
+            self._schemas[type_name] = (schema_id, encode)
         return self._schemas[type_name]
 
     def _write(self, topic: str, type_name: str, message: dict, stamp_ns: int) -> None:
