@@ -89,11 +89,12 @@ def cmd_privacy_audit(args: argparse.Namespace) -> int:
     for n, g in audit["by_layers"].items():
         rates = "  ".join(f"{k} {fmt(v['face_rate'])}" for k, v in g["kinds"].items())
         print(f"{n} layer(s): {g['faces_clear']} clear faces; found again: {rates}; privacy kept {fmt(g['privacy_kept'])}")
+    few = few_faces_note(audit["by_layers"])
     if not found_clear_faces(audit["by_layers"]):
         print("note: no face was found in the clear images, so the face rates are undefined here "
               "(the PSNR/SSIM in the report still hold)", file=sys.stderr)
-    elif few_faces_note(audit["by_layers"]):
-        print(f"note: {few_faces_note(audit['by_layers'])}", file=sys.stderr)
+    elif few:
+        print(f"note: {few}", file=sys.stderr)
     print(f"report: {Path(args.out) / 'audit.md'}")
     return 0
 

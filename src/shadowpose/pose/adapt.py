@@ -152,9 +152,8 @@ class Adapt:
         self.clear_photos = [load_image(p) for p in clear] if clear else bundled_photos()
         if len(self.clear_photos) < 2:
             raise InputError(f"{self.clear[0]}: give at least 2 clear photos (--clear)")
-        self.clear_train = [str(p) for p in clear]
+        self.clear_train = [str(p) for p in (clear if labelled else clear[0::2])]
         if not labelled:
-            self.clear_train = [str(p) for p in clear[0::2]]
             held_out = self.clear_photos[1::2]
             self.judged_photos, empty = photos_labelled_by_the_original(held_out, max(self.sizes.long_side))
             if len(self.judged_photos) < MIN_JUDGED_PHOTOS:
@@ -423,8 +422,8 @@ class Judge:
         from .openpose import OpenPoseEstimator
         from .train import pck_of_counts
 
-        clear, film = self.validation.counts(net, paf=self.paf)
-        est = OpenPoseEstimator(weights=net, paf=self.paf)
+        est = OpenPoseEstimator(weights=net, paf=self.paf)   # one network export for both
+        clear, film = self.validation.counts(net, estimator=est)
         people = [len(est.predict(r)) for r in self.rooms]
         return {"film_pck": pck_of_counts(film), "clear_pck": pck_of_counts(clear),
                 "false_people": float(np.mean(people)) if people else 0.0, "photos": len(self.validation.samples),
@@ -453,7 +452,7 @@ def photos_labelled_by_the_original(photos: list[np.ndarray], long_side: int):
         for person in people:
             kp = np.array(person.keypoints, np.float32)
             sure = kp[:, 2] >= LABEL_SCORE
-            if sure[np.arange(len(sure)) != NECK].sum() >= 6:   # PCK scores COCO-17: no neck
+            if np.delete(sure, NECK).sum() >= 6:   # PCK scores COCO-17: no neck
                 kept.append(np.where(sure[:, None], np.c_[kp[:, :2], np.full(len(kp), 2.0)], 0.0))
         if kept:
             labelled.append(Sample(image, np.stack(kept).astype(np.float32), f"clear{i}"))

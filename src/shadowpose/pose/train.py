@@ -184,7 +184,7 @@ class PoseTrainConfig:
             raise ValueError("severity: give [low, high] with low ≤ high")
         if self.crop > self.long_side[1]:
             raise ValueError(f"crop: larger than the photos' long side ({self.long_side[1]})")
-        if self.trainable != "all" and int(self.trainable.split(":")[1]) > len(TRUNK) - 1:
+        if (trunk_blocks(self.trainable) or 0) > len(TRUNK) - 1:
             raise ValueError(f"trainable: the trunk has {len(TRUNK) - 1} blocks, got {self.trainable!r}")
         if not (self.coco_dirs or self.lspet_dirs or self.clear_dirs or self.videos):
             raise ValueError("coco_dirs: no training photos (give coco_dirs, lspet_dirs, clear_dirs or videos)")
@@ -267,16 +267,17 @@ class Validation:
         clear, film = self.counts(net, **estimator_options)
         return pck_of_counts(clear), pck_of_counts(film)
 
-    def counts(self, net: MobilenetThin, **estimator_options) -> tuple[np.ndarray, np.ndarray]:
+    def counts(self, net: MobilenetThin, estimator=None, **estimator_options) -> tuple[np.ndarray, np.ndarray]:
         """Per photo (clear, film): (P, 2) int arrays of [keypoints found, keypoints labelled]
         (PCK over the photos is their column sums' ratio: :func:`pck_of_counts`), for paired
-        comparisons of two networks photo by photo."""
+        comparisons of two networks photo by photo. ``estimator``: one already built on
+        ``net`` (else one is built with ``estimator_options``)."""
         from ..metrics.groundtruth import pck
         from .openpose import OpenPoseEstimator
 
         was_training = net.training
         net.eval()
-        est = OpenPoseEstimator(weights=net, **estimator_options)
+        est = estimator if estimator is not None else OpenPoseEstimator(weights=net, **estimator_options)
         out = []
         for images in ([s.image for s in self.samples], self.film):
             rows = []
@@ -295,6 +296,11 @@ def pck_of_counts(counts: np.ndarray) -> float:
     return float(counts[:, 0].sum() / labelled) if labelled else 0.0
 
 
+def trunk_blocks(trainable: str) -> int | None:
+    """The K of a ``trainable = "trunk:K"`` setting, None for ``"all"``."""
+    return None if trainable == "all" else int(trainable.split(":")[1])
+
+
 def trainable_parameters(student: MobilenetThin, trainable: str = "all") -> list[torch.nn.Parameter]:
     """Let ``trainable``'s parameters learn and freeze the rest; returns those that learn.
 
@@ -303,10 +309,10 @@ def trainable_parameters(student: MobilenetThin, trainable: str = "all") -> list
     film, tuning the first layers adapts better and forgets less than tuning all of them;
     Lee et al., "Surgical Fine-Tuning Improves Adaptation to Distribution Shifts", ICLR 2023).
     """
-    if trainable == "all":
+    k = trunk_blocks(trainable)
+    if k is None:
         chosen = dict(student.named_parameters())
     else:
-        k = int(trainable.split(":")[1])
         prefixes = ("conv0.",) + tuple(f"trunk.{i}." for i in range(k))
         chosen = {n: p for n, p in student.named_parameters() if n.startswith(prefixes)}
     for name, p in student.named_parameters():

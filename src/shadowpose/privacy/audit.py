@@ -16,11 +16,11 @@ faces MediaPipe finds in the clear images that it finds again, IoU ≥ 0.3), and
 against the clear image. The **privacy kept** at a layer count is 1 − the highest face
 detection rate over the film image, the enhanced image and every attack: the share of faces
 that no tested adversary made detectable again; it is stated only from at least
-:data:`MIN_CLEAR_FACES` faces in the clear images (the rates are shown either way). The **privacy margin** is how far the best
-attack (by PSNR) gets beyond the enhanced image: positive when an adversary recovers more
-than the pose pipeline needs. A face detector finding a face is the first
-step of identifying someone, not identification itself, so this is an upper bound on the
-privacy the film keeps against these adversaries, not a guarantee.
+:data:`MIN_CLEAR_FACES` faces in the clear images (the rates are shown either way). The
+**privacy margin** is how far the best attack (by PSNR) gets beyond the enhanced image:
+positive when an adversary recovers more than the pose pipeline needs. A face detector
+finding a face is the first step of identifying someone, not identification itself, so this
+is an upper bound on the privacy the film keeps against these adversaries, not a guarantee.
 
 Per-image results are cached in ``OUT_DIR/cache`` (a killed audit resumes); the audit writes
 audit.json, audit.md, per_image.csv and face_detection.png — numbers and bars, never an image
@@ -267,8 +267,9 @@ def write_audit_report(out: Path, audit: dict, rows: list[dict]) -> Path:
                      + " | ".join(fmt(g["kinds"][k]["face_rate"]) for k in kinds) + f" | {fmt(g['privacy_kept'])} |")
     if not found_clear_faces(audit["by_layers"]):
         lines += ["", f"> {NO_FACES_NOTE}"]
-    if few_faces_note(audit["by_layers"]):
-        lines += ["", f"> {few_faces_note(audit['by_layers'])}"]
+    few = few_faces_note(audit["by_layers"])
+    if few:
+        lines += ["", f"> {few}"]
     lines += ["", "Fidelity to the clear image (mean over images):", "",
               "| layers | " + " | ".join(f"PSNR {k} (dB)" for k in kinds) + " | "
               + " | ".join(f"SSIM {k}" for k in kinds) + " |",

@@ -66,6 +66,10 @@ def _xyz(v: dict | None, default: float = 0.0) -> tuple[float, float, float]:
     return v.get("x", default), v.get("y", default), v.get("z", default)
 
 
+def _rgba(c: dict) -> tuple[float, float, float, float]:
+    return c.get("r", 0.0), c.get("g", 0.0), c.get("b", 0.0), c.get("a", 0.0)
+
+
 def _marker(w: _Writer, m: dict) -> None:
     w.header(m.get("header", {}))
     w.string(m.get("ns", ""))
@@ -74,8 +78,7 @@ def _marker(w: _Writer, m: dict) -> None:
     q = pose.get("orientation", {})
     w.pack(_F64X7, 8, *_xyz(pose.get("position")), q.get("x", 0.0), q.get("y", 0.0), q.get("z", 0.0), q.get("w", 1.0))
     w.pack(_F64X3, 8, *_xyz(m.get("scale")))
-    c = m.get("color", {})
-    w.pack(_F32X4, 4, c.get("r", 0.0), c.get("g", 0.0), c.get("b", 0.0), c.get("a", 0.0))
+    w.pack(_F32X4, 4, *_rgba(m.get("color", {})))
     life = m.get("lifetime", _ZERO_TIME)
     w.pack(_I32_U32, 4, life.get("sec", 0), life.get("nanosec", 0))
     w.buf += b"\x01" if m.get("frame_locked", False) else b"\x00"
@@ -87,7 +90,7 @@ def _marker(w: _Writer, m: dict) -> None:
     colors = m.get("colors", [])
     w.u32(len(colors))
     for c in colors:   # 16-byte elements after a 4-byte count: aligned throughout
-        w.buf += _F32X4.pack(c.get("r", 0.0), c.get("g", 0.0), c.get("b", 0.0), c.get("a", 0.0))
+        w.buf += _F32X4.pack(*_rgba(c))
     w.string(m.get("texture_resource", ""))
     texture = m.get("texture", {})
     w.header(texture.get("header", {}))
