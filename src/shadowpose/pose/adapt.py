@@ -77,6 +77,9 @@ class AdaptSizes:
     trainable: str = "trunk:3"
     lr: float = 5e-5
     val_every: int = 100
+    # Self-training on the footage (shadowpose.pose.pseudo): the share of training images that
+    # are pseudo-labelled covered frames (0: the fitted film on clear photos only)
+    footage_share: float = 0.25
     fit_seconds: tuple[float, float] = FIT_SECONDS   # bounds of the identification's time
     load_s_per_photo: float = 0.012   # the trainer's photo loading, taken off its time budget
 
@@ -189,7 +192,9 @@ class Adapt:
         try:
             spec_path = self._identify(total)
             save_budget()
-            judge, shipped_net, grouping = self._judge_setup(spec_path)
+            labels = self._pseudo_label() if self.sizes.footage_share > 0 else None
+            save_budget()
+            judge, shipped_net, grouping = self._judge_setup(spec_path, labels)
             shipped = self._cached_judgement("shipped", judge, shipped_net)
             t_judge = max(1.0, shipped.pop("seconds", 10.0))
             save_budget()
@@ -236,7 +241,32 @@ class Adapt:
         print(fit_report(ident), flush=True)
         return path
 
-    def _judge_setup(self, spec_path: Path):
+    def _pseudo_label(self) -> Path:
+        """Confident pseudo-labels of the footage frames by the shipped network with its mirror
+        image (:mod:`.pseudo`; keypoints and frame checksums only), at the trainer's photo size."""
+        from ..film.footage import read_frames
+        from . import shipped_weights
+        from .openpose import OpenPoseEstimator
+        from .paf import PafConfig
+        from .pseudo import label_footage, write_labels
+        from .torch_openpose import load_weights
+
+        path = self.state / "pseudo_labels.json"
+        if path.is_file():
+            return path
+        hi = max(self.sizes.long_side)
+        frames = read_frames(self.footage, self.sizes.max_frames, long_side=hi, min_frames=1)
+        net, meta = load_weights(shipped_weights(self.base))
+        est = OpenPoseEstimator(weights=net, paf=PafConfig.from_metadata(meta.get("grouping")), flip=True)
+        self._say(f"pseudo-label {len(frames)} footage frames ({self.base}, with its mirror image)")
+        labels = label_footage(frames, est, progress=self._say)
+        write_labels(path, [str(Path(p).resolve()) for p in self.footage], self.sizes.max_frames, hi, labels,
+                     teacher=self.base, flip=True)
+        found = sum(bool(x["people"]) for x in labels)
+        self._say(f"pseudo-labels: a confident person in {found} of {len(frames)} frames")
+        return path
+
+    def _judge_setup(self, spec_path: Path, labels: Path | None = None):
         from ..film.spec import read_film_spec
         from .trainset import lspet_samples
         from . import shipped_weights
@@ -253,9 +283,14 @@ class Adapt:
             rooms = self.empty_scenes
         else:
             rooms = _held_out_rooms(self.data / "sots_indoor" / "clear", hi)[: self.sizes.rooms]
+        footage = []
+        if labels is not None:
+            from .pseudo import footage_samples
+
+            footage = footage_samples(labels, part="held_out")
         net, meta = load_weights(shipped_weights(self.base))
         grouping = meta.get("grouping")
-        return Judge(val, rooms, spec, PafConfig.from_metadata(grouping), self.seed), net, grouping
+        return Judge(val, rooms, spec, PafConfig.from_metadata(grouping), self.seed, footage), net, grouping
 
     def _cached_judgement(self, name: str, judge: "Judge", net) -> dict:
         path = self.state / f"judged_{name}.json"
@@ -302,12 +337,29 @@ class Adapt:
         photos = sum(len(list(x.iterdir())) if x.is_dir() else 1 for x in folders if x.exists())
         photos += len(read_json(d / "lspet" / "joints.json").get("images", [])) if self.has_lspet() else 0
         seconds -= self.sizes.load_s_per_photo * photos
+        for key, value in self._footage_settings(photos).items():
+            setattr(cfg, key, value)
         resume = (run / "ckpt" / "latest.json").is_file()
         done = float(read_json(run / "ckpt" / "latest.json").get("elapsed_s", 0.0)) if resume else 0.0
         cfg.max_minutes = max(0.05, (done + seconds) / 60.0)   # the trainer counts its time over resumptions
         self._say(f"fine-tune {self.base} on the fitted film for {seconds / 60:.1f} min "
                   f"({'resumed' if resume else 'from the shipped weights'})")
         return train_pose(cfg, run, resume=resume, progress=self.progress)
+
+    def _footage_settings(self, photos: int) -> dict:
+        """The trainer's footage settings: the labels file, each labelled frame repeated so
+        that about ``footage_share`` of the training images (beside ``photos`` others) are
+        footage frames."""
+        from .pseudo import footage_samples
+
+        path = self.state / "pseudo_labels.json"
+        if self.sizes.footage_share <= 0 or not path.is_file():
+            return {}
+        n = len(footage_samples(path))
+        if not n:
+            return {}
+        others, share = max(1, photos), self.sizes.footage_share
+        return {"footage_labels": str(path), "footage_repeat": max(1, round(share / (1 - share) * others / n))}
 
     def _ship(self, judge: "Judge", shipped: dict, shipped_net, grouping, final: Path | None, spec_path: Path,
               seconds_left: float) -> AdaptResult:
@@ -409,7 +461,7 @@ class Judge:
     """A network's validation PCK on held-out photos through the fitted film and clear, and the
     people it reports per held-out empty room through the fitted film."""
 
-    def __init__(self, val, rooms, spec, paf, seed: int = 0) -> None:
+    def __init__(self, val, rooms, spec, paf, seed: int = 0, footage=()) -> None:
         from ..film import simulate
         from .train import Validation
 
@@ -417,17 +469,33 @@ class Judge:
         self.rooms = [simulate(r.image, spec.layers, np.random.default_rng([seed, 5, i]), ranges=spec.ranges)
                       for i, r in enumerate(rooms)]
         self.paf = paf
+        self.footage = list(footage)   # held-out covered frames with pseudo-labels (the real film)
 
     def __call__(self, net) -> dict:
         from .openpose import OpenPoseEstimator
         from .train import pck_of_counts
 
-        est = OpenPoseEstimator(weights=net, paf=self.paf)   # one network export for both
+        est = OpenPoseEstimator(weights=net, paf=self.paf)   # one network export for all
         clear, film = self.validation.counts(net, estimator=est)
         people = [len(est.predict(r)) for r in self.rooms]
-        return {"film_pck": pck_of_counts(film), "clear_pck": pck_of_counts(clear),
-                "false_people": float(np.mean(people)) if people else 0.0, "photos": len(self.validation.samples),
-                "rooms": len(self.rooms), "film_counts": film.tolist()}
+        out = {"film_pck": pck_of_counts(film), "clear_pck": pck_of_counts(clear),
+               "false_people": float(np.mean(people)) if people else 0.0, "photos": len(self.validation.samples),
+               "rooms": len(self.rooms), "film_counts": film.tolist()}
+        if self.footage:
+            agree = footage_agreement_counts(self.footage, est)
+            out.update(footage_agreement=pck_of_counts(agree), footage_counts=agree.tolist())
+        return out
+
+
+def footage_agreement_counts(samples, estimator) -> np.ndarray:
+    """Per held-out footage frame [keypoints found, pseudo-labelled] (P, 2): PCK@0.1 of the
+    network's keypoints against the teacher's confident ones on the real film (label-free:
+    agreement with the mirror-averaged shipped network, not accuracy)."""
+    from ..metrics.groundtruth import PckGroundTruth, pck
+
+    gt = PckGroundTruth({i: s.people for i, s in enumerate(samples)})
+    rows = [pck(gt, {i: estimator.predict(s.image)}, min_keypoints=6, min_box_height=60) for i, s in enumerate(samples)]
+    return np.array([(r.n_correct, r.n_labelled) for r in rows], np.int64).reshape(-1, 2)
 
 
 def photos_labelled_by_the_original(photos: list[np.ndarray], long_side: int):

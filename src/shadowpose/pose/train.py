@@ -23,6 +23,10 @@ AdvMix, CVPR 2021):
   than ``PERSON_MARGIN`` map pixels from where the target's heatmaps or PAFs show one), so
   the student may still guess a hidden part of a person it sees — the guess the ground truth
   rewards — but not spray peaks on empty walls.
+- **covered footage** (``footage_labels``, :mod:`.pseudo`): the user's own covered frames
+  with confident pseudo-labels; no film is simulated on them, and their target is the
+  starting network's maps on the same crop (the original network cannot read film), each
+  pseudo-labelled part's heatmap raised to its Gaussian (self-training).
 - **watching**: every ``val_every`` steps the student's PCK@0.1 on held-out LSPET photos,
   clear and through 2-layer film, is logged beside the loss (the loss alone hides a
   collapse), and the best validated weights are kept as ``best.safetensors`` (``best.json``).
@@ -44,6 +48,8 @@ Run folder, resume, SIGTERM and torchrun as :mod:`shadowpose.enhance.train`. The
     negative_repeat = 1                          # … each drawn this many times per epoch
     videos = []                                  # unlabelled frames of these videos …
     video_every = 15                             # … every n-th frame
+    footage_labels = ""                          # covered footage's pseudo-labels (shadowpose.pose.pseudo) …
+    footage_repeat = 1                           # … each labelled frame drawn this many times per epoch
     long_side = [320, 480]
     crop = 224
     layers = [0, 1, 2, 3]
@@ -75,6 +81,7 @@ Run folder, resume, SIGTERM and torchrun as :mod:`shadowpose.enhance.train`. The
 
 from __future__ import annotations
 
+import copy
 import os
 import shutil
 import sys
@@ -122,7 +129,7 @@ RESUMABLE_CHANGES = {"max_steps", "max_minutes", "checkpoint_every", "log_every"
 SECTIONS = {
     "model": ("arch", "num_stages", "init", "trainable"),
     "data": ("coco_dirs", "lspet_dirs", "clear_dirs", "exclude_test_split", "negative_dirs",
-             "negative_repeat", "videos", "video_every", "long_side",
+             "negative_repeat", "videos", "video_every", "footage_labels", "footage_repeat", "long_side",
              "crop", "layers", "severity", "film", "small_person_prob", "camera_degrade"),
     "train": ("batch_size", "lr", "max_steps", "max_minutes", "checkpoint_every", "log_every", "val_every",
               "val_photos", "seed", "num_workers", "threads", "device"),
@@ -147,6 +154,8 @@ class PoseTrainConfig:
     negative_repeat: PositiveInt = 1
     videos: list[str] = field(default_factory=list)
     video_every: PositiveInt = 15
+    footage_labels: str = ""
+    footage_repeat: PositiveInt = 1
     long_side: Annotated[list[PositiveInt], Field(min_length=2, max_length=2)] = field(default_factory=lambda: [320, 480])
     crop: Annotated[int, Field(ge=16, multiple_of=16)] = 224
     layers: Annotated[list[Annotated[int, Field(ge=0, le=3)]], Field(min_length=1)] = \
@@ -186,8 +195,9 @@ class PoseTrainConfig:
             raise ValueError(f"crop: larger than the photos' long side ({self.long_side[1]})")
         if (trunk_blocks(self.trainable) or 0) > len(TRUNK) - 1:
             raise ValueError(f"trainable: the trunk has {len(TRUNK) - 1} blocks, got {self.trainable!r}")
-        if not (self.coco_dirs or self.lspet_dirs or self.clear_dirs or self.videos):
-            raise ValueError("coco_dirs: no training photos (give coco_dirs, lspet_dirs, clear_dirs or videos)")
+        if not (self.coco_dirs or self.lspet_dirs or self.clear_dirs or self.videos or self.footage_labels):
+            raise ValueError("coco_dirs: no training photos (give coco_dirs, lspet_dirs, clear_dirs, videos or "
+                             "footage_labels)")
         check_device(self.device)
 
     @classmethod
@@ -330,6 +340,10 @@ def _samples(cfg: PoseTrainConfig, progress: bool) -> tuple[list[Sample], list[S
         loaders.append(lambda: negative_samples(cfg.negative_dirs, hi, cfg.negative_repeat))
     if cfg.videos:
         loaders.append(lambda: video_samples(cfg.videos, hi, cfg.video_every))
+    if cfg.footage_labels:
+        from .pseudo import footage_samples
+
+        loaders.append(lambda: footage_samples(cfg.footage_labels) * cfg.footage_repeat)
     train_set = load_samples("loading photos", loaders, progress)
     val = [s for d in cfg.lspet_dirs for s in lspet_samples(d, hi, part="val")][: cfg.val_photos]
     return train_set, val
@@ -425,6 +439,11 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
     if student is None:
         student = MobilenetThin.from_graph(num_stages=cfg.num_stages)
     student = student.to(device)
+    self_teacher = None   # covered footage: the starting network's maps (the original cannot read film)
+    if cfg.footage_labels:
+        self_teacher = copy.deepcopy(student).eval()
+        for p in self_teacher.parameters():
+            p.requires_grad_(False)
     learning = trainable_parameters(student, cfg.trainable)
     criterion = DistillLoss(student, cfg.foreground, cfg.intermediate, cfg.anchor, cfg.symmetric, cfg.false_peaks)
     optimizer = torch.optim.Adam(learning, lr=cfg.lr)
@@ -440,8 +459,16 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
                disable=not progress or rank != 0 or None, file=sys.stderr)
 
     def compute_loss(batch):
-        film, clear, gt, has_gt = (t.to(device) for t in batch)
-        target = targets(teacher, clear, gt, has_gt, cfg.ground_truth)
+        film, clear, gt, has_gt, covered = (t.to(device) for t in batch)
+        if self_teacher is not None and bool(covered.any()):
+            target = None
+            for who, net_t, image in ((~covered, teacher, clear), (covered, self_teacher, film)):
+                if bool(who.any()):
+                    part = targets(net_t, image[who], gt[who], has_gt[who], cfg.ground_truth)
+                    target = part.new_zeros((len(film), *part.shape[1:])) if target is None else target
+                    target[who] = part
+        else:
+            target = targets(teacher, clear, gt, has_gt, cfg.ground_truth)
         stages = net(film.flip(1) * 255.0, all_stages=True)   # RGB [0, 1] → BGR 0..255
         loss, parts = criterion(stages, target, student)
         return loss, parts, len(film)

@@ -10,7 +10,8 @@ resumption, as in :mod:`shadowpose.enhance.trainset`:
 2. a random horizontal flip (labelled keypoints flipped and their left/right swapped);
 3. a film of ``layers`` (0 = the camera alone) at a severity drawn from ``severity``
    (:func:`shadowpose.film.severity_ranges`), or drawn from ``ranges`` (a fitted film spec's),
-   rendered on the whole canvas, as a camera would see it;
+   rendered on the whole canvas, as a camera would see it (none on a covered footage frame:
+   it has the user's real film already);
 4. with probability ``camera_degrade``, the film image once more through a generic camera
    (:func:`degrade_camera`: blur, lost resolution, noise, JPEG at random strengths) —
    domain randomisation beyond the film model, so the network does not learn the
@@ -96,12 +97,15 @@ class Sample:
     """A training photo (at most ``long_side`` px) and its labelled people.
 
     ``people`` is (P, 18, 3) COCO-18 keypoints (v > 0: labelled) in the photo's pixels, or
-    None when the photo has no labels (the teacher alone supervises it).
+    None when the photo has no labels (the teacher alone supervises it). ``covered``: the
+    image is a frame of covered footage already (the user's film): no film is simulated on
+    it, and its dense targets come from the network being adapted (:mod:`.pseudo`).
     """
 
     image: np.ndarray
     people: np.ndarray | None
     name: str
+    covered: bool = False
 
 
 def _fit(img: np.ndarray, long_side: int) -> tuple[np.ndarray, float]:
@@ -235,8 +239,9 @@ def gt_heatmaps(people: np.ndarray, height: int, width: int, sigma: float = GT_S
 
 
 class PoseFilmSamples(torch.utils.data.Dataset):
-    """Items ``(film, clear, gt_maps, has_gt)``: (3, crop, crop) float RGB in [0, 1] twice,
-    (18, crop/8, crop/8) ground-truth part maps, and whether the photo is labelled.
+    """Items ``(film, clear, gt_maps, has_gt, covered)``: (3, crop, crop) float RGB in [0, 1]
+    twice, (18, crop/8, crop/8) ground-truth part maps, whether the photo is labelled, and
+    whether it is a covered footage frame (then film and clear are the same crop of it).
 
     Index with ``(epoch, i)`` (:class:`shadowpose.runs.EpochBatchSampler`).
     See the module docstring for what an item is.
@@ -288,11 +293,12 @@ class PoseFilmSamples(torch.utils.data.Dataset):
         # 3. film
         n_layers = int(rng.choice(self.layers))
         severity = float(rng.uniform(*self.severity))
-        film = simulate(canvas, n_layers, rng, ranges=self.ranges or severity_ranges(severity))
+        film = canvas if sample.covered else simulate(canvas, n_layers, rng,
+                                                      ranges=self.ranges or severity_ranges(severity))
         # 4. a generic camera on top, from a generator of its own: the other draws (and the
         # samples of runs without it) stay as they were
         camera = np.random.default_rng([self.seed, CAMERA_STREAM, int(epoch), int(i)])
-        if self.camera_degrade and camera.uniform() < self.camera_degrade:
+        if self.camera_degrade and camera.uniform() < self.camera_degrade and not sample.covered:
             film = degrade_camera(film, camera)
         # 5. crop
         y0 = int(rng.integers(0, canvas.shape[0] - self.crop + 1))
@@ -308,7 +314,8 @@ class PoseFilmSamples(torch.utils.data.Dataset):
             window = im[y0:y0 + self.crop, x0:x0 + self.crop].transpose(2, 0, 1)
             return torch.from_numpy(np.ascontiguousarray(window)).float() / 255.0
 
-        return tensor(film), tensor(canvas), torch.from_numpy(maps), torch.tensor(sample.people is not None)
+        return (tensor(film), tensor(canvas), torch.from_numpy(maps), torch.tensor(sample.people is not None),
+                torch.tensor(sample.covered))
 
 
 def load_samples(desc: str, loaders: Sequence, progress: bool = False) -> list[Sample]:
