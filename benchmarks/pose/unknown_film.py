@@ -6,6 +6,9 @@ Usage (each step is one command, so that each can run under the CPU lock by itse
     .venv/bin/python benchmarks/pose/unknown_film.py evaluate --family FAMILY [--out ...]
     .venv/bin/python benchmarks/pose/unknown_film.py rejudge --family FAMILY [--out ...]   # today's ship rules on that run
     .venv/bin/python benchmarks/pose/unknown_film.py report [--out ...]
+    # the same protocol with another recipe, side by side (FAMILY/recipe-NAME/, run in-process):
+    .venv/bin/python benchmarks/pose/unknown_film.py adapt --family FAMILY --recipe film-only [--minutes 15]
+    .venv/bin/python benchmarks/pose/unknown_film.py evaluate --family FAMILY --recipe film-only
 
 For each film family — (a) the second film model (`shadowpose.film.second`), (b) the third
 family (`shadowpose.film.third`), (c) the simulator at severity 1.6 — one film is drawn (the
@@ -49,6 +52,9 @@ from shadowpose.pose.formats import CocoGroundTruth
 SHARED = Path("../shared/data")
 VIDEOS = ["lab_1person_cam1.mp4", "lab_1person_cam3.mp4", "indoor_walk_1person.mp4", "indoor_fitness_1person.mp4"]
 FAMILIES = {"second": "the second film model", "third": "the third family", "sim16": "the simulator at severity 1.6"}
+#: Recipes beside adapt's own (``AdaptSizes`` changes): "film-only" is adapt without
+#: self-training on the footage (the fitted film on clear photos alone).
+RECIPES = {"adapt": {}, "film-only": {"footage_share": 0.0}}
 FILM_SEED = 31
 FOOTAGE_LAYERS = 2
 LAYERS = (1, 2, 3)
@@ -128,6 +134,27 @@ def make(family: str, out: Path) -> None:
           f"{len(list((root / 'clear').iterdir()))} clear photos, {len(test)} test photos, {len(rooms)} rooms")
 
 
+def run_root(out: Path, family: str, recipe: str = "adapt") -> Path:
+    """Where a recipe's run lives: FAMILY/ for adapt's own (the command above), else FAMILY/recipe-NAME/."""
+    return out / family if recipe == "adapt" else out / family / f"recipe-{recipe}"
+
+
+def adapt(family: str, out: Path, recipe: str, minutes: float) -> int:
+    """``shadowpose adapt`` with a recipe's sizes, in-process (the command's own recipe: run the command)."""
+    from shadowpose.cli.adapt import EXIT_REFUSED
+    from shadowpose.pose.adapt import Adapt, AdaptSizes
+
+    data, root = out / family, run_root(out, family, recipe)
+    root.mkdir(parents=True, exist_ok=True)
+    job = Adapt([str(data / "footage")], root / "adapted.safetensors", minutes=minutes, clear=[str(data / "clear")],
+                resume=(root / "adapted.safetensors.adapt" / "budget.json").is_file(),
+                sizes=AdaptSizes(**RECIPES[recipe]))
+    job.check()
+    result = job.run()
+    print(f"{family} {recipe}: {result.written or 'refused: ' + '; '.join(result.reasons)} ({result.minutes} min)")
+    return 0 if result.written else EXIT_REFUSED
+
+
 def candidates(root: Path) -> dict[str, str]:
     out = {"shipped": "openpose-film"}
     written = root / "adapted.safetensors"
@@ -164,28 +191,31 @@ def rebuilt_candidates(root: Path, last: Path) -> dict[str, Path]:
     return paths
 
 
-def evaluate(family: str, out: Path) -> dict:
+def evaluate(family: str, out: Path, recipe: str = "adapt") -> dict:
     from shadowpose.experiments.evaluate import EvalConfig, evaluate_pairs
     from shadowpose.metrics.groundtruth import pck
     from shadowpose.pose import create_estimator
 
-    root = out / family
-    results = read_json(root / "results.json") if (root / "results.json").is_file() else {}
-    gt = CocoGroundTruth(root / "pairs" / "annotations.json")
-    for name, backend in candidates(root).items():
+    data, root = out / family, run_root(out, family, recipe)
+    results = read_json(data / "results.json") if (data / "results.json").is_file() else {}
+    gt = CocoGroundTruth(data / "pairs" / "annotations.json")
+    runs = candidates(root)
+    if recipe != "adapt":   # the shipped network is scored once per family
+        runs = {f"{recipe}: {name}": backend for name, backend in runs.items() if name != "shipped"}
+    for name, backend in runs.items():
         key = f"{name}|{backend}"
         if key in results:
             continue
         cfg = EvalConfig(enhancer="none", backend=backend, reference_backend="openpose")
-        m = evaluate_pairs(root / "pairs", root / "eval" / name.replace(" ", "_").replace("(", "").replace(")", ""),
-                           cfg, progress=False)
+        m = evaluate_pairs(data / "pairs", root / "eval" / name.replace(" ", "_").replace("(", "").replace(")", "")
+                           .replace(":", ""), cfg, progress=False)
         est = create_estimator(backend)
-        clear_preds = {gt.image_id(p): est.predict(load_image(p)) for p in sorted((root / "pairs" / "clear").glob("*.png"))}
-        rooms = [len(est.predict(load_image(p))) for p in sorted((root / "rooms").glob("*.png"))]
-        results[key] = {"name": name, "backend": backend,
+        clear_preds = {gt.image_id(p): est.predict(load_image(p)) for p in sorted((data / "pairs" / "clear").glob("*.png"))}
+        rooms = [len(est.predict(load_image(p))) for p in sorted((data / "rooms").glob("*.png"))]
+        results[key] = {"name": name, "backend": backend, "recipe": recipe,
                         "by_layers": {n: {k: g.get(k) for k in ("kr", "pck_test")} for n, g in m["by_layers"].items()},
                         "clear_pck": pck(gt, clear_preds).pck, "people_per_room": float(np.mean(rooms))}
-        write_json(root / "results.json", results, indent=1)
+        write_json(data / "results.json", results, indent=1)
         print(name, results[key], flush=True)
     return results
 
@@ -227,6 +257,7 @@ def report(out: Path) -> None:
     print("| film | network | KR 1 / 2 / 3 layers | PCK 1 / 2 / 3 layers | clear PCK | people per empty room | minutes |")
     print("|---|---|---|---|---|---|---|")
     curves = {}
+    ship = {}
     for family, label in FAMILIES.items():
         root = out / family
         results = read_json(root / "results.json") if (root / "results.json").is_file() else {}
@@ -234,19 +265,23 @@ def report(out: Path) -> None:
             by = r["by_layers"]
             kr = " / ".join(fmt(by[str(n)]["kr"]) for n in LAYERS)
             pk = " / ".join(fmt(by[str(n)]["pck_test"]) for n in LAYERS)
-            minutes = "" if r["name"] == "shipped" else fmt(run_minutes(root), 1)
+            run = run_root(out, family, r.get("recipe", "adapt"))
+            minutes = "" if r["name"] == "shipped" else fmt(run_minutes(run), 1)
             print(f"| {label} | {r['name']} | {kr} | {pk} | {fmt(r['clear_pck'])} | {r['people_per_room']:.2f} | {minutes} |")
-        log = root / "adapted.safetensors.adapt" / "run" / "metrics.csv"
-        if log.is_file():
-            with open(log) as f:
-                rows = [r for r in csv.DictReader(f) if r.get("val_film2_pck")]
-            config = read_json(log.parent / "config.json")
-            curves[f"{label} ({config.get('trainable', 'all')}, lr {config.get('lr'):g})"] = [(float(r["elapsed_s"]) / 60, float(r["val_film2_pck"]), float(r["val_clear_pck"]))
-                             for r in rows]
-    ship = {f: read_json(out / f / "adapted.safetensors.adapt" / "ship.json") for f in FAMILIES
-            if (out / f / "adapted.safetensors.adapt" / "ship.json").is_file()}
-    for f, s in ship.items():
-        print(f"\n{FAMILIES[f]}: ship rules: " + "; ".join(f"{k}: {', '.join(v) or 'passes'}" for k, v in s["failed_rules"].items()))
+        for recipe in RECIPES:
+            state = run_root(out, family, recipe) / "adapted.safetensors.adapt"
+            log = state / "run" / "metrics.csv"
+            if log.is_file():
+                with open(log) as f:
+                    rows = [r for r in csv.DictReader(f) if r.get("val_film2_pck")]
+                config = read_json(log.parent / "config.json")
+                what = "footage + film" if config.get("footage_labels") else "film only"
+                curves[f"{label}, {what} ({config.get('trainable', 'all')}, lr {config.get('lr'):g})"] = [
+                    (float(r["elapsed_s"]) / 60, float(r["val_film2_pck"]), float(r["val_clear_pck"])) for r in rows]
+            if (state / "ship.json").is_file():
+                ship[f"{label}, {recipe}"] = read_json(state / "ship.json")
+    for name, s in ship.items():
+        print(f"\n{name}: ship rules: " + "; ".join(f"{k}: {', '.join(v) or 'passes'}" for k, v in s["failed_rules"].items()))
     if curves:
         import matplotlib
 
@@ -268,16 +303,23 @@ def report(out: Path) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("step", choices=("make", "evaluate", "rejudge", "report"))
+    ap.add_argument("step", choices=("make", "adapt", "evaluate", "rejudge", "report"))
     ap.add_argument("--family", choices=list(FAMILIES))
+    ap.add_argument("--recipe", choices=list(RECIPES), default="adapt",
+                    help="adapt / evaluate: the recipe's run (default: what `shadowpose adapt` does)")
+    ap.add_argument("--minutes", type=float, default=15.0, help="adapt: the budget (default 15)")
     ap.add_argument("--out", default="bench_out/unknown_film", type=Path)
     args = ap.parse_args()
     if args.step != "report" and not args.family:
         ap.error(f"{args.step} needs --family")
     if args.step == "make":
         make(args.family, args.out)
+    elif args.step == "adapt":
+        if args.recipe == "adapt":
+            ap.error("adapt's own recipe: run `shadowpose adapt` (the usage above)")
+        return adapt(args.family, args.out, args.recipe, args.minutes)
     elif args.step == "evaluate":
-        evaluate(args.family, args.out)
+        evaluate(args.family, args.out, args.recipe)
     elif args.step == "rejudge":
         rejudge(args.family, args.out)
     else:

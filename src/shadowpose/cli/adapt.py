@@ -25,8 +25,9 @@ def cmd_adapt(args: argparse.Namespace) -> int:
         raise
     j = result.judged
     for name, v in j.items():
+        agreement = f"  footage agreement {v['footage_agreement']:.3f}" if "footage_agreement" in v else ""
         print(f"{name:16s} fitted-film PCK {v['film_pck']:.3f}  clear PCK {v['clear_pck']:.3f}  "
-              f"{v['false_people']:.2f} people per empty room")
+              f"{v['false_people']:.2f} people per empty room{agreement}")
     print(f"film spec: {result.spec_path} ({result.minutes:.1f} min in all)")
     if result.written is None:
         print("not written: " + "; ".join(result.reasons) + f" — the shipped {args.base} stays the better choice "

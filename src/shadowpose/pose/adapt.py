@@ -12,11 +12,17 @@
    teacher's view, so PCK there is agreement with the original); held-out photos in which it
    finds no one, and scikit-image's photos without people, are the empty rooms when SOTS is
    absent too.
+2b. **Pseudo-label the footage** (:mod:`.pseudo`): the shipped network with its mirror image
+   labels each footage frame's confident parts (keypoints and frame checksums only, in
+   ``STATE/pseudo_labels.json``); every ``pseudo.HELD_OUT_EVERY``-th frame is held out, and each candidate's
+   agreement with those labels on the real film is judged and reported beside the rules.
 3. **Fine-tune** the shipped network's input layers (the first convolution and three trunk
    blocks; ``AdaptSizes.trainable``) with the pose trainer (:mod:`.train`): the teacher on
    the clear twin, ground-truth maps on the labelled photos, hard negatives (the training rooms),
    the L2 anchor to the shipped weights, the film drawn from the fitted spec (and some images with
-   no film, for the clear photos' sake).
+   no film, for the clear photos' sake), and the pseudo-labelled footage frames (about
+   ``AdaptSizes.footage_share`` of the images; no film simulated on them, their targets the
+   shipped network's own maps raised to the confident parts' Gaussians: self-training).
 4. **Ship rules**: candidates (the last step, the best validated step, and the last step's
    weight averages with the shipped network at ``WISE_ALPHAS``: WiSE-FT) are judged as in 2.;
    one is written only if it is better on the fitted film (with ``CONFIDENCE``, by a paired

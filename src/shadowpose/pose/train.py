@@ -257,6 +257,23 @@ def targets(teacher: MobilenetThin, clear: torch.Tensor, gt: torch.Tensor, has_g
     return t
 
 
+def batch_targets(teacher: MobilenetThin, self_teacher: MobilenetThin | None, film: torch.Tensor,
+                  clear: torch.Tensor, gt: torch.Tensor, has_gt: torch.Tensor, covered: torch.Tensor,
+                  use_gt: bool) -> torch.Tensor:
+    """:func:`targets` of a batch: the teacher on the clear twins, and for the covered footage
+    frames (``covered``, (B,) bool) ``self_teacher`` (the starting network) on the frames
+    themselves — the original network cannot read film, and the frames have no clear twin."""
+    if self_teacher is None or not bool(covered.any()):
+        return targets(teacher, clear, gt, has_gt, use_gt)
+    target = None
+    for who, net, image in ((~covered, teacher, clear), (covered, self_teacher, film)):
+        if bool(who.any()):
+            part = targets(net, image[who], gt[who], has_gt[who], use_gt)
+            target = part.new_zeros((len(film), *part.shape[1:])) if target is None else target
+            target[who] = part
+    return target
+
+
 class Validation:
     """PCK@0.1 of a network on held-out labelled photos, clear and through 2-layer film
     (one fixed film per photo; or ``layers`` of a film spec's ``ranges``), at the backend's
@@ -460,15 +477,7 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
 
     def compute_loss(batch):
         film, clear, gt, has_gt, covered = (t.to(device) for t in batch)
-        if self_teacher is not None and bool(covered.any()):
-            target = None
-            for who, net_t, image in ((~covered, teacher, clear), (covered, self_teacher, film)):
-                if bool(who.any()):
-                    part = targets(net_t, image[who], gt[who], has_gt[who], cfg.ground_truth)
-                    target = part.new_zeros((len(film), *part.shape[1:])) if target is None else target
-                    target[who] = part
-        else:
-            target = targets(teacher, clear, gt, has_gt, cfg.ground_truth)
+        target = batch_targets(teacher, self_teacher, film, clear, gt, has_gt, covered, cfg.ground_truth)
         stages = net(film.flip(1) * 255.0, all_stages=True)   # RGB [0, 1] → BGR 0..255
         loss, parts = criterion(stages, target, student)
         return loss, parts, len(film)

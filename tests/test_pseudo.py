@@ -1,0 +1,119 @@
+"""Self-training on the user's covered footage: confident pseudo-labels, the labels file (no
+frame in it, the footage checked on reading), covered samples without simulated film, and the
+targets the trainer gives them."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from shadowpose.errors import InputError
+from shadowpose.film.fit import fit_size
+from shadowpose.assets import bundled_photos
+from shadowpose.io import write_image
+from shadowpose.pose.keypoints import NECK, Person
+from shadowpose.pose.pseudo import (
+    HELD_OUT_EVERY, PSEUDO_PARTS, PSEUDO_SCORE, confident_people, footage_samples, frame_digest, label_footage,
+    write_labels,
+)
+from shadowpose.pose.trainset import PoseFilmSamples, Sample
+
+
+def person(scores) -> Person:
+    kp = np.zeros((18, 3), np.float32)
+    kp[:, 0], kp[:, 1] = np.arange(18) * 3 + 10, np.arange(18) * 2 + 20
+    kp[:, 2] = scores
+    return Person(kp)
+
+
+def test_only_confident_parts_of_confident_people_are_labels():
+    sure, weak = PSEUDO_SCORE + 0.1, PSEUDO_SCORE - 0.1
+    enough = np.full(18, weak)
+    enough[[0, 2, 3, 5, 6, 8, 11]] = sure                 # seven parts besides the neck
+    neck_counts = np.full(18, weak)
+    neck_counts[[NECK, 0, 2, 3, 5, 6]] = sure             # five besides the neck: not enough
+    labels = confident_people([person(enough), person(neck_counts), person(np.full(18, weak))])
+    assert labels.shape == (1, 18, 3)
+    assert (labels[0, :, 2] > 0).sum() == 7 and set(np.nonzero(labels[0, :, 2])[0]) == {0, 2, 3, 5, 6, 8, 11}
+    assert np.allclose(labels[0, 2, :2], [16, 24]) and not labels[0, 1].any()   # unsure parts: unlabelled
+    assert confident_people([person(np.full(18, sure))], min_parts=18).shape == (0, 18, 3)
+    assert PSEUDO_PARTS == 6
+
+
+class FixedEstimator:
+    """Finds one sure person in frames whose mean is above 100, no one in the others."""
+
+    def predict(self, frame):
+        return [person(np.full(18, 0.9))] if frame.mean() > 100 else []
+
+
+def footage(folder, n: int = 10):
+    photo = fit_size(bundled_photos()[0], 96)
+    frames = []
+    for i in range(n):
+        frame = np.clip(photo.astype(int) + (60 if i != 2 else -120), 0, 255).astype(np.uint8)   # frame 2: dark
+        frame[0, 0] = i   # each frame its own
+        write_image(folder / f"f{i:02d}.png", frame)
+        frames.append(frame)
+    return frames
+
+
+def test_the_labels_file_holds_keypoints_and_checksums_and_splits_the_footage(tmp_path):
+    from shadowpose.film.footage import read_frames
+
+    footage(tmp_path / "footage")
+    frames = read_frames([tmp_path / "footage"], 20, long_side=96, min_frames=1)
+    labels = label_footage(frames, FixedEstimator())
+    path = tmp_path / "labels.json"
+    write_labels(path, [str(tmp_path / "footage")], 20, 96, labels)
+    doc = json.loads(path.read_text())
+    assert [e["sha256"] for e in doc["frames"]] == [frame_digest(f) for f in frames]
+    assert path.stat().st_size < 20_000   # numbers, not pixels (a frame alone is 96 x 72 x 3 bytes)
+    train, held = footage_samples(path), footage_samples(path, part="held_out")
+    held_ids = {i for i in range(10) if i % HELD_OUT_EVERY == HELD_OUT_EVERY - 1}
+    assert {s.name for s in held} == {f"footage{i}" for i in held_ids}
+    assert {s.name for s in train} == {f"footage{i}" for i in set(range(10)) - held_ids - {2}}   # 2: no one sure
+    assert all(s.covered and s.people.shape == (1, 18, 3) for s in train + held)
+    assert np.array_equal(train[0].image, frames[0])
+
+    changed = frames[3].copy()
+    changed[5, 5] ^= 1
+    write_image(tmp_path / "footage" / "f03.png", changed)
+    with pytest.raises(InputError, match="frame 3 .* changed since it was labelled"):
+        footage_samples(path)
+    path.write_text('{"frames": []}')
+    with pytest.raises(InputError, match="not a footage labels file"):
+        footage_samples(path)
+
+
+def test_a_covered_frame_gets_no_simulated_film():
+    image = fit_size(bundled_photos()[0], 96)
+    people = np.zeros((1, 18, 3), np.float32)
+    covered = PoseFilmSamples([Sample(image, people, "f", covered=True)], crop=64, long_side=(80, 96),
+                              camera_degrade=1.0)
+    film, clear, _, has_gt, is_covered = covered[(0, 0)]
+    assert torch.equal(film, clear) and bool(is_covered) and bool(has_gt)
+    photo = PoseFilmSamples([Sample(image, people, "p")], crop=64, long_side=(80, 96))
+    film, clear, _, _, is_covered = photo[(0, 0)]
+    assert not bool(is_covered) and (film - clear).abs().mean() > 0.02   # a photo: the film is simulated
+
+
+def test_covered_frames_take_their_targets_from_the_starting_network():
+    from shadowpose.pose.torch_openpose import MobilenetThin
+    from shadowpose.pose.train import batch_targets, targets
+
+    torch.manual_seed(0)
+    teacher, self_teacher = MobilenetThin(2).eval(), MobilenetThin(2).eval()
+    film, clear = torch.rand(3, 3, 32, 32), torch.rand(3, 3, 32, 32)
+    gt, has_gt = torch.zeros(3, 18, 4, 4), torch.ones(3, dtype=torch.bool)
+    gt[1, 4, 2, 2] = 1.0
+    covered = torch.tensor([False, True, False])
+    out = batch_targets(teacher, self_teacher, film, clear, gt, has_gt, covered, True)
+    photos = targets(teacher, clear, gt, has_gt, True)
+    frames = targets(self_teacher, film, gt, has_gt, True)
+    assert torch.allclose(out[[0, 2]], photos[[0, 2]], atol=1e-5)
+    assert torch.allclose(out[1], frames[1], atol=1e-5) and float(out[1, 4, 2, 2]) == 1.0   # the label raised it
+    assert torch.equal(batch_targets(teacher, None, film, clear, gt, has_gt, covered, True), photos)
