@@ -305,3 +305,12 @@ def test_validation_counts_per_photo_add_up_to_its_pck():
     clear, film = val.counts(net)
     assert clear.shape == film.shape == (2, 2) and clear[0, 1] >= 6 and clear[1, 1] == 0
     assert val(net) == (pck_of_counts(clear), pck_of_counts(film))
+
+
+def test_the_trainer_sees_the_fitted_layer_count_and_its_neighbours():
+    from shadowpose.pose.adapt import training_layers
+
+    assert training_layers(2, 0) == [0, 2, 2, 2]   # the recipe before: the fitted count alone
+    assert sorted(training_layers(2, 1)) == [0, 1, 2, 2, 3]
+    assert sorted(training_layers(3, 1)) == [0, 2, 3, 3] and sorted(training_layers(1, 1)) == [0, 1, 1, 2]
+    assert set(training_layers(1, 2)) == {0, 1, 2, 3}

@@ -117,3 +117,24 @@ def test_covered_frames_take_their_targets_from_the_starting_network():
     assert torch.allclose(out[[0, 2]], photos[[0, 2]], atol=1e-5)
     assert torch.allclose(out[1], frames[1], atol=1e-5) and float(out[1, 4, 2, 2]) == 1.0   # the label raised it
     assert torch.equal(batch_targets(teacher, None, film, clear, gt, has_gt, covered, True), photos)
+
+
+def test_a_run_on_labelled_footage_alone_learns_from_it(tmp_path, openpose_model_path):
+    """The trainer takes footage labels as its only data: frames read again from the footage,
+    no film simulated on them, the starting network as their teacher; the input layers move."""
+    from shadowpose.film.footage import read_frames
+    from shadowpose.pose.torch_openpose import MobilenetThin, load_weights
+    from shadowpose.pose.train import PoseTrainConfig, train_pose
+
+    footage(tmp_path / "footage")
+    frames = read_frames([tmp_path / "footage"], 20, long_side=96, min_frames=1)
+    write_labels(tmp_path / "labels.json", [str(tmp_path / "footage")], 20, 96, label_footage(frames, FixedEstimator()))
+    cfg = PoseTrainConfig(num_stages=2, footage_labels=str(tmp_path / "labels.json"), footage_repeat=2, crop=64,
+                          long_side=[80, 96], batch_size=2, max_steps=2, checkpoint_every=2, log_every=1, val_every=0,
+                          num_workers=0, trainable="trunk:1", lr=1e-3)
+    final = train_pose(cfg, tmp_path / "run", progress=False)
+    tuned = load_weights(final)[0].state_dict()
+    original = MobilenetThin.from_graph(num_stages=2).state_dict()
+    assert not torch.equal(tuned["conv0.weight"], original["conv0.weight"].to(tuned["conv0.weight"]))
+    rows = (tmp_path / "run" / "metrics.csv").read_text().splitlines()
+    assert len(rows) == 3 and all(float(r.split(",")[3]) > 0 for r in rows[1:])   # maps loss: the labels raise it

@@ -9,6 +9,8 @@ Usage (each step is one command, so that each can run under the CPU lock by itse
     # the same protocol with another recipe, side by side (FAMILY/recipe-NAME/, run in-process):
     .venv/bin/python benchmarks/pose/unknown_film.py adapt --family FAMILY --recipe film-only [--minutes 15]
     .venv/bin/python benchmarks/pose/unknown_film.py evaluate --family FAMILY --recipe film-only
+    .venv/bin/python benchmarks/pose/unknown_film.py paired --family FAMILY     # gains with paired 95 % intervals
+    .venv/bin/python benchmarks/pose/unknown_film.py grouping --family FAMILY   # what grouping thresholds alone buy
 
 For each film family — (a) the second film model (`shadowpose.film.second`), (b) the third
 family (`shadowpose.film.third`), (c) the simulator at severity 1.6 — one film is drawn (the
@@ -37,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import sys
 from pathlib import Path
 
@@ -53,8 +56,10 @@ SHARED = Path("../shared/data")
 VIDEOS = ["lab_1person_cam1.mp4", "lab_1person_cam3.mp4", "indoor_walk_1person.mp4", "indoor_fitness_1person.mp4"]
 FAMILIES = {"second": "the second film model", "third": "the third family", "sim16": "the simulator at severity 1.6"}
 #: Recipes beside adapt's own (``AdaptSizes`` changes): "film-only" is adapt without
-#: self-training on the footage (the fitted film on clear photos alone).
-RECIPES = {"adapt": {}, "film-only": {"footage_share": 0.0}}
+#: self-training on the footage and at the fitted layer count alone (the recipe before both),
+#: "exact-layers" with the footage, at the fitted layer count alone.
+RECIPES = {"adapt": {}, "film-only": {"footage_share": 0.0, "layer_spread": 0},
+           "exact-layers": {"layer_spread": 0}}
 FILM_SEED = 31
 FOOTAGE_LAYERS = 2
 LAYERS = (1, 2, 3)
@@ -248,6 +253,118 @@ def rejudge(family: str, out: Path) -> dict:
     return verdicts
 
 
+def per_photo_counts(eval_dir: Path, gt: CocoGroundTruth) -> dict[int, dict[str, np.ndarray]]:
+    """Per layers, per test photo (sorted by name): KR's [N_te, N_c] (per_image.csv) and PCK's
+    [found, labelled] (from the evaluation's cached keypoints): what a paired comparison needs."""
+    from shadowpose.metrics.groundtruth import pck
+    from shadowpose.pose.keypoints import Person
+
+    with open(eval_dir / "per_image.csv") as f:
+        kr_rows = list(csv.DictReader(f))
+    people = {}
+    with open(eval_dir / "cache" / "results.jsonl") as f:
+        for line in f:
+            rec = json.loads(line)
+            people[rec["key"]] = [Person(np.asarray(p["k"], np.float32)) for p in rec["people"]]
+    out = {}
+    for layers in LAYERS:
+        rows = sorted((r for r in kr_rows if int(r["layers"]) == layers), key=lambda r: r["name"])
+        kr = np.array([(int(r["n_te"]), int(r["n_c"])) for r in rows])
+        found = []
+        for r in rows:
+            res = pck(gt, {gt.image_id(Path(r["name"] + ".png")): people[f"twin/{layers}/{r['name']}"]})
+            found.append((res.n_correct, res.n_labelled))
+        out[layers] = {"names": [r["name"] for r in rows], "kr": kr, "pck": np.array(found)}
+    return out
+
+
+def paired_interval(a: np.ndarray, b: np.ndarray, resamples: int = 4000, seed: int = 0) -> tuple[float, float, float]:
+    """(gain, 2.5 %, 97.5 %) of ratio(a) − ratio(b) over the same photos ([hits, total] rows), by a
+    paired bootstrap of the photos (as adapt's film rule, two-sided here)."""
+    idx = np.random.default_rng(seed).integers(0, len(a), size=(resamples, len(a)))
+    ratio = lambda c: c[idx, 0].sum(axis=1) / np.maximum(c[idx, 1].sum(axis=1), 1)  # noqa: E731
+    gains = ratio(a) - ratio(b)
+    gain = a[:, 0].sum() / max(a[:, 1].sum(), 1) - b[:, 0].sum() / max(b[:, 1].sum(), 1)
+    return float(gain), float(np.quantile(gains, 0.025)), float(np.quantile(gains, 0.975))
+
+
+def paired(family: str, out: Path) -> dict:
+    """Each scored candidate against the shipped network on the test split, photo by photo: the
+    gain in KR and PCK by layers with its paired-bootstrap 95 % interval. Writes FAMILY/paired.json."""
+    data = out / family
+    gt = CocoGroundTruth(data / "pairs" / "annotations.json")
+    results = read_json(data / "results.json")
+    dirs = {}
+    for r in results.values():
+        root = run_root(out, family, r.get("recipe", "adapt"))
+        dirs[r["name"]] = root / "eval" / r["name"].replace(" ", "_").replace("(", "").replace(")", "").replace(":", "")
+    counts = {name: per_photo_counts(d, gt) for name, d in dirs.items()}
+    base = counts.pop("shipped")
+    table = {}
+    for name, c in counts.items():
+        table[name] = {}
+        for layers in LAYERS:
+            assert c[layers]["names"] == base[layers]["names"]
+            table[name][layers] = {m: paired_interval(c[layers][m], base[layers][m]) for m in ("kr", "pck")}
+            cells = ", ".join(f"{m.upper()} {g:+.3f} [{lo:+.3f}, {hi:+.3f}]" for m, (g, lo, hi) in table[name][layers].items())
+            print(f"{family}: {name}, {layers} layer(s): {cells}")
+    write_json(data / "paired.json", table, indent=1)
+    return table
+
+
+#: ``grouping``'s grid: the shipped network's peak threshold and mean part score (its own: 0.1, 0.55).
+GROUPING_GRID = {"peak_threshold": (0.1, 0.08, 0.06, 0.04), "min_mean_score": (0.55, 0.5, 0.45, 0.4)}
+
+
+def grouping(family: str, out: Path) -> list[dict]:
+    """What the grouping thresholds alone could buy on the user's real film (a diagnostic on the
+    test split, not a choice adapt could make from it): the shipped network's maps of the test
+    photos at 1–3 layers and of the empty rooms, grouped with each setting of ``GROUPING_GRID``;
+    KR, PCK and people per room. Writes FAMILY/grouping.json."""
+    import itertools
+
+    from shadowpose.metrics.groundtruth import pck
+    from shadowpose.metrics.pose import TwinCounts, keypoint_threshold, twin_counts
+    from shadowpose.pose import shipped_weights
+    from shadowpose.pose.openpose import OpenPoseEstimator
+    from shadowpose.pose.paf import PafConfig
+    from shadowpose.pose.torch_openpose import load_weights
+
+    data = out / family
+    gt = CocoGroundTruth(data / "pairs" / "annotations.json")
+    net, meta = load_weights(shipped_weights("openpose-film"))
+    est, original = OpenPoseEstimator(weights=net, paf=PafConfig.from_metadata(meta.get("grouping"))), OpenPoseEstimator()
+    photos = sorted((data / "pairs" / "clear").glob("*.png"))
+    reference, shapes, maps = {}, {}, {n: {} for n in LAYERS}
+    for p in photos:
+        clear = load_image(p)
+        reference[p.name], shapes[p.name] = original.predict(clear), clear.shape[:2]
+        for n in LAYERS:
+            maps[n][p.name] = est.infer_maps(load_image(data / "pairs" / f"shadow_L{n}" / p.name))
+    rooms = []
+    for p in sorted((data / "rooms").glob("*.png")):
+        room = load_image(p)
+        rooms.append((*est.infer_maps(room), room.shape[:2]))
+    rows = []
+    for peak, mean in itertools.product(*GROUPING_GRID.values()):
+        est.paf = PafConfig.from_metadata({**(meta.get("grouping") or {}), "peak_threshold": peak, "min_mean_score": mean})
+        row = {"peak_threshold": peak, "min_mean_score": mean}
+        for n in LAYERS:
+            counts, found = TwinCounts(), {}
+            for p in photos:
+                people = est.people_from_maps(*maps[n][p.name], shapes[p.name])
+                counts = counts + twin_counts(reference[p.name], people, keypoint_threshold(shapes[p.name]))
+                found[gt.image_id(p)] = people
+            row[f"kr_{n}"], row[f"pck_{n}"] = counts.kr, pck(gt, found).pck
+        row["people_per_room"] = float(np.mean([len(est.people_from_maps(h, f, size, hw)) for h, f, size, hw in rooms]))
+        rows.append(row)
+        print(f"{family}: peak {peak:g}, mean score {mean:g}: KR " + " / ".join(fmt(row[f'kr_{n}']) for n in LAYERS)
+              + ", PCK " + " / ".join(fmt(row[f'pck_{n}']) for n in LAYERS) + f", {row['people_per_room']:.2f} people per room",
+              flush=True)
+    write_json(data / "grouping.json", rows, indent=1)
+    return rows
+
+
 def run_minutes(root: Path) -> float | None:
     b = root / "adapted.safetensors.adapt" / "budget.json"
     return float(read_json(b)["used_s"]) / 60 if b.is_file() else None
@@ -303,7 +420,7 @@ def report(out: Path) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("step", choices=("make", "adapt", "evaluate", "rejudge", "report"))
+    ap.add_argument("step", choices=("make", "adapt", "evaluate", "paired", "grouping", "rejudge", "report"))
     ap.add_argument("--family", choices=list(FAMILIES))
     ap.add_argument("--recipe", choices=list(RECIPES), default="adapt",
                     help="adapt / evaluate: the recipe's run (default: what `shadowpose adapt` does)")
@@ -320,6 +437,10 @@ def main() -> int:
         return adapt(args.family, args.out, args.recipe, args.minutes)
     elif args.step == "evaluate":
         evaluate(args.family, args.out, args.recipe)
+    elif args.step == "paired":
+        paired(args.family, args.out)
+    elif args.step == "grouping":
+        grouping(args.family, args.out)
     elif args.step == "rejudge":
         rejudge(args.family, args.out)
     else:

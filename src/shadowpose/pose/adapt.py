@@ -86,6 +86,10 @@ class AdaptSizes:
     # Self-training on the footage (shadowpose.pose.pseudo): the share of training images that
     # are pseudo-labelled covered frames (0: the fitted film on clear photos only)
     footage_share: float = 0.25
+    # The fitted film is trained at its layer count and this many layers either side (1..3): the
+    # fit trades layer count for per-layer strength (3 layers for 2-layer footage in three of
+    # four runs, docs/BENCHMARKS.md "Your own film"), and the count it picks is a draw
+    layer_spread: int = 1
     fit_seconds: tuple[float, float] = FIT_SECONDS   # bounds of the identification's time
     load_s_per_photo: float = 0.012   # the trainer's photo loading, taken off its time budget
 
@@ -333,7 +337,8 @@ class Adapt:
             exclude_test_split=[str(d / "coco_extra")] if have(d / "coco_extra") else [],
             negative_dirs=[str(d / "sots_indoor" / "clear")] if have(d / "sots_indoor" / "clear") else [],
             negative_repeat=2,
-            long_side=list(self.sizes.long_side), crop=self.sizes.crop, layers=[0] + [spec.layers] * 3,
+            long_side=list(self.sizes.long_side), crop=self.sizes.crop,
+            layers=training_layers(spec.layers, self.sizes.layer_spread),
             film=str(spec_path), batch_size=self.sizes.batch_size, lr=self.sizes.lr, max_minutes=1.0,
             trainable=self.sizes.trainable,
             checkpoint_every=25, log_every=5, val_every=self.sizes.val_every, val_photos=min(30, self.sizes.val_photos),
@@ -412,6 +417,15 @@ class Adapt:
         save_weights(self.out, nets[chosen], **({"grouping": grouping} if grouping else {}), adapted_from=self.base,
                      adapt={"chosen": chosen, "judged": judged, "film_spec": spec.to_json()})
         return AdaptResult(self.out, chosen, [], judged, spec_path, 0.0)
+
+
+def training_layers(fitted: int, spread: int) -> list[int]:
+    """The layer counts the trainer draws from (uniformly): no film once, the fitted count
+    twice, and each count within ``spread`` of it (1..3) once — ``[0, 2, 2, 2]`` was the
+    recipe before ``spread`` (the fitted count three times)."""
+    if spread <= 0:
+        return [0] + [fitted] * 3
+    return [0, fitted, fitted] + [n for n in range(max(1, fitted - spread), min(3, fitted + spread) + 1) if n != fitted]
 
 
 def average_name(alpha: float) -> str:
