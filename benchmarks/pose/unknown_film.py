@@ -393,7 +393,8 @@ def report(out: Path) -> None:
                     rows = [r for r in csv.DictReader(f) if r.get("val_film2_pck")]
                 config = read_json(log.parent / "config.json")
                 what = "footage + film" if config.get("footage_labels") else "film only"
-                curves[f"{label}, {what} ({config.get('trainable', 'all')}, lr {config.get('lr'):g})"] = [
+                layers = "/".join(str(n) for n in sorted(set(config["layers"]) - {0}))
+                curves[f"{label}, {what} at {layers} layers ({config.get('trainable', 'all')}, lr {config.get('lr'):g})"] = [
                     (float(r["elapsed_s"]) / 60, float(r["val_film2_pck"]), float(r["val_clear_pck"])) for r in rows]
             if (state / "ship.json").is_file():
                 ship[f"{label}, {recipe}"] = read_json(state / "ship.json")
