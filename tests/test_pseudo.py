@@ -84,6 +84,10 @@ def test_the_labels_file_holds_keypoints_and_checksums_and_splits_the_footage(tm
     write_image(tmp_path / "footage" / "f03.png", changed)
     with pytest.raises(InputError, match="frame 3 .* changed since it was labelled"):
         footage_samples(path)
+    doc["frames"][3]["people"] = [[1, 2]]
+    path.write_text(json.dumps(doc))
+    with pytest.raises(InputError, match="frame entry 3 is malformed"):
+        footage_samples(path)
     path.write_text('{"frames": []}')
     with pytest.raises(InputError, match="not a footage labels file"):
         footage_samples(path)

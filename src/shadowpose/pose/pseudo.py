@@ -103,9 +103,12 @@ def footage_samples(labels_path: str | Path, part: str = "train") -> list[Sample
         raise InputError(f"{path}: labels {len(entries)} frames, the footage has {len(frames)} now; label it again")
     out = []
     for i, (frame, entry) in enumerate(zip(frames, entries)):
-        if frame_digest(frame) != entry["sha256"]:
+        try:
+            digest, people = entry["sha256"], np.asarray(entry["people"], np.float32).reshape(-1, NUM_COCO18, 3)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"{path}: frame entry {i} is malformed ({exc})") from None
+        if frame_digest(frame) != digest:
             raise InputError(f"{path}: frame {i} of {', '.join(footage)} changed since it was labelled; label it again")
-        people = np.asarray(entry["people"], np.float32).reshape(-1, NUM_COCO18, 3)
         if len(people) and ((i % every == every - 1) == (part == "held_out")):
             out.append(Sample(frame, people, f"footage{i}", covered=True))
     return out
