@@ -139,6 +139,11 @@ def make(family: str, out: Path) -> None:
           f"{len(list((root / 'clear').iterdir()))} clear photos, {len(test)} test photos, {len(rooms)} rooms")
 
 
+def eval_dir_name(candidate: str) -> str:
+    """The evaluation folder of a scored candidate (under its run's eval/)."""
+    return candidate.replace(" ", "_").replace("(", "").replace(")", "").replace(":", "")
+
+
 def run_root(out: Path, family: str, recipe: str = "adapt") -> Path:
     """Where a recipe's run lives: FAMILY/ for adapt's own (the command above), else FAMILY/recipe-NAME/."""
     return out / family if recipe == "adapt" else out / family / f"recipe-{recipe}"
@@ -212,8 +217,7 @@ def evaluate(family: str, out: Path, recipe: str = "adapt") -> dict:
         if key in results:
             continue
         cfg = EvalConfig(enhancer="none", backend=backend, reference_backend="openpose")
-        m = evaluate_pairs(data / "pairs", root / "eval" / name.replace(" ", "_").replace("(", "").replace(")", "")
-                           .replace(":", ""), cfg, progress=False)
+        m = evaluate_pairs(data / "pairs", root / "eval" / eval_dir_name(name), cfg, progress=False)
         est = create_estimator(backend)
         clear_preds = {gt.image_id(p): est.predict(load_image(p)) for p in sorted((data / "pairs" / "clear").glob("*.png"))}
         rooms = [len(est.predict(load_image(p))) for p in sorted((data / "rooms").glob("*.png"))]
@@ -297,7 +301,7 @@ def paired(family: str, out: Path) -> dict:
     dirs = {}
     for r in results.values():
         root = run_root(out, family, r.get("recipe", "adapt"))
-        dirs[r["name"]] = root / "eval" / r["name"].replace(" ", "_").replace("(", "").replace(")", "").replace(":", "")
+        dirs[r["name"]] = root / "eval" / eval_dir_name(r["name"])
     counts = {name: per_photo_counts(d, gt) for name, d in dirs.items()}
     base = counts.pop("shipped")
     table = {}

@@ -361,12 +361,12 @@ class Adapt:
         """The trainer's footage settings: the labels file, each labelled frame repeated so
         that about ``footage_share`` of the training images (beside ``photos`` others) are
         footage frames."""
-        from .pseudo import footage_samples
+        from .pseudo import labelled_frames
 
         path = self.state / "pseudo_labels.json"
         if self.sizes.footage_share <= 0 or not path.is_file():
             return {}
-        n = len(footage_samples(path))
+        n = len(labelled_frames(read_json(path)))
         if not n:
             return {}
         others, share = max(1, photos), self.sizes.footage_share
@@ -511,11 +511,11 @@ def footage_agreement_counts(samples, estimator) -> np.ndarray:
     """Per held-out footage frame [keypoints found, pseudo-labelled] (P, 2): PCK@0.1 of the
     network's keypoints against the teacher's confident ones on the real film (label-free:
     agreement with the mirror-averaged shipped network, not accuracy)."""
-    from ..metrics.groundtruth import PckGroundTruth, pck
+    from ..metrics.groundtruth import PckGroundTruth
+    from .train import photo_counts
 
     gt = PckGroundTruth({i: s.people for i, s in enumerate(samples)})
-    rows = [pck(gt, {i: estimator.predict(s.image)}, min_keypoints=6, min_box_height=60) for i, s in enumerate(samples)]
-    return np.array([(r.n_correct, r.n_labelled) for r in rows], np.int64).reshape(-1, 2)
+    return photo_counts(gt, [s.image for s in samples], estimator)
 
 
 def photos_labelled_by_the_original(photos: list[np.ndarray], long_side: int):
@@ -524,8 +524,8 @@ def photos_labelled_by_the_original(photos: list[np.ndarray], long_side: int):
     labelled with those parts (the others unlabelled), and the photos in which it finds no
     one, as samples holding nobody; photos with only weak people are in neither. Each photo
     at most ``long_side`` pixels."""
-    from .keypoints import NECK
     from .openpose import OpenPoseEstimator
+    from .pseudo import confident_people
     from .trainset import Sample, _fit
 
     est = OpenPoseEstimator()
@@ -536,14 +536,9 @@ def photos_labelled_by_the_original(photos: list[np.ndarray], long_side: int):
         if not people:
             empty.append(Sample(image, np.zeros((0, 18, 3), np.float32), f"empty{i}"))
             continue
-        kept = []
-        for person in people:
-            kp = np.array(person.keypoints, np.float32)
-            sure = kp[:, 2] >= LABEL_SCORE
-            if np.delete(sure, NECK).sum() >= 6:   # PCK scores COCO-17: no neck
-                kept.append(np.where(sure[:, None], np.c_[kp[:, :2], np.full(len(kp), 2.0)], 0.0))
-        if kept:
-            labelled.append(Sample(image, np.stack(kept).astype(np.float32), f"clear{i}"))
+        kept = confident_people(people, LABEL_SCORE, min_parts=6)   # PCK scores COCO-17: no neck
+        if len(kept):
+            labelled.append(Sample(image, kept, f"clear{i}"))
     return labelled, empty
 
 

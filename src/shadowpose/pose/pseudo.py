@@ -80,6 +80,14 @@ def write_labels(path: Path, footage: Sequence[str], max_frames: int, long_side:
                indent=None)
 
 
+def labelled_frames(doc: dict, part: str = "train") -> list[int]:
+    """The indices of a labels file's frames in ``part`` (see :func:`footage_samples`), from the
+    labels alone (no frame is read)."""
+    every = int(doc["held_out_every"])
+    return [i for i, entry in enumerate(doc["frames"])
+            if entry["people"] and ((i % every == every - 1) == (part == "held_out"))]
+
+
 def footage_samples(labels_path: str | Path, part: str = "train") -> list[Sample]:
     """The labelled footage frames as covered samples: ``part="train"`` the frames the trainer
     may see (those with a confident person, every ``held_out_every``-th frame left out),
@@ -96,19 +104,18 @@ def footage_samples(labels_path: str | Path, part: str = "train") -> list[Sample
     try:
         footage, entries = doc["footage"], doc["frames"]
         frames = read_frames(footage, int(doc["max_frames"]), long_side=int(doc["long_side"]), min_frames=1)
-        every = int(doc["held_out_every"])
+        int(doc["held_out_every"])   # checked here, read by labelled_frames
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"{path}: not a footage labels file ({exc})") from None
     if len(frames) != len(entries):
         raise InputError(f"{path}: labels {len(entries)} frames, the footage has {len(frames)} now; label it again")
-    out = []
+    people = []
     for i, (frame, entry) in enumerate(zip(frames, entries)):
         try:
-            digest, people = entry["sha256"], np.asarray(entry["people"], np.float32).reshape(-1, NUM_COCO18, 3)
+            digest = entry["sha256"]
+            people.append(np.asarray(entry["people"], np.float32).reshape(-1, NUM_COCO18, 3))
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"{path}: frame entry {i} is malformed ({exc})") from None
         if frame_digest(frame) != digest:
             raise InputError(f"{path}: frame {i} of {', '.join(footage)} changed since it was labelled; label it again")
-        if len(people) and ((i % every == every - 1) == (part == "held_out")):
-            out.append(Sample(frame, people, f"footage{i}", covered=True))
-    return out
+    return [Sample(frames[i], people[i], f"footage{i}", covered=True) for i in labelled_frames(doc, part)]

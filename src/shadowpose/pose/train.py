@@ -299,21 +299,24 @@ class Validation:
         (PCK over the photos is their column sums' ratio: :func:`pck_of_counts`), for paired
         comparisons of two networks photo by photo. ``estimator``: one already built on
         ``net`` (else one is built with ``estimator_options``)."""
-        from ..metrics.groundtruth import pck
         from .openpose import OpenPoseEstimator
 
         was_training = net.training
         net.eval()
         est = estimator if estimator is not None else OpenPoseEstimator(weights=net, **estimator_options)
-        out = []
-        for images in ([s.image for s in self.samples], self.film):
-            rows = []
-            for i, image in enumerate(images):
-                r = pck(self.gt, {i: est.predict(image)}, min_keypoints=6, min_box_height=60)
-                rows.append((r.n_correct, r.n_labelled))
-            out.append(np.array(rows, np.int64).reshape(-1, 2))
+        out = [photo_counts(self.gt, images, est) for images in ([s.image for s in self.samples], self.film)]
         net.train(was_training)
         return out[0], out[1]
+
+
+def photo_counts(gt, images, estimator) -> np.ndarray:
+    """(P, 2) int [keypoints found, keypoints labelled] of ``estimator`` on each image, image i
+    scored against ``gt``'s image i (a :class:`~shadowpose.metrics.groundtruth.PckGroundTruth`;
+    PCK@0.1 of people with ≥ 6 labelled keypoints and a box ≥ 60 px high)."""
+    from ..metrics.groundtruth import pck
+
+    rows = [pck(gt, {i: estimator.predict(image)}, min_keypoints=6, min_box_height=60) for i, image in enumerate(images)]
+    return np.array([(r.n_correct, r.n_labelled) for r in rows], np.int64).reshape(-1, 2)
 
 
 def pck_of_counts(counts: np.ndarray) -> float:
