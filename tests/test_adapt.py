@@ -72,6 +72,23 @@ def test_the_search_method_fits_too():
     assert ident.after == min(m["held_out"] for m in ident.methods.values())
 
 
+def test_the_adversarial_fit_moves_the_film_toward_the_footage():
+    """A patch discriminator's gradient alone (no statistics chosen by us) brings the film
+    nearer footage of a much heavier film than the default, judged on held-out frames."""
+    photos = small_photos(128)
+    truth = {**default_values(), "haze": 0.45, "exposure": 0.8, "stray_light": 0.3}
+    ident = identify(footage_of(truth, 2, photos, copies=4), photos, seconds=600, methods=("adversarial",),
+                     max_steps=30)
+    assert set(ident.methods) == {"adversarial"} and ident.methods["adversarial"]["evaluations"] == 90
+    assert ident.after < 0.75 * ident.before, (ident.after, ident.before)
+
+
+def test_an_unknown_fit_method_is_refused_before_any_work():
+    photos = small_photos(64)
+    with pytest.raises(ValueError, match="unknown fit method 'annealing'.*adversarial"):
+        identify(photos, photos, methods=("gradient", "annealing"))
+
+
 def test_a_film_spec_renders_through_simulate(tmp_path, capsys):
     values = {**default_values(), "haze": 0.5}
     spec = spec_from_fit(values, 2, 80)

@@ -122,6 +122,17 @@ def test_mirror_maps_turns_a_mirrored_persons_maps_into_the_persons():
         mirror_maps(direct[:, :19])
 
 
+def test_mirror_maps_in_torch_equals_numpy():
+    import torch
+
+    from shadowpose.pose.openpose import mirror_maps, mirror_maps_torch
+
+    maps = np.random.default_rng(1).normal(size=(2, 57, 6, 9)).astype(np.float32)
+    np.testing.assert_allclose(mirror_maps_torch(torch.from_numpy(maps)).numpy(), mirror_maps(maps), atol=1e-7)
+    with pytest.raises(ValueError, match="57"):
+        mirror_maps_torch(torch.zeros(1, 19, 4, 4))
+
+
 def test_flip_augmentation_gives_mirrored_people_on_the_mirrored_image(openpose_model_path, astronaut):
     from shadowpose.pose.keypoints import FLIP_COCO18_INDEX
     from shadowpose.pose.openpose import OpenPoseEstimator

@@ -123,9 +123,37 @@ def test_covered_frames_take_their_targets_from_the_starting_network():
     assert torch.equal(batch_targets(teacher, None, film, clear, gt, has_gt, covered, True), photos)
 
 
-def test_a_run_on_labelled_footage_alone_learns_from_it(tmp_path, openpose_model_path):
+def test_the_mean_teacher_averages_the_learning_weights_and_reads_the_mirror_too():
+    from shadowpose.pose.openpose import mirror_maps_torch
+    from shadowpose.pose.torch_openpose import MobilenetThin
+    from shadowpose.pose.train import MeanTeacher, trainable_parameters
+
+    torch.manual_seed(0)
+    student = MobilenetThin(2).eval()
+    learning = trainable_parameters(student, "trunk:1")
+    mean = MeanTeacher(student, learning, decay=0.75)
+    start = {k: v.clone() for k, v in mean.net.state_dict().items()}
+    with torch.no_grad():
+        for p in student.parameters():
+            p.add_(1.0)
+    mean.update()
+    after = mean.net.state_dict()
+    moved = {k for k in after if not torch.equal(after[k], start[k])}
+    assert moved and "conv0.weight" in moved and len(moved) < len(after)   # only what learns is averaged
+    assert torch.allclose(after["conv0.weight"], start["conv0.weight"] + 0.25)   # a quarter of the way
+    assert not any(p.requires_grad for p in mean.net.parameters())
+    x = torch.rand(1, 3, 32, 48)
+    with torch.no_grad():
+        expected = 0.5 * (mean.net.forward_rgb(x) + mirror_maps_torch(mean.net.forward_rgb(x.flip(-1))))
+        assert torch.allclose(mean.forward_rgb(x), expected, atol=1e-6)
+        assert torch.allclose(mean.forward_rgb(x.flip(-1)), mirror_maps_torch(mean.forward_rgb(x)), atol=1e-5)
+
+
+@pytest.mark.parametrize("teacher", ["start", "mean"])
+def test_a_run_on_labelled_footage_alone_learns_from_it(tmp_path, openpose_model_path, teacher):
     """The trainer takes footage labels as its only data: frames read again from the footage,
-    no film simulated on them, the starting network as their teacher; the input layers move."""
+    no film simulated on them, the starting network (or the mean teacher) as their teacher;
+    the input layers move."""
     from shadowpose.film.footage import read_frames
     from shadowpose.pose.torch_openpose import MobilenetThin, load_weights
     from shadowpose.pose.train import PoseTrainConfig, train_pose
@@ -135,7 +163,7 @@ def test_a_run_on_labelled_footage_alone_learns_from_it(tmp_path, openpose_model
     write_labels(tmp_path / "labels.json", [str(tmp_path / "footage")], 20, 96, label_footage(frames, FixedEstimator()))
     cfg = PoseTrainConfig(num_stages=2, footage_labels=str(tmp_path / "labels.json"), footage_repeat=2, crop=64,
                           long_side=[80, 96], batch_size=2, max_steps=2, checkpoint_every=2, log_every=1, val_every=0,
-                          num_workers=0, trainable="trunk:1", lr=1e-3)
+                          num_workers=0, trainable="trunk:1", lr=1e-3, footage_teacher=teacher)
     final = train_pose(cfg, tmp_path / "run", progress=False)
     tuned = load_weights(final)[0].state_dict()
     original = MobilenetThin.from_graph(num_stages=2).state_dict()

@@ -7,7 +7,8 @@ Usage (each step is one command, so that each can run under the CPU lock by itse
     .venv/bin/python benchmarks/pose/unknown_film.py rejudge --family FAMILY [--out ...]   # today's ship rules on that run
     .venv/bin/python benchmarks/pose/unknown_film.py report [--out ...]
     # the same protocol with another recipe, side by side (FAMILY/recipe-NAME/, run in-process):
-    .venv/bin/python benchmarks/pose/unknown_film.py adapt --family FAMILY --recipe film-only [--minutes 15]
+    .venv/bin/python benchmarks/pose/unknown_film.py adapt --family FAMILY --recipe film-only [--minutes 15] \
+        [--same-fit-as adapt]   # start from that run's fitted film and pseudo-labels: one fit, two recipes
     .venv/bin/python benchmarks/pose/unknown_film.py evaluate --family FAMILY --recipe film-only
     .venv/bin/python benchmarks/pose/unknown_film.py paired --family FAMILY     # gains with paired 95 % intervals
     .venv/bin/python benchmarks/pose/unknown_film.py grouping --family FAMILY   # what grouping thresholds alone buy
@@ -57,9 +58,10 @@ VIDEOS = ["lab_1person_cam1.mp4", "lab_1person_cam3.mp4", "indoor_walk_1person.m
 FAMILIES = {"second": "the second film model", "third": "the third family", "sim16": "the simulator at severity 1.6"}
 #: Recipes beside adapt's own (``AdaptSizes`` changes): "film-only" is adapt without
 #: self-training on the footage and at the fitted layer count alone (the recipe before both),
-#: "exact-layers" with the footage, at the fitted layer count alone.
+#: "exact-layers" with the footage, at the fitted layer count alone; "mean-teacher": adapt's
+#: recipe with the footage frames' teacher a mean teacher (shadowpose.pose.train.MeanTeacher).
 RECIPES = {"adapt": {}, "film-only": {"footage_share": 0.0, "layer_spread": 0},
-           "exact-layers": {"layer_spread": 0}}
+           "exact-layers": {"layer_spread": 0}, "mean-teacher": {"footage_teacher": "mean"}}
 FILM_SEED = 31
 FOOTAGE_LAYERS = 2
 LAYERS = (1, 2, 3)
@@ -149,13 +151,40 @@ def run_root(out: Path, family: str, recipe: str = "adapt") -> Path:
     return out / family if recipe == "adapt" else out / family / f"recipe-{recipe}"
 
 
-def adapt(family: str, out: Path, recipe: str, minutes: float) -> int:
+#: What a run reuses of another's (``adapt --same-fit-as``): its fitted film and pseudo-labels.
+REUSED = ("film.json", "fit.json", "pseudo_labels.json")
+#: … and the budget those took there, charged again (adapt's identification share at 15 min,
+#: 108 s, and the 18 s of pseudo-labelling measured): the trainer gets the time it had there.
+REUSED_SECONDS = 126.0
+
+
+def reuse_fit(out: Path, family: str, source: str, recipe: str) -> None:
+    """Start ``recipe``'s run from ``source``'s fitted film and labels, so that two recipes are
+    compared on one fit (the fit's layer count is a draw: docs/BENCHMARKS.md)."""
+    import shutil
+
+    src = run_root(out, family, source) / "adapted.safetensors.adapt"
+    dst = run_root(out, family, recipe) / "adapted.safetensors.adapt"
+    if (dst / "budget.json").is_file():
+        return   # started before: resumed as it is
+    missing = [n for n in REUSED if not (src / n).is_file()]
+    if missing:
+        raise SystemExit(f"{src}: no {', '.join(missing)} to reuse")
+    dst.mkdir(parents=True, exist_ok=True)
+    for n in REUSED:
+        shutil.copyfile(src / n, dst / n)
+    write_json(dst / "budget.json", {"used_s": REUSED_SECONDS, "minutes": 15.0, "fit_of": source})
+
+
+def adapt(family: str, out: Path, recipe: str, minutes: float, same_fit_as: str | None = None) -> int:
     """``shadowpose adapt`` with a recipe's sizes, in-process (the command's own recipe: run the command)."""
     from shadowpose.cli.adapt import EXIT_REFUSED
     from shadowpose.pose.adapt import Adapt, AdaptSizes
 
     data, root = out / family, run_root(out, family, recipe)
     root.mkdir(parents=True, exist_ok=True)
+    if same_fit_as:
+        reuse_fit(out, family, same_fit_as, recipe)
     job = Adapt([str(data / "footage")], root / "adapted.safetensors", minutes=minutes, clear=[str(data / "clear")],
                 resume=(root / "adapted.safetensors.adapt" / "budget.json").is_file(),
                 sizes=AdaptSizes(**RECIPES[recipe]))
@@ -430,6 +459,8 @@ def main() -> int:
     ap.add_argument("--recipe", choices=list(RECIPES), default="adapt",
                     help="adapt / evaluate: the recipe's run (default: what `shadowpose adapt` does)")
     ap.add_argument("--minutes", type=float, default=15.0, help="adapt: the budget (default 15)")
+    ap.add_argument("--same-fit-as", choices=list(RECIPES),
+                    help="adapt: start from that recipe's run's fitted film and pseudo-labels")
     ap.add_argument("--out", default="bench_out/unknown_film", type=Path)
     args = ap.parse_args()
     if args.step != "report" and not args.family:
@@ -439,7 +470,7 @@ def main() -> int:
     elif args.step == "adapt":
         if args.recipe == "adapt":
             ap.error("adapt's own recipe: run `shadowpose adapt` (the usage above)")
-        return adapt(args.family, args.out, args.recipe, args.minutes)
+        return adapt(args.family, args.out, args.recipe, args.minutes, args.same_fit_as)
     elif args.step == "evaluate":
         evaluate(args.family, args.out, args.recipe)
     elif args.step == "paired":

@@ -10,7 +10,12 @@ parameters, so the fit can follow gradients; a derivative-free search is the alt
 
 - ``gradient``: Adam on the parameters (squashed into physical bounds), for 1, 2 and 3 layers;
 - ``search``: an evolution strategy — random films, then Gaussian steps around the best, the
-  step shrinking (a (1+λ) ES with the 1/5-th success rule's spirit, fixed schedule).
+  step shrinking (a (1+λ) ES with the 1/5-th success rule's spirit, fixed schedule);
+- ``adversarial``: no statistics chosen by us — a small patch discriminator
+  (:class:`PatchCritic`) learns to tell footage patches from simulated-film patches, and the
+  film's parameters follow its gradient to fool it (a GAN whose generator is the film).
+  Each layer count's run is kept as the average of its second half's parameters; the layer
+  count is then picked by the statistics distance on the fitting halves, like the others'.
 
 Both are judged by the same **held-out distance**: the footage's frames are split into two
 halves and so are the clear photos; a method fits on one half of each, and the distance is the
@@ -34,6 +39,7 @@ import cv2
 import numpy as np
 import torch
 import torch.nn.functional as F
+from torch import nn
 
 from .forward import render
 from .forward_torch import render_torch
@@ -47,6 +53,9 @@ FIT_LONG_SIDE = 256
 SPREAD = 0.15
 #: The dark channel's window (pixels at FIT_LONG_SIDE).
 DARK_WINDOW = 9
+#: The adversarial fit's critic sees square patches of this side (pixels at FIT_LONG_SIDE),
+#: this many from each image per step.
+PATCH, PATCHES_PER_IMAGE = 48, 8
 
 #: The free parameters: name → (low, high, log scale). Bounds wider than the default ranges,
 #: so that films heavier or lighter than the simulator's can be found.
@@ -312,6 +321,88 @@ def fit_search(renderer: Renderer, target: Target, seconds: float, layers=(1, 2,
                      time.perf_counter() - t0)
 
 
+class PatchCritic(nn.Module):
+    """The adversarial fit's discriminator: (N, 3, H, W) float images in [0, 1] → (N, 1, H/4, W/4)
+    logits ("footage" > 0). Three convolutions, a receptive field of 22 pixels: it judges local
+    texture, levels and colour — what the film changes — more than the scenes, which differ
+    between the footage and the clear photos anyway."""
+
+    def __init__(self, width: int = 16) -> None:
+        super().__init__()
+        self.net = nn.Sequential(nn.Conv2d(3, width, 4, 2, 1), nn.LeakyReLU(0.2),
+                                 nn.Conv2d(width, 2 * width, 4, 2, 1), nn.LeakyReLU(0.2),
+                                 nn.Conv2d(2 * width, 1, 3, 1, 1))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)
+
+
+def random_patches(images: list[torch.Tensor], per_image: int, generator: torch.Generator,
+                   side: int = PATCH) -> torch.Tensor:
+    """``per_image`` random (3, side, side) crops of each (3, H, W) image (H, W ≥ side), stacked."""
+    out = []
+    for img in images:
+        h, w = img.shape[1:]
+        ys = torch.randint(0, h - side + 1, (per_image,), generator=generator).tolist()
+        xs = torch.randint(0, w - side + 1, (per_image,), generator=generator).tolist()
+        out += [img[:, y:y + side, x:x + side] for y, x in zip(ys, xs)]
+    return torch.stack(out)
+
+
+def fit_adversarial(renderer: Renderer, frames: list[np.ndarray], target: Target, seconds: float,
+                    layers=(1, 2, 3), seed: int = 0, max_steps: int = 200, lr: float = 0.05) -> FitResult:
+    """The film as a GAN's generator: for each layer count (an equal share of ``seconds``), a
+    fresh :class:`PatchCritic` and the default film; each step renders every clear photo
+    through the film (torch, differentiable), the critic learns one step to tell footage
+    patches from film patches (logistic loss) and the film's parameters one step to be taken
+    for footage (non-saturating loss). A layer count's fit is the mean of its second half's
+    parameters (a GAN's last step is a draw); the layer count with the smallest statistics
+    distance on the fitting halves wins."""
+    t0, best, evals = time.perf_counter(), None, 0
+    real = [torch.from_numpy(f).permute(2, 0, 1).float() / 255.0 for f in frames]
+    if min(min(t.shape[1:]) for t in real + [c.float() for c in renderer.tensors]) < PATCH:
+        raise ValueError(f"the adversarial fit needs images of at least {PATCH} pixels a side")
+    bce = F.binary_cross_entropy_with_logits
+    for k, n in enumerate(layers):
+        torch.manual_seed(seed * 10 + n)
+        g = torch.Generator().manual_seed(seed * 10 + n)
+        critic = PatchCritic()
+        opt_d = torch.optim.Adam(critic.parameters(), lr=2e-3, betas=(0.5, 0.9))
+        z = from_values(default_values()).requires_grad_(True)
+        opt_z = torch.optim.Adam([z], lr=lr, betas=(0.5, 0.9))
+        stop = t0 + seconds * (k + 1) / len(layers)
+        history = []
+        for _ in range(max_steps):
+            values = to_values(z)
+            fake = random_patches([render_torch(t, film_params(values, n, d), f)
+                                   for t, f, d in zip(renderer.tensors, renderer.fields, renderer.directions)],
+                                  PATCHES_PER_IMAGE, g)
+            pick = torch.randint(0, len(real), (len(renderer.tensors),), generator=g).tolist()
+            footage = random_patches([real[i] for i in pick], PATCHES_PER_IMAGE, g)
+            evals += 1
+            real_logits, fake_logits = critic(footage), critic(fake.detach())
+            loss_d = bce(real_logits, torch.ones_like(real_logits)) + bce(fake_logits, torch.zeros_like(fake_logits))
+            opt_d.zero_grad()
+            loss_d.backward()
+            opt_d.step()
+            fooled = critic(fake)
+            loss_z = bce(fooled, torch.ones_like(fooled))
+            opt_z.zero_grad()
+            loss_z.backward()
+            opt_z.step()
+            history.append(z.detach().clone())
+            if time.perf_counter() > stop:
+                break
+        mean_z = torch.stack(history[len(history) // 2:]).mean(dim=0)
+        with torch.no_grad():
+            values = to_values(mean_z)
+            loss = float(_loss(renderer.torch_stats(values, n), target))
+        if best is None or loss < best.loss:
+            best = FitResult("adversarial", n, floats(values), loss, 0, 0.0)
+    best.evaluations, best.seconds = evals, time.perf_counter() - t0
+    return best
+
+
 def choose_jpeg(renderer: Renderer, target: Target, values: dict, layers: int) -> int:
     """The JPEG quality (0: none) whose numpy film is nearest the footage."""
     return min(JPEG_CHOICES, key=lambda q: target.distance(renderer.numpy_stats(values, layers, q)))
@@ -333,6 +424,10 @@ class Identification:
     after: float          # held-out distance of the chosen fit
 
 
+#: The identification's methods (:func:`identify`'s ``methods``).
+METHODS = ("gradient", "search", "adversarial")
+
+
 def identify(frames: list[np.ndarray], clear: list[np.ndarray], seconds: float = 60.0,
              methods=("gradient", "search"), seed: int = 0, progress=None, max_steps: int = 200,
              max_rounds: int = 10**6) -> Identification:
@@ -343,6 +438,9 @@ def identify(frames: list[np.ndarray], clear: list[np.ndarray], seconds: float =
     that do not depend on the machine's speed)."""
     if len(frames) < 2 or len(clear) < 2:
         raise ValueError("identify needs at least 2 frames and 2 clear photos")
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown or not methods:
+        raise ValueError(f"unknown fit method {unknown[0] if unknown else '(none)'!r}; choose from {', '.join(METHODS)}")
     frames = [fit_size(f) for f in frames]
     clear = [fit_size(c) for c in clear]
     fit_frames, held_frames = halves(frames)
@@ -354,8 +452,12 @@ def identify(frames: list[np.ndarray], clear: list[np.ndarray], seconds: float =
     for m in methods:
         if progress:
             progress(f"identify film ({m})")
-        fit = fit_gradient(fitting, target, share, max_steps=max_steps) if m == "gradient" else \
-            fit_search(fitting, target, share, seed=seed, max_rounds=max_rounds)
+        if m == "gradient":
+            fit = fit_gradient(fitting, target, share, max_steps=max_steps)
+        elif m == "search":
+            fit = fit_search(fitting, target, share, seed=seed, max_rounds=max_rounds)
+        else:
+            fit = fit_adversarial(fitting, fit_frames, target, share, seed=seed, max_steps=max_steps)
         q = choose_jpeg(fitting, target, fit.values, fit.layers)
         stats = held.numpy_stats(fit.values, fit.layers, q, seed=seed + 2)
         results[m] = {"layers": fit.layers, "values": fit.values, "jpeg_quality": q, "fit_loss": fit.loss,
@@ -401,5 +503,5 @@ def spec_from_fit(values: dict, layers: int, jpeg_quality: int, fit: dict | None
     return FilmSpec(layers=int(layers), ranges=ranges, fitted=fitted, fit=dict(fit or {}))
 
 
-__all__ = ["FIT_LONG_SIDE", "FREE", "Identification", "STAT_NAMES", "Target", "identify", "image_statistics",
+__all__ = ["FIT_LONG_SIDE", "FREE", "METHODS", "Identification", "PatchCritic", "STAT_NAMES", "Target", "identify", "image_statistics",
            "spec_from_fit", "statistics"]

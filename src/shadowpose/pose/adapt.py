@@ -86,11 +86,18 @@ class AdaptSizes:
     # Self-training on the footage (shadowpose.pose.pseudo): the share of training images that
     # are pseudo-labelled covered frames (0: the fitted film on clear photos only)
     footage_share: float = 0.25
+    # … and their teacher: "start" (the starting network) or "mean" (the student's moving
+    # average with its mirror image, shadowpose.pose.train.MeanTeacher)
+    footage_teacher: str = "start"
     # The fitted film is trained at its layer count and this many layers either side (1..3): the
     # fit trades layer count for per-layer strength (3 layers for 2-layer footage in three of
     # four runs, docs/BENCHMARKS.md "Your own film"), and the count it picks is a draw
     layer_spread: int = 1
     fit_seconds: tuple[float, float] = FIT_SECONDS   # bounds of the identification's time
+    # The identification's methods (shadowpose.film.fit.METHODS): the adversarial fit is not
+    # among them — it won the held-out distance on one family of three, where the real film's
+    # renders said it was the furthest (docs/BENCHMARKS.md "Film identification")
+    fit_methods: tuple[str, ...] = ("gradient", "search")
     load_s_per_photo: float = 0.012   # the trainer's photo loading, taken off its time budget
 
 
@@ -241,7 +248,7 @@ class Adapt:
         seconds = float(np.clip(FIT_SHARE * total, *self.sizes.fit_seconds))
         self._say(f"identify film: {len(self.frames)} frames, {len(self.clear_photos)} clear photos, {seconds:.0f} s")
         ident = identify(self.frames, self._fit_photos(), seconds=seconds, seed=self.seed,
-                         progress=self._say)
+                         methods=self.sizes.fit_methods, progress=self._say)
         write_json(self.state / "fit.json", {"before": ident.before, "after": ident.after,
                                              "methods": ident.methods, "statistics": ident.statistics}, indent=1)
         if self.figure is not None:
@@ -370,7 +377,8 @@ class Adapt:
         if not n:
             return {}
         others, share = max(1, photos), self.sizes.footage_share
-        return {"footage_labels": str(path), "footage_repeat": max(1, round(share / (1 - share) * others / n))}
+        return {"footage_labels": str(path), "footage_repeat": max(1, round(share / (1 - share) * others / n)),
+                "footage_teacher": self.sizes.footage_teacher}
 
     def _ship(self, judge: "Judge", shipped: dict, shipped_net, grouping, final: Path | None, spec_path: Path,
               seconds_left: float) -> AdaptResult:

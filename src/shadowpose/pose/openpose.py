@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import threading
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -32,6 +33,9 @@ from ..assets import OPENPOSE_MOBILENET_THIN, ensure_model
 from ..checks import check_image
 from .keypoints import FLIP_COCO18_INDEX, FLIP_LIMB_INDEX, LIMB_PAF_CHANNELS, NUM_COCO18, Person
 from .paf import PafConfig, group_people
+
+if TYPE_CHECKING:   # torch is imported where the torch engine or training needs it
+    import torch
 
 NET_STRIDE = 8
 DEFAULT_NET_RESOLUTION = (432, 368)
@@ -73,6 +77,16 @@ def mirror_maps(maps: np.ndarray) -> np.ndarray:
     if maps.ndim != 4 or maps.shape[1] != len(_MIRROR_SOURCE):
         raise ValueError(f"maps must have shape (B, {len(_MIRROR_SOURCE)}, h, w), got {maps.shape}")
     return maps[:, _MIRROR_SOURCE, :, ::-1] * _MIRROR_SIGN[None, :, None, None]
+
+
+def mirror_maps_torch(maps: "torch.Tensor") -> "torch.Tensor":
+    """:func:`mirror_maps` of a (B, 57, h, w) torch tensor (any device; no gradient needed)."""
+    import torch
+
+    if maps.ndim != 4 or maps.shape[1] != len(_MIRROR_SOURCE):
+        raise ValueError(f"maps must have shape (B, {len(_MIRROR_SOURCE)}, h, w), got {tuple(maps.shape)}")
+    sign = torch.as_tensor(_MIRROR_SIGN, dtype=maps.dtype, device=maps.device)[None, :, None, None]
+    return maps[:, _MIRROR_SOURCE].flip(-1) * sign
 
 
 def parse_resolution(spec: str | tuple[int, int]) -> tuple[int, int]:

@@ -26,7 +26,12 @@ AdvMix, CVPR 2021):
 - **covered footage** (``footage_labels``, :mod:`.pseudo`): the user's own covered frames
   with confident pseudo-labels; no film is simulated on them, and their target is the
   starting network's maps on the same crop (the original network cannot read film), each
-  pseudo-labelled part's heatmap raised to its Gaussian (self-training).
+  pseudo-labelled part's heatmap raised to its Gaussian (self-training). With
+  ``footage_teacher = "mean"`` the covered frames' teacher is instead a **mean teacher**
+  (Tarvainen & Valpola, NeurIPS 2017): an exponential moving average of the student
+  (``teacher_decay`` per step) on the frame and its mirror image, maps averaged — a teacher
+  that adapts with the student and sees more than it. A resumed run's mean teacher restarts
+  from the resumed weights (it is not checkpointed).
 - **watching**: every ``val_every`` steps the student's PCK@0.1 on held-out LSPET photos,
   clear and through 2-layer film, is logged beside the loss (the loss alone hides a
   collapse), and the best validated weights are kept as ``best.safetensors`` (``best.json``).
@@ -50,6 +55,8 @@ Run folder, resume, SIGTERM and torchrun as :mod:`shadowpose.enhance.train`. The
     video_every = 15                             # … every n-th frame
     footage_labels = ""                          # covered footage's pseudo-labels (shadowpose.pose.pseudo) …
     footage_repeat = 1                           # … each labelled frame drawn this many times per epoch
+    footage_teacher = "start"                    # … their teacher: the starting network, or "mean"
+    teacher_decay = 0.99                         # … the mean teacher's average per step
     long_side = [320, 480]
     crop = 224
     layers = [0, 1, 2, 3]
@@ -129,7 +136,8 @@ RESUMABLE_CHANGES = {"max_steps", "max_minutes", "checkpoint_every", "log_every"
 SECTIONS = {
     "model": ("arch", "num_stages", "init", "trainable"),
     "data": ("coco_dirs", "lspet_dirs", "clear_dirs", "exclude_test_split", "negative_dirs",
-             "negative_repeat", "videos", "video_every", "footage_labels", "footage_repeat", "long_side",
+             "negative_repeat", "videos", "video_every", "footage_labels", "footage_repeat", "footage_teacher",
+             "teacher_decay", "long_side",
              "crop", "layers", "severity", "film", "small_person_prob", "camera_degrade"),
     "train": ("batch_size", "lr", "max_steps", "max_minutes", "checkpoint_every", "log_every", "val_every",
               "val_photos", "seed", "num_workers", "threads", "device"),
@@ -156,6 +164,8 @@ class PoseTrainConfig:
     video_every: PositiveInt = 15
     footage_labels: str = ""
     footage_repeat: PositiveInt = 1
+    footage_teacher: Literal["start", "mean"] = "start"
+    teacher_decay: Annotated[float, Field(gt=0, lt=1)] = 0.99
     long_side: Annotated[list[PositiveInt], Field(min_length=2, max_length=2)] = field(default_factory=lambda: [320, 480])
     crop: Annotated[int, Field(ge=16, multiple_of=16)] = 224
     layers: Annotated[list[Annotated[int, Field(ge=0, le=3)]], Field(min_length=1)] = \
@@ -257,12 +267,51 @@ def targets(teacher: MobilenetThin, clear: torch.Tensor, gt: torch.Tensor, has_g
     return t
 
 
-def batch_targets(teacher: MobilenetThin, self_teacher: MobilenetThin | None, film: torch.Tensor,
+class MirrorAveraged(torch.nn.Module):
+    """A network's maps averaged with those of the mirrored input turned back
+    (:func:`~shadowpose.pose.openpose.mirror_maps_torch`): ``forward_rgb`` as the network's."""
+
+    def __init__(self, net: MobilenetThin) -> None:
+        super().__init__()
+        self.net = net
+
+    def forward_rgb(self, rgb01: torch.Tensor) -> torch.Tensor:
+        from .openpose import mirror_maps_torch
+
+        return 0.5 * (self.net.forward_rgb(rgb01) + mirror_maps_torch(self.net.forward_rgb(rgb01.flip(-1))))
+
+
+class MeanTeacher:
+    """An exponential moving average of the student's learning parameters (Tarvainen &
+    Valpola 2017): ``update()`` after each step, ``net`` the averaged network (eval mode,
+    frozen), read with its mirror image (:class:`MirrorAveraged`)."""
+
+    def __init__(self, student: MobilenetThin, learning: list[torch.nn.Parameter], decay: float) -> None:
+        self.net = copy.deepcopy(student).eval()
+        for p in self.net.parameters():
+            p.requires_grad_(False)
+        ids = {id(p) for p in learning}
+        pairs = zip(self.net.parameters(), student.parameters())
+        self.pairs = [(t, s) for t, s in pairs if id(s) in ids]
+        self.decay = decay
+        self.reader = MirrorAveraged(self.net)
+
+    @torch.no_grad()
+    def update(self) -> None:
+        for t, s in self.pairs:
+            t.mul_(self.decay).add_(s.detach(), alpha=1.0 - self.decay)
+
+    def forward_rgb(self, rgb01: torch.Tensor) -> torch.Tensor:
+        return self.reader.forward_rgb(rgb01)
+
+
+def batch_targets(teacher: MobilenetThin, self_teacher, film: torch.Tensor,
                   clear: torch.Tensor, gt: torch.Tensor, has_gt: torch.Tensor, covered: torch.Tensor,
                   use_gt: bool) -> torch.Tensor:
     """:func:`targets` of a batch: the teacher on the clear twins, and for the covered footage
-    frames (``covered``, (B,) bool) ``self_teacher`` (the starting network) on the frames
-    themselves — the original network cannot read film, and the frames have no clear twin."""
+    frames (``covered``, (B,) bool) ``self_teacher`` (anything with ``forward_rgb``: the
+    starting network, or a :class:`MeanTeacher`) on the frames themselves — the original
+    network cannot read film, and the frames have no clear twin."""
     if self_teacher is None or not bool(covered.any()):
         return targets(teacher, clear, gt, has_gt, use_gt)
     target = None
@@ -459,17 +508,20 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
     if student is None:
         student = MobilenetThin.from_graph(num_stages=cfg.num_stages)
     student = student.to(device)
+    learning = trainable_parameters(student, cfg.trainable)
     self_teacher = None   # covered footage: the starting network's maps (the original cannot read film)
-    if cfg.footage_labels:
+    if cfg.footage_labels and cfg.footage_teacher == "start":
         self_teacher = copy.deepcopy(student).eval()
         for p in self_teacher.parameters():
             p.requires_grad_(False)
-    learning = trainable_parameters(student, cfg.trainable)
     criterion = DistillLoss(student, cfg.foreground, cfg.intermediate, cfg.anchor, cfg.symmetric, cfg.false_peaks)
     optimizer = torch.optim.Adam(learning, lr=cfg.lr)
     state = {"step": 0, "epoch": 0, "batch": 0, "elapsed_s": 0.0}
     if resume:
         state = ckpts.load(student, optimizer)
+    mean_teacher = None
+    if cfg.footage_labels and cfg.footage_teacher == "mean":   # from the (resumed) student's weights
+        self_teacher = mean_teacher = MeanTeacher(student, learning, cfg.teacher_decay)
     net = torch.nn.parallel.DistributedDataParallel(student) if world > 1 else student
     loader, batches_per_epoch = epoch_loader(data, cfg, rank, world, state)
     log = CsvLog(run / "metrics.csv", CSV_FIELDS)
@@ -480,6 +532,8 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
 
     def compute_loss(batch):
         film, clear, gt, has_gt, covered = (t.to(device) for t in batch)
+        if mean_teacher is not None:
+            mean_teacher.update()   # the average of the student's weights up to the last step
         target = batch_targets(teacher, self_teacher, film, clear, gt, has_gt, covered, cfg.ground_truth)
         stages = net(film.flip(1) * 255.0, all_stages=True)   # RGB [0, 1] → BGR 0..255
         loss, parts = criterion(stages, target, student)
