@@ -170,3 +170,26 @@ def test_a_run_on_labelled_footage_alone_learns_from_it(tmp_path, openpose_model
     assert not torch.equal(tuned["conv0.weight"], original["conv0.weight"].to(tuned["conv0.weight"]))
     rows = (tmp_path / "run" / "metrics.csv").read_text().splitlines()
     assert len(rows) == 3 and all(float(r.split(",")[3]) > 0 for r in rows[1:])   # maps loss: the labels raise it
+
+
+def test_the_held_out_footage_is_scored_label_free_agreement_and_keypoints_per_frame():
+    """adapt's footage report: agreement with the frames' pseudo-labels, and the keypoints the
+    network finds per frame, from one pass over the frames."""
+    from shadowpose.pose.adapt import footage_counts
+
+    tall = person(np.full(18, 0.9))
+    tall.keypoints[:, 1] = np.arange(18) * 6 + 10           # 102 px high: PCK scores people ≥ 60 px
+    bright, dark = np.full((128, 128, 3), 200, np.uint8), np.zeros((128, 128, 3), np.uint8)
+    labelled = confident_people([tall])
+    samples = [Sample(bright, labelled, "a"), Sample(dark, labelled, "b"), Sample(bright, labelled, "c")]
+    calls = []
+
+    class Counting:
+        def predict(self, frame):
+            calls.append(1)
+            return [tall] if frame.mean() > 100 else []
+
+    agree, keypoints = footage_counts(samples, Counting())
+    assert len(calls) == 3                                      # one pass
+    assert agree.shape == (3, 2) and agree[1, 0] == 0 and agree[0, 0] == agree[0, 1] > 0   # the dark frame: missed
+    assert keypoints == pytest.approx(2 * 18 / 3)               # 18 parts in each bright frame

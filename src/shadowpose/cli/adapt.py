@@ -26,6 +26,8 @@ def cmd_adapt(args: argparse.Namespace) -> int:
     j = result.judged
     for name, v in j.items():
         agreement = f"  footage agreement {v['footage_agreement']:.3f}" if "footage_agreement" in v else ""
+        if "footage_keypoints" in v:
+            agreement += f", {v['footage_keypoints']:.1f} keypoints per frame"
         print(f"{name:16s} fitted-film PCK {v['film_pck']:.3f}  clear PCK {v['clear_pck']:.3f}  "
               f"{v['false_people']:.2f} people per empty room{agreement}")
     print(f"film spec: {result.spec_path} ({result.minutes:.1f} min in all)")

@@ -510,20 +510,29 @@ class Judge:
                "false_people": float(np.mean(people)) if people else 0.0, "photos": len(self.validation.samples),
                "rooms": len(self.rooms), "film_counts": film.tolist()}
         if self.footage:
-            agree = footage_agreement_counts(self.footage, est)
-            out.update(footage_agreement=pck_of_counts(agree), footage_counts=agree.tolist())
+            agree, keypoints = footage_counts(self.footage, est)
+            out.update(footage_agreement=pck_of_counts(agree), footage_counts=agree.tolist(),
+                       footage_keypoints=keypoints)
         return out
 
 
-def footage_agreement_counts(samples, estimator) -> np.ndarray:
-    """Per held-out footage frame [keypoints found, pseudo-labelled] (P, 2): PCK@0.1 of the
-    network's keypoints against the teacher's confident ones on the real film (label-free:
-    agreement with the mirror-averaged shipped network, not accuracy)."""
-    from ..metrics.groundtruth import PckGroundTruth
-    from .train import photo_counts
+def footage_counts(samples, estimator) -> tuple[np.ndarray, float]:
+    """On the held-out footage frames (the real film), label-free, reported beside the rules:
 
+    - per frame [keypoints found, pseudo-labelled] (P, 2): PCK@0.1 of the network's keypoints
+      against the teacher's confident ones (agreement with the mirror-averaged shipped
+      network, not accuracy; it does not rank networks);
+    - the keypoints found per frame: what ranked 21 candidates best of the label-free measures
+      tried (Spearman ρ +0.54 with the test-split KR gain, against +0.13 for the fitted-film
+      judgement; docs/BENCHMARKS.md "Your own film"), though not well enough to be a rule.
+    """
+    from ..metrics.groundtruth import PckGroundTruth
+    from .train import prediction_counts
+
+    predictions = [estimator.predict(s.image) for s in samples]
     gt = PckGroundTruth({i: s.people for i, s in enumerate(samples)})
-    return photo_counts(gt, [s.image for s in samples], estimator)
+    found = sum(int(p.present.sum()) for people in predictions for p in people)
+    return prediction_counts(gt, predictions), found / max(1, len(samples))
 
 
 def photos_labelled_by_the_original(photos: list[np.ndarray], long_side: int):

@@ -362,9 +362,14 @@ def photo_counts(gt, images, estimator) -> np.ndarray:
     """(P, 2) int [keypoints found, keypoints labelled] of ``estimator`` on each image, image i
     scored against ``gt``'s image i (a :class:`~shadowpose.metrics.groundtruth.PckGroundTruth`;
     PCK@0.1 of people with ≥ 6 labelled keypoints and a box ≥ 60 px high)."""
+    return prediction_counts(gt, [estimator.predict(image) for image in images])
+
+
+def prediction_counts(gt, predictions) -> np.ndarray:
+    """:func:`photo_counts` of predictions already made (image i's people: ``predictions[i]``)."""
     from ..metrics.groundtruth import pck
 
-    rows = [pck(gt, {i: estimator.predict(image)}, min_keypoints=6, min_box_height=60) for i, image in enumerate(images)]
+    rows = [pck(gt, {i: people}, min_keypoints=6, min_box_height=60) for i, people in enumerate(predictions)]
     return np.array([(r.n_correct, r.n_labelled) for r in rows], np.int64).reshape(-1, 2)
 
 
