@@ -42,6 +42,7 @@ import argparse
 import csv
 import json
 import sys
+import threading
 from pathlib import Path
 
 import cv2
@@ -60,8 +61,11 @@ FAMILIES = {"second": "the second film model", "third": "the third family", "sim
 #: self-training on the footage and at the fitted layer count alone (the recipe before both),
 #: "exact-layers" with the footage, at the fitted layer count alone; "mean-teacher": adapt's
 #: recipe with the footage frames' teacher a mean teacher (shadowpose.pose.train.MeanTeacher).
+#: "long": "exact-layers" again, for a longer budget (the curve over minutes on the test split:
+#: ``adapt --recipe long --minutes 30 --same-fit-as exact-layers --snapshot-at 700``).
 RECIPES = {"adapt": {}, "film-only": {"footage_share": 0.0, "layer_spread": 0},
-           "exact-layers": {"layer_spread": 0}, "mean-teacher": {"footage_teacher": "mean"}}
+           "exact-layers": {"layer_spread": 0}, "mean-teacher": {"footage_teacher": "mean"},
+           "long": {"layer_spread": 0}}
 FILM_SEED = 31
 FOOTAGE_LAYERS = 2
 LAYERS = (1, 2, 3)
@@ -176,7 +180,38 @@ def reuse_fit(out: Path, family: str, source: str, recipe: str) -> None:
     write_json(dst / "budget.json", {"used_s": REUSED_SECONDS, "minutes": 15.0, "fit_of": source})
 
 
-def adapt(family: str, out: Path, recipe: str, minutes: float, same_fit_as: str | None = None) -> int:
+def keep_snapshots(root: Path, at_seconds: list[float]) -> threading.Event:
+    """While a run trains, copy its checkpoint's weights to ``root/snapshots/`` once the
+    trainer's elapsed time passes each of ``at_seconds`` (the curve over minutes, scored on the
+    test split like the run's end). Returns the event that stops the watcher."""
+    import shutil
+    import time
+
+    ckpt, folder, stop = root / "adapted.safetensors.adapt" / "run" / "ckpt", root / "snapshots", threading.Event()
+    pending = sorted(at_seconds)
+
+    def watch() -> None:
+        while pending and not stop.is_set():
+            try:
+                latest = read_json(ckpt / "latest.json")
+            except Exception:   # not written yet, or being replaced
+                latest = None
+            if latest and latest["elapsed_s"] >= pending[0]:
+                folder.mkdir(exist_ok=True)
+                try:   # the compact checkpoints replace each other: a vanished step is taken at the next
+                    shutil.copyfile(ckpt / f"step_{latest['step']}.safetensors",
+                                    folder / f"train_{round(pending[0])}s_step{latest['step']}.safetensors")
+                    pending.pop(0)
+                except FileNotFoundError:
+                    pass
+            time.sleep(2.0)
+
+    threading.Thread(target=watch, daemon=True).start()
+    return stop
+
+
+def adapt(family: str, out: Path, recipe: str, minutes: float, same_fit_as: str | None = None,
+          snapshot_at: list[float] = ()) -> int:
     """``shadowpose adapt`` with a recipe's sizes, in-process (the command's own recipe: run the command)."""
     from shadowpose.cli.adapt import EXIT_REFUSED
     from shadowpose.pose.adapt import Adapt, AdaptSizes
@@ -185,6 +220,8 @@ def adapt(family: str, out: Path, recipe: str, minutes: float, same_fit_as: str 
     root.mkdir(parents=True, exist_ok=True)
     if same_fit_as:
         reuse_fit(out, family, same_fit_as, recipe)
+    if snapshot_at:
+        keep_snapshots(root, list(snapshot_at))
     job = Adapt([str(data / "footage")], root / "adapted.safetensors", minutes=minutes, clear=[str(data / "clear")],
                 resume=(root / "adapted.safetensors.adapt" / "budget.json").is_file(),
                 sizes=AdaptSizes(**RECIPES[recipe]))
@@ -203,10 +240,14 @@ def candidates(root: Path) -> dict[str, str]:
     if last.is_file() and not written.is_file():   # refused: the candidates the rules judged, for the record
         for name, path in rebuilt_candidates(root, last).items():
             out[name] = f"openpose-film:{path}"
+    for snap in sorted((root / "snapshots").glob("train_*s_step*.safetensors")):   # the curve over minutes
+        seconds = snap.stem.split("_")[1]
+        for name, path in rebuilt_candidates(root, snap, prefix=f"after {seconds} of training: ").items():
+            out[name] = f"openpose-film:{path}"
     return out
 
 
-def rebuilt_candidates(root: Path, last: Path) -> dict[str, Path]:
+def rebuilt_candidates(root: Path, last: Path, prefix: str = "") -> dict[str, Path]:
     """The two networks adapt's ship rules judged and refused, as weights files under
     ``eval/`` with the shipped network's grouping (adapt judges every candidate with it, and
     writes it with the weights it ships): the run's last step, and its averages with the
@@ -222,7 +263,8 @@ def rebuilt_candidates(root: Path, last: Path) -> dict[str, Path]:
     nets.update({average_name(a): (lambda a=a: average_weights(tuned, shipped, a)) for a in WISE_ALPHAS})
     paths = {}
     for name, build in nets.items():
-        path = root / "eval" / (name.replace(" ", "_").replace(",", "") + ".safetensors")
+        name = prefix + name
+        path = root / "eval" / (name.replace(" ", "_").replace(",", "").replace(":", "") + ".safetensors")
         if not path.is_file():
             path.parent.mkdir(parents=True, exist_ok=True)
             save_weights(path, build(), **grouping)
@@ -461,6 +503,8 @@ def main() -> int:
     ap.add_argument("--minutes", type=float, default=15.0, help="adapt: the budget (default 15)")
     ap.add_argument("--same-fit-as", choices=list(RECIPES),
                     help="adapt: start from that recipe's run's fitted film and pseudo-labels")
+    ap.add_argument("--snapshot-at", type=float, nargs="*", default=[],
+                    help="adapt: keep the weights after these seconds of training too (scored by evaluate)")
     ap.add_argument("--out", default="bench_out/unknown_film", type=Path)
     args = ap.parse_args()
     if args.step != "report" and not args.family:
@@ -470,7 +514,7 @@ def main() -> int:
     elif args.step == "adapt":
         if args.recipe == "adapt":
             ap.error("adapt's own recipe: run `shadowpose adapt` (the usage above)")
-        return adapt(args.family, args.out, args.recipe, args.minutes, args.same_fit_as)
+        return adapt(args.family, args.out, args.recipe, args.minutes, args.same_fit_as, args.snapshot_at)
     elif args.step == "evaluate":
         evaluate(args.family, args.out, args.recipe)
     elif args.step == "paired":
