@@ -469,29 +469,73 @@ def report(out: Path) -> None:
                 config = read_json(log.parent / "config.json")
                 what = "footage + film" if config.get("footage_labels") else "film only"
                 layers = "/".join(str(n) for n in sorted(set(config["layers"]) - {0}))
-                curves[f"{label}, {what} at {layers} layers ({config.get('trainable', 'all')}, lr {config.get('lr'):g})"] = [
+                teacher = ", mean teacher" if config.get("footage_teacher") == "mean" else ""
+                curves[f"{label}, {recipe}: {what}{teacher} at {layers} layers "
+                       f"({config.get('trainable', 'all')}, lr {config.get('lr'):g})"] = [
                     (float(r["elapsed_s"]) / 60, float(r["val_film2_pck"]), float(r["val_clear_pck"])) for r in rows]
             if (state / "ship.json").is_file():
                 ship[f"{label}, {recipe}"] = read_json(state / "ship.json")
     for name, s in ship.items():
         print(f"\n{name}: ship rules: " + "; ".join(f"{k}: {', '.join(v) or 'passes'}" for k, v in s["failed_rules"].items()))
     if curves:
-        import matplotlib
+        figure(out, curves)
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
 
-        fig, ax = plt.subplots(figsize=(6.4, 4.6))
-        for label, pts in curves.items():
+def test_curve(out: Path, family: str, recipe: str = "long") -> dict[str, list[tuple[float, float]]]:
+    """Candidate kind → [(minutes of training, test KR at 2 layers)] of a run with snapshots
+    (``adapt --snapshot-at``), its end included; {} without one."""
+    root = run_root(out, family, recipe)
+    latest = root / "adapted.safetensors.adapt" / "run" / "ckpt" / "latest.json"
+    path = out / family / "results.json"
+    if not latest.is_file() or not path.is_file() or not (root / "snapshots").is_dir():
+        return {}
+    end = float(read_json(latest)["elapsed_s"]) / 60
+    curve: dict[str, list[tuple[float, float]]] = {}
+    for r in read_json(path).values():
+        if r.get("recipe") != recipe:
+            continue
+        name = r["name"].split(": ", 1)[1]
+        minutes = end
+        if name.startswith("after "):
+            seconds, name = name[len("after "):].split("s of training: ", 1)
+            minutes = float(seconds) / 60
+        curve.setdefault(name.replace(" (refused)", ""), []).append((minutes, r["by_layers"]["2"]["kr"]))
+    return {k: sorted(v) for k, v in curve.items()}
+
+
+def figure(out: Path, curves: dict) -> None:
+    """Left: the trainer's validation on the fitted film and clear over each run's minutes.
+    Right: the test split (the real film) over the minutes of the runs kept at several points."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 6.2), gridspec_kw={"width_ratios": [1.3, 1]})
+    for label, pts in curves.items():
+        pts = np.array(pts)
+        line, = ax.plot(pts[:, 0], pts[:, 1], marker="o", ms=3, label=f"{label}: fitted film")
+        ax.plot(pts[:, 0], pts[:, 2], ls="--", color=line.get_color(), label=f"{label}: clear")
+    ax.set_xlabel("minutes of fine-tuning (2 CPU cores)")
+    ax.set_ylabel("adapt's validation PCK@0.1 (LSPET val, fitted film / clear)")
+    ax.set_title("what adapt sees", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=5.5, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=1)
+    for family, label in FAMILIES.items():
+        curve = test_curve(out, family)
+        if not curve:
+            continue
+        shipped = next(r for r in read_json(out / family / "results.json").values() if r["name"] == "shipped")
+        bx.axhline(shipped["by_layers"]["2"]["kr"], color="k", lw=1, ls=":", label=f"{label}: shipped")
+        for kind, pts in curve.items():
             pts = np.array(pts)
-            line, = ax.plot(pts[:, 0], pts[:, 1], marker="o", label=f"{label}: fitted film")
-            ax.plot(pts[:, 0], pts[:, 2], ls="--", color=line.get_color(), label=f"{label}: clear")
-        ax.set_xlabel("minutes of fine-tuning (2 CPU cores)")
-        ax.set_ylabel("validation PCK@0.1 (LSPET val)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=2)
-        fig.tight_layout()
-        print(f"\nfigure: {save_figure(fig, out / 'unknown_film.png', 'adapt: validation PCK over the minutes of fine-tuning')}")
+            bx.plot(pts[:, 0], pts[:, 1], marker="o", label=f"{label}: {kind}")
+    bx.set_xlabel("minutes of fine-tuning (2 CPU cores)")
+    bx.set_ylabel("test split KR at 2 layers (the real film)")
+    bx.set_title("what the user gets (a run kept at 6, 12, 18 minutes and its end)", fontsize=9)
+    bx.grid(alpha=0.3)
+    bx.legend(fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=1)
+    print(f"\nfigure: {save_figure(fig, out / 'unknown_film.png', 'adapt: the fitted film against the real film, over the minutes')}")
 
 
 def main() -> int:

@@ -360,7 +360,7 @@ def fit_adversarial(renderer: Renderer, frames: list[np.ndarray], target: Target
     distance on the fitting halves wins."""
     t0, best, evals = time.perf_counter(), None, 0
     real = [torch.from_numpy(f).permute(2, 0, 1).float() / 255.0 for f in frames]
-    if min(min(t.shape[1:]) for t in real + [c.float() for c in renderer.tensors]) < PATCH:
+    if min(min(t.shape[1:]) for t in real + renderer.tensors) < PATCH:
         raise ValueError(f"the adversarial fit needs images of at least {PATCH} pixels a side")
     bce = F.binary_cross_entropy_with_logits
     for k, n in enumerate(layers):
@@ -424,12 +424,15 @@ class Identification:
     after: float          # held-out distance of the chosen fit
 
 
-#: The identification's methods (:func:`identify`'s ``methods``).
+#: The identification's methods (:func:`identify`'s ``methods``), and those it runs unless
+#: told: the adversarial fit was the furthest from the real film on the unknown-film protocol
+#: (docs/BENCHMARKS.md "Which fit finds the film").
 METHODS = ("gradient", "search", "adversarial")
+DEFAULT_METHODS = ("gradient", "search")
 
 
 def identify(frames: list[np.ndarray], clear: list[np.ndarray], seconds: float = 60.0,
-             methods=("gradient", "search"), seed: int = 0, progress=None, max_steps: int = 200,
+             methods=DEFAULT_METHODS, seed: int = 0, progress=None, max_steps: int = 200,
              max_rounds: int = 10**6) -> Identification:
     """Fit the film of ``frames`` (covered footage) with each method on halves of the frames
     and the ``clear`` photos (all at :data:`FIT_LONG_SIDE`), judge each by the held-out
@@ -503,5 +506,5 @@ def spec_from_fit(values: dict, layers: int, jpeg_quality: int, fit: dict | None
     return FilmSpec(layers=int(layers), ranges=ranges, fitted=fitted, fit=dict(fit or {}))
 
 
-__all__ = ["FIT_LONG_SIDE", "FREE", "METHODS", "Identification", "PatchCritic", "STAT_NAMES", "Target", "identify", "image_statistics",
+__all__ = ["DEFAULT_METHODS", "FIT_LONG_SIDE", "FREE", "METHODS", "Identification", "PatchCritic", "STAT_NAMES", "Target", "identify", "image_statistics",
            "spec_from_fit", "statistics"]

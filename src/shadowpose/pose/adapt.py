@@ -94,10 +94,10 @@ class AdaptSizes:
     # four runs, docs/BENCHMARKS.md "Your own film"), and the count it picks is a draw
     layer_spread: int = 1
     fit_seconds: tuple[float, float] = FIT_SECONDS   # bounds of the identification's time
-    # The identification's methods (shadowpose.film.fit.METHODS): the adversarial fit is not
-    # among them — it won the held-out distance on one family of three, where the real film's
-    # renders said it was the furthest (docs/BENCHMARKS.md "Film identification")
-    fit_methods: tuple[str, ...] = ("gradient", "search")
+    # The identification's methods (shadowpose.film.fit.METHODS; by default not the adversarial
+    # fit: it won the held-out distance on one family of three, where the real film's renders
+    # said it was the furthest — docs/BENCHMARKS.md "Which fit finds the film")
+    fit_methods: tuple[str, ...] | None = None   # None: shadowpose.film.fit.DEFAULT_METHODS
     load_s_per_photo: float = 0.012   # the trainer's photo loading, taken off its time budget
 
 
@@ -239,7 +239,7 @@ class Adapt:
             print(f"adapt: {text}", file=sys.stderr, flush=True)
 
     def _identify(self, total: float) -> Path:
-        from ..film.fit import identify
+        from ..film.fit import DEFAULT_METHODS, identify
 
         path = self.state / "film.json"
         if path.is_file():
@@ -248,7 +248,7 @@ class Adapt:
         seconds = float(np.clip(FIT_SHARE * total, *self.sizes.fit_seconds))
         self._say(f"identify film: {len(self.frames)} frames, {len(self.clear_photos)} clear photos, {seconds:.0f} s")
         ident = identify(self.frames, self._fit_photos(), seconds=seconds, seed=self.seed,
-                         methods=self.sizes.fit_methods, progress=self._say)
+                         methods=self.sizes.fit_methods or DEFAULT_METHODS, progress=self._say)
         write_json(self.state / "fit.json", {"before": ident.before, "after": ident.after,
                                              "methods": ident.methods, "statistics": ident.statistics}, indent=1)
         if self.figure is not None:
