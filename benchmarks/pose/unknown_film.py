@@ -61,11 +61,13 @@ FAMILIES = {"second": "the second film model", "third": "the third family", "sim
 #: self-training on the footage and at the fitted layer count alone (the recipe before both),
 #: "exact-layers" with the footage, at the fitted layer count alone; "mean-teacher": adapt's
 #: recipe with the footage frames' teacher a mean teacher (shadowpose.pose.train.MeanTeacher).
+#: "all-layers": "exact-layers" with every layer learning (at the rate the all-layer runs used);
 #: "long": "exact-layers" again, for a longer budget (the curve over minutes on the test split:
 #: ``adapt --recipe long --minutes 30 --same-fit-as exact-layers --snapshot-at 700``).
 RECIPES = {"adapt": {}, "film-only": {"footage_share": 0.0, "layer_spread": 0},
            "exact-layers": {"layer_spread": 0}, "mean-teacher": {"footage_teacher": "mean"},
-           "long": {"layer_spread": 0}}
+           "long": {"layer_spread": 0},
+           "all-layers": {"layer_spread": 0, "trainable": "all", "lr": 1.5e-5}}
 FILM_SEED = 31
 FOOTAGE_LAYERS = 2
 LAYERS = (1, 2, 3)
