@@ -574,15 +574,12 @@ def _held_out_rooms(folder: Path, long_side: int):
 
 def average_weights(a, b, alpha: float):
     """θ = α·θ_a + (1 − α)·θ_b of two networks with the same stages (frozen, eval mode)."""
-    from .torch_openpose import MobilenetThin
+    from .torch_openpose import MobilenetThin, frozen
 
     sa, sb = a.state_dict(), b.state_dict()
     mixed = MobilenetThin(a.num_stages)
     mixed.load_state_dict({k: alpha * sa[k] + (1 - alpha) * sb[k].to(sa[k]) for k in sa})
-    mixed.eval()
-    for p in mixed.parameters():
-        p.requires_grad_(False)
-    return mixed
+    return frozen(mixed)
 
 
 def fit_report(ident) -> str:

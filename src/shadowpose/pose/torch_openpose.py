@@ -76,6 +76,15 @@ class Separable(nn.Module):
         return F.relu(x) if self.relu else x
 
 
+def frozen(model: nn.Module) -> nn.Module:
+    """``model`` in eval mode with no parameter asking for gradients (a teacher, a loaded or
+    mixed network); returned for chaining."""
+    model.eval()
+    for p in model.parameters():
+        p.requires_grad_(False)
+    return model
+
+
 class MobilenetThin(nn.Module):
     """mobilenet_thin OpenPose: (B, 3, H, W) BGR 0..255 → (B, 57, H/8, W/8). See the module doc.
 
@@ -163,10 +172,7 @@ class MobilenetThin(nn.Module):
             for branch in ("L1", "L2"):
                 for i, layer in enumerate(st[branch], start=1):
                     load_sep(layer, f"Openpose/MConv_Stage{n}_{branch}_{i}")
-        model.eval()
-        for p in model.parameters():
-            p.requires_grad_(False)
-        return model
+        return frozen(model)
 
 
 def interpolate_with_original(tuned: MobilenetThin, alpha: float) -> MobilenetThin:
@@ -207,10 +213,7 @@ def weight_soup(tuned: Sequence[MobilenetThin], alphas: Sequence[float]) -> Mobi
             mixed_state[k] = mixed_state[k] + alpha * v.to(theta0[k])
     mixed = MobilenetThin(tuned[0].num_stages)
     mixed.load_state_dict(mixed_state)
-    mixed.eval()
-    for p in mixed.parameters():
-        p.requires_grad_(False)
-    return mixed
+    return frozen(mixed)
 
 
 def _copy(param: torch.Tensor, value: torch.Tensor) -> None:
@@ -281,10 +284,7 @@ def load_weights(path: str | Path) -> tuple[MobilenetThin, dict]:
         except json.JSONDecodeError:
             info[k] = v
     check_grouping(p, info.get("grouping"))
-    model.eval()
-    for q in model.parameters():
-        q.requires_grad_(False)
-    return model, info
+    return frozen(model), info
 
 
 def write_onnx_grouping(path: str | Path, grouping: dict) -> Path:

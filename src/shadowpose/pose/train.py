@@ -114,7 +114,7 @@ from ..runs import (
     train_loop, write_run_weights,
 )
 from .keypoints import NUM_COCO18
-from .torch_openpose import ARCH, NUM_STAGES, TRUNK, MobilenetThin, save_weights
+from .torch_openpose import ARCH, NUM_STAGES, TRUNK, MobilenetThin, frozen, save_weights
 from .trainset import (
     PoseFilmSamples, Sample, coco_samples, folder_samples, load_samples, lspet_samples, negative_samples,
     video_samples,
@@ -287,9 +287,7 @@ class MeanTeacher:
     frozen), read with its mirror image (:class:`MirrorAveraged`)."""
 
     def __init__(self, student: MobilenetThin, learning: list[torch.nn.Parameter], decay: float) -> None:
-        self.net = copy.deepcopy(student).eval()
-        for p in self.net.parameters():
-            p.requires_grad_(False)
+        self.net = frozen(copy.deepcopy(student))
         ids = {id(p) for p in learning}
         pairs = zip(self.net.parameters(), student.parameters())
         self.pairs = [(t, s) for t, s in pairs if id(s) in ids]
@@ -516,9 +514,7 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
     learning = trainable_parameters(student, cfg.trainable)
     self_teacher = None   # covered footage: the starting network's maps (the original cannot read film)
     if cfg.footage_labels and cfg.footage_teacher == "start":
-        self_teacher = copy.deepcopy(student).eval()
-        for p in self_teacher.parameters():
-            p.requires_grad_(False)
+        self_teacher = frozen(copy.deepcopy(student))
     criterion = DistillLoss(student, cfg.foreground, cfg.intermediate, cfg.anchor, cfg.symmetric, cfg.false_peaks)
     optimizer = torch.optim.Adam(learning, lr=cfg.lr)
     state = {"step": 0, "epoch": 0, "batch": 0, "elapsed_s": 0.0}
