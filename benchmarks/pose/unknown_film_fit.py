@@ -51,10 +51,6 @@ def ssim(a: np.ndarray, b: np.ndarray) -> float:
     return float(structural_similarity(a, b, data_range=255, channel_axis=-1))
 
 
-def small(rgb: np.ndarray, side: int) -> np.ndarray:
-    return fit_size(rgb, side)
-
-
 def oracle_photos() -> list[np.ndarray]:
     extra = [p for p in iter_image_paths([SHARED / "coco_extra"]) if in_split(int(p.stem), "train")]
     return [load_image(p) for p in extra[60:60 + ORACLE_PHOTOS]]   # unknown_film.make uses [:60]
@@ -74,8 +70,8 @@ def oracle(family: str, values: dict | None, layers: int, jpeg: int, photos: lis
             clear = fit_size(base, FIT_LONG_SIDE)
             p = film_params(values, layers, float(i), jpeg)
             fitted = render(clear, p, sample_fields(np.random.default_rng([7, i]), p, *clear.shape[:2]))
-        s128.append(ssim(small(real, 128), small(fitted, 128)))
-        l32.append(float(np.abs(small(real, 32).astype(float) - small(fitted, 32).astype(float)).mean()))
+        s128.append(ssim(fit_size(real, 128), fit_size(fitted, 128)))
+        l32.append(float(np.abs(fit_size(real, 32).astype(float) - fit_size(fitted, 32).astype(float)).mean()))
     return {"ssim128": float(np.mean(s128)), "mad32": float(np.mean(l32))}
 
 
@@ -102,8 +98,8 @@ def run(family: str, out: Path, seconds: float, seed: int, photos: list[np.ndarr
 
 
 def same_run(entry: dict, seed: int, seconds: float, methods, max_steps: int) -> bool:
-    return (entry["seed"] == seed and entry.get("seconds", 46.0) == seconds
-            and entry.get("methods", list(METHODS)) == list(methods) and entry.get("max_steps", MAX_STEPS) == max_steps)
+    return (entry["seed"], entry["seconds"], entry["methods"], entry["max_steps"]) == \
+        (seed, seconds, list(methods), max_steps)
 
 
 def table(out: Path, families: list[str]) -> str:
@@ -117,8 +113,8 @@ def table(out: Path, families: list[str]) -> str:
             for name, r in entry["rows"].items():
                 kept = " (kept)" if name == entry["kept"] else ""
                 held = "" if r["held_out"] is None else f"{r['held_out']:.3f}"
-                steps = "" if entry.get("max_steps", MAX_STEPS) == MAX_STEPS else f", ≤ {entry['max_steps']} steps"
-                lines.append(f"| {fam} | {entry['seed']}, {entry.get('seconds', 46.0):.0f} s{steps} | {name}{kept} | {r['layers']} | {held} | "
+                steps = "" if entry["max_steps"] == MAX_STEPS else f", ≤ {entry['max_steps']} steps"
+                lines.append(f"| {fam} | {entry['seed']}, {entry['seconds']:.0f} s{steps} | {name}{kept} | {r['layers']} | {held} | "
                              f"{r['ssim128']:.3f} | {r['mad32']:.1f} |")
     return "\n".join(lines)
 
@@ -143,12 +139,6 @@ def main() -> int:
                 return 2
             path = args.out / fam / "fit_methods.json"
             done = read_json(path) if path.is_file() else []
-            for entry in done:   # runs recorded before the ceiling was measured
-                if "the real film, other noise" not in entry["rows"]:
-                    entry["rows"] = {"the real film, other noise": {
-                        "layers": FOOTAGE_LAYERS, "held_out": None, **oracle(fam, None, FOOTAGE_LAYERS, 0, photos)},
-                        **entry["rows"]}
-                    write_json(path, done, indent=1)
             for seed in args.seeds:
                 if any(same_run(e, seed, args.seconds, args.methods, args.max_steps) for e in done):
                     continue

@@ -41,7 +41,7 @@ from unknown_film import (FOOTAGE_LAYERS, SHARED, VIDEOS, UserFilm, _fit, run_ro
                           video_frames)
 from shadowpose.data import in_split
 from shadowpose.io import iter_image_paths, load_image, read_json, write_image, write_json
-from shadowpose.metrics.groundtruth import PckGroundTruth, pck
+from shadowpose.metrics.groundtruth import PckGroundTruth
 from shadowpose.pose import create_estimator
 from shadowpose.pose.keypoints import FLIP_COCO18_INDEX
 
@@ -83,12 +83,15 @@ def as_array(people) -> np.ndarray:
 
 
 def agreement(pred: dict, ref: dict) -> float:
-    """PCK@0.1 of ``pred``'s people against ``ref``'s keypoints as labels (frame → (P, 18, 3))."""
+    """PCK@0.1 of ``pred``'s people against ``ref``'s keypoints as labels (frame → (P, 18, 3)),
+    scored as adapt scores the footage agreement (:func:`shadowpose.pose.train.prediction_counts`)."""
     from shadowpose.pose.keypoints import Person
+    from shadowpose.pose.train import pck_of_counts, prediction_counts
 
-    gt = PckGroundTruth(ref)
-    res = pck(gt, {i: [Person(k) for k in pred[i]] for i in pred}, min_keypoints=6, min_box_height=60)
-    return res.n_correct / max(res.n_labelled, 1)
+    frames = sorted(pred)
+    counts = prediction_counts(PckGroundTruth({k: ref[i] for k, i in enumerate(frames)}),
+                               [[Person(p) for p in pred[i]] for i in frames])
+    return pck_of_counts(counts)
 
 
 def measure(backend: str, frames: list[np.ndarray]) -> dict:
@@ -172,8 +175,6 @@ def main() -> int:
     path = args.out / "rank.json"
     done = read_json(path) if path.is_file() else {}
     for fam in args.family:
-        for r in done.get(fam, []):   # adapt's judgement, read again from the runs' ship.json
-            r["fitted-film judgement"] = 0.0 if r["name"] == "shipped" else judged_gain(args.out, fam, r)
         if fam not in done:
             if not (args.out / fam / "results.json").is_file():
                 print(f"{args.out / fam / 'results.json'}: missing; run unknown_film.py evaluate first", file=sys.stderr)
