@@ -263,17 +263,127 @@ def test_without_labelled_photos_adapt_judges_on_held_out_clear_photos(tmp_path,
 
     sizes = AdaptSizes(max_frames=20, fit_photos=4, val_photos=8, rooms=3, crop=64, long_side=(96, 224),
                        batch_size=2, val_every=0, fit_seconds=(3, 3))
+    # the user's labelled frames: covered astronaut views, labelled with the original network's
+    # confident parts on the clear view (as a user's labelling tool would hold them)
+    from shadowpose.pose.adapt import MIN_LABELLED_FRAMES, photos_labelled_by_the_original
+
+    from shadowpose.io import iter_image_paths, load_image
+
+    from shadowpose.metrics.groundtruth import PckGroundTruth
+    from shadowpose.pose.train import prediction_counts
+
+    clear_views = [load_image(p) for p in iter_image_paths([astronaut_views(tmp_path / "to_label", 32)])]
+    labelled = photos_labelled_by_the_original(clear_views, 224)[0]
+    counted = prediction_counts(PckGroundTruth({i: s.people for i, s in enumerate(labelled)}), [[]] * len(labelled))
+    labelled = [s for s, (_, n) in zip(labelled, counted) if n][:MIN_LABELLED_FRAMES]   # people PCK counts
+    assert len(labelled) == MIN_LABELLED_FRAMES
+    # … and frames with no one in view (listed, no annotation): the empty-room rule's rooms then
+    from shadowpose.pose.adapt import MIN_EMPTY_FRAMES
+
+    nobody_frames = [simulate_third(fit_size(coffee[i * 5:, i * 7:], 200), 2, seed=70 + i)[0] for i in range(MIN_EMPTY_FRAMES)]
+    labels = labels_file(tmp_path / "labelled",
+                         [simulate_third(s.image, 2, seed=50 + i)[0] for i, s in enumerate(labelled)] + nobody_frames,
+                         [s.people for s in labelled] + [np.zeros((0, 18, 3), np.float32)] * MIN_EMPTY_FRAMES)
     job = Adapt([str(footage)], tmp_path / "mine.safetensors", minutes=0.6, clear=[str(views)], data=empty_data,
-                base="openpose-film-fast", progress=False, sizes=sizes)
+                base="openpose-film-fast", progress=False, sizes=sizes, labels=labels)
     job.check()
+    assert len(job.labelled) == MIN_LABELLED_FRAMES and len(job.empty_frames) == MIN_EMPTY_FRAMES
     assert len(job.judged_photos) == MIN_JUDGED_PHOTOS and job.empty_scenes   # bundled photos without people
     assert len(job.clear_train) == MIN_JUDGED_PHOTOS and all("view" in p for p in job.clear_train)
     assert not set(job.clear_train) & {str(views / f"view{i:02d}.png") for i in range(1, 16, 2)}   # held out
     job.run()
     ship = json.loads((tmp_path / "mine.safetensors.adapt" / "ship.json").read_text())
     shipped = ship["judged"]["shipped"]
-    assert shipped["photos"] == MIN_JUDGED_PHOTOS and shipped["rooms"] == len(job.empty_scenes)
+    assert shipped["photos"] == MIN_JUDGED_PHOTOS
+    assert shipped["rooms"] == MIN_EMPTY_FRAMES and shipped["rooms_seen"] == "labels"   # not the fitted-film rooms
     assert shipped["clear_pck"] > 0.5   # the fast network agrees with the original on clear photos
+    assert shipped["labelled_frames"] == MIN_LABELLED_FRAMES and len(shipped["labelled_counts"]) == MIN_LABELLED_FRAMES
+    assert 0 < shipped["labelled_pck"] <= 1 and sum(c[1] for c in shipped["labelled_counts"]) >= 6 * MIN_LABELLED_FRAMES
+    assert all("labelled_counts" in j for j in ship["judged"].values())
+
+
+def labels_file(folder: Path, frames: list[np.ndarray], people: list[np.ndarray]) -> Path:
+    """frames (written as PNG) and their people (P, 18, 3) COCO-18 → a COCO keypoints file beside them."""
+    from shadowpose.pose.keypoints import coco18_to_coco17
+
+    images, annotations = [], []
+    for i, (frame, kp18) in enumerate(zip(frames, people)):
+        write_image(folder / "images" / f"frame{i:02d}.png", frame)
+        images.append({"id": i + 1, "file_name": f"frame{i:02d}.png", "width": frame.shape[1], "height": frame.shape[0]})
+        for person in kp18:
+            kp = coco18_to_coco17(person)
+            kp[:, 2] = np.where(kp[:, 2] > 0, 2, 0)
+            xy = kp[kp[:, 2] > 0, :2]
+            box = [float(xy[:, 0].min()), float(xy[:, 1].min()), float(np.ptp(xy[:, 0])), float(np.ptp(xy[:, 1]))]
+            annotations.append({"id": len(annotations) + 1, "image_id": i + 1, "category_id": 1, "bbox": box,
+                                "keypoints": kp.reshape(-1).tolist(), "num_keypoints": int((kp[:, 2] > 0).sum())})
+    path = folder / "labels.json"
+    path.write_text(json.dumps({"images": images, "annotations": annotations}))
+    return path
+
+
+def a_person(height: float = 100.0) -> np.ndarray:
+    """One standing person, every COCO-18 part labelled, ``height`` px tall, at (20, 10)."""
+    kp = np.zeros((1, 18, 3), np.float32)
+    kp[0, :, 0] = 20 + np.linspace(0, 40, 18)
+    kp[0, :, 1] = 10 + np.linspace(0, height, 18)
+    kp[0, :, 2] = 1
+    return kp
+
+
+def test_bad_labels_are_one_line_before_any_work(tmp_path, data_root, capsys):
+    """--labels: a missing file, a file that is not COCO keypoints, a listed image that is
+    not there, too few frames with a person PCK counts, clear frames, frames that are also footage."""
+    from shadowpose.pose.adapt import MIN_LABELLED_FRAMES
+
+    footage = covered_folder(tmp_path / "footage", 22)
+    common = [str(footage), "--out", str(tmp_path / "w.safetensors"), "--data", str(data_root)]
+    covered = [simulate_third(fit_size(bundled_photos()[0], 160), 2, seed=i)[0] for i in range(MIN_LABELLED_FRAMES)]
+    msg = adapt_error(capsys, *common, "--labels", str(tmp_path / "none.json"))
+    assert "none.json" in msg and "no such labels file" in msg
+    (tmp_path / "notcoco.json").write_text('{"frames": []}')
+    assert "not a COCO annotation file" in adapt_error(capsys, *common, "--labels", str(tmp_path / "notcoco.json"))
+    good = labels_file(tmp_path / "good", covered, [a_person()] * len(covered))
+    (good.parent / "images" / "frame03.png").unlink()
+    msg = adapt_error(capsys, *common, "--labels", str(good))
+    assert "labels.json" in msg and "frame03.png" in msg and "not found" in msg
+    few = labels_file(tmp_path / "few", covered, [a_person()] * 3 + [a_person(30.0)] * (len(covered) - 3))
+    msg = adapt_error(capsys, *common, "--labels", str(few))
+    assert f"3 of {MIN_LABELLED_FRAMES} frames have a person PCK counts" in msg and f"at least {MIN_LABELLED_FRAMES}" in msg
+    clear = [fit_size(bundled_photos()[0][i * 8:, i * 8:], 160) for i in range(MIN_LABELLED_FRAMES)]
+    unfiltered = labels_file(tmp_path / "clear", clear, [a_person()] * len(clear))
+    assert "look unfiltered" in adapt_error(capsys, *common, "--labels", str(unfiltered))
+    inside = labels_file(tmp_path / "inside", covered, [a_person()] * len(covered))
+    msg = adapt_error(capsys, str(footage), str(inside.parent / "images"), *common[1:], "--labels", str(inside))
+    assert "is also footage" in msg and "frame00.png" in msg
+    assert not list(tmp_path.glob("*.adapt"))
+
+
+def test_with_labelled_frames_the_film_rule_is_judged_on_them():
+    """Given the user's labelled frames, a candidate is judged by its gain on *those* (the
+    real film) and ranked by their PCK; a gain on the fitted film alone does not ship."""
+    from shadowpose.pose.adapt import judged_pck_key, ship_rules
+
+    rng = np.random.default_rng(1)
+    labelled = rng.integers(8, 15, size=(40, 1))
+    base = np.c_[(labelled * 0.3).astype(int), labelled]
+    better = base + [1, 0]
+
+    def judged(film, real=None):
+        out = {"film_pck": film[:, 0].sum() / film[:, 1].sum(), "clear_pck": 0.5, "false_people": 0.0,
+               "film_counts": film.tolist()}
+        if real is not None:
+            out.update(labelled_pck=real[:, 0].sum() / real[:, 1].sum(), labelled_counts=real.tolist())
+        return out
+
+    shipped = judged(base, base)
+    assert ship_rules(judged(base, better), shipped) == []            # no film gain: the labelled frames decide
+    failed = ship_rules(judged(better, base), shipped)
+    assert len(failed) == 1 and "labelled frames" in failed[0] and "over 40 frames" in failed[0], failed
+    assert judged_pck_key(shipped) == "labelled_pck" and judged_pck_key(judged(base)) == "film_pck"
+    assert ship_rules(judged(better), judged(base)) == []             # without labels: the fitted film's rule
+    noisy = {**judged(base, better), "false_people": 0.4, "rooms_seen": "labels"}
+    assert ship_rules(noisy, shipped) == ["more false people in your empty frames (0.40 per room against 0.00)"]
 
 
 def test_the_film_rule_asks_for_a_gain_beyond_the_photos_noise():

@@ -4,7 +4,7 @@ Usage (each step is one command, so that each can run under the CPU lock by itse
     .venv/bin/python benchmarks/pose/unknown_film.py make --family second|third|sim16 [--out bench_out/unknown_film]
     .venv/bin/shadowpose adapt OUT/FAMILY/footage --clear OUT/FAMILY/clear --out OUT/FAMILY/adapted.safetensors --minutes 15
     .venv/bin/python benchmarks/pose/unknown_film.py evaluate --family FAMILY [--out ...]
-    .venv/bin/python benchmarks/pose/unknown_film.py rejudge --family FAMILY [--out ...]   # today's ship rules on that run
+    .venv/bin/python benchmarks/pose/unknown_film.py rejudge --family FAMILY [--recipe R] [--labels]   # today's ship rules on that run
     .venv/bin/python benchmarks/pose/unknown_film.py report [--out ...]
     # the same protocol with another recipe, side by side (FAMILY/recipe-NAME/, run in-process):
     .venv/bin/python benchmarks/pose/unknown_film.py adapt --family FAMILY --recipe film-only [--minutes 15] \
@@ -22,6 +22,9 @@ evaluation photos:
   four videos of ../shared/data/videos (at most 20 each) and 40 photos of coco_extra (train split);
 - ``FAMILY/clear/``: the user's clear photos of the scenes, other frames of the same videos
   (6 frames later) and 20 other coco_extra photos (`adapt --clear`);
+- ``FAMILY/labelled/``: the user's labelled frames (``adapt --labels FAMILY/labelled/labels.json``):
+  LSPET's 60 validation photos (no run trains on them) through the same film at 2 layers, with
+  their joints as COCO keypoints — a stand-in for frames of their own camera a user labels;
 - ``FAMILY/pairs/``: the 40 test photos of coco_person through the same film at 1, 2, 3 layers
   (fresh noise per photo), with their ground truth; ``FAMILY/rooms/``: the 10 held-out SOTS
   rooms through 2 layers of it.
@@ -67,7 +70,12 @@ FAMILIES = {"second": "the second film model", "third": "the third family", "sim
 RECIPES = {"adapt": {}, "film-only": {"footage_share": 0.0, "layer_spread": 0},
            "exact-layers": {"layer_spread": 0}, "mean-teacher": {"footage_teacher": "mean"},
            "long": {"layer_spread": 0},
-           "all-layers": {"layer_spread": 0, "trainable": "all", "lr": 1.5e-5}}
+           "all-layers": {"layer_spread": 0, "trainable": "all", "lr": 1.5e-5},
+           "labels": {}}
+#: Recipes whose runs are judged on FAMILY/labelled/ (``shadowpose adapt ... --labels``): "labels"
+#: is adapt's recipe with the user's labelled frames.
+JUDGED_ON_LABELS = ("labels",)
+LABELLED_LONG_SIDE, LABELLED_NOISE_SEED = 480, 40000
 FILM_SEED = 31
 FOOTAGE_LAYERS = 2
 LAYERS = (1, 2, 3)
@@ -143,8 +151,46 @@ def make(family: str, out: Path) -> None:
     rooms = [p for p in iter_image_paths([SHARED / "sots_indoor" / "clear"]) if in_split(int(p.stem), "test")]
     for p in rooms:
         write_image(root / "rooms" / f"{p.stem}.png", film(load_image(p), FOOTAGE_LAYERS, int(p.stem)))
+    make_labelled(family, out)
     print(f"{root}: {len(list((root / 'footage').iterdir()))} footage frames, "
           f"{len(list((root / 'clear').iterdir()))} clear photos, {len(test)} test photos, {len(rooms)} rooms")
+
+
+def make_labelled(family: str, out: Path) -> Path:
+    """FAMILY/labelled/: LSPET's validation photos through the user's film at 2 layers and
+    labels.json (their joints as COCO keypoints); returns the labels file."""
+    from shadowpose.pose.keypoints import coco18_to_coco17
+    from shadowpose.pose.trainset import lspet_samples
+
+    folder, film = out / family / "labelled", UserFilm(family)
+    images, annotations = [], []
+    for i, sample in enumerate(lspet_samples(SHARED / "lspet", LABELLED_LONG_SIDE, part="val")):
+        name = f"lspet_val{i:02d}.png"
+        write_image(folder / "images" / name, film(sample.image, FOOTAGE_LAYERS, LABELLED_NOISE_SEED + i))
+        h, w = sample.image.shape[:2]
+        images.append({"id": i + 1, "file_name": name, "width": w, "height": h})
+        for kp18 in sample.people:
+            kp = coco18_to_coco17(kp18)
+            kp[:, 2] = np.where(kp[:, 2] > 0, 2, 0)
+            xy = kp[kp[:, 2] > 0, :2]
+            box = [float(xy[:, 0].min()), float(xy[:, 1].min()), float(np.ptp(xy[:, 0])), float(np.ptp(xy[:, 1]))]
+            annotations.append({"id": len(annotations) + 1, "image_id": i + 1, "category_id": 1, "iscrowd": 0,
+                                "bbox": box, "area": box[2] * box[3], "keypoints": kp.reshape(-1).tolist(),
+                                "num_keypoints": int((kp[:, 2] > 0).sum())})
+    write_json(folder / "labels.json", {"images": images, "annotations": annotations,
+                                        "categories": [{"id": 1, "name": "person"}]})
+    # the same, and 10 SOTS rooms of the training split through the film, listed with no one in
+    # view (adapt's empty frames). The runs trained on these rooms (through the fitted film) as
+    # hard negatives: a stand-in for the user's empty room that favours the candidates
+    rooms = [p for p in iter_image_paths([SHARED / "sots_indoor" / "clear"]) if not in_split(int(p.stem), "test")]
+    for k, p in enumerate(rooms[:10]):
+        name = f"sots_room{p.stem}.png"
+        write_image(folder / "images" / name, film(_fit(load_image(p)), FOOTAGE_LAYERS, LABELLED_NOISE_SEED + 500 + k))
+        h, w = load_image(folder / "images" / name).shape[:2]
+        images.append({"id": len(images) + 1, "file_name": name, "width": w, "height": h})
+    write_json(folder / "labels_and_rooms.json", {"images": images, "annotations": annotations,
+                                                  "categories": [{"id": 1, "name": "person"}]})
+    return folder / "labels.json"
 
 
 def eval_dir_name(candidate: str) -> str:
@@ -224,8 +270,9 @@ def adapt(family: str, out: Path, recipe: str, minutes: float, same_fit_as: str 
         reuse_fit(out, family, same_fit_as, recipe)
     if snapshot_at:
         keep_snapshots(root, list(snapshot_at))
+    labels = data / "labelled" / "labels.json" if recipe in JUDGED_ON_LABELS else None
     job = Adapt([str(data / "footage")], root / "adapted.safetensors", minutes=minutes, clear=[str(data / "clear")],
-                resume=(root / "adapted.safetensors.adapt" / "budget.json").is_file(),
+                resume=(root / "adapted.safetensors.adapt" / "budget.json").is_file(), labels=labels,
                 sizes=AdaptSizes(**RECIPES[recipe]))
     job.check()
     result = job.run()
@@ -302,31 +349,39 @@ def evaluate(family: str, out: Path, recipe: str = "adapt") -> dict:
     return results
 
 
-def rejudge(family: str, out: Path) -> dict:
+def rejudge(family: str, out: Path, recipe: str = "adapt", labels: str | None = None) -> dict:
     """adapt's judging and ship rules of today's code over a finished run's candidates (the
     shipped network, and the written network or the refused ones, as :func:`candidates`),
-    with the run's own fitted film: what the current rules say of it. Writes
-    ``FAMILY/rejudged.json``."""
-    from shadowpose.pose.adapt import Adapt, film_gain_lower_bound, ship_rules
+    with the run's own fitted film: what the current rules say of it; with ``labels`` (a file
+    name in FAMILY/labelled/), judged on it as ``adapt --labels`` judges. Writes
+    ``rejudged[_LABELS].json`` in the run's folder."""
+    from shadowpose.pose.adapt import Adapt, film_gain_lower_bound, judged_pck_key, ship_rules
     from shadowpose.pose.torch_openpose import load_weights
 
-    root = out / family
-    job = Adapt([str(root / "footage")], root / "adapted.safetensors", clear=[str(root / "clear")], progress=False)
+    data, root = out / family, run_root(out, family, recipe)
+    job = Adapt([str(data / "footage")], root / "adapted.safetensors", clear=[str(data / "clear")], progress=False,
+                labels=data / "labelled" / labels if labels else None)
+    if labels:
+        job.labelled, job.empty_frames = job._check_labels()
     judge, shipped_net, _ = job._judge_setup(job.state / "film.json")
     nets = {"shipped": shipped_net}
     nets.update({name: load_weights(Path(backend.split(":", 1)[1]))[0]
                  for name, backend in candidates(root).items() if name != "shipped"})
     judged = {name: judge(net) for name, net in nets.items()}
+    key = judged_pck_key(judged["shipped"])
+    counts = "labelled_counts" if key == "labelled_pck" else "film_counts"
     verdicts = {}
     for name, j in judged.items():
         if name == "shipped":
             continue
-        bound = film_gain_lower_bound(j["film_counts"], judged["shipped"]["film_counts"])
+        bound = film_gain_lower_bound(j[counts], judged["shipped"][counts])
         verdicts[name] = {"film_pck": j["film_pck"], "clear_pck": j["clear_pck"], "false_people": j["false_people"],
-                          "gain_lower_bound": bound, "failed_rules": ship_rules(j, judged["shipped"])}
-        print(f"{family}: {name}: film PCK {j['film_pck']:.3f} (shipped {judged['shipped']['film_pck']:.3f}), "
+                          "judged_pck": j[key], "gain_lower_bound": bound,
+                          "failed_rules": ship_rules(j, judged["shipped"])}
+        print(f"{family} {recipe}: {name}: {key} {j[key]:.3f} (shipped {judged['shipped'][key]:.3f}), "
               f"95 % lower bound of the gain {bound:+.3f}: {'; '.join(verdicts[name]['failed_rules']) or 'passes'}")
-    write_json(root / "rejudged.json", {"judged": judged, "verdicts": verdicts}, indent=1)
+    write_json(root / (f"rejudged_{Path(labels).stem}.json" if labels else "rejudged.json"),
+               {"judged": judged, "verdicts": verdicts}, indent=1)
     return verdicts
 
 
@@ -542,7 +597,8 @@ def figure(out: Path, curves: dict) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("step", choices=("make", "adapt", "evaluate", "paired", "grouping", "rejudge", "report"))
+    ap.add_argument("step", choices=("make", "labelled", "adapt", "evaluate", "paired", "grouping", "rejudge",
+                                     "report"))
     ap.add_argument("--family", choices=list(FAMILIES))
     ap.add_argument("--recipe", choices=list(RECIPES), default="adapt",
                     help="adapt / evaluate: the recipe's run (default: what `shadowpose adapt` does)")
@@ -551,12 +607,17 @@ def main() -> int:
                     help="adapt: start from that recipe's run's fitted film and pseudo-labels")
     ap.add_argument("--snapshot-at", type=float, nargs="*", default=[],
                     help="adapt: keep the weights after these seconds of training too (scored by evaluate)")
+    ap.add_argument("--labels", nargs="?", const="labels.json", metavar="FILE",
+                    help="rejudge: judge on FAMILY/labelled/FILE (default labels.json; labels_and_rooms.json adds "
+                         "empty rooms) as `adapt --labels` does")
     ap.add_argument("--out", default="bench_out/unknown_film", type=Path)
     args = ap.parse_args()
     if args.step != "report" and not args.family:
         ap.error(f"{args.step} needs --family")
     if args.step == "make":
         make(args.family, args.out)
+    elif args.step == "labelled":
+        print(make_labelled(args.family, args.out))
     elif args.step == "adapt":
         if args.recipe == "adapt":
             ap.error("adapt's own recipe: run `shadowpose adapt` (the usage above)")
@@ -568,7 +629,7 @@ def main() -> int:
     elif args.step == "grouping":
         grouping(args.family, args.out)
     elif args.step == "rejudge":
-        rejudge(args.family, args.out)
+        rejudge(args.family, args.out, args.recipe, args.labels)
     else:
         report(args.out)
     return 0

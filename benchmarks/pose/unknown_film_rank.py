@@ -18,7 +18,18 @@ machine could compute without labels:
 - ``vs shipped``: agreement with the shipped network's keypoints (PCK@0.1, as ``flip``);
 
 and beside them adapt's own judgement, the candidate's PCK gain on its 40 validation photos
-through the *fitted* film (the run's ``ship.json``).
+through the *fitted* film (the run's ``ship.json``), and what a few labels of the user's would
+give instead: ``labelled``, the PCK gain on **labelled frames of the real film** —
+FAMILY/labelled/ (``unknown_film.py labelled``: LSPET's 60 validation photos, which no run trains
+on, through the user's film at 2 layers), standing in for frames of their own camera a user
+labels, read as ``adapt --labels`` reads them. The Markdown also says which candidates a rule
+"better on the first N labelled photos with 95 % confidence, clear photos within 0.02" would
+ship for N = 20, 40, 60, and what they gained on the test split. LSPET's sports photos are not
+the user's scene; ``scene labels`` is the same judgement on frames *of the scene*: the fresh
+frames, each labelled by the original network's confident parts (score ≥ 0.3, people with ≥ 6
+such parts, as adapt labels held-out clear photos) on its clear twin — what a user's labels of
+their own frames would be, up to the original network's mistakes (only the benchmark has the
+twins).
 
 Each is set against the network's test-split gain over the shipped network (KR and PCK at 2
 layers, and KR averaged over 1–3 layers) by Spearman's rank correlation over the family's
@@ -37,7 +48,7 @@ import numpy as np
 from scipy.stats import spearmanr
 from tqdm import tqdm
 
-from unknown_film import (FOOTAGE_LAYERS, SHARED, VIDEOS, UserFilm, _fit, run_root,   # a sibling script
+from unknown_film import (FOOTAGE_LAYERS, SHARED, VIDEOS, UserFilm, _fit, make_labelled, run_root,   # a sibling script
                           video_frames)
 from shadowpose.data import in_split
 from shadowpose.io import iter_image_paths, load_image, read_json, write_image, write_json
@@ -45,7 +56,9 @@ from shadowpose.metrics.groundtruth import PckGroundTruth
 from shadowpose.pose import create_estimator
 from shadowpose.pose.keypoints import FLIP_COCO18_INDEX
 
-MEASURES = ("fitted-film judgement", "parts", "score", "flip", "vs shipped")
+MEASURES = ("fitted-film judgement", "labelled", "scene labels", "parts", "score", "flip", "vs shipped")
+#: The labelled frames are read at adapt's judging size.
+LABELLED_LONG_SIDE = 480
 #: A candidate's name in results.json → its name in the run's ship.json judgements.
 JUDGED = {"adapted, last step (refused)": "adapted", "adapted+shipped (refused)": "adapted+shipped",
           "0.25 adapted+shipped (refused)": "0.25 adapted+shipped", "adapted (written)": None}
@@ -67,6 +80,40 @@ def make_fresh(family: str, out: Path) -> Path:
     for i, p in enumerate(extra[72:112]):   # unknown_film uses [:60], unknown_film_fit [60:72]
         write_image(folder / f"{p.stem}.png", film(_fit(load_image(p)), FOOTAGE_LAYERS, 21000 + i))
     return folder
+
+
+def labelled_frames(family: str, out: Path):
+    """(ground truth, the labelled frames through the user's real film, the same photos clear),
+    as ``adapt --labels`` reads FAMILY/labelled/labels.json."""
+    from shadowpose.metrics.groundtruth import PckGroundTruth as Truth
+    from shadowpose.pose.trainset import labels_file_samples, lspet_samples
+
+    path = out / family / "labelled" / "labels.json"
+    if not path.is_file():
+        make_labelled(family, out)
+    samples = labels_file_samples(path, LABELLED_LONG_SIDE)[0]
+    clear = [s.image for s in lspet_samples(SHARED / "lspet", LABELLED_LONG_SIDE, part="val")][:len(samples)]
+    return Truth({i: s.people for i, s in enumerate(samples)}), [s.image for s in samples], clear
+
+
+def fresh_clear_twins(family: str, out: Path) -> list[np.ndarray]:
+    """The clear twin of each fresh frame, in the order the fresh folder is read (by name)."""
+    twins = {name: rgb for v in VIDEOS for name, rgb in video_frames(SHARED / "videos" / v, 12, 3, 15)}
+    extra = [p for p in iter_image_paths([SHARED / "coco_extra"]) if in_split(int(p.stem), "train")]
+    twins.update({p.stem: _fit(load_image(p)) for p in extra[72:112]})
+    return [twins[p.stem] for p in iter_image_paths([make_fresh(family, out)])]
+
+
+def scene_labels(family: str, out: Path):
+    """(ground truth, covered frames): the fresh frames whose clear twin holds a confident
+    person of the original network's, labelled with those parts."""
+    from shadowpose.pose.adapt import photos_labelled_by_the_original
+
+    covered = [load_image(p) for p in iter_image_paths([make_fresh(family, out)])]
+    clear = fresh_clear_twins(family, out)
+    labelled, _ = photos_labelled_by_the_original(clear, max(max(c.shape[:2]) for c in clear))
+    keep = [int(s.name.removeprefix("clear")) for s in labelled]
+    return PckGroundTruth({i: s.people for i, s in enumerate(labelled)}), [covered[k] for k in keep]
 
 
 def mirrored_back(people, width: int) -> np.ndarray:
@@ -123,20 +170,91 @@ def judged_gain(out: Path, family: str, result: dict) -> float | None:
     return judged[key]["film_pck"] - judged["shipped"]["film_pck"] if key in judged else None
 
 
-def family_rows(family: str, out: Path) -> list[dict]:
+def labelled_counts(backend: str, labelled) -> dict:
+    """Per photo [found, labelled] on the labelled frames, through the real film and clear."""
+    from shadowpose.pose.train import photo_counts
+
+    gt, covered, clear = labelled
+    est = create_estimator(backend)
+    return {"labelled_counts": photo_counts(gt, covered, est).tolist(),
+            "labelled_clear_counts": photo_counts(gt, clear, est).tolist()}
+
+
+def family_rows(family: str, out: Path, done: list[dict]) -> list[dict]:
+    """Every scored network's row; rows of ``done`` (an earlier run) are kept and only what
+    they lack is measured (networks scored since, the labelled frames)."""
     results = read_json(out / family / "results.json")
-    frames = [load_image(p) for p in iter_image_paths([make_fresh(family, out)])]
+    kept = {r["name"]: r for r in done}
     shipped = next(r for r in results.values() if r["name"] == "shipped")
+    frames, labelled, scene = None, None, None
     rows, reference = [], None
     for r in tqdm(sorted(results.values(), key=lambda r: r["name"] != "shipped"), desc=family, unit="network"):
-        m = measure(r["backend"], frames)
-        direct = m.pop("_direct")
-        if reference is None:
-            reference = direct   # the shipped network's keypoints (it comes first)
-        m["vs shipped"] = 0.5 * (agreement(direct, reference) + agreement(reference, direct))
-        m["fitted-film judgement"] = 0.0 if r["name"] == "shipped" else judged_gain(out, family, r)
-        rows.append({"family": family, "name": r["name"], **m, **gains(r, shipped)})
+        row = dict(kept.get(r["name"], {}))
+        if "parts" not in row:
+            frames = frames if frames is not None else [load_image(p) for p in iter_image_paths([make_fresh(family, out)])]
+            m = measure(r["backend"], frames)
+            direct = m.pop("_direct")
+            if r["name"] == "shipped":
+                reference = direct
+            elif reference is None:   # the shipped network's keypoints, measured again for a new candidate
+                reference = measure(shipped["backend"], frames)["_direct"]
+            m["vs shipped"] = 0.5 * (agreement(direct, reference) + agreement(reference, direct))
+            row.update(m)
+        if "labelled_counts" not in row:
+            labelled = labelled if labelled is not None else labelled_frames(family, out)
+            row.update(labelled_counts(r["backend"], labelled))
+        if "scene_counts" not in row:
+            from shadowpose.pose.train import photo_counts
+
+            scene = scene if scene is not None else scene_labels(family, out)
+            row["scene_counts"] = photo_counts(scene[0], scene[1], create_estimator(r["backend"])).tolist()
+        row["fitted-film judgement"] = 0.0 if r["name"] == "shipped" else judged_gain(out, family, r)
+        row.update({"family": family, "name": r["name"], **gains(r, shipped)})
+        rows.append(row)
+    base = rows[0]
+    for row in rows:
+        row["labelled"] = pck_gain(row["labelled_counts"], base["labelled_counts"])
+        row["scene labels"] = pck_gain(row["scene_counts"], base["scene_counts"])
     return rows
+
+
+def pck_gain(counts, base_counts, n: int | None = None) -> float:
+    """PCK gain from per-photo counts (the first ``n`` photos)."""
+    from shadowpose.pose.train import pck_of_counts
+
+    return pck_of_counts(np.asarray(counts)[:n]) - pck_of_counts(np.asarray(base_counts)[:n])
+
+
+def labelled_rule(rows: list[dict], counts_key: str, sizes=(20, 40, None)) -> str:
+    """What a ship rule on the first N labelled frames (``counts_key``: LSPET's, or the
+    scene's; None: all) would have done: better with 95 % confidence (the paired bootstrap
+    adapt uses, :func:`shadowpose.pose.adapt.film_gain_lower_bound`) and LSPET's clear photos
+    within ``MAX_CLEAR_LOSS``; the shipped candidates' test gains."""
+    from shadowpose.pose.adapt import MAX_CLEAR_LOSS, film_gain_lower_bound
+
+    lines = [f"| {counts_key}: frames (with a person PCK counts) | candidates shipped | of them worse on the test split (KR 2 L) | their mean KR 2 L / "
+             "PCK 2 L gain | the best shipped (KR 2 L / PCK 2 L) | Spearman ρ (KR 2 L / PCK 2 L), all 21+ |",
+             "|---|---|---|---|---|---|"]
+    for n in sizes:
+        shipped_rows, xs = [], []
+        for fam in dict.fromkeys(r["family"] for r in rows):
+            fam_rows = [r for r in rows if r["family"] == fam]
+            base = fam_rows[0]
+            for r in fam_rows[1:]:
+                xs.append((pck_gain(r[counts_key], base[counts_key], n), r))
+                bound = film_gain_lower_bound(np.asarray(r[counts_key])[:n], np.asarray(base[counts_key])[:n])
+                clear = pck_gain(r["labelled_clear_counts"], base["labelled_clear_counts"])
+                if bound > 0 and clear >= -MAX_CLEAR_LOSS:
+                    shipped_rows.append(r)
+        rho = [spearmanr([x for x, _ in xs], [r[g] for _, r in xs]).statistic for g in ("KR 2 L", "PCK 2 L")]
+        worse = sum(r["KR 2 L"] < 0 for r in shipped_rows)
+        mean = (f"{np.mean([r['KR 2 L'] for r in shipped_rows]):+.3f} / {np.mean([r['PCK 2 L'] for r in shipped_rows]):+.3f}"
+                if shipped_rows else "")
+        best = max(shipped_rows, key=lambda r: r["KR 2 L"], default=None)
+        best_s = f"{best['family']} {best['name']}: {best['KR 2 L']:+.3f} / {best['PCK 2 L']:+.3f}" if best else ""
+        counts = np.asarray(rows[0][counts_key])[:n]
+        lines.append(f"| {len(counts)} ({int((counts[:, 1] > 0).sum())}) | {len(shipped_rows)} | {worse} | {mean} | {best_s} | {rho[0]:+.2f} / {rho[1]:+.2f} |")
+    return "\n".join(lines)
 
 
 def correlations(rows: list[dict]) -> dict:
@@ -146,18 +264,18 @@ def correlations(rows: list[dict]) -> dict:
     out = {}
     for m in MEASURES:
         cands = [r for r in rows if r["name"] != "shipped" and r.get(m) is not None]
-        x = np.array([r[m] - (base[r["family"]][m] if m not in ("vs shipped", "fitted-film judgement") else 0.0)
+        x = np.array([r[m] - (base[r["family"]][m] if m in ("parts", "score", "flip") else 0.0)
                       for r in cands])
         out[m] = {g: float(spearmanr(x, [r[g] for r in cands]).statistic) for g in GAINS}
     return out
 
 
 def tables(rows: list[dict], corr: dict) -> str:
-    lines = ["| film | network | fitted-film judgement | parts / frame | mean score | flip agreement | vs shipped | "
-             "KR 2 L gain | PCK 2 L gain | KR gain (mean of 1–3 L) |", "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| film | network | fitted-film judgement | labelled frames | scene labels | parts / frame | mean score | flip agreement | vs shipped | "
+             "KR 2 L gain | PCK 2 L gain | KR gain (mean of 1–3 L) |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         judged = "" if r.get("fitted-film judgement") is None else f"{r['fitted-film judgement']:+.3f}"
-        lines.append(f"| {r['family']} | {r['name']} | {judged} | {r['parts']:.2f} | {r['score']:.3f} | {r['flip']:.3f} | "
+        lines.append(f"| {r['family']} | {r['name']} | {judged} | {r['labelled']:+.3f} | {r['scene labels']:+.3f} | {r['parts']:.2f} | {r['score']:.3f} | {r['flip']:.3f} | "
                      f"{r['vs shipped']:.3f} | {r['KR 2 L']:+.3f} | {r['PCK 2 L']:+.3f} | {r['KR mean']:+.3f} |")
     lines += ["", "| Spearman ρ with the gain: networks of, measure | " + " | ".join(GAINS) + " |",
               "|---|" + "---|" * len(GAINS)]
@@ -175,16 +293,19 @@ def main() -> int:
     path = args.out / "rank.json"
     done = read_json(path) if path.is_file() else {}
     for fam in args.family:
-        if fam not in done:
-            if not (args.out / fam / "results.json").is_file():
-                print(f"{args.out / fam / 'results.json'}: missing; run unknown_film.py evaluate first", file=sys.stderr)
-                return 2
-            done[fam] = family_rows(fam, args.out)
-            write_json(path, done, indent=1)
+        if not (args.out / fam / "results.json").is_file():
+            print(f"{args.out / fam / 'results.json'}: missing; run unknown_film.py evaluate first", file=sys.stderr)
+            return 2
+        done[fam] = family_rows(fam, args.out, done.get(fam, []))
+        write_json(path, done, indent=1)
     rows = [r for fam in args.family for r in done[fam]]
     corr = {fam: correlations(done[fam]) for fam in args.family if len(done[fam]) > 2}
     corr["pooled"] = correlations(rows)
     print(tables(rows, corr))
+    print()
+    for key in ("labelled_counts", "scene_counts"):
+        print()
+        print(labelled_rule(rows, key))
     return 0
 
 

@@ -15,7 +15,8 @@ def cmd_adapt(args: argparse.Namespace) -> int:
 
     job = Adapt(footage=args.footage, out=Path(args.out), minutes=args.minutes, clear=args.clear or [],
                 base=args.base, resume=args.resume, data=Path(args.data),
-                figure=Path(args.figure) if args.figure else None, progress=not args.quiet)
+                figure=Path(args.figure) if args.figure else None, labels=Path(args.labels) if args.labels else None,
+                progress=not args.quiet)
     job.check()   # every bad input before any work
     try:
         result = job.run()
@@ -28,8 +29,10 @@ def cmd_adapt(args: argparse.Namespace) -> int:
         agreement = f"  footage agreement {v['footage_agreement']:.3f}" if "footage_agreement" in v else ""
         if "footage_keypoints" in v:
             agreement += f", {v['footage_keypoints']:.1f} keypoints per frame"
-        print(f"{name:16s} fitted-film PCK {v['film_pck']:.3f}  clear PCK {v['clear_pck']:.3f}  "
-              f"{v['false_people']:.2f} people per empty room{agreement}")
+        labelled = f"labelled-frames PCK {v['labelled_pck']:.3f}  " if "labelled_pck" in v else ""
+        print(f"{name:16s} {labelled}fitted-film PCK {v['film_pck']:.3f}  clear PCK {v['clear_pck']:.3f}  "
+              f"{v['false_people']:.2f} people per empty {'frame' if v.get('rooms_seen') == 'labels' else 'room'}"
+              f"{agreement}")
     print(f"film spec: {result.spec_path} ({result.minutes:.1f} min in all)")
     if result.written is None:
         print("not written: " + "; ".join(result.reasons) + f" — the shipped {args.base} stays the better choice "
@@ -48,7 +51,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                        description="Fit the film simulator to unlabeled footage of your covered camera (images, "
                                    "folders, videos), fine-tune the shipped pose network on that film within "
                                    "--minutes, and write the weights only if they beat the shipped ones on held-out "
-                                   "photos through the fitted film, keep clear photos within 0.02 PCK and report "
+                                   "photos through the fitted film (or, with --labels, on your labelled frames), keep "
+                                   "clear photos within 0.02 PCK and report "
                                    "no more people in empty rooms (exit 1 and nothing written otherwise). The state "
                                    "(film spec, statistics, checkpoints) is kept in OUT.adapt/ for --resume. No "
                                    "footage frame is written unless --figure names a file.")
@@ -67,6 +71,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="training and validation photos, each used if present: DIR/lspet (labelled; else "
                         "--clear photos are judged on), DIR/sots_indoor/clear (empty rooms; else held-out clear "
                         "photos without people), DIR/coco_person, DIR/coco_extra (default ../shared/data)")
+    p.add_argument("--labels", metavar="JSON",
+                   help="COCO person keypoints of some covered frames of your camera (file names relative to the "
+                        "file, or under images/ beside it; not among FOOTAGE): adapt then judges on them — the "
+                        "real film — instead of the fitted film. At least 10 frames with a person; 50 recommended. "
+                        "Frames listed with no annotation (no one in view; 5 or more) are judged as your empty room")
     p.add_argument("--figure", metavar="PNG", help="also draw footage frames beside the fitted film (shows your frames)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_adapt, outputs=[("out", "file"), ("figure", "figure")])

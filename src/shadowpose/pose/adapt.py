@@ -26,15 +26,23 @@
 4. **Ship rules**: candidates (the last step, the best validated step, and the last step's
    weight averages with the shipped network at ``WISE_ALPHAS``: WiSE-FT) are judged as in 2.;
    one is written only if it is better on the fitted film (with ``CONFIDENCE``, by a paired
-   bootstrap over the validation photos), loses at most ``MAX_CLEAR_LOSS``
+   bootstrap over the validation photos) — or, when the user gave ``labels`` (frames of
+   their own covered camera with keypoints, COCO format), better on *those* frames, the real
+   film, with the same confidence — loses at most ``MAX_CLEAR_LOSS``
    PCK on clear photos and reports no more people in empty rooms than the shipped network.
    Otherwise nothing is written and the rule that failed is said: the shipped network stays
    the better choice.
 
 ``--minutes`` bounds the whole command; the state folder ``OUT.adapt/`` (film spec, fit
 statistics, the training run's checkpoints, the judgements) lets ``--resume`` continue after
-Ctrl-C. No footage frame is written anywhere (not into the weights, the state or a cache) unless
-``figure`` names a file for that purpose.
+Ctrl-C. The fitted film is not the user's: over the 42 candidates of the unknown-film
+protocol, the fitted-film judgement ranked networks by their real-film KR gain with Spearman
+ρ +0.26, 48 labelled photos through the real film with +0.42, and the 95 % rule on those 48
+passed 4 candidates, none worse on the test split, the best network measured among them
+(docs/BENCHMARKS.md "Your own film") — hence ``labels``; the frames it lists with no one in
+view (at least ``MIN_EMPTY_FRAMES``) are then the empty rooms, on the real film too. No footage
+frame is written anywhere (not into the weights, the state or a cache) unless ``figure`` names
+a file for that purpose.
 """
 
 from __future__ import annotations
@@ -62,6 +70,14 @@ MAX_CLEAR_LOSS = 0.02
 #: Without labelled photos: held-out --clear photos in which the original network finds people,
 #: at least (so twice as many --clear photos), and the keypoint score that labels a part there.
 MIN_JUDGED_PHOTOS, LABEL_SCORE = 8, 0.3
+#: With --labels: at least this many labelled frames with a person PCK counts (6 labelled
+#: keypoints, a box 60 px high); on 48 such photos the 95 % rule passed no worse network, on 17
+#: or 31 it passed two worse ones of six (docs/BENCHMARKS.md "Your own film"), so fewer than
+#: RECOMMENDED_LABELLED is warned of.
+MIN_LABELLED_FRAMES, RECOMMENDED_LABELLED = 10, 50
+#: With --labels: frames listed with no person (no one in view) replace the fitted-film rooms
+#: in the empty-room rule when there are at least this many (the user's room, the real film).
+MIN_EMPTY_FRAMES = 5
 #: Share of the budget (and bounds, seconds) spent identifying the film.
 FIT_SHARE, FIT_SECONDS = 0.12, (10.0, 150.0)
 
@@ -123,6 +139,7 @@ class Adapt:
     resume: bool = False
     data: Path = Path("../shared/data")
     figure: Path | None = None
+    labels: Path | None = None   # COCO keypoints of covered frames of the user's camera (judged on)
     progress: bool = True
     seed: int = 0
     sizes: AdaptSizes = field(default_factory=AdaptSizes)
@@ -135,6 +152,9 @@ class Adapt:
         self.clear_train: list[str] = []          # --clear photos the trainer may see
         self.judged_photos = None                 # without LSPET: held-out clear photos labelled by the original
         self.empty_scenes = None                  # without SOTS: photos in which the original finds no one
+        self.labelled = None                      # with labels: the user's labelled covered frames
+        self.empty_frames = None                  # … and those with no one in view (their empty rooms)
+        self.labels = Path(self.labels) if self.labels is not None else None
 
     # ------------------------------------------------------------ before any work
     def check(self) -> None:
@@ -169,6 +189,8 @@ class Adapt:
             raise InputError(f"{', '.join(self.footage)}: looks unfiltered ({share:.0%} of the frames have a black dark "
                              "channel and sharp edges); adapt needs footage of the camera covered by its film")
         self.frames = frames
+        if self.labels is not None:
+            self.labelled, self.empty_frames = self._check_labels()
         self.clear_photos = [load_image(p) for p in clear] if clear else bundled_photos()
         if len(self.clear_photos) < 2:
             raise InputError(f"{self.clear[0]}: give at least 2 clear photos (--clear)")
@@ -185,6 +207,46 @@ class Adapt:
             if not (self.data / "sots_indoor" / "clear").is_dir():
                 _, more = photos_labelled_by_the_original(bundled_photos()[1:], max(self.sizes.long_side))
                 self.empty_scenes = (empty + more)[: self.sizes.rooms]
+
+    def _check_labels(self) -> tuple[list, list]:
+        """The user's labelled frames and their frames with no one in view
+        (:func:`~.trainset.labels_file_samples`; the latter only if at least
+        ``MIN_EMPTY_FRAMES``, else none), each problem an
+        :class:`InputError`: not a COCO keypoints file, a listed image missing, too few people
+        to judge on, unfiltered frames, frames that are also footage (trained on)."""
+        from ..film.footage import UNFILTERED_SHARE, unfiltered_share
+        from ..io import is_image_path
+        from ..io.files import resolved
+        from ..metrics.groundtruth import PckGroundTruth
+        from .train import prediction_counts
+        from .trainset import labels_file_samples
+
+        if not self.labels.is_file():
+            raise InputError(f"{self.labels}: no such labels file (give COCO person keypoints of covered frames)")
+        samples, empty = labels_file_samples(self.labels, max(self.sizes.long_side))
+        gt = PckGroundTruth({i: s.people for i, s in enumerate(samples)})
+        judged = int((prediction_counts(gt, [[] for _ in samples])[:, 1] > 0).sum())
+        if judged < MIN_LABELLED_FRAMES:
+            raise InputError(f"{self.labels}: {judged} of {len(samples)} frames have a person PCK counts (6 labelled "
+                             f"keypoints, a box 60 px high); adapt judges on at least {MIN_LABELLED_FRAMES} "
+                             f"({RECOMMENDED_LABELLED} recommended)")
+        share = unfiltered_share([s.image for s in samples + empty])
+        if share >= UNFILTERED_SHARE:
+            raise InputError(f"{self.labels}: its frames look unfiltered ({share:.0%}); label frames of the camera "
+                             "covered by its film")
+        footage = {resolved(q) for p in map(Path, self.footage)
+                   for q in (sorted(p.iterdir()) if p.is_dir() else [p]) if is_image_path(q)}
+        both = [s.name for s in samples + empty if resolved(s.name) in footage]
+        if both:
+            raise InputError(f"{self.labels}: {both[0]} is also footage ({len(both)} frames in all); keep the labelled "
+                             "frames out of FOOTAGE — adapt judges on them, and a frame trained on judges nothing")
+        if judged < RECOMMENDED_LABELLED:
+            self._say(f"{judged} labelled frames: with fewer than {RECOMMENDED_LABELLED} the judgement is noisy "
+                      "(docs/BENCHMARKS.md \"Your own film\")")
+        if empty and len(empty) < MIN_EMPTY_FRAMES:
+            self._say(f"{len(empty)} frames with no one in view: fewer than {MIN_EMPTY_FRAMES}, so the empty-room "
+                      "rule judges on rooms through the fitted film")
+        return samples, (empty if len(empty) >= MIN_EMPTY_FRAMES else [])
 
     def has_lspet(self) -> bool:
         return (self.data / "lspet" / "joints.json").is_file()
@@ -307,18 +369,22 @@ class Adapt:
             footage = footage_samples(labels, part="held_out")
         net, meta = load_weights(shipped_weights(self.base))
         grouping = meta.get("grouping")
-        return Judge(val, rooms, spec, PafConfig.from_metadata(grouping), self.seed, footage), net, grouping
+        return (Judge(val, rooms, spec, PafConfig.from_metadata(grouping), self.seed, footage, self.labelled or (),
+                      self.empty_frames or ()), net, grouping)
 
     def _cached_judgement(self, name: str, judge: "Judge", net) -> dict:
         path = self.state / f"judged_{name}.json"
         if path.is_file():
-            return read_json(path)
-        self._say(f"judge {name} on held-out fitted-film photos")
+            cached = read_json(path)
+            if (cached.get("labelled_frames", 0), cached.get("rooms")) == (len(judge.labelled), len(judge.rooms)):
+                return cached   # else --labels changed: judged again
+        self._say(f"judge {name} on held-out fitted-film photos" + (" and your labelled frames" if judge.labelled else ""))
         t0 = time.perf_counter()
         j = judge(net)
         j["seconds"] = time.perf_counter() - t0
         write_json(path, j, indent=1)
-        self._say(f"{name}: film PCK {j['film_pck']:.3f}, clear PCK {j['clear_pck']:.3f}, "
+        labelled = f", labelled frames PCK {j['labelled_pck']:.3f}" if "labelled_pck" in j else ""
+        self._say(f"{name}: film PCK {j['film_pck']:.3f}{labelled}, clear PCK {j['clear_pck']:.3f}, "
                   f"{j['false_people']:.2f} people per empty room")
         return dict(j)
 
@@ -414,11 +480,13 @@ class Adapt:
         write_json(self.state / "ship.json", {"judged": judged, "failed_rules": reasons}, indent=1)
         if not nets:
             return AdaptResult(None, None, ["no time left to fine-tune (raise --minutes)"], judged, spec_path, 0.0)
+        key = judged_pck_key(shipped)
         if not passing:
-            best = max(reasons, key=lambda n: judged[n]["film_pck"])
-            return AdaptResult(None, None, [f"{best} (the best on the film): " + "; ".join(reasons[best])], judged,
+            best = max(reasons, key=lambda n: judged[n][key])
+            where = "your labelled frames" if key == "labelled_pck" else "the film"
+            return AdaptResult(None, None, [f"{best} (the best on {where}): " + "; ".join(reasons[best])], judged,
                                spec_path, 0.0)
-        chosen = max(passing, key=lambda n: (judged[n]["film_pck"], judged[n]["clear_pck"]))
+        chosen = max(passing, key=lambda n: (judged[n][key], judged[n]["clear_pck"]))
         from ..film.spec import read_film_spec
 
         spec = read_film_spec(spec_path)
@@ -461,13 +529,26 @@ def film_gain_lower_bound(candidate_counts, shipped_counts, confidence: float = 
     return float(np.quantile(gains, 1.0 - confidence))
 
 
+def judged_pck_key(judgement: dict) -> str:
+    """The PCK a judgement is ranked by: the user's labelled frames' when it has them, else the fitted film's."""
+    return "labelled_pck" if "labelled_counts" in judgement else "film_pck"
+
+
 def ship_rules(candidate: dict, shipped: dict) -> list[str]:
     """The ship rules a candidate fails against the shipped network (empty: it may ship).
     Better on the fitted film means better with ``CONFIDENCE`` over the validation photos
     (:func:`film_gain_lower_bound` above 0) when both judgements hold per-photo counts, else
-    (judgements cached by an older adapt) a higher PCK."""
+    (judgements cached by an older adapt) a higher PCK. With the user's labelled frames
+    (``labelled_counts`` in both), better on *those* with ``CONFIDENCE`` instead: they are the
+    real film, which the fitted film is not."""
     failed = []
-    if "film_counts" in candidate and "film_counts" in shipped:
+    if "labelled_counts" in candidate and "labelled_counts" in shipped:
+        bound = film_gain_lower_bound(candidate["labelled_counts"], shipped["labelled_counts"])
+        if bound <= 0:
+            failed.append(f"not better on your labelled frames with {CONFIDENCE:.0%} confidence (PCK "
+                          f"{candidate['labelled_pck']:.3f} against {shipped['labelled_pck']:.3f}; the gain's lower "
+                          f"bound {bound:+.3f} over {len(candidate['labelled_counts'])} frames)")
+    elif "film_counts" in candidate and "film_counts" in shipped:
         bound = film_gain_lower_bound(candidate["film_counts"], shipped["film_counts"])
         if bound <= 0:
             failed.append(f"not better on the fitted film with {CONFIDENCE:.0%} confidence (validation PCK "
@@ -480,24 +561,33 @@ def ship_rules(candidate: dict, shipped: dict) -> list[str]:
         failed.append(f"loses more than {MAX_CLEAR_LOSS} PCK on clear photos ({candidate['clear_pck']:.3f} against "
                       f"{shipped['clear_pck']:.3f})")
     if candidate["false_people"] > shipped["false_people"]:
-        failed.append(f"more false people in empty rooms ({candidate['false_people']:.2f} per room against "
+        where = "your empty frames" if candidate.get("rooms_seen") == "labels" else "empty rooms"
+        failed.append(f"more false people in {where} ({candidate['false_people']:.2f} per room against "
                       f"{shipped['false_people']:.2f})")
     return failed
 
 
 class Judge:
-    """A network's validation PCK on held-out photos through the fitted film and clear, and the
-    people it reports per held-out empty room through the fitted film."""
+    """A network's validation PCK on held-out photos through the fitted film and clear, the
+    people it reports per held-out empty room through the fitted film, and, with the user's
+    labelled frames (``labelled``: samples of their covered camera), its PCK on those; with
+    their frames of no one in view (``empty``), the people it reports on those instead of the
+    fitted-film rooms."""
 
-    def __init__(self, val, rooms, spec, paf, seed: int = 0, footage=()) -> None:
+    def __init__(self, val, rooms, spec, paf, seed: int = 0, footage=(), labelled=(), empty=()) -> None:
         from ..film import simulate
+        from ..metrics.groundtruth import PckGroundTruth
         from .train import Validation
 
         self.validation = Validation(val, seed=seed + 1, ranges=spec.ranges, layers=spec.layers)
-        self.rooms = [simulate(r.image, spec.layers, np.random.default_rng([seed, 5, i]), ranges=spec.ranges)
-                      for i, r in enumerate(rooms)]
+        self.rooms_seen = "labels" if empty else "fitted film"
+        self.rooms = ([s.image for s in empty] if empty else
+                      [simulate(r.image, spec.layers, np.random.default_rng([seed, 5, i]), ranges=spec.ranges)
+                       for i, r in enumerate(rooms)])
         self.paf = paf
         self.footage = list(footage)   # held-out covered frames with pseudo-labels (the real film)
+        self.labelled = list(labelled)
+        self.labelled_gt = PckGroundTruth({i: s.people for i, s in enumerate(self.labelled)})
 
     def __call__(self, net) -> dict:
         from .openpose import OpenPoseEstimator
@@ -508,7 +598,13 @@ class Judge:
         people = [len(est.predict(r)) for r in self.rooms]
         out = {"film_pck": pck_of_counts(film), "clear_pck": pck_of_counts(clear),
                "false_people": float(np.mean(people)) if people else 0.0, "photos": len(self.validation.samples),
-               "rooms": len(self.rooms), "film_counts": film.tolist()}
+               "rooms": len(self.rooms), "rooms_seen": self.rooms_seen, "film_counts": film.tolist()}
+        if self.labelled:
+            from .train import photo_counts
+
+            counts = photo_counts(self.labelled_gt, [s.image for s in self.labelled], est)
+            out.update(labelled_pck=pck_of_counts(counts), labelled_counts=counts.tolist(),
+                       labelled_frames=len(self.labelled))
         if self.footage:
             agree, keypoints = footage_counts(self.footage, est)
             out.update(footage_agreement=pck_of_counts(agree), footage_counts=agree.tolist(),
@@ -522,9 +618,10 @@ def footage_counts(samples, estimator) -> tuple[np.ndarray, float]:
     - per frame [keypoints found, pseudo-labelled] (P, 2): PCK@0.1 of the network's keypoints
       against the teacher's confident ones (agreement with the mirror-averaged shipped
       network, not accuracy; it does not rank networks);
-    - the keypoints found per frame: what ranked 21 candidates best of the label-free measures
-      tried (Spearman ρ +0.54 with the test-split KR gain, against +0.13 for the fitted-film
-      judgement; docs/BENCHMARKS.md "Your own film"), though not well enough to be a rule.
+    - the keypoints found per frame: what ranked the protocol's candidates best of the
+      label-free measures tried (Spearman ρ +0.54 with the test-split KR gain over 42 of them,
+      against +0.26 for the fitted-film judgement; docs/BENCHMARKS.md "Your own film"),
+      though not well enough to be a rule.
     """
     from ..metrics.groundtruth import PckGroundTruth
     from .train import prediction_counts
@@ -639,4 +736,4 @@ def fit_figure(frames, clear, ident, path: Path) -> Path:
 
 
 __all__ = ["Adapt", "AdaptResult", "AdaptSizes", "BASES", "CONFIDENCE", "MAX_CLEAR_LOSS", "film_gain_lower_bound",
-           "ship_rules"]
+           "judged_pck_key", "ship_rules"]

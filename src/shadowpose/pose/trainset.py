@@ -132,6 +132,29 @@ def coco_samples(root: str | Path, long_side: int, split: str = "train") -> list
     return out
 
 
+def labels_file_samples(path: str | Path, long_side: int) -> tuple[list[Sample], list[Sample]]:
+    """The images of a COCO person-keypoints file (any folder layout: each ``file_name``
+    relative to the file's folder, else to its ``images/``), at most ``long_side`` pixels:
+    (those with person annotations, labelled; those with none: no one in view, as COCO's
+    images without people). A listed image that is missing or does not decode is an
+    :class:`InputError` naming it."""
+    path = Path(path)
+    gt = CocoGroundTruth(path)
+    out, empty = [], []
+    for image_id, entry in gt.images.items():
+        name = str(entry.get("file_name", ""))
+        candidates = [path.parent / name, path.parent / "images" / name]
+        image_path = next((p for p in candidates if p.is_file()), None)
+        if not name or image_path is None:
+            raise InputError(f"{path}: image {name or image_id!r} not found next to it (nor under images/)")
+        img, s = _fit(load_image(image_path), long_side)
+        people = [person.keypoints for person in gt.people(image_id)]
+        kp = np.stack(people).astype(np.float32) if people else np.zeros((0, NUM_COCO18, 3), np.float32)
+        kp[..., :2] *= s
+        (out if gt.annotations(image_id) else empty).append(Sample(img, kp, str(image_path)))
+    return out, empty
+
+
 def lspet_people(joints_xyv: Sequence[Sequence[float]]) -> np.ndarray:
     """LSP's 14 joints [x, y, visible] → (1, 18, 3) COCO-18 (v = 1 for a labelled joint).
 
