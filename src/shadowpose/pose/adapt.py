@@ -542,18 +542,16 @@ def ship_rules(candidate: dict, shipped: dict) -> list[str]:
     (``labelled_counts`` in both), better on *those* with ``CONFIDENCE`` instead: they are the
     real film, which the fitted film is not."""
     failed = []
-    if "labelled_counts" in candidate and "labelled_counts" in shipped:
-        bound = film_gain_lower_bound(candidate["labelled_counts"], shipped["labelled_counts"])
+    # (per-photo counts, PCK, where, what a photo is): the user's labelled frames first
+    judged_on = [(k, pck, where, unit) for k, pck, where, unit in
+                 (("labelled_counts", "labelled_pck", "your labelled frames", "frames"),
+                  ("film_counts", "film_pck", "the fitted film", "photos")) if k in candidate and k in shipped]
+    if judged_on:
+        counts, pck, where, unit = judged_on[0]
+        bound = film_gain_lower_bound(candidate[counts], shipped[counts])
         if bound <= 0:
-            failed.append(f"not better on your labelled frames with {CONFIDENCE:.0%} confidence (PCK "
-                          f"{candidate['labelled_pck']:.3f} against {shipped['labelled_pck']:.3f}; the gain's lower "
-                          f"bound {bound:+.3f} over {len(candidate['labelled_counts'])} frames)")
-    elif "film_counts" in candidate and "film_counts" in shipped:
-        bound = film_gain_lower_bound(candidate["film_counts"], shipped["film_counts"])
-        if bound <= 0:
-            failed.append(f"not better on the fitted film with {CONFIDENCE:.0%} confidence (validation PCK "
-                          f"{candidate['film_pck']:.3f} against {shipped['film_pck']:.3f}; the gain's lower bound "
-                          f"{bound:+.3f} over {len(candidate['film_counts'])} photos)")
+            failed.append(f"not better on {where} with {CONFIDENCE:.0%} confidence (PCK {candidate[pck]:.3f} against "
+                          f"{shipped[pck]:.3f}; the gain's lower bound {bound:+.3f} over {len(candidate[counts])} {unit})")
     elif candidate["film_pck"] <= shipped["film_pck"]:
         failed.append(f"no better on the fitted film (validation PCK {candidate['film_pck']:.3f}, shipped "
                       f"{shipped['film_pck']:.3f})")
