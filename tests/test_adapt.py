@@ -349,7 +349,7 @@ def test_bad_labels_are_one_line_before_any_work(tmp_path, data_root, capsys):
     assert "labels.json" in msg and "frame03.png" in msg and "not found" in msg
     few = labels_file(tmp_path / "few", covered, [a_person()] * 3 + [a_person(30.0)] * (len(covered) - 3))
     msg = adapt_error(capsys, *common, "--labels", str(few))
-    assert f"3 of {MIN_LABELLED_FRAMES} frames have a person PCK counts" in msg and f"at least {MIN_LABELLED_FRAMES}" in msg
+    assert f"3 of {MIN_LABELLED_FRAMES} labelled frames hold a person PCK scores" in msg and f"at least {MIN_LABELLED_FRAMES}" in msg
     clear = [fit_size(bundled_photos()[0][i * 8:, i * 8:], 160) for i in range(MIN_LABELLED_FRAMES)]
     unfiltered = labels_file(tmp_path / "clear", clear, [a_person()] * len(clear))
     assert "look unfiltered" in adapt_error(capsys, *common, "--labels", str(unfiltered))

@@ -227,8 +227,8 @@ class Adapt:
         gt = PckGroundTruth({i: s.people for i, s in enumerate(samples)})
         judged = int((prediction_counts(gt, [[] for _ in samples])[:, 1] > 0).sum())
         if judged < MIN_LABELLED_FRAMES:
-            raise InputError(f"{self.labels}: {judged} of {len(samples)} frames have a person PCK counts (6 labelled "
-                             f"keypoints, a box 60 px high); adapt judges on at least {MIN_LABELLED_FRAMES} "
+            raise InputError(f"{self.labels}: {judged} of {len(samples)} labelled frames hold a person PCK scores "
+                             f"(6 labelled keypoints, a box 60 px high); adapt judges on at least {MIN_LABELLED_FRAMES} "
                              f"({RECOMMENDED_LABELLED} recommended)")
         share = unfiltered_share([s.image for s in samples + empty])
         if share >= UNFILTERED_SHARE:
