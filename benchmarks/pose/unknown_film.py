@@ -185,8 +185,9 @@ def make_labelled(family: str, out: Path) -> Path:
     rooms = [p for p in iter_image_paths([SHARED / "sots_indoor" / "clear"]) if not in_split(int(p.stem), "test")]
     for k, p in enumerate(rooms[:10]):
         name = f"sots_room{p.stem}.png"
-        write_image(folder / "images" / name, film(_fit(load_image(p)), FOOTAGE_LAYERS, LABELLED_NOISE_SEED + 500 + k))
-        h, w = load_image(folder / "images" / name).shape[:2]
+        covered = film(_fit(load_image(p)), FOOTAGE_LAYERS, LABELLED_NOISE_SEED + 500 + k)
+        write_image(folder / "images" / name, covered)
+        h, w = covered.shape[:2]
         images.append({"id": len(images) + 1, "file_name": name, "width": w, "height": h})
     write_json(folder / "labels_and_rooms.json", {"images": images, "annotations": annotations,
                                                   "categories": [{"id": 1, "name": "person"}]})

@@ -65,27 +65,33 @@ JUDGED = {"adapted, last step (refused)": "adapted", "adapted+shipped (refused)"
 GAINS = ("KR 2 L", "PCK 2 L", "KR mean")
 
 
+def fresh_sources() -> list[tuple[str, np.ndarray, int]]:
+    """(name, clear image, noise seed) of each fresh frame: every 12th frame of the four videos
+    from frame 3 (15 each), and 40 other coco_extra photos."""
+    sources = []
+    for v in VIDEOS:
+        for name, rgb in video_frames(SHARED / "videos" / v, 12, 3, 15):
+            sources.append((name, rgb, 20000 + len(sources)))
+    extra = [p for p in iter_image_paths([SHARED / "coco_extra"]) if in_split(int(p.stem), "train")]
+    # unknown_film uses [:60], unknown_film_fit [60:72]
+    sources += [(p.stem, _fit(load_image(p)), 21000 + i) for i, p in enumerate(extra[72:112])]
+    return sources
+
+
 def make_fresh(family: str, out: Path) -> Path:
     """FAMILY/fresh/: covered frames no run saw (written once)."""
     folder = out / family / "fresh"
     if folder.is_dir() and any(folder.iterdir()):
         return folder
     film = UserFilm(family)
-    n = 0
-    for v in VIDEOS:
-        for name, rgb in video_frames(SHARED / "videos" / v, 12, 3, 15):
-            write_image(folder / f"{name}.png", film(rgb, FOOTAGE_LAYERS, 20000 + n))
-            n += 1
-    extra = [p for p in iter_image_paths([SHARED / "coco_extra"]) if in_split(int(p.stem), "train")]
-    for i, p in enumerate(extra[72:112]):   # unknown_film uses [:60], unknown_film_fit [60:72]
-        write_image(folder / f"{p.stem}.png", film(_fit(load_image(p)), FOOTAGE_LAYERS, 21000 + i))
+    for name, rgb, seed in fresh_sources():
+        write_image(folder / f"{name}.png", film(rgb, FOOTAGE_LAYERS, seed))
     return folder
 
 
 def labelled_frames(family: str, out: Path):
     """(ground truth, the labelled frames through the user's real film, the same photos clear),
     as ``adapt --labels`` reads FAMILY/labelled/labels.json."""
-    from shadowpose.metrics.groundtruth import PckGroundTruth as Truth
     from shadowpose.pose.trainset import labels_file_samples, lspet_samples
 
     path = out / family / "labelled" / "labels.json"
@@ -93,24 +99,16 @@ def labelled_frames(family: str, out: Path):
         make_labelled(family, out)
     samples = labels_file_samples(path, LABELLED_LONG_SIDE)[0]
     clear = [s.image for s in lspet_samples(SHARED / "lspet", LABELLED_LONG_SIDE, part="val")][:len(samples)]
-    return Truth({i: s.people for i, s in enumerate(samples)}), [s.image for s in samples], clear
+    return PckGroundTruth({i: s.people for i, s in enumerate(samples)}), [s.image for s in samples], clear
 
 
-def fresh_clear_twins(family: str, out: Path) -> list[np.ndarray]:
-    """The clear twin of each fresh frame, in the order the fresh folder is read (by name)."""
-    twins = {name: rgb for v in VIDEOS for name, rgb in video_frames(SHARED / "videos" / v, 12, 3, 15)}
-    extra = [p for p in iter_image_paths([SHARED / "coco_extra"]) if in_split(int(p.stem), "train")]
-    twins.update({p.stem: _fit(load_image(p)) for p in extra[72:112]})
-    return [twins[p.stem] for p in iter_image_paths([make_fresh(family, out)])]
-
-
-def scene_labels(family: str, out: Path):
-    """(ground truth, covered frames): the fresh frames whose clear twin holds a confident
-    person of the original network's, labelled with those parts."""
+def scene_labels(family: str, out: Path, covered: list[np.ndarray]):
+    """(ground truth, covered frames): of the fresh frames (``covered``, read by name), those
+    whose clear twin holds a confident person of the original network's, labelled with those parts."""
     from shadowpose.pose.adapt import photos_labelled_by_the_original
 
-    covered = [load_image(p) for p in iter_image_paths([make_fresh(family, out)])]
-    clear = fresh_clear_twins(family, out)
+    twins = {name: rgb for name, rgb, _ in fresh_sources()}
+    clear = [twins[p.stem] for p in iter_image_paths([make_fresh(family, out)])]
     labelled, _ = photos_labelled_by_the_original(clear, max(max(c.shape[:2]) for c in clear))
     keep = [int(s.name.removeprefix("clear")) for s in labelled]
     return PckGroundTruth({i: s.people for i, s in enumerate(labelled)}), [covered[k] for k in keep]
@@ -187,17 +185,22 @@ def family_rows(family: str, out: Path, done: list[dict]) -> list[dict]:
     kept = {r["name"]: r for r in done}
     shipped = next(r for r in results.values() if r["name"] == "shipped")
     frames, labelled, scene = None, None, None
+
+    def fresh_frames() -> list[np.ndarray]:
+        nonlocal frames
+        frames = frames if frames is not None else [load_image(p) for p in iter_image_paths([make_fresh(family, out)])]
+        return frames
+
     rows, reference = [], None
     for r in tqdm(sorted(results.values(), key=lambda r: r["name"] != "shipped"), desc=family, unit="network"):
         row = dict(kept.get(r["name"], {}))
         if "parts" not in row:
-            frames = frames if frames is not None else [load_image(p) for p in iter_image_paths([make_fresh(family, out)])]
-            m = measure(r["backend"], frames)
+            m = measure(r["backend"], fresh_frames())
             direct = m.pop("_direct")
             if r["name"] == "shipped":
                 reference = direct
             elif reference is None:   # the shipped network's keypoints, measured again for a new candidate
-                reference = measure(shipped["backend"], frames)["_direct"]
+                reference = measure(shipped["backend"], fresh_frames())["_direct"]
             m["vs shipped"] = 0.5 * (agreement(direct, reference) + agreement(reference, direct))
             row.update(m)
         if "labelled_counts" not in row:
@@ -206,7 +209,7 @@ def family_rows(family: str, out: Path, done: list[dict]) -> list[dict]:
         if "scene_counts" not in row:
             from shadowpose.pose.train import photo_counts
 
-            scene = scene if scene is not None else scene_labels(family, out)
+            scene = scene if scene is not None else scene_labels(family, out, fresh_frames())
             row["scene_counts"] = photo_counts(scene[0], scene[1], create_estimator(r["backend"])).tolist()
         row["fitted-film judgement"] = 0.0 if r["name"] == "shipped" else judged_gain(out, family, r)
         row.update({"family": family, "name": r["name"], **gains(r, shipped)})

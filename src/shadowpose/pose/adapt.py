@@ -215,8 +215,8 @@ class Adapt:
         :class:`InputError`: not a COCO keypoints file, a listed image missing, too few people
         to judge on, unfiltered frames, frames that are also footage (trained on)."""
         from ..film.footage import UNFILTERED_SHARE, unfiltered_share
-        from ..io import is_image_path
         from ..io.files import resolved
+        from ..film.video import is_video_path
         from ..metrics.groundtruth import PckGroundTruth
         from .train import prediction_counts
         from .trainset import labels_file_samples
@@ -234,8 +234,8 @@ class Adapt:
         if share >= UNFILTERED_SHARE:
             raise InputError(f"{self.labels}: its frames look unfiltered ({share:.0%}); label frames of the camera "
                              "covered by its film")
-        footage = {resolved(q) for p in map(Path, self.footage)
-                   for q in (sorted(p.iterdir()) if p.is_dir() else [p]) if is_image_path(q)}
+        # the footage's images, expanded as footage_index expands them (its videos are not decoded again)
+        footage = {resolved(q) for p in map(Path, self.footage) if not is_video_path(p) for q in iter_image_paths([p])}
         both = [s.name for s in samples + empty if resolved(s.name) in footage]
         if both:
             raise InputError(f"{self.labels}: {both[0]} is also footage ({len(both)} frames in all); keep the labelled "

@@ -124,12 +124,17 @@ def coco_samples(root: str | Path, long_side: int, split: str = "train") -> list
         image_id = gt.image_id_by_name.get(p.name)
         if image_id is None or not in_split(image_id, split):
             continue
-        img, s = _fit(load_image(p), long_side)
-        people = [person.keypoints for person in gt.people(image_id)]
-        kp = np.stack(people).astype(np.float32) if people else np.zeros((0, NUM_COCO18, 3), np.float32)
-        kp[..., :2] *= s
-        out.append(Sample(img, kp, p.name))
+        out.append(_coco_sample(gt, image_id, p, long_side, p.name))
     return out
+
+
+def _coco_sample(gt: CocoGroundTruth, image_id: int, path: Path, long_side: int, name: str) -> Sample:
+    """One photo of a COCO file at most ``long_side`` pixels, its people's keypoints scaled with it."""
+    img, s = _fit(load_image(path), long_side)
+    people = [person.keypoints for person in gt.people(image_id)]
+    kp = np.stack(people).astype(np.float32) if people else np.zeros((0, NUM_COCO18, 3), np.float32)
+    kp[..., :2] *= s
+    return Sample(img, kp, name)
 
 
 def labels_file_samples(path: str | Path, long_side: int) -> tuple[list[Sample], list[Sample]]:
@@ -147,11 +152,8 @@ def labels_file_samples(path: str | Path, long_side: int) -> tuple[list[Sample],
         image_path = next((p for p in candidates if p.is_file()), None)
         if not name or image_path is None:
             raise InputError(f"{path}: image {name or image_id!r} not found next to it (nor under images/)")
-        img, s = _fit(load_image(image_path), long_side)
-        people = [person.keypoints for person in gt.people(image_id)]
-        kp = np.stack(people).astype(np.float32) if people else np.zeros((0, NUM_COCO18, 3), np.float32)
-        kp[..., :2] *= s
-        (out if gt.annotations(image_id) else empty).append(Sample(img, kp, str(image_path)))
+        sample = _coco_sample(gt, image_id, image_path, long_side, str(image_path))
+        (out if gt.annotations(image_id) else empty).append(sample)
     return out, empty
 
 
