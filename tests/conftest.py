@@ -19,6 +19,24 @@ def _missing(reason: str):
     pytest.skip(reason)
 
 
+@pytest.fixture
+def ctrl_c():
+    """Ctrl-C as a terminal gives it, for a test that sends SIGINT to pytest's own process:
+    where pytest was started with SIGINT ignored (a script's background job; issue 38),
+    Python's default handler (KeyboardInterrupt) while the test runs. Children are
+    tests/procs.py's business."""
+    import signal
+
+    ignored = signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    if ignored:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        if ignored:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 @pytest.fixture(scope="session")
 def openpose_model_path() -> Path:
     from shadowpose.assets import OPENPOSE_MOBILENET_THIN, find_model

@@ -142,8 +142,9 @@ def test_adapt_refuses_bad_input_before_any_work(tmp_path, data_root, capsys):
     footage = covered_folder(tmp_path / "footage", 22)
     out = tmp_path / "w.safetensors"
     common = ["--out", str(out), "--data", str(data_root)]
-    assert "--minutes must be above 0" in adapt_error(capsys, str(footage), *common, "--minutes", "0")
+    assert "--minutes must be above 0 and at most 1440" in adapt_error(capsys, str(footage), *common, "--minutes", "0")
     assert "--minutes must be above 0" in adapt_error(capsys, str(footage), *common, "--minutes", "-3")
+    assert "got 1e+09" in adapt_error(capsys, str(footage), *common, "--minutes", "1e9")
     few = covered_folder(tmp_path / "few", 5)
     assert "at least 20 frames" in adapt_error(capsys, str(few), *common)
     broken = tmp_path / "broken.mp4"
@@ -156,9 +157,12 @@ def test_adapt_refuses_bad_input_before_any_work(tmp_path, data_root, capsys):
         p = photos[i % len(photos)]
         write_image(clear / f"c{i:02d}.png", fit_size(p[(i % 3) * 20:, (i % 4) * 20:], 256))
     assert "looks unfiltered" in adapt_error(capsys, str(clear), *common)
-    out.write_bytes(b"keep me")
+    from safetensors.numpy import save_file
+
+    save_file({"kept": np.zeros(1, np.float32)}, str(out))   # weights: the output check lets them be, adapt does not
+    kept = out.read_bytes()
     assert "already exists" in adapt_error(capsys, str(footage), *common)
-    assert out.read_bytes() == b"keep me"
+    assert out.read_bytes() == kept
     (tmp_path / "a_file").write_text("")
     assert "is a file" in adapt_error(capsys, str(footage), "--out", str(tmp_path / "a_file" / "w.safetensors"),
                                       "--data", str(data_root))
@@ -184,18 +188,20 @@ def test_a_tiny_adapt_run_writes_loadable_weights_or_refuses_and_resumes(tmp_pat
     for n in (1400, 1401, 1402, 1405):
         os.symlink((SHARED / "sots_indoor" / "clear" / f"{n}.jpg").resolve(), root / "sots_indoor" / "clear" / f"{n}.jpg")
     footage = covered_folder(tmp_path / "footage", 20)
+    # steps, not seconds, end the fit and the training (the budget does not bind): the same run on any machine
     sizes = AdaptSizes(max_frames=20, fit_photos=4, val_photos=2, rooms=1, crop=64, long_side=(96, 128),
-                       batch_size=2, val_every=4, fit_seconds=(3, 3))
+                       batch_size=2, val_every=4, fit_seconds=(60, 60), fit_methods=("gradient",), fit_steps=(2, 1),
+                       train_steps=8)
     out = tmp_path / "mine.safetensors"
-    job = Adapt([str(footage)], out, minutes=0.75, data=root, base="openpose-film-fast", progress=False, sizes=sizes)
+    job = Adapt([str(footage)], out, minutes=10, data=root, base="openpose-film-fast", progress=False, sizes=sizes)
     job.check()
 
     calls = {"n": 0}
     real = pose_train.Validation.__call__
 
     def interrupt_once(self, net, **kw):   # Ctrl-C at the trainer's validation of step 4
-        calls["n"] += 1   # 1: judging the shipped network, 2: the trainer's step 0, 3: its step 4
-        if calls["n"] == 3:
+        calls["n"] += 1   # 1: the trainer's step 0, 2: its step 4 (the judgements count with Validation.counts)
+        if calls["n"] == 2:
             raise KeyboardInterrupt
         return real(self, net, **kw)
 
@@ -207,10 +213,10 @@ def test_a_tiny_adapt_run_writes_loadable_weights_or_refuses_and_resumes(tmp_pat
     assert json.loads((state / "run" / "ckpt" / "latest.json").read_text())["step"] >= 4
     fit_written = (state / "fit.json").stat().st_mtime
     with pytest.raises(Exception, match="--resume"):
-        Adapt([str(footage)], out, minutes=0.75, data=root, base="openpose-film-fast", sizes=sizes).check()
+        Adapt([str(footage)], out, minutes=10, data=root, base="openpose-film-fast", sizes=sizes).check()
 
     monkeypatch.setattr(pose_train.Validation, "__call__", real)
-    again = Adapt([str(footage)], out, minutes=0.75, data=root, base="openpose-film-fast", progress=False,
+    again = Adapt([str(footage)], out, minutes=10, data=root, base="openpose-film-fast", progress=False,
                   sizes=sizes, resume=True)
     again.check()
     result = again.run()
@@ -258,11 +264,12 @@ def test_without_labelled_photos_adapt_judges_on_held_out_clear_photos(tmp_path,
         write_image(nobody / f"c{i:02d}.png", fit_size(coffee[i * 4:, i * 3:], 200))
     msg = adapt_error(capsys, str(footage), "--out", str(tmp_path / "b.safetensors"), "--data", str(empty_data),
                       "--clear", str(nobody))
-    assert "finds people in only 0 of the 8 held-out clear photos" in msg, msg
+    assert "finds people in at most 7 of the 8 held-out clear photos" in msg, msg   # refused at the first without
     assert not list(tmp_path.glob("*.adapt"))
 
     sizes = AdaptSizes(max_frames=20, fit_photos=4, val_photos=8, rooms=3, crop=64, long_side=(96, 224),
-                       batch_size=2, val_every=0, fit_seconds=(3, 3))
+                       batch_size=2, val_every=0, fit_seconds=(60, 60), fit_methods=("gradient",), fit_steps=(2, 1),
+                       train_steps=2)
     # the user's labelled frames: covered astronaut views, labelled with the original network's
     # confident parts on the clear view (as a user's labelling tool would hold them)
     from shadowpose.pose.adapt import MIN_LABELLED_FRAMES, photos_labelled_by_the_original
@@ -284,7 +291,7 @@ def test_without_labelled_photos_adapt_judges_on_held_out_clear_photos(tmp_path,
     labels = labels_file(tmp_path / "labelled",
                          [simulate_third(s.image, 2, seed=50 + i)[0] for i, s in enumerate(labelled)] + nobody_frames,
                          [s.people for s in labelled] + [np.zeros((0, 18, 3), np.float32)] * MIN_EMPTY_FRAMES)
-    job = Adapt([str(footage)], tmp_path / "mine.safetensors", minutes=0.6, clear=[str(views)], data=empty_data,
+    job = Adapt([str(footage)], tmp_path / "mine.safetensors", minutes=10, clear=[str(views)], data=empty_data,
                 base="openpose-film-fast", progress=False, sizes=sizes, labels=labels)
     job.check()
     assert len(job.labelled) == MIN_LABELLED_FRAMES and len(job.empty_frames) == MIN_EMPTY_FRAMES

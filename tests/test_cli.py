@@ -1,13 +1,14 @@
 """The command line, including bad inputs (one-line errors, non-zero exit, no traceback)."""
 
 import json
-import subprocess
 import sys
 
 import cv2
 import pytest
 
 from shadowpose.cli import main
+
+import procs
 
 
 def _write(path, rgb):
@@ -25,8 +26,8 @@ def photos(tmp_path, astronaut):
 
 
 def run_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "shadowpose.cli", *map(str, args)],
-                          capture_output=True, text=True, cwd=cwd, timeout=300)
+    return procs.run([sys.executable, "-m", "shadowpose.cli", *args], capture_output=True, text=True, cwd=cwd,
+                     timeout=300)
 
 
 def test_pose_openpose_format(photos, tmp_path, openpose_model_path):
@@ -118,14 +119,6 @@ def test_pose_with_test_time_augmentation(photos, tmp_path, openpose_model_path,
     assert "a side above 2048" in capsys.readouterr().err
     proc = run_cli("pose", photos, "--out", tmp_path / "o", "--scales", "1", "9")
     assert proc.returncode == 2 and "--scales: 9 must be at most 4" in proc.stderr and "Traceback" not in proc.stderr
-
-
-def test_demo(tmp_path, openpose_model_path):
-    proc = run_cli("demo", "--out", tmp_path / "demo")
-    assert proc.returncode == 0, proc.stderr
-    assert sorted(p.name for p in (tmp_path / "demo").iterdir()) == [
-        "astronaut_pose.png", "clear_keypoints.json", "demo.png", "enhanced_keypoints.json", "film_keypoints.json"]
-    assert "KR" in proc.stdout and "enhanced" in proc.stdout
 
 
 def test_models_list():

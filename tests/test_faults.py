@@ -15,6 +15,8 @@ import pytest
 from shadowpose.cli import main
 from shadowpose.io import write_image
 
+import procs
+
 
 def png_header_only(width: int, height: int) -> bytes:
     """A tiny PNG file that declares a huge image (a decompression bomb's header)."""
@@ -87,6 +89,40 @@ CASES = {
                                                      f"openpose-film:{p / 'a.png'}"], "not a safetensors"),
     # 8. display and signals
     "--show without a display": (lambda t, p: ["run", "--source", str(p), "--show"], "needs a display"),
+    # 9. two outputs, or an output and an input, at one path (issue 41): refused, nothing replaced
+    "run --jsonl and --mcap at one path": (lambda t, p: ["run", "--source", str(p), "--mcap", str(t / "o.mcap"),
+                                                         "--jsonl", str(t / "o.mcap")], "name the same path"),
+    "run --jsonl and --openpose-json at one path": (lambda t, p: ["run", "--source", str(p), "--jsonl", str(t / "o"),
+                                                                  "--openpose-json", str(t / "o")], "name the same path"),
+    "adapt --out and --figure at one path": (lambda t, p: ["adapt", str(p), "--out", str(t / "w.png"), "--figure",
+                                                           str(t / "w.png")], "name the same path"),
+    "run --jsonl is its own source": (lambda t, p: ["run", "--source", str(p / "a.png"), "--jsonl", str(p / "a.png")],
+                                      "is the input of --source"),
+    "pose --format coco --out is an input photo": (lambda t, p: ["pose", str(p / "a.png"), "--format", "coco",
+                                                                 "--out", str(p / "a.png")], "is the input of INPUT"),
+    # 10. an existing file of another kind at an output path: refused (our own kind is replaced)
+    "run --mcap over a text file": (lambda t, p: ["run", "--source", str(p), "--mcap", str(_write(t / "n.mcap", "notes"))],
+                                    "is not an MCAP recording"),
+    "run --jsonl over a photo": (lambda t, p: ["run", "--source", str(p), "--jsonl",
+                                               str(_write(t / "k.jsonl", (p / "a.png").read_bytes()))], "is not JSON lines"),
+    "pose --format coco over a text file": (lambda t, p: ["pose", str(p), "--format", "coco", "--out",
+                                                          str(t / "existing.txt")], "is not a JSON file"),
+    "export --onnx over a JSON file": (lambda t, p: ["export", "--enhancer", "fast", "--onnx",
+                                                     str(_write(t / "m.onnx", "{}"))], "is not an ONNX model"),
+    "simulate a video over a text file": (lambda t, p: ["simulate", str(_write(t / "v.mp4", b"\x00\x00\x00\x18ftypmp42")),
+                                                        "--layers", "2", "--out", str(_write(t / "o.mp4", "notes"))],
+                                          "is not a video"),
+    "adapt --out over a text file": (lambda t, p: ["adapt", str(p), "--out", str(_write(t / "w.safetensors", "notes"))],
+                                     "is not safetensors weights"),
+    "adapt --figure over weights": (lambda t, p: ["adapt", str(p), "--out", str(t / "w.safetensors"), "--figure",
+                                                  str(_write(t / "f.png", "not a picture"))], "is not a figure"),
+    # 11. what would be dropped without a word
+    "run --source twice": (lambda t, p: ["run", "--source", str(p), "--source", str(t)], "--source given 2 times"),
+    "run --mqtt port 0": (lambda t, p: ["run", "--source", str(p), "--mqtt", "mqtt://127.0.0.1:0/x"],
+                          "the port must be a number 1..65535"),
+    "run --mqtt-ca that is no certificate": (lambda t, p: ["run", "--source", str(p), "--mqtt", "mqtts://127.0.0.1/x",
+                                                           "--mqtt-ca", str(t / "existing.txt")],
+                                             "not a CA certificate OpenSSL can read"),
 }
 
 
@@ -135,6 +171,20 @@ def test_bad_input_is_one_line_and_harms_nothing(case, tmp_path, photos, capsys,
         assert p.read_bytes() == content, f"{p} changed"
 
 
+def test_an_earlier_output_of_the_same_kind_is_replaced(tmp_path, photos, capsys):
+    """The other half of the rule (docs: README "Exit status"): a file of the kind the command
+    writes — an earlier run's records, results, figure — is replaced, without a word."""
+    from shadowpose.io.kinds import looks_like
+
+    records, results = tmp_path / "k.jsonl", tmp_path / "r.json"
+    records.write_text('{"frame": 0, "people": []}\n')
+    results.write_text("[]")
+    assert main(["run", "--source", str(photos), "--jsonl", str(records), "--max-frames", "1"]) == 0
+    assert main(["pose", str(photos), "--format", "coco", "--out", str(results), "-q"]) == 0
+    assert looks_like("jsonl", records.read_bytes()) and '"v": 1' in records.read_text()
+    assert results.read_text() != "[]" and looks_like("json", results.read_bytes())
+
+
 def test_a_run_on_a_video_without_frames_keeps_the_earlier_keypoints(tmp_path, capsys):
     out = tmp_path / "k.jsonl"
     out.write_text('{"frame": 0}\n')
@@ -147,9 +197,9 @@ def test_no_traceback_from_the_process_and_debug_shows_one(tmp_path):
     bad = tmp_path / "c.toml"
     bad.write_text("[train]\nbatch_size = 0\n")
     cmd = [sys.executable, "-m", "shadowpose.cli", "train", "--config", str(bad), "--out", str(tmp_path / "r")]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = procs.run(cmd, capture_output=True, text=True)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "batch_size = 0" in proc.stderr
-    debug = subprocess.run(cmd[:3] + ["--debug"] + cmd[3:], capture_output=True, text=True)
+    debug = procs.run(cmd[:3] + ["--debug"] + cmd[3:], capture_output=True, text=True)
     assert debug.returncode != 0 and "Traceback" in debug.stderr
 
 
@@ -408,7 +458,7 @@ def test_a_worker_whose_batch_hand_over_is_cut_off_prints_no_traceback(tmp_path)
         "    s = socket.socket(socket.AF_UNIX); s.connect(address); s.close()\n"
         "time.sleep(0.5)\n"
         "sys.excepthook(ValueError, ValueError('still reported'), None)\n")
-    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60)
+    done = procs.run([sys.executable, script], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     assert "Traceback" not in done.stderr and "BrokenPipe" not in done.stderr, done.stderr
     assert "ValueError: still reported" in done.stderr
@@ -424,16 +474,15 @@ def test_sigterm_while_training_with_workers_checkpoints_quietly(tmp_path, photo
     cfg = _train_config(tmp_path, photos).read_text().replace("max_steps = 2", "max_steps = 100000") \
         .replace("num_workers = 0", "num_workers = 1")
     (tmp_path / "cfg.toml").write_text(cfg)
-    proc = subprocess.Popen([sys.executable, "-m", "shadowpose.cli", "train", "--config", str(tmp_path / "cfg.toml"),
-                             "--out", str(tmp_path / "run"), "-q"], stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
-    latest = tmp_path / "run" / "ckpt" / "latest.json"
-    deadline = time.monotonic() + 120
-    while not latest.is_file() and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.2)
-    time.sleep(1.0)   # a few steps with the worker running
-    os.killpg(proc.pid, signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
+    with procs.started([sys.executable, "-m", "shadowpose.cli", "train", "--config", tmp_path / "cfg.toml",
+                        "--out", tmp_path / "run", "-q"], stderr=subprocess.PIPE, text=True) as proc:
+        latest = tmp_path / "run" / "ckpt" / "latest.json"
+        deadline = time.monotonic() + 120
+        while not latest.is_file() and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.2)
+        time.sleep(1.0)   # a few steps with the worker running
+        os.killpg(proc.pid, signal.SIGTERM)   # the whole group, as a service manager does
+        _, err = proc.communicate(timeout=60)
     assert proc.returncode == 143, err
     assert "Traceback" not in err and "DataLoader worker" not in err, err
     assert err.strip().splitlines()[-1] == "shadowpose: terminated"

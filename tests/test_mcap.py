@@ -19,6 +19,8 @@ from shadowpose.stream.mcap_writer import MARKER_TOPIC, RECORDS_TOPIC, ros2_defi
 from shadowpose.stream.rep155 import body_box, skeleton_points
 from test_mqtt import frame_folder, validator
 
+import procs
+
 mcap = pytest.importorskip("mcap", reason="needs the mcap library (pip install mcap)")
 mcap_ros2 = pytest.importorskip("mcap_ros2", reason="needs mcap-ros2-support")
 rosbags = pytest.importorskip("rosbags", reason="needs the rosbags library (pip install rosbags)")
@@ -157,15 +159,15 @@ def test_the_embedded_definitions_are_ros2_humbles():
 
 def test_sigterm_leaves_a_complete_readable_file(tmp_path):
     out, jsonl = tmp_path / "r.mcap", tmp_path / "k.jsonl"
-    proc = subprocess.Popen([sys.executable, "-m", "shadowpose.cli", "run", "--source",
-                             str(frame_folder(tmp_path / "frames", 400)), "--jsonl", str(jsonl), "--mcap", str(out),
-                             "--mcap-json", str(tmp_path / "records.mcap")], stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and (not jsonl.exists() or len(jsonl.read_text().splitlines()) < 10):
-        time.sleep(0.05)
-    assert (tmp_path / "r.mcap.part").exists() and not out.exists()   # written as it goes, under its .part name
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
+    with procs.started([sys.executable, "-m", "shadowpose.cli", "run", "--source", frame_folder(tmp_path / "frames", 400),
+                        "--jsonl", jsonl, "--mcap", out, "--mcap-json", tmp_path / "records.mcap"],
+                       stderr=subprocess.PIPE, text=True) as proc:
+        deadline = time.time() + 120
+        while time.time() < deadline and (not jsonl.exists() or len(jsonl.read_text().splitlines()) < 10):
+            time.sleep(0.05)
+        assert (tmp_path / "r.mcap.part").exists() and not out.exists()   # written as it goes, under its .part name
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
     assert proc.returncode == 143, err
     records = [json.loads(line) for line in jsonl.read_text().splitlines()]
     assert 10 <= len(records) < 400
@@ -183,7 +185,7 @@ def test_bad_mcap_outputs_are_one_line_and_nothing_is_written(film_video, tmp_pa
     assert "is a folder" in capsys.readouterr().err
     assert main(["run", "--source", str(film_video), "--mcap", str(tmp_path / "a.mcap"),
                  "--mcap-json", str(tmp_path / "a.mcap")]) == 2
-    assert "name the same file" in capsys.readouterr().err
+    assert "name the same path" in capsys.readouterr().err
     # a source without a decodable frame: an earlier recording stays as it was, no .part is left
     frames = tmp_path / "frames"
     frames.mkdir()
@@ -194,7 +196,7 @@ def test_bad_mcap_outputs_are_one_line_and_nothing_is_written(film_video, tmp_pa
     assert not list(tmp_path.glob("*.part"))
 
 
-def test_a_signal_while_a_frame_is_written_waits_for_the_frame():
+def test_a_signal_while_a_frame_is_written_waits_for_the_frame(ctrl_c):
     import os
 
     from shadowpose.stream.sinks import DeferSignals, close_all

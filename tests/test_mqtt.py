@@ -22,6 +22,8 @@ from shadowpose.cli import main
 from shadowpose.errors import InputError
 from shadowpose.stream.mqtt import MqttPublisher, parse_mqtt_url, read_password
 
+import procs
+
 try:
     import paho.mqtt.client as paho
 except ImportError:   # the URL tests need no client
@@ -49,8 +51,8 @@ class Broker:
             passwords = folder / "passwords"
             passwords.touch(mode=0o600)
             for user, password in users.items():
-                subprocess.run(["mosquitto_passwd", "-b", str(passwords), user, password], check=True,
-                               capture_output=True)
+                procs.run(["mosquitto_passwd", "-b", passwords, user, password], check=True, capture_output=True,
+                          timeout=30)
             lines += ["allow_anonymous false", f"password_file {passwords}"]
         else:
             lines.append("allow_anonymous true")
@@ -61,8 +63,8 @@ class Broker:
         self.proc: subprocess.Popen | None = None
 
     def start(self) -> "Broker":
-        self.proc = subprocess.Popen([MOSQUITTO, "-c", str(self.config)], stdout=subprocess.DEVNULL,
-                                     stderr=open(self.folder / "mosquitto.log", "ab"))
+        with open(self.folder / "mosquitto.log", "ab") as log:
+            self.proc = procs.start([MOSQUITTO, "-c", self.config], stdout=subprocess.DEVNULL, stderr=log)
         deadline = time.time() + 10
         while time.time() < deadline:
             try:
@@ -70,12 +72,13 @@ class Broker:
                 return self
             except OSError:
                 time.sleep(0.05)
+        self.kill()
         raise RuntimeError(f"mosquitto did not start: {(self.folder / 'mosquitto.log').read_text()}")
 
     def kill(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait(10)
+        """Gone at once, no goodbye (a broker that crashed); again is nothing."""
+        if self.proc is not None:
+            procs.stop(self.proc, signal.SIGKILL, grace_s=0)
 
     def url(self, prefix: str = "building", user: str | None = None, scheme: str = "mqtt") -> str:
         return f"{scheme}://{user + '@' if user else ''}127.0.0.1:{self.port}/{prefix}"
@@ -159,9 +162,10 @@ def frame_folder(folder: Path, n: int) -> Path:
     return folder
 
 
-def run_process(*args: str, **kwargs) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "shadowpose.cli", "run", *args], stderr=subprocess.PIPE,
-                            text=True, **kwargs)
+def run_process(*args: str, **kwargs):
+    """``with run_process(...) as proc:`` — `shadowpose run` (tests/procs.py: stopped at the exit)."""
+    return procs.started([sys.executable, "-m", "shadowpose.cli", "run", *args], stderr=subprocess.PIPE, text=True,
+                         **kwargs)
 
 
 # -- URLs and options (no broker) -------------------------------------------------------------
@@ -258,18 +262,13 @@ def test_every_record_in_order_schema_valid_with_retained_state_and_discovery(br
 @needs_broker
 def test_the_last_will_says_offline_when_the_process_is_killed(broker, tmp_path):
     sub = Subscriber(broker.port, "building/lab/state")
-    proc = run_process("--source", str(frame_folder(tmp_path / "frames", 400)), "--mqtt", broker.url(),
-                       "--camera", "lab")
-    try:
+    with run_process("--source", str(frame_folder(tmp_path / "frames", 400)), "--mqtt", broker.url(),
+                     "--camera", "lab") as proc:
         assert sub.wait_for(lambda: any(json.loads(p)["state"] == "online" and json.loads(p)["frame"] is not None
                                         for _, p, _ in sub.messages), timeout=60), proc.stderr
         proc.send_signal(signal.SIGKILL)    # no goodbye: the broker publishes the client's last will
         proc.wait(10)
         assert sub.wait_for(lambda: json.loads(sub.messages[-1][1])["state"] == "offline", timeout=10)
-    finally:
-        proc.kill()
-        proc.wait()
-        proc.stderr.close()
     assert retained(broker.port, "building/lab/state")["state"] == "offline"
     sub.close()
 
@@ -278,9 +277,8 @@ def test_the_last_will_says_offline_when_the_process_is_killed(broker, tmp_path)
 def test_the_broker_restarted_mid_run_the_run_finishes_and_counts_the_drops(broker, tmp_path):
     frames = 200
     sub = Subscriber(broker.port, "building/hall/keypoints")
-    proc = run_process("--source", str(frame_folder(tmp_path / "frames", frames)), "--mqtt", broker.url(),
-                       "--camera", "hall", "--mqtt-queue", "4")
-    try:
+    with run_process("--source", str(frame_folder(tmp_path / "frames", frames)), "--mqtt", broker.url(),
+                     "--camera", "hall", "--mqtt-queue", "4") as proc:
         assert sub.wait_for(lambda: len(sub.messages) >= 5, timeout=60), "no record before the restart"
         broker.kill()
         killed_at = json.loads(sub.messages[-1][1])["frame"]
@@ -288,9 +286,6 @@ def test_the_broker_restarted_mid_run_the_run_finishes_and_counts_the_drops(brok
         assert proc.poll() is None, "the run should outlast the broker's absence"
         broker.start()
         _, err = proc.communicate(timeout=120)
-    finally:
-        proc.kill()
-        proc.wait()
     assert proc.returncode == 0, err
     summary = err.strip().splitlines()[-1]
     m = re.search(r"(\d+) frames in .*--mqtt \S+: (\d+) records sent, (\d+) dropped, (\d+) lost in transit, "
@@ -335,9 +330,9 @@ def test_a_refused_login_is_one_line_and_a_right_one_publishes(tmp_path, film_vi
 @pytest.mark.skipif(shutil.which("openssl") is None, reason="needs the openssl command for a test certificate")
 def test_tls_a_certificate_not_trusted_is_one_line_and_a_trusted_one_works(tmp_path, film_video, capsys):
     cert, key = tmp_path / "cert.pem", tmp_path / "key.pem"
-    subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1", "-keyout", str(key),
-                    "-out", str(cert), "-subj", "/CN=127.0.0.1", "-addext", "subjectAltName=IP:127.0.0.1"],
-                   check=True, capture_output=True)
+    procs.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1", "-keyout", key,
+               "-out", cert, "-subj", "/CN=127.0.0.1", "-addext", "subjectAltName=IP:127.0.0.1"],
+              check=True, capture_output=True, timeout=60)
     broker = Broker(tmp_path, tls=(cert, key)).start()
     try:
         url = broker.url(scheme="mqtts")
@@ -359,9 +354,9 @@ def test_the_people_per_room_example_of_stream_md_counts_two_cameras(broker, fil
     code = next(b for b in re.findall(r"```python\n(.*?)```", text, flags=re.S) if "people_per_room" in b)
     script = tmp_path / "people_per_room.py"
     script.write_text(code)
-    consumer = subprocess.Popen([sys.executable, str(script), "127.0.0.1", str(broker.port), "--prefix", "building",
-                                 "--seconds", "20"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
+    with procs.started([sys.executable, script, "127.0.0.1", broker.port, "--prefix", "building", "--seconds", "20"],
+                       stop_signal=signal.SIGKILL, grace_s=0, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                       text=True) as consumer:
         time.sleep(1.0)   # subscribed
         for room in ("kitchen", "hall"):
             assert main(["run", "--source", str(film_video), "--mqtt", broker.url(), "--camera", room]) == 0
@@ -372,9 +367,6 @@ def test_the_people_per_room_example_of_stream_md_counts_two_cameras(broker, fil
             if not line:
                 break
             lines.append(line)
-    finally:
-        consumer.kill()
-        consumer.communicate()
     assert any(re.search(r"^[12] people in view: .*kitchen: 1", x) for x in lines), lines
     assert any("hall: 1" in x for x in lines), lines
     assert any("kitchen: offline" in x and "hall: offline" in x for x in lines), lines

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
 import sys
 
 import numpy as np
@@ -10,6 +9,8 @@ import pytest
 
 from shadowpose.pose import shipped_weights
 from shadowpose.pose.onnx_runtime import OnnxNetwork, cached_export, export_cache_dir
+
+import procs
 
 
 @pytest.fixture
@@ -86,10 +87,10 @@ def test_a_start_with_a_cached_export_imports_no_pytorch(tmp_path):
             "Pipeline()\n"
             "print('torch' in sys.modules)\n")
     env = {**__import__("os").environ, "SHADOWPOSE_CACHE": str(tmp_path)}
-    first = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    first = procs.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert first.returncode == 0, first.stderr[-2000:]
     assert first.stdout.strip() == "True"                         # the first start exports (PyTorch)
-    again = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    again = procs.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert again.returncode == 0 and again.stdout.strip() == "False", again.stderr[-2000:]
 
 

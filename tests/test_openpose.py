@@ -58,7 +58,7 @@ def test_pck_on_coco_sample(openpose, coco_person):
     preds = {i: openpose.predict(load_image(coco_person / "images" / gt.images[i]["file_name"])) for i in ids}
     res = pck(gt, preds)
     assert res.n_people >= 15
-    # Full-set PCK@0.1 is about 0.79 (docs/BENCHMARKS.md); a broken mapping or grouping falls far below.
+    # Full-set PCK@0.1 is about 0.79 (docs/benchmarks/pose.md); a broken mapping or grouping falls far below.
     assert res.pck > 0.65
     assert abs(res.mean_offset[0]) < 3 and abs(res.mean_offset[1]) < 3
 

@@ -8,6 +8,7 @@ reason where ROS is absent.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -26,6 +27,8 @@ import pytest
 from shadowpose.errors import InputError
 from shadowpose.pose.keypoints import COCO18_NAMES, REP155_NAMES, REP155_TO_COCO18_INDEX
 from shadowpose.stream import ros
+
+import procs
 
 #: md5sums of ROS4HRI's hri_msgs 0.9.0 (github.com/ros4hri/hri_msgs, ROS 1 branch), computed
 #: with genpy from its .msg files: the shipped definitions must give the same, or nodes
@@ -166,31 +169,45 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture
-def roscore(tmp_path):
-    port = _free_port()
-    env = {**os.environ, "ROS_MASTER_URI": f"http://127.0.0.1:{port}", "ROS_HOSTNAME": "127.0.0.1",
-           "ROS_HOME": str(tmp_path / "ros_home")}
-    core = subprocess.Popen(["roscore", "-p", str(port)], env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+def _ros_env(tmp_path) -> dict:
+    """The environment of a test's own master on a free port (and of the nodes that use it)."""
+    return {**os.environ, "ROS_MASTER_URI": f"http://127.0.0.1:{_free_port()}", "ROS_HOSTNAME": "127.0.0.1",
+            "ROS_HOME": str(tmp_path / "ros_home")}
+
+
+def _start_roscore(env: dict) -> subprocess.Popen:
+    """roscore on ``env``'s port, once its master answers; stop it with :func:`_stop_roscore`
+    (its rosmaster and rosout leave its process group: procs finds them by their mark)."""
     import xmlrpc.client
 
+    core = procs.start(["roscore", "-p", env["ROS_MASTER_URI"].rsplit(":", 1)[1]], env=env,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 30
     while True:
         try:
             xmlrpc.client.ServerProxy(env["ROS_MASTER_URI"]).getPid("/test")
-            break
+            return core
         except OSError:
             if time.monotonic() > deadline or core.poll() is not None:
-                os.killpg(core.pid, signal.SIGKILL)
+                procs.stop(core, signal.SIGKILL, grace_s=0)
                 pytest.fail("roscore did not start within 30 s")
             time.sleep(0.3)
-    yield env
-    os.killpg(core.pid, signal.SIGINT)
+
+
+def _stop_roscore(core: subprocess.Popen) -> None:
+    """Ctrl-C, as a terminal would (roslaunch then stops the master and rosout), then SIGKILL
+    to all three after 15 s; once stopped, again is nothing."""
+    procs.stop(core, signal.SIGINT, grace_s=15)
+
+
+@pytest.fixture
+def roscore(tmp_path):
+    env = _ros_env(tmp_path)
+    core = _start_roscore(env)
     try:
-        core.wait(timeout=15)
-    except subprocess.TimeoutExpired:
-        os.killpg(core.pid, signal.SIGKILL)
+        yield env
+    finally:
+        _stop_roscore(core)
 
 
 @needs_ros
@@ -201,16 +218,17 @@ def test_the_node_publishes_ros4hri_bodies_from_a_covered_camera_topic(roscore, 
 
     frame = simulate(demo_image(), layers=2, rng=0)
     np.save(tmp_path / "frames.npy", frame[None])
-    node = subprocess.Popen([sys.executable, "-m", "shadowpose.cli", "ros", "--topic", "/camera/image_raw",
-                             "--no-smooth"], env=roscore, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        probe = subprocess.run([sys.executable, str(Path(__file__).with_name("ros_probe.py")),
-                                str(tmp_path / "frames.npy"), str(tmp_path / "got.json"), "--timeout", "120"],
-                               env=roscore, capture_output=True, text=True, timeout=200)
-        assert probe.returncode == 0, probe.stderr[-2000:]
-    finally:
-        node.send_signal(signal.SIGINT)   # Ctrl-C: the node leaves the graph and prints its summary
-        out, err = node.communicate(timeout=60)
+    with procs.started([sys.executable, "-m", "shadowpose.cli", "ros", "--topic", "/camera/image_raw", "--no-smooth"],
+                       stop_signal=signal.SIGINT, env=roscore, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                       text=True) as node:
+        try:
+            probe = procs.run([sys.executable, Path(__file__).with_name("ros_probe.py"), tmp_path / "frames.npy",
+                               tmp_path / "got.json", "--timeout", "120"],
+                              env=roscore, capture_output=True, text=True, timeout=200)
+            assert probe.returncode == 0, probe.stderr[-2000:]
+        finally:
+            node.send_signal(signal.SIGINT)   # Ctrl-C: the node leaves the graph and prints its summary
+            out, err = node.communicate(timeout=60)
     assert node.returncode == 130, err[-2000:]
     assert "Traceback" not in err and "shadowpose ros: " in err and "frames in" in err
     got = json.loads((tmp_path / "got.json").read_text())
@@ -250,31 +268,6 @@ def test_the_node_publishes_ros4hri_bodies_from_a_covered_camera_topic(roscore, 
     assert drawn[0]["texts"][3] == ids[0][0]
 
 
-def _start_roscore(env: dict) -> subprocess.Popen:
-    import xmlrpc.client
-
-    core = subprocess.Popen(["roscore", "-p", env["ROS_MASTER_URI"].rsplit(":", 1)[1]], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    deadline = time.monotonic() + 30
-    while True:
-        try:
-            xmlrpc.client.ServerProxy(env["ROS_MASTER_URI"]).getPid("/test")
-            return core
-        except OSError:
-            if time.monotonic() > deadline or core.poll() is not None:
-                os.killpg(core.pid, signal.SIGKILL)
-                pytest.fail("roscore did not start within 30 s")
-            time.sleep(0.3)
-
-
-def _stop_roscore(core: subprocess.Popen) -> None:
-    os.killpg(core.pid, signal.SIGINT)
-    try:
-        core.wait(timeout=15)
-    except subprocess.TimeoutExpired:
-        os.killpg(core.pid, signal.SIGKILL)
-
-
 def _published_by(env: dict, node: str) -> set[str]:
     import xmlrpc.client
 
@@ -285,38 +278,82 @@ def _published_by(env: dict, node: str) -> set[str]:
     return {topic for topic, nodes in publishers if node in nodes}
 
 
+def _frames_node(tmp_path) -> list:
+    """A `shadowpose ros` node on three small frames played in a loop (no topic to feed)."""
+    from shadowpose.io import write_image
+
+    for i in range(3):
+        write_image(tmp_path / "frames" / f"f{i}.png", np.full((48, 64, 3), 60 * i, np.uint8))
+    return [sys.executable, "-m", "shadowpose.cli", "ros", "--source", tmp_path / "frames", "--loop", "--fps", "5",
+            "--enhancer", "none", "--backend", "openpose", "--threads", "1"]
+
+
+def _wait_registered(env: dict, node: subprocess.Popen, timeout_s: float = 90) -> None:
+    deadline = time.monotonic() + timeout_s
+    while ros.TRACKED_TOPIC not in _published_by(env, "/shadowpose"):
+        assert node.poll() is None and time.monotonic() < deadline, "the node did not start"
+        time.sleep(0.3)
+
+
 @needs_ros
 def test_the_node_waits_for_a_restarted_roscore_and_registers_again(tmp_path):
     """roscore stopped and started again mid-run (decided: wait and reconnect): the node says
     so in one line each way, and the new master knows its topics, so new subscribers find it."""
-    from shadowpose.io import write_image
-
-    env = {**os.environ, "ROS_MASTER_URI": f"http://127.0.0.1:{_free_port()}", "ROS_HOSTNAME": "127.0.0.1",
-           "ROS_HOME": str(tmp_path / "ros_home")}
+    env = _ros_env(tmp_path)
     core = _start_roscore(env)
-    for i in range(3):
-        write_image(tmp_path / "frames" / f"f{i}.png", np.full((48, 64, 3), 60 * i, np.uint8))
-    node = subprocess.Popen([sys.executable, "-m", "shadowpose.cli", "ros", "--source", str(tmp_path / "frames"),
-                             "--loop", "--fps", "5", "--enhancer", "none", "--backend", "openpose", "--threads", "1"],
-                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 90
-        while ros.TRACKED_TOPIC not in _published_by(env, "/shadowpose"):
-            assert node.poll() is None and time.monotonic() < deadline, "the node did not start"
-            time.sleep(0.3)
-        _stop_roscore(core)   # roscore goes; another answers on the same port
-        time.sleep(3)
-        assert node.poll() is None, "the node must wait for the master"
-        core = _start_roscore(env)
-        deadline = time.monotonic() + 20
-        while ros.TRACKED_TOPIC not in _published_by(env, "/shadowpose"):
-            assert time.monotonic() < deadline, "the node did not register with the new master"
-            time.sleep(0.3)
+        with procs.started(_frames_node(tmp_path), stop_signal=signal.SIGINT, env=env, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.PIPE, text=True) as node:
+            try:
+                _wait_registered(env, node)
+                _stop_roscore(core)   # roscore goes; another answers on the same port
+                time.sleep(3)
+                assert node.poll() is None, "the node must wait for the master"
+                core = _start_roscore(env)
+                deadline = time.monotonic() + 20
+                while ros.TRACKED_TOPIC not in _published_by(env, "/shadowpose"):
+                    assert time.monotonic() < deadline, "the node did not register with the new master"
+                    time.sleep(0.3)
+            finally:
+                node.send_signal(signal.SIGINT)
+                _, err = node.communicate(timeout=60)
     finally:
-        node.send_signal(signal.SIGINT)
-        _, err = node.communicate(timeout=60)
-        if core.poll() is None:
-            _stop_roscore(core)
+        _stop_roscore(core)
     assert node.returncode == 130, err
     assert "Traceback" not in err, err
     assert err.count("the ROS master at") == 1 and err.count("the ROS master is back") == 1, err
+
+
+@needs_ros
+@pytest.mark.parametrize("master", ["killed", "frozen"])
+def test_the_node_stops_within_2_s_of_sigterm_whatever_its_master_does(tmp_path, master):
+    """Issue 38: rospy's calls to the master have no timeout, and a node whose master had gone
+    took over 3 s to stop; one whose master hangs (stopped: it takes connections, never
+    answers) never stopped. Either way SIGTERM stops it, 143, within 2 s, its summary printed."""
+    import xmlrpc.client
+
+    env = _ros_env(tmp_path)
+    core = _start_roscore(env)
+    master_pid = None
+    try:
+        with procs.started(_frames_node(tmp_path), env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                           text=True) as node:
+            _wait_registered(env, node)
+            master_pid = xmlrpc.client.ServerProxy(env["ROS_MASTER_URI"]).getPid("/test")[2]
+            os.kill(master_pid, signal.SIGKILL if master == "killed" else signal.SIGSTOP)
+            time.sleep(1.5)   # the node's watch polls the master once a second: it has noticed, or hangs on it
+            assert node.poll() is None, "the node must outlast its master"
+            sent = time.monotonic()
+            node.send_signal(signal.SIGTERM)
+            _, err = node.communicate(timeout=30)
+            stopped_s = time.monotonic() - sent
+    finally:
+        if master == "frozen" and master_pid is not None:
+            with contextlib.suppress(ProcessLookupError):   # a stopped master would not take roslaunch's Ctrl-C
+                os.kill(master_pid, signal.SIGKILL)
+        _stop_roscore(core)
+    assert node.returncode == 143, err
+    assert stopped_s < 2.0, f"the node took {stopped_s:.2f} s to stop: {err}"
+    assert "Traceback" not in err and "frames in" in err, err
+    if master == "frozen":
+        assert "no answer from the ROS master" in err, err

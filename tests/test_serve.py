@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import http.client
 import json
-import os
 import shutil
-import signal
 import threading
 import time
 
@@ -15,6 +13,8 @@ import pytest
 
 from shadowpose.errors import InputError
 from shadowpose.stream.server import LiveServer, parse_serve
+
+import procs
 
 
 def record(frame: int, people: int = 1) -> dict:
@@ -150,10 +150,11 @@ async def coloured_pixels_on_page(url: str, profile, enough: int, deadline_s: fl
 
     import aiohttp
 
+    session, mark = procs.session()   # its own process group, and a mark its helper processes inherit
     proc = await asyncio.create_subprocess_exec(
         CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--window-size=1000,620",
         "--remote-debugging-port=0", f"--user-data-dir={profile}", url,
-        stdout=asyncio.subprocess.DEVNULL, stderr=asyncio.subprocess.PIPE, start_new_session=True)
+        stdout=asyncio.subprocess.DEVNULL, stderr=asyncio.subprocess.PIPE, **session)
     loop = asyncio.get_running_loop()
     end = loop.time() + deadline_s
     drain = None
@@ -184,8 +185,7 @@ async def coloured_pixels_on_page(url: str, profile, enough: int, deadline_s: fl
                     await asyncio.sleep(0.5)
                 return coloured
     finally:
-        if proc.returncode is None:
-            os.killpg(proc.pid, signal.SIGKILL)   # chromium and its helper processes
+        procs.kill(proc.pid, mark)   # chromium and its helper processes
         await proc.wait()
         if drain is not None:
             await drain   # ends at the pipe's end of file

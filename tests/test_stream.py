@@ -18,6 +18,8 @@ from shadowpose.cli import main
 from shadowpose.stream.pipeline import SCHEMA_PATH, Pipeline, show_canvas
 from shadowpose.stream.sources import Frame, FrameSource, SourceError, open_source
 
+import procs
+
 IMAGE_MAGIC = (b"\x89PNG", b"\xff\xd8\xff", b"BM", b"GIF8", b"RIFF", b"II*\x00", b"MM\x00*")
 
 
@@ -219,24 +221,24 @@ def test_no_image_is_written_during_a_run(film_video, tmp_path, openpose_model_p
     for d in (work, tmp, out):
         d.mkdir()
     env = {**os.environ, "TMPDIR": str(tmp), "TEMP": str(tmp), "TMP": str(tmp)}
-    proc = subprocess.Popen([sys.executable, "-m", "shadowpose.cli", "run", "--source", str(film_video),
-                             "--jsonl", str(out / "k.jsonl"), "--openpose-json", str(out / "op")],
-                            cwd=work, env=env, stderr=subprocess.PIPE, text=True)
     seen: dict[Path, bytes] = {}
-    while True:          # watch the folders during the run: a file that comes and goes counts too
-        running = proc.poll() is None
-        for d in (work, tmp, out):
-            for p in d.rglob("*"):
-                if p.is_file() and p not in seen:
-                    try:
-                        with open(p, "rb") as f:
-                            seen[p] = f.read(8)
-                    except OSError:          # vanished between listing and reading
-                        seen[p] = b""
-        if not running:
-            break
-        time.sleep(0.01)
-    err = proc.stderr.read()
+    with procs.started([sys.executable, "-m", "shadowpose.cli", "run", "--source", film_video,
+                        "--jsonl", out / "k.jsonl", "--openpose-json", out / "op"],
+                       cwd=work, env=env, stderr=subprocess.PIPE, text=True) as proc:
+        while True:          # watch the folders during the run: a file that comes and goes counts too
+            running = proc.poll() is None
+            for d in (work, tmp, out):
+                for p in d.rglob("*"):
+                    if p.is_file() and p not in seen:
+                        try:
+                            with open(p, "rb") as f:
+                                seen[p] = f.read(8)
+                        except OSError:          # vanished between listing and reading
+                            seen[p] = b""
+            if not running:
+                break
+            time.sleep(0.01)
+        err = proc.stderr.read()
     assert proc.returncode == 0, err
     assert "12 frames" in err
     assert any(p.suffix == ".jsonl" for p in seen), "the run wrote its keypoints"
@@ -254,16 +256,17 @@ def test_ctrl_c_stops_cleanly_with_a_summary(tmp_path, astronaut):
     for i in range(1, 400):
         os.link(folder / "f0000.png", folder / f"f{i:04d}.png")
     out = tmp_path / "k.jsonl"
-    proc = subprocess.Popen([sys.executable, "-m", "shadowpose.cli", "run", "--source", str(folder),
-                             "--enhancer", "none", "--jsonl", str(out)], stderr=subprocess.PIPE, text=True,
-                            # a shell's background job ignores SIGINT, and Python keeps an ignored SIGINT
-                            # ignored: give the child the default a terminal would
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    deadline = time.time() + 120
-    while time.time() < deadline and (not out.exists() or out.stat().st_size == 0):
-        time.sleep(0.1)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    with procs.started([sys.executable, "-m", "shadowpose.cli", "run", "--source", folder,
+                        "--enhancer", "none", "--jsonl", out], stop_signal=signal.SIGINT, stderr=subprocess.PIPE,
+                       text=True,
+                       # started as a script's background job is (issue 38): SIGINT ignored, which Python
+                       # keeps ignored; the command must take Ctrl-C all the same
+                       preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) as proc:
+        deadline = time.time() + 120
+        while time.time() < deadline and (not out.exists() or out.stat().st_size == 0):
+            time.sleep(0.1)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err   # the summary, then the exit status of Ctrl-C
     lines = out.read_text().splitlines()
     assert 0 < len(lines) < 400

@@ -16,6 +16,8 @@ from shadowpose.cli import main
 from shadowpose.enhance.train import TrainConfig, train
 from shadowpose.errors import InputError
 
+import procs
+
 
 @pytest.fixture(scope="module")
 def photos(tmp_path_factory, astronaut):
@@ -85,9 +87,9 @@ def test_resume_refuses_other_settings(photos, tmp_path):
 def test_two_processes_on_gloo(photos, tmp_path):
     cfg = write_config(tmp_path / "cfg.toml", photos, max_steps=4, checkpoint_every=2)
     env = {k: v for k, v in os.environ.items() if k not in ("WORLD_SIZE", "RANK", "LOCAL_RANK")}
-    proc = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2",
-                           "--master-port", "29617", "-m", "shadowpose.cli", "train", "--config", str(cfg),
-                           "--out", str(tmp_path / "ddp"), "-q"], capture_output=True, text=True, timeout=300, env=env)
+    proc = procs.run([sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2",
+                      "--master-port", "29617", "-m", "shadowpose.cli", "train", "--config", cfg,
+                      "--out", tmp_path / "ddp", "-q"], capture_output=True, text=True, timeout=300, env=env)
     assert proc.returncode == 0, proc.stderr[-2000:]
     from shadowpose.enhance.weights import read_metadata
 
@@ -126,15 +128,15 @@ def test_sigterm_saves_a_resumable_checkpoint(photos, tmp_path):
     import time as _time
 
     cfg = write_config(tmp_path / "cfg.toml", photos, max_steps=100000, checkpoint_every=100000, log_every=1)
-    proc = subprocess.Popen([sys.executable, "-m", "shadowpose.cli", "train", "--config", str(cfg),
-                             "--out", str(tmp_path / "run"), "-q"], stderr=subprocess.PIPE, text=True)
-    log = tmp_path / "run" / "metrics.csv"
-    deadline = _time.time() + 120
-    while _time.time() < deadline and not (log.exists() and len(log.read_text().splitlines()) > 5):
-        _time.sleep(0.2)
-    proc.send_signal(signal.SIGTERM)
-    proc.wait(timeout=60)
-    assert proc.returncode == 143, proc.stderr.read()[-1000:]   # the exit status of SIGTERM
+    with procs.started([sys.executable, "-m", "shadowpose.cli", "train", "--config", cfg,
+                        "--out", tmp_path / "run", "-q"], stderr=subprocess.PIPE, text=True) as proc:
+        log = tmp_path / "run" / "metrics.csv"
+        deadline = _time.time() + 120
+        while _time.time() < deadline and not (log.exists() and len(log.read_text().splitlines()) > 5):
+            _time.sleep(0.2)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err[-1000:]   # the exit status of SIGTERM
     import json
 
     state = json.loads((tmp_path / "run" / "ckpt" / "latest.json").read_text())

@@ -6,7 +6,7 @@ Usage:
 
 Makes the test-split pair folder once (`shadowpose simulate … --split test --seed 0`), then
 runs `shadowpose evaluate` for every enhancer × backend (SSEQ and BRISQUE once, on the
-openpose runs), and prints the Markdown tables of docs/BENCHMARKS.md. Each run's full
+openpose runs), and prints the Markdown tables of docs/benchmarks/enhancement.md. Each run's full
 report is in OUT/<enhancer>-<backend>/report.md. Resumable like evaluate itself.
 """
 

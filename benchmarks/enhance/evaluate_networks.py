@@ -13,7 +13,7 @@ Usage:
 Reuses the pair folder and the cached results of benchmarks/enhance/evaluate_baselines.py (run it
 first, or this makes the pair folder itself), then evaluates the authors' released MiniRes
 (their weights and processing) and the default model, and prints the table of
-docs/BENCHMARKS.md with the KR gain over the film image at each layer count.
+docs/benchmarks/enhancement.md with the KR gain over the film image at each layer count.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ people reported per photo on the *train-split* SOTS indoor rooms (ids not divisi
 held-out ones are ``pose_film.py``'s false-people benchmark), each through 2 films of 2 layers
 (seeds [100 + k, i]), and the PCK@0.1 (clear, 2-layer film) on the pose trainer's 60 validation
 photos (``shadowpose.pose.train.Validation``). How ``openpose-film``'s threshold was chosen:
-docs/BENCHMARKS.md, "Hard negatives, a grouping threshold, and the 6-stage soup". With
+docs/benchmarks/pose.md, "Hard negatives, a grouping threshold, and the 6-stage soup". With
 ``--scales``/``--flip`` the same for test-time augmentation (maps averaged over scales and the
 mirror image). The network runs once per image (ONNX Runtime); every threshold groups the same
 maps. Prints a Markdown table.

@@ -5,7 +5,7 @@ Usage:
         [--configs openpose:432x368 openpose:656x368 mediapipe mediapipe-multi]
         [--limit N] [--json OUT.json]
 
-Prints a Markdown table (the one in docs/BENCHMARKS.md). PCK counts a labelled keypoint
+Prints a Markdown table (the one in docs/benchmarks/pose.md). PCK counts a labelled keypoint
 correct within 0.1 × the larger side of the person's box, for people with ≥ 10 labelled
 keypoints and boxes ≥ 120 px high; ``offset`` is the mean detection − ground-truth
 displacement of the correct keypoints (a check of the coordinate mapping).

@@ -18,7 +18,7 @@ on the clear image, which runs one pass: KR / PCK@0.1 / precision / OKS AP by la
 clear test photos; false people on the held-out empty rooms), with its time per photo (the
 first test photo resized to 640x480, at 432x368, median of 5, measured side by side in this
 run), and the chosen setting also in front of the paper's pipeline (the default enhancer + the
-original network) — augmentation is not the film network's alone. Prints the Markdown tables of docs/BENCHMARKS.md,
+original network) — augmentation is not the film network's alone. Prints the Markdown tables of docs/benchmarks/pose.md,
 writes OUT/augmentation.png (2-layer KR and PCK against time per photo). Resumable: the
 evaluations cache their per-image results.
 """

@@ -25,7 +25,7 @@ counts the people it reports on its held-out photos (ids divisible by 5: 10 scen
 films each; the other 40 may be training negatives) through 2-layer film: false people per
 photo.
 
-Prints the Markdown tables of docs/BENCHMARKS.md (KR / DR / SmAP, OKS AP and PCK@0.1 against
+Prints the Markdown tables of docs/benchmarks/pose.md (KR / DR / SmAP, OKS AP and PCK@0.1 against
 the COCO ground truth) and writes OUT/severity.png (KR against layers × severity).
 Resumable: every evaluation caches its per-image results.
 """

@@ -34,7 +34,7 @@ refused to write any, the two candidates the ship rules judged (:func:`rebuilt_c
 the run's last step and its weight averages with the shipped network, with the shipped
 network's grouping, as adapt judges them): KR against the original network on the clear photo, PCK@0.1 against the
 ground truth by layers, PCK on the clear test photos, people per empty room. ``report`` prints
-the Markdown table of docs/BENCHMARKS.md and draws OUT/unknown_film.png (validation PCK on the
+the Markdown table of docs/benchmarks/your-own-film.md and draws OUT/unknown_film.png (validation PCK on the
 fitted film over the minutes of each run, and test PCK before/after). Frames of people are
 written only under OUT (benchmark data, never in the repository).
 """
@@ -213,7 +213,7 @@ REUSED_SECONDS = 126.0
 
 def reuse_fit(out: Path, family: str, source: str, recipe: str) -> None:
     """Start ``recipe``'s run from ``source``'s fitted film and labels, so that two recipes are
-    compared on one fit (the fit's layer count is a draw: docs/BENCHMARKS.md)."""
+    compared on one fit (the fit's layer count is a draw: docs/benchmarks/your-own-film.md)."""
     import shutil
 
     src = run_root(out, family, source) / "adapted.safetensors.adapt"

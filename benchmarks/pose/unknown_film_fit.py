@@ -20,7 +20,7 @@ FAMILY/clear), ``--seconds`` per method (adapt gives each of its two methods 46 
   and colour, 0–255). The default film (2 layers, severity 1) is the starting point.
 
 Writes OUT/FAMILY/fit_methods.json (one entry per seed and method) and prints the Markdown table
-of docs/BENCHMARKS.md.
+of docs/benchmarks/your-own-film.md.
 """
 
 from __future__ import annotations

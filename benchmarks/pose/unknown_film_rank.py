@@ -4,7 +4,7 @@ Usage:
     .venv/bin/python benchmarks/pose/unknown_film_rank.py [--family second third sim16] [--out bench_out/unknown_film]
 
 adapt's judgement sees only the *fitted* film, and every unknown-film run says that is where
-it fails (docs/BENCHMARKS.md "Your own film"). This diagnostic takes every network the protocol
+it fails (docs/benchmarks/your-own-film.md "Your own film"). This diagnostic takes every network the protocol
 has scored on the test split (``results.json``: the shipped one and each run's candidates)
 and measures, on **fresh footage** of the user's real film that no run trained or judged on
 (FAMILY/fresh/: other frames of the four videos, every 12th from frame 3, and 40 other
@@ -35,7 +35,7 @@ Each is set against the network's test-split gain over the shipped network (KR a
 layers, and KR averaged over 1–3 layers) by Spearman's rank correlation over the family's
 candidates and over all families pooled (changes and gains are over each family's shipped
 network, which is left out). Writes OUT/rank.json and prints
-the Markdown tables of docs/BENCHMARKS.md.
+the Markdown tables of docs/benchmarks/your-own-film.md.
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ L2 anchor, ``layers = [0, L, L, L]`` of the film spec) with some settings change
 ``--steps`` steps from the shipped ``openpose-film`` with the same seed and data order, and
 judged every ``--val-every`` steps by the trainer's validation (PCK@0.1 on 30 held-out LSPET
 photos, clear and through the film spec). ``--film``: the film spec an adapt run fitted
-(``OUT.adapt/film.json``; docs/BENCHMARKS.md used the second film model's, from
+(``OUT.adapt/film.json``; docs/benchmarks/your-own-film.md used the second film model's, from
 ``benchmarks/pose/unknown_film.py``); ``--clear``: that run's ``--clear`` photos. Runs are
 kept under ``--out`` (a finished one is not rerun). Prints a Markdown table.
 """

@@ -61,9 +61,16 @@ def main(argv: list[str] | None = None) -> int:
 
     args = build_parser().parse_args(_join_negative_resolution(list(sys.argv[1:] if argv is None else argv)))
     debug = args.debug or bool(os.environ.get("SHADOWPOSE_DEBUG"))
-    previous = None
+    previous = previous_int = None
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _terminate)
+        # Started with SIGINT ignored (a script's background job: POSIX shells ignore it there, and
+        # Python keeps an ignored SIGINT ignored), Ctrl-C and the SIGINT a supervisor or a test sends
+        # to stop a command cleanly would never reach it: `run` and `ros` would go on for ever
+        # (issue 38). Every command takes Ctrl-C the same way, started how it may: KeyboardInterrupt,
+        # the outputs closed, exit 130.
+        if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+            previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         check_outputs(args)
         return int(args.func(args) or 0)
@@ -81,6 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+        if previous_int is not None:   # main() called in-process (the tests do): the caller's SIGINT again
+            signal.signal(signal.SIGINT, previous_int)
 
 
 

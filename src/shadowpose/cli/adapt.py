@@ -21,8 +21,9 @@ def cmd_adapt(args: argparse.Namespace) -> int:
     try:
         result = job.run()
     except KeyboardInterrupt:
-        print(f"shadowpose: stopped; `shadowpose adapt ... --out {args.out} --resume` goes on from {job.state}",
-              file=sys.stderr)
+        kept = ", ".join(job.budget.stages) if job.budget is not None and job.budget.stages else "nothing yet"
+        print(f"shadowpose: stopped; `shadowpose adapt ... --out {args.out} --resume` goes on from {job.state} "
+              f"(kept: {kept})", file=sys.stderr)
         raise
     j = result.judged
     for name, v in j.items():
@@ -33,7 +34,8 @@ def cmd_adapt(args: argparse.Namespace) -> int:
         print(f"{name:16s} {labelled}fitted-film PCK {v['film_pck']:.3f}  clear PCK {v['clear_pck']:.3f}  "
               f"{v['false_people']:.2f} people per empty {'frame' if v.get('rooms_seen') == 'labels' else 'room'}"
               f"{agreement}")
-    print(f"film spec: {result.spec_path} ({result.minutes:.1f} min in all)")
+    spec = result.spec_path if result.spec_path is not None else "not fitted"
+    print(f"film spec: {spec} ({result.minutes:.1f} of --minutes {args.minutes:g} used)")
     if result.written is None:
         print("not written: " + "; ".join(result.reasons) + f" — the shipped {args.base} stays the better choice "
               f"(details: {job.state / 'ship.json'})")
@@ -53,12 +55,15 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                                    "--minutes, and write the weights only if they beat the shipped ones on held-out "
                                    "photos through the fitted film (or, with --labels, on your labelled frames), keep "
                                    "clear photos within 0.02 PCK and report "
-                                   "no more people in empty rooms (exit 1 and nothing written otherwise). The state "
-                                   "(film spec, statistics, checkpoints) is kept in OUT.adapt/ for --resume. No "
+                                   "no more people in empty rooms (exit 1 and nothing written otherwise). Each stage's "
+                                   "result (film spec and statistics, pseudo-labels, judgements, checkpoints) is kept "
+                                   "in OUT.adapt/ as it ends; --resume goes on from the first one not kept. No "
                                    "footage frame is written unless --figure names a file.")
     p.add_argument("footage", nargs="+", metavar="FOOTAGE", help="covered images, folders of images or videos")
     p.add_argument("--out", required=True, metavar="WEIGHTS", help="the weights file to write (*.safetensors; never overwritten)")
-    p.add_argument("--minutes", type=float, default=20.0, help="the whole command's budget in minutes (default 20)")
+    p.add_argument("--minutes", type=float, default=20.0,
+                   help="the whole command's budget in minutes, the film fit and the judging included, counted over "
+                        "--resume (default 20, at most 1440): it ends at most 30 s or 5 %% past it, whichever is more")
     p.add_argument("--clear", nargs="+", metavar="PHOTOS",
                    help="clear photos (or folders) of the scene without the film, to fit the film on "
                         "(default: the photos bundled with scikit-image); also added to the training photos. "
@@ -66,7 +71,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                         "labelled by the original network, to judge on")
     p.add_argument("--base", choices=list(BASES), default="openpose-film",
                    help="the shipped network to start from (default openpose-film)")
-    p.add_argument("--resume", action="store_true", help="continue the interrupted run of OUT.adapt/")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the interrupted run of OUT.adapt/ from its first stage not kept, within what is left "
+                        "of --minutes (a larger --minutes gives it more)")
     p.add_argument("--data", default="../shared/data", metavar="DIR",
                    help="training and validation photos, each used if present: DIR/lspet (labelled; else "
                         "--clear photos are judged on), DIR/sots_indoor/clear (empty rooms; else held-out clear "
@@ -78,4 +85,4 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                         "Frames listed with no annotation (no one in view; 5 or more) are judged as your empty room")
     p.add_argument("--figure", metavar="PNG", help="also draw footage frames beside the fitted film (shows your frames)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
-    p.set_defaults(func=cmd_adapt, outputs=[("out", "file"), ("figure", "figure")])
+    p.set_defaults(func=cmd_adapt, outputs=[("out", "safetensors"), ("figure", "figure")])

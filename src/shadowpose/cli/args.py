@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 import math
 
 from ..errors import InputError
@@ -153,28 +154,51 @@ def make_estimator(args: argparse.Namespace):
     return create_estimator(args.backend, **estimator_options(args))
 
 
-FIGURE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pdf", ".svg")
-#: output kinds that must have one of these suffixes (MCAP readers such as rosbags and Foxglove go by it)
-OUTPUT_SUFFIXES = {"figure": FIGURE_SUFFIXES, "mcap": (".mcap",)}
+#: the options whose values a command reads (an output may not be one of these files)
+INPUT_OPTIONS = ("inputs", "source", "footage", "clear", "labels", "gt", "config", "pairs")
 
 
 def check_outputs(args: argparse.Namespace) -> None:
     """The one output-path check, before any work: each output a command declares (its parser's
     ``outputs`` default: ``(dest, kind)`` pairs, or a function of the arguments giving them) is
-    the right kind (``figure`` and ``onnx`` files also by suffix: readers recognise them by it),
-    writable, and no folder of outputs (kind ``images-dir``) is where its input images are."""
+    the right kind — a folder (``dir``; ``images-dir``: not where its input images are) or a file
+    of one of :data:`shadowpose.io.kinds.FILE_KINDS` (its suffix, and an existing file there
+    replaced only if it is of that kind: :func:`~shadowpose.io.kinds.check_replaceable`) —
+    writable, no two outputs name the same path, and no output is one of the command's input files."""
     from ..io import check_output_dir, check_output_file
+    from ..io.files import resolved
+    from ..io.kinds import FILE_KINDS, check_replaceable
 
     outputs = getattr(args, "outputs", ())
     images_in = tuple(getattr(args, "inputs", None) or ())
+    inputs: dict[Path, str] = {}
+    for dest in INPUT_OPTIONS:
+        values = getattr(args, dest, None)
+        for value in values if isinstance(values, (list, tuple)) else [values]:
+            if isinstance(value, (str, Path)) and value != "-" and Path(value).is_file():
+                inputs.setdefault(resolved(value), option_name(dest))
+    seen: dict[Path, str] = {}
     for dest, kind in (outputs(args) if callable(outputs) else outputs):
         value = getattr(args, dest, None)
         if not value or value == "-":
             continue
+        option, path = option_name(dest), resolved(value)
+        if path in seen:
+            raise InputError(f"{seen[path]} and {option} name the same path ({value}): each output needs its own")
+        seen[path] = option
+        if path in inputs:
+            raise InputError(f"{option} {value}: is the input of {inputs[path]}; it would be replaced — "
+                             "name another path")
         if kind in ("dir", "images-dir"):
             check_output_dir(value, images_in if kind == "images-dir" else ())
         else:
-            check_output_file(value, OUTPUT_SUFFIXES.get(kind, ()))
+            check_output_file(value, FILE_KINDS[kind].suffixes if kind != "onnx" else ())
             if kind == "onnx" and not str(value).lower().endswith(".onnx"):
                 raise InputError(f"{value}: an ONNX file must end in .onnx (--enhancer and --backend NAME:FILE "
                                  "pick ONNX Runtime by that suffix)")
+            check_replaceable(value, kind, option)
+
+
+def option_name(dest: str) -> str:
+    """The option a parser's ``dest`` comes from, for messages (positional ``inputs`` as INPUT)."""
+    return {"inputs": "INPUT", "footage": "FOOTAGE", "pairs": "PAIR_DIR"}.get(dest, "--" + dest.replace("_", "-"))

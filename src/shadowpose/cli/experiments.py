@@ -215,7 +215,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--figure", metavar="PNG", help="also draw clear / 1 / 2 / 3 layers for the first images")
     p.add_argument("--figure-rows", type=POSITIVE_INT, default=3, help="images in the figure (default 3)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_simulate, outputs=lambda a: [("out", "file" if _is_video_input(a) else "images-dir"),
+    p.set_defaults(func=cmd_simulate, outputs=lambda a: [("out", "video" if _is_video_input(a) else "images-dir"),
                                                              ("figure", "figure")])
 
     p = sub.add_parser("evaluate", help="pose and image-quality metrics of an enhancer on a pair folder",

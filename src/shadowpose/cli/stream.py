@@ -31,12 +31,23 @@ def _mqtt_publisher(args: argparse.Namespace, camera: str):
                          ca_file=args.mqtt_ca, queue_size=args.mqtt_queue or QUEUE_SIZE)
 
 
+def one_source(args: argparse.Namespace) -> None:
+    """``--source`` given once (argparse keeps every one, so that a second is not dropped without a
+    word): ``args.source`` becomes that one, or None."""
+    sources = args.source or []
+    if len(sources) > 1:
+        raise InputError(f"--source given {len(sources)} times ({', '.join(sources)}): one camera per process "
+                         "for now — run one `shadowpose run` per camera (docs/STREAM.md)")
+    args.source = sources[0] if sources else None
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from ..stream.mqtt import camera_name, safe_camera_name
     from ..stream.pipeline import Pipeline, show_canvas
     from ..stream.sinks import DeferSignals, JsonlSink, OpenPoseJsonSink, StreamClock, close_all
     from ..stream.sources import open_source
 
+    one_source(args)
     if args.show_image and not args.show:
         raise InputError("--show-image needs --show")
     if args.show and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
@@ -44,13 +55,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise InputError("--show needs a display (DISPLAY is not set); use --jsonl to see the keypoints")
     if args.no_track and args.min_hits > 1:
         raise InputError("--min-hits needs the tracker: drop --no-track")
-    if args.mcap and args.mcap_json and Path(args.mcap).resolve() == Path(args.mcap_json).resolve():
-        raise InputError(f"--mcap and --mcap-json name the same file ({args.mcap})")
     camera = camera_name(args.camera) if args.camera else None
     mqtt = _mqtt_publisher(args, camera or "camera")   # every option checked before anything opens
     source = open_source(args.source, fps=args.fps, retries=args.retries, realtime=args.realtime, loop=args.loop)
     sinks: list = []
-    pipe = None
+    pipe = results = None
     guard = DeferSignals()
     try:
         if mqtt is not None:
@@ -85,7 +94,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                         pose_options=augmentation(args), pose_workers=args.pose_workers)
         window = "shadowpose (q to quit)"
         guard.install()
-        for r in pipe.stream(source, max_frames=args.max_frames):
+        results = pipe.stream(source, max_frames=args.max_frames)
+        for r in results:
             record = r.to_json()
             with guard:   # a frame's outputs are written whole, even on Ctrl-C / SIGTERM
                 for sink in sinks:
@@ -98,6 +108,10 @@ def cmd_run(args: argparse.Namespace) -> int:
                     break
     finally:   # Ctrl-C or SIGTERM too: close the outputs, print the summary, then exit 130 / 143
         guard.uninstall()
+        if results is not None:
+            # the pipeline's threads stopped and joined now, not when the interpreter exits: a C++ thread
+            # (ONNX Runtime's, OpenCV's) still running then aborts the process (issue 41)
+            results.close()
         try:
             close_all(sinks)
         finally:
@@ -119,6 +133,7 @@ def cmd_ros(args: argparse.Namespace) -> int:
     from ..stream.pipeline import Pipeline
     from ..stream.sources import open_source
 
+    one_source(args)
     ros.check_master()   # a missing ROS or master is reported before the networks load
     if args.loop and not args.source:
         raise InputError("--loop needs --source (a video file or an image folder)")
@@ -139,12 +154,10 @@ def cmd_ros(args: argparse.Namespace) -> int:
         for r in pipe.stream(source, max_frames=args.max_frames):
             publisher.publish(r, *(r.source_meta or (None, None)))   # a topic's image: its stamp and frame_id
     finally:   # Ctrl-C or SIGTERM too: leave the ROS graph, print the summary, then exit 130 / 143
-        watch.stop()
-        if publisher is not None:
-            publisher.close()
-        if source is not None:
-            source.close()
-        ros.shutdown()
+        # within ros.LEAVE_S whatever the master does: one that hangs would keep the node running
+        if not ros.leave(watch, publisher, source):
+            print(f"shadowpose ros: warning: no answer from the ROS master within {ros.LEAVE_S:g} s; "
+                  "stopped without unregistering", file=sys.stderr)
         print(f"shadowpose ros: {pipe.stats.line()}", file=sys.stderr)
     if pipe.stats.frames == 0 and args.source:
         raise InputError(f"{args.source}: no frame could be decoded (nothing was published)")
@@ -162,7 +175,8 @@ def _add_pipeline_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--pose-workers", type=POSITIVE_INT, default=None, metavar="N",
                    help="frames whose pose network runs at once, one thread each with the default --threads "
                         "(default: on ≤ 2 cores one per core when no enhancer runs and the network runs on ONNX "
-                        "Runtime, else 1; a live source: 1)")
+                        "Runtime, else 1; a live source: 1). Above the machine's core count: a warning, and the "
+                        "core count is used")
 
 
 def _add_replay_args(p: argparse.ArgumentParser, loop_help: str) -> None:
@@ -180,8 +194,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                        description="Run the covered-camera pipeline on a camera, video, image folder or URL and "
                                    "write one JSON line of tracked keypoints per frame (docs/STREAM.md). "
                                    "No frame is written anywhere unless --save-enhanced/--save-annotated ask for it.")
-    p.add_argument("--source", required=True, metavar="SRC",
-                   help="camera index (0), video file, image folder, or rtsp://, http:// URL")
+    p.add_argument("--source", required=True, metavar="SRC", action="append",
+                   help="camera index (0), video file, image folder, or rtsp://, http:// URL (one per run)")
     _add_pipeline_args(p)
     p.add_argument("--jsonl", metavar="PATH", help="write one JSON line per frame here ('-': standard output)")
     p.add_argument("--openpose-json", metavar="DIR", help="also write <source>_<frame:012d>_keypoints.json per frame")
@@ -222,7 +236,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--retries", type=NON_NEGATIVE_INT, default=5, help="URL reconnection attempts before giving up (default 5)")
     _add_replay_args(p, "a video file or an image folder starts again after its last frame, without end "
                         "(frame numbers go on; stop with --max-frames or Ctrl-C): a soak test, a demonstration")
-    p.set_defaults(func=cmd_run, outputs=[("jsonl", "file"), ("openpose_json", "dir"), ("save_enhanced", "dir"),
+    p.set_defaults(func=cmd_run, outputs=[("jsonl", "jsonl"), ("openpose_json", "dir"), ("save_enhanced", "dir"),
                                      ("save_annotated", "dir"), ("mcap", "mcap"), ("mcap_json", "mcap")])
 
     p = sub.add_parser("ros", help="a ROS 1 node: covered-camera frames in, ROS4HRI (REP-155) bodies out",
@@ -233,7 +247,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                                    "(docs/STREAM.md). Needs a running roscore (ROS_MASTER_URI).")
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--topic", metavar="TOPIC", help="a sensor_msgs/Image topic: the covered camera")
-    where.add_argument("--source", metavar="SRC", help="or any `run` source: camera index, video, folder, URL")
+    where.add_argument("--source", metavar="SRC", action="append",
+                       help="or any `run` source: camera index, video, folder, URL (one per node)")
     _add_pipeline_args(p)
     p.add_argument("--node-name", default="shadowpose", help="the ROS node's name (default: shadowpose)")
     p.add_argument("--frame-id", default="camera",

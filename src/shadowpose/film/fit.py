@@ -426,7 +426,7 @@ class Identification:
 
 #: The identification's methods (:func:`identify`'s ``methods``), and those it runs unless
 #: told: the adversarial fit was the furthest from the real film on the unknown-film protocol
-#: (docs/BENCHMARKS.md "Which fit finds the film").
+#: (docs/benchmarks/your-own-film.md "Which fit finds the film").
 METHODS = ("gradient", "search", "adversarial")
 DEFAULT_METHODS = ("gradient", "search")
 

@@ -116,6 +116,28 @@ def render_video(src: str | os.PathLike, out: str | os.PathLike, render_frame: C
     return n, fps, size
 
 
+class VideoFilm:
+    """One film of ``layers`` layers over a sequence of frames (the module docstring):
+    ``film(rgb, n, fps)`` is frame ``n`` (HxWx3 uint8 RGB, every frame of one size) through it.
+
+    The film and its drift are sampled from ``seed`` at construction, its wrinkles at the
+    first frame's size; the sensor noise is fresh per call, so call it once per frame, in order.
+    """
+
+    def __init__(self, layers: int, seed: int = 0, ranges: FilmRanges = DEFAULT_RANGES, drift: float = 0.15) -> None:
+        self._rng = np.random.default_rng(seed)
+        self.params = sample_params(self._rng, layers, ranges)
+        self.phases = self._rng.uniform(0, 2 * math.pi, 4)
+        self.drift = drift
+        self._fields = None
+
+    def __call__(self, rgb: np.ndarray, n: int, fps: float) -> np.ndarray:
+        if self._fields is None:   # the film's wrinkles are drawn once, at the video's size
+            self._fields = sample_fields(self._rng, self.params, *rgb.shape[:2])
+        self._fields.sensor = sample_sensor_noise(self._rng, *rgb.shape[:2])
+        return render(rgb, drifted(self.params, n / fps, self.phases, self.drift), self._fields)
+
+
 def simulate_video(src: str | os.PathLike, out: str | os.PathLike, layers: int, seed: int = 0,
                    ranges: FilmRanges = DEFAULT_RANGES, drift: float = 0.15, max_frames: int | None = None,
                    progress: bool = True) -> VideoResult:
@@ -124,20 +146,9 @@ def simulate_video(src: str | os.PathLike, out: str | os.PathLike, layers: int, 
     Raises:
         InputError: ``src`` cannot be opened or decoded as a video, or has no frames.
     """
-    rng = np.random.default_rng(seed)
-    params = sample_params(rng, layers, ranges)
-    phases = rng.uniform(0, 2 * math.pi, 4)
-    fields = None
-
-    def frame(rgb: np.ndarray, n: int, fps: float) -> np.ndarray:
-        nonlocal fields
-        if fields is None:   # the film's wrinkles are drawn once, at the video's size
-            fields = sample_fields(rng, params, *rgb.shape[:2])
-        fields.sensor = sample_sensor_noise(rng, *rgb.shape[:2])
-        return render(rgb, drifted(params, n / fps, phases, drift), fields)
-
-    n, fps, size = render_video(src, out, frame, f"film video {layers}L", max_frames, progress)
+    film = VideoFilm(layers, seed, ranges, drift)
+    n, fps, size = render_video(src, out, film, f"film video {layers}L", max_frames, progress)
     write_json(Path(str(out) + ".film.json"), {
         "source": str(src), "layers": layers, "seed": seed, "fps": fps, "frames": n, "drift": drift,
-        "drift_phases": [round(float(p), 6) for p in phases], "film": params.to_row()}, indent=1)
-    return VideoResult(Path(out), n, fps, size, params)
+        "drift_phases": [round(float(p), 6) for p in film.phases], "film": film.params.to_row()}, indent=1)
+    return VideoResult(Path(out), n, fps, size, film.params)

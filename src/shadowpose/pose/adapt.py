@@ -33,13 +33,18 @@
    Otherwise nothing is written and the rule that failed is said: the shipped network stays
    the better choice.
 
-``--minutes`` bounds the whole command; the state folder ``OUT.adapt/`` (film spec, fit
-statistics, the training run's checkpoints, the judgements) lets ``--resume`` continue after
-Ctrl-C. The fitted film is not the user's: over the 42 candidates of the unknown-film
+``--minutes`` bounds the whole command, the checks and the fit included, counted over
+resumptions (:mod:`.adapt_state`: each stage within what is left, the overrun at most
+:func:`~.adapt_state.overrun_allowance`, 30 s or 5 % of ``--minutes``, whichever is more; at
+most :data:`~.adapt_checks.MAX_MINUTES`); the state folder ``OUT.adapt/`` keeps each stage's
+result as it ends (film spec and fit statistics, pseudo-labels, the shipped network's
+judgement, the training run's checkpoints, the candidates' judgements), and ``--resume`` goes
+on from the first stage not kept. Bad input is refused before any work, the checks that need
+no footage before it is read (:mod:`.adapt_checks`). The fitted film is not the user's: over the 42 candidates of the unknown-film
 protocol, the fitted-film judgement ranked networks by their real-film KR gain with Spearman
 ρ +0.26, 48 labelled photos through the real film with +0.42, and the 95 % rule on those 48
 passed 4 candidates, none worse on the test split, the best network measured among them
-(docs/BENCHMARKS.md "Your own film") — hence ``labels``; the frames it lists with no one in
+(docs/benchmarks/your-own-film.md "Your own film") — hence ``labels``; the frames it lists with no one in
 view (at least ``MIN_EMPTY_FRAMES``) are then the empty rooms, on the real film too. No footage
 frame is written anywhere (not into the weights, the state or a cache) unless ``figure`` names
 a file for that purpose.
@@ -47,6 +52,7 @@ a file for that purpose.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -57,6 +63,11 @@ import numpy as np
 from ..errors import InputError
 from ..assets import bundled_photos
 from ..io import check_output_file, iter_image_paths, load_image, read_json, write_json
+from ..io.files import resolved
+from .adapt_checks import (LABEL_SCORE, MAX_MINUTES, MIN_EMPTY_FRAMES, MIN_FRAME_SIDE, MIN_JUDGED_PHOTOS,
+                           MIN_LABELLED_FRAMES, RECOMMENDED_LABELLED, LabelsGlance, check_minutes, glance_footage,
+                           glance_labels)
+from .adapt_state import STAGES, Budget, OutOfTime, overrun_allowance, with_deadline
 
 #: The bases adapt starts from: backend name → its number of stages.
 BASES = {"openpose-film": 6, "openpose-film-fast": 2}
@@ -67,19 +78,17 @@ WISE_ALPHAS = (0.5, 0.25)
 CONFIDENCE = 0.95
 #: Ship rule: at most this much PCK lost on clear photos against the shipped network.
 MAX_CLEAR_LOSS = 0.02
-#: Without labelled photos: held-out --clear photos in which the original network finds people,
-#: at least (so twice as many --clear photos), and the keypoint score that labels a part there.
-MIN_JUDGED_PHOTOS, LABEL_SCORE = 8, 0.3
-#: With --labels: at least this many labelled frames with a person PCK counts (6 labelled
-#: keypoints, a box 60 px high); on 48 such photos the 95 % rule passed no worse network, on 17
-#: or 31 it passed two worse ones of six (docs/BENCHMARKS.md "Your own film"), so fewer than
-#: RECOMMENDED_LABELLED is warned of.
-MIN_LABELLED_FRAMES, RECOMMENDED_LABELLED = 10, 50
-#: With --labels: frames listed with no person (no one in view) replace the fitted-film rooms
-#: in the empty-room rule when there are at least this many (the user's room, the real film).
-MIN_EMPTY_FRAMES = 5
-#: Share of the budget (and bounds, seconds) spent identifying the film.
-FIT_SHARE, FIT_SECONDS = 0.12, (10.0, 150.0)
+#: Share of the budget (and bounds, seconds) spent identifying the film; never more than
+#: FIT_MOST_OF_LEFT of what is left of it.
+FIT_SHARE, FIT_SECONDS, FIT_MOST_OF_LEFT = 0.12, (10.0, 150.0), 0.5
+#: Share of the budget the pseudo-labels may take at most (never more than half of what is
+#: left): the frames not labelled by then are not trained on (labelled coarse to fine over the footage).
+PSEUDO_SHARE = 0.15
+#: The trainer's start before its first step, besides loading its photos (``AdaptSizes.load_s_per_photo``)
+#: and validating its starting point, and the writing of the weights at the end (seconds).
+TRAINER_START_S, WRITE_S = 5.0, 5.0
+#: Fewer seconds of training than this are not started.
+MIN_TRAIN_S = 10.0
 
 
 @dataclass
@@ -95,7 +104,7 @@ class AdaptSizes:
     long_side: tuple[int, int] = (320, 480)
     batch_size: int = 8
     # Only the input layers learn (surgical fine-tuning): with every layer learning, 80 steps
-    # lost validation PCK at every rate tried (5e-6 … 3e-5); docs/BENCHMARKS.md "adapt's recipe"
+    # lost validation PCK at every rate tried (5e-6 … 3e-5); docs/benchmarks/your-own-film.md "adapt's recipe"
     trainable: str = "trunk:3"
     lr: float = 5e-5
     val_every: int = 100
@@ -107,14 +116,19 @@ class AdaptSizes:
     footage_teacher: str = "start"
     # The fitted film is trained at its layer count and this many layers either side (1..3): the
     # fit trades layer count for per-layer strength (3 layers for 2-layer footage in three of
-    # four runs, docs/BENCHMARKS.md "Your own film"), and the count it picks is a draw
+    # four runs, docs/benchmarks/your-own-film.md "Your own film"), and the count it picks is a draw
     layer_spread: int = 1
     fit_seconds: tuple[float, float] = FIT_SECONDS   # bounds of the identification's time
     # The identification's methods (shadowpose.film.fit.METHODS; by default not the adversarial
     # fit: it won the held-out distance on one family of three, where the real film's renders
-    # said it was the furthest — docs/BENCHMARKS.md "Which fit finds the film")
+    # said it was the furthest — docs/benchmarks/your-own-film.md "Which fit finds the film")
     fit_methods: tuple[str, ...] | None = None   # None: shadowpose.film.fit.DEFAULT_METHODS
     load_s_per_photo: float = 0.012   # the trainer's photo loading, taken off its time budget
+    # Limits in steps besides the budget's seconds (runs that must repeat exactly, whatever the
+    # machine's speed: the tests): the fit's (gradient steps per layer count, search rounds)
+    # and the trainer's steps
+    fit_steps: tuple[int, int] | None = None
+    train_steps: int = 100000
 
 
 @dataclass
@@ -123,7 +137,7 @@ class AdaptResult:
     chosen: str | None
     reasons: list[str]
     judged: dict
-    spec_path: Path
+    spec_path: Path | None   # None: the budget ran out before the film was fitted
     minutes: float
 
 
@@ -155,15 +169,20 @@ class Adapt:
         self.labelled = None                      # with labels: the user's labelled covered frames
         self.empty_frames = None                  # … and those with no one in view (their empty rooms)
         self.labels = Path(self.labels) if self.labels is not None else None
+        self.budget: Budget | None = None         # --minutes, counted over resumptions (check() opens it)
+        self.warnings: list[str] = []             # said once every check has passed
 
     # ------------------------------------------------------------ before any work
     def check(self) -> None:
-        """Every bad input, one :class:`InputError` each, before any work (nothing written)."""
-        from ..film.footage import UNFILTERED_SHARE, read_frames, unfiltered_share
+        """Every bad input, one :class:`InputError` each, before any work (nothing written),
+        cheapest first (:mod:`.adapt_checks`): the options and the state folder, the
+        ``--labels`` file, the ``--clear`` photos, a glance at the footage (its kind, its frames'
+        number, size and whether they look unfiltered), the held-out clear photos the original
+        network must find people in, and last the whole footage read. The budget's clock starts here."""
         from . import shipped_weights
 
-        if not (self.minutes > 0 and np.isfinite(self.minutes)):
-            raise InputError(f"--minutes must be above 0, got {self.minutes:g}")
+        started = time.perf_counter()
+        check_minutes(self.minutes)
         if self.base not in BASES:
             raise InputError(f"--base must be one of {', '.join(BASES)}, got {self.base!r}")
         if self.out.exists():
@@ -173,8 +192,8 @@ class Adapt:
         check_output_file(self.out)
         if self.state.exists() and not self.resume:
             raise InputError(f"{self.state}: holds an earlier adapt run; pass --resume to continue it, or delete it")
-        if self.resume and not (self.state / "budget.json").is_file():
-            raise InputError(f"{self.state}: no adapt run to resume")
+        self.budget = Budget.open(self.state, self.minutes, self._inputs(), self.resume)
+        self.budget.started = started
         shipped_weights(self.base)
         clear = iter_image_paths(self.clear) if self.clear else []
         labelled = self.has_lspet()
@@ -183,69 +202,61 @@ class Adapt:
             raise InputError(f"{self.data / 'lspet' / 'joints.json'}: missing, and {given}: adapt's ship rules judge "
                              f"on labelled photos; give at least {2 * MIN_JUDGED_PHOTOS} clear photos of the scene "
                              f"with people in view (--clear; half are held out), or --data DIR holding lspet/")
-        frames = read_frames(self.footage, self.sizes.max_frames, min_frames=self.sizes.min_frames)
-        share = unfiltered_share(frames)
-        if share >= UNFILTERED_SHARE:
-            raise InputError(f"{', '.join(self.footage)}: looks unfiltered ({share:.0%} of the frames have a black dark "
-                             "channel and sharp edges); adapt needs footage of the camera covered by its film")
-        self.frames = frames
-        if self.labels is not None:
-            self.labelled, self.empty_frames = self._check_labels()
+        glanced = glance_labels(self.labels, self.footage, max(self.sizes.long_side)) if self.labels else None
         self.clear_photos = [load_image(p) for p in clear] if clear else bundled_photos()
         if len(self.clear_photos) < 2:
             raise InputError(f"{self.clear[0]}: give at least 2 clear photos (--clear)")
+        self.warnings += glance_footage(self.footage, self.sizes.min_frames).warnings
         self.clear_train = [str(p) for p in (clear if labelled else clear[0::2])]
         if not labelled:
-            held_out = self.clear_photos[1::2]
-            self.judged_photos, empty = photos_labelled_by_the_original(held_out, max(self.sizes.long_side))
-            if len(self.judged_photos) < MIN_JUDGED_PHOTOS:
-                raise InputError(f"{', '.join(self.clear)}: the original network finds people in only "
-                                 f"{len(self.judged_photos)} of the {len(held_out)} held-out clear photos; adapt "
-                                 f"needs {MIN_JUDGED_PHOTOS} to judge on (more photos with people in view, or --data "
-                                 "DIR holding lspet/)")
-            self.judged_photos = self.judged_photos[: self.sizes.val_photos]
-            if not (self.data / "sots_indoor" / "clear").is_dir():
-                _, more = photos_labelled_by_the_original(bundled_photos()[1:], max(self.sizes.long_side))
-                self.empty_scenes = (empty + more)[: self.sizes.rooms]
+            self._judged_clear_photos()
+        from ..film.footage import read_frames
 
-    def _check_labels(self) -> tuple[list, list]:
+        self.frames = read_frames(self.footage, self.sizes.max_frames, min_frames=self.sizes.min_frames)
+        if self.labels is not None:
+            self.labelled, self.empty_frames = self._check_labels(glanced)
+        for text in self.warnings:
+            print(f"shadowpose: warning: {text}", file=sys.stderr, flush=True)
+        self.warnings = []
+
+    def _inputs(self) -> dict:
+        """What a resumed run must be given again (budget.json's ``inputs``)."""
+        return {"footage": [str(resolved(p)) for p in self.footage], "clear": [str(resolved(p)) for p in self.clear],
+                "labels": str(resolved(self.labels)) if self.labels else None, "base": self.base, "seed": self.seed}
+
+    def _judged_clear_photos(self) -> None:
+        """Without LSPET: every other --clear photo held out and labelled by the original
+        network; refused as soon as fewer than ``MIN_JUDGED_PHOTOS`` of them can hold people."""
+        held_out = self.clear_photos[1::2]
+        self.judged_photos, empty = photos_labelled_by_the_original(held_out, max(self.sizes.long_side),
+                                                                    need=MIN_JUDGED_PHOTOS)
+        if len(self.judged_photos) < MIN_JUDGED_PHOTOS:
+            raise InputError(f"{', '.join(self.clear)}: the original network finds people in at most "
+                             f"{len(held_out) - self.judged_photos.missed} of the {len(held_out)} held-out clear "
+                             f"photos; adapt needs {MIN_JUDGED_PHOTOS} to judge on (more photos with people in view, "
+                             "or --data DIR holding lspet/)")
+        self.judged_photos = list(self.judged_photos)[: self.sizes.val_photos]
+        if not (self.data / "sots_indoor" / "clear").is_dir():
+            _, more = photos_labelled_by_the_original(bundled_photos()[1:], max(self.sizes.long_side))
+            self.empty_scenes = (empty + more)[: self.sizes.rooms]
+
+    def _check_labels(self, glanced: LabelsGlance | None = None) -> tuple[list, list]:
         """The user's labelled frames and their frames with no one in view
         (:func:`~.trainset.labels_file_samples`; the latter only if at least
-        ``MIN_EMPTY_FRAMES``, else none), each problem an
-        :class:`InputError`: not a COCO keypoints file, a listed image missing, too few people
-        to judge on, unfiltered frames, frames that are also footage (trained on)."""
-        from ..film.footage import UNFILTERED_SHARE, unfiltered_share
-        from ..io.files import resolved
-        from ..film.video import is_video_path
-        from ..metrics.groundtruth import PckGroundTruth
-        from .train import prediction_counts
+        ``MIN_EMPTY_FRAMES``, else none), after :func:`~.adapt_checks.glance_labels` (each
+        problem an :class:`InputError`: not a COCO keypoints file, a listed image missing,
+        frames that are also footage, too few people to judge on, unfiltered frames)."""
         from .trainset import labels_file_samples
 
-        if not self.labels.is_file():
-            raise InputError(f"{self.labels}: no such labels file (give COCO person keypoints of covered frames)")
+        if glanced is None:
+            glanced = glance_labels(self.labels, self.footage, max(self.sizes.long_side))
         samples, empty = labels_file_samples(self.labels, max(self.sizes.long_side))
-        gt = PckGroundTruth({i: s.people for i, s in enumerate(samples)})
-        judged = int((prediction_counts(gt, [[] for _ in samples])[:, 1] > 0).sum())
-        if judged < MIN_LABELLED_FRAMES:
-            raise InputError(f"{self.labels}: {judged} of {len(samples)} labelled frames hold a person PCK scores "
-                             f"(6 labelled keypoints, a box 60 px high); adapt judges on at least {MIN_LABELLED_FRAMES} "
-                             f"({RECOMMENDED_LABELLED} recommended)")
-        share = unfiltered_share([s.image for s in samples + empty])
-        if share >= UNFILTERED_SHARE:
-            raise InputError(f"{self.labels}: its frames look unfiltered ({share:.0%}); label frames of the camera "
-                             "covered by its film")
-        # the footage's images, expanded as footage_index expands them (its videos are not decoded again)
-        footage = {resolved(q) for p in map(Path, self.footage) if not is_video_path(p) for q in iter_image_paths([p])}
-        both = [s.name for s in samples + empty if resolved(s.name) in footage]
-        if both:
-            raise InputError(f"{self.labels}: {both[0]} is also footage ({len(both)} frames in all); keep the labelled "
-                             "frames out of FOOTAGE — adapt judges on them, and a frame trained on judges nothing")
-        if judged < RECOMMENDED_LABELLED:
-            self._say(f"{judged} labelled frames: with fewer than {RECOMMENDED_LABELLED} the judgement is noisy "
-                      "(docs/BENCHMARKS.md \"Your own film\")")
+        if glanced.judged < RECOMMENDED_LABELLED:
+            self.warnings.append(f"{glanced.judged} labelled frames: with fewer than {RECOMMENDED_LABELLED} the "
+                                 "judgement is noisy (docs/benchmarks/your-own-film.md \"Your own film\")")
         if empty and len(empty) < MIN_EMPTY_FRAMES:
-            self._say(f"{len(empty)} frames with no one in view: fewer than {MIN_EMPTY_FRAMES}, so the empty-room "
-                      "rule judges on rooms through the fitted film")
+            self.warnings.append(f"{len(empty)} frames with no one in view: fewer than {MIN_EMPTY_FRAMES}, so the "
+                                 "empty-room rule judges on rooms through the fitted film")
         return samples, (empty if len(empty) >= MIN_EMPTY_FRAMES else [])
 
     def has_lspet(self) -> bool:
@@ -253,42 +264,44 @@ class Adapt:
 
     # ------------------------------------------------------------ the work
     def run(self) -> AdaptResult:
+        """The stages within the budget (:mod:`.adapt_state`), each one's result kept as it ends."""
         if self.frames is None:
             self.check()
-        t_start = time.perf_counter()
+        budget = self.budget
         self.state.mkdir(parents=True, exist_ok=True)
-        budget_path = self.state / "budget.json"
-        used0 = float(read_json(budget_path)["used_s"]) if budget_path.is_file() else 0.0
-        total = self.minutes * 60.0
-
-        def used() -> float:
-            return used0 + time.perf_counter() - t_start
-
-        def save_budget() -> None:
-            write_json(budget_path, {"used_s": round(used(), 1), "minutes": self.minutes})
-
-        save_budget()
+        for text in self.warnings:
+            print(f"shadowpose: warning: {text}", file=sys.stderr, flush=True)
+        self.warnings = []
+        kept = [s for s in STAGES if s in budget.stages]
+        self._say(f"budget: --minutes {self.minutes:g} for the whole command (at most "
+                  f"{overrun_allowance(budget.total_s):.0f} s over); {budget.line()}"
+                  + (f"; resumed after {', '.join(kept)}" if kept else ""))
+        budget.save()
+        spec_path, judged = None, {}
         try:
-            spec_path = self._identify(total)
-            save_budget()
+            spec_path = self._identify()
             labels = self._pseudo_label() if self.sizes.footage_share > 0 else None
-            save_budget()
             judge, shipped_net, grouping = self._judge_setup(spec_path, labels)
-            shipped = self._cached_judgement("shipped", judge, shipped_net)
+            shipped = self._judge_shipped(judge, shipped_net)
+            judged = {"shipped": shipped}
             t_judge = max(1.0, shipped.pop("seconds", 10.0))
-            save_budget()
-            reserve = (2 + len(WISE_ALPHAS)) * t_judge + 5.0   # judging every candidate, and writing
-            train_s = total - used() - reserve
-            finished = (self.state / "run" / "model.safetensors").is_file()   # a resumed run's, judged whatever the time
-            final = self._train(spec_path, train_s) if train_s > 10 or finished else None
-            save_budget()
-            result = self._ship(judge, shipped, shipped_net, grouping, final, spec_path, total - used())
+            final = self._fine_tune(spec_path, t_judge)
+            result = self._ship(judge, shipped, shipped_net, grouping, final, spec_path, t_judge)
+        except OutOfTime as exc:
+            budget.save()
+            result = AdaptResult(None, None, [f"--minutes {self.minutes:g} ran out {exc} (raise --minutes; "
+                                              f"{budget.used():.0f} s used)"], judged, spec_path, 0.0)
         except KeyboardInterrupt:
-            save_budget()
+            budget.save()
             raise
-        save_budget()
-        result.minutes = round(used() / 60.0, 2)
+        budget.save()
+        result.minutes = round(budget.used() / 60.0, 2)
         return result
+
+    def _stage(self, name: str) -> float:
+        """Say that stage ``name`` starts and what is left of the budget; returns ``budget.used()``."""
+        self._say(f"[{STAGES.index(name) + 1}/{len(STAGES)} {name}] {self.budget.line()}")
+        return self.budget.used()
 
     def _fit_photos(self) -> list[np.ndarray]:
         """At most ``sizes.fit_photos`` clear photos, spread evenly over those given."""
@@ -300,49 +313,73 @@ class Adapt:
         if self.progress:
             print(f"adapt: {text}", file=sys.stderr, flush=True)
 
-    def _identify(self, total: float) -> Path:
+    def _identify(self) -> Path:
         from ..film.fit import DEFAULT_METHODS, identify
 
         path = self.state / "film.json"
         if path.is_file():
             self._say(f"film spec {path} (fitted before)")
             return path
-        seconds = float(np.clip(FIT_SHARE * total, *self.sizes.fit_seconds))
+        since = self._stage("fit")
+        seconds = min(float(np.clip(FIT_SHARE * self.budget.total_s, *self.sizes.fit_seconds)),
+                      FIT_MOST_OF_LEFT * self.budget.left())
+        if seconds < 1.0:
+            raise OutOfTime("before the film was fitted")
+        steps = {} if self.sizes.fit_steps is None else dict(zip(("max_steps", "max_rounds"), self.sizes.fit_steps))
         self._say(f"identify film: {len(self.frames)} frames, {len(self.clear_photos)} clear photos, {seconds:.0f} s")
         ident = identify(self.frames, self._fit_photos(), seconds=seconds, seed=self.seed,
-                         methods=self.sizes.fit_methods or DEFAULT_METHODS, progress=self._say)
+                         methods=self.sizes.fit_methods or DEFAULT_METHODS, progress=self._say, **steps)
         write_json(self.state / "fit.json", {"before": ident.before, "after": ident.after,
                                              "methods": ident.methods, "statistics": ident.statistics}, indent=1)
         if self.figure is not None:
             fit_figure(self.frames, self._fit_photos(), ident, self.figure)
             self._say(f"figure: {self.figure}")
-        ident.spec.write(path)
+        ident.spec.write(path)   # last: its presence says the stage is done
         print(fit_report(ident), flush=True)
+        self.budget.finished("fit", since, layers=ident.spec.layers)
         return path
 
     def _pseudo_label(self) -> Path:
         """Confident pseudo-labels of the footage frames by the shipped network with its mirror
-        image (:mod:`.pseudo`; keypoints and frame checksums only), at the trainer's photo size."""
+        image (:mod:`.pseudo`; keypoints and frame checksums only), at the trainer's photo size,
+        coarse to fine over the footage until ``PSEUDO_SHARE`` of the budget is spent (the
+        frames left have no label: not trained on)."""
         from ..film.footage import read_frames
         from . import shipped_weights
         from .openpose import OpenPoseEstimator
         from .paf import PafConfig
-        from .pseudo import label_footage, write_labels
+        from .pseudo import frame_digest, label_footage, write_labels
         from .torch_openpose import load_weights
 
         path = self.state / "pseudo_labels.json"
         if path.is_file():
             return path
+        since = self._stage("pseudo-labels")
+        deadline = time.perf_counter() + min(PSEUDO_SHARE * self.budget.total_s, 0.5 * self.budget.left())
         hi = max(self.sizes.long_side)
         frames = read_frames(self.footage, self.sizes.max_frames, long_side=hi, min_frames=1)
         net, meta = load_weights(shipped_weights(self.base))
         est = OpenPoseEstimator(weights=net, paf=PafConfig.from_metadata(meta.get("grouping")), flip=True)
         self._say(f"pseudo-label {len(frames)} footage frames ({self.base}, with its mirror image)")
-        labels = label_footage(frames, est, progress=self._say)
+        labels: list[dict | None] = [None] * len(frames)
+        t0, done = time.perf_counter(), 0
+        for i in coarse_to_fine(len(frames)):
+            if time.perf_counter() > deadline:
+                break
+            labels[i] = label_footage([frames[i]], est)[0]
+            done += 1
+            if self.progress and done % 20 == 0:
+                self._say(f"pseudo-labels: {done}/{len(frames)} frames")
+        s_per_image = (time.perf_counter() - t0) / max(1, 2 * done)   # the frame and its mirror image
+        if done < len(frames):
+            self._say(f"pseudo-labels: {done} of {len(frames)} frames labelled within {PSEUDO_SHARE:.0%} of the "
+                      "budget; the others are not trained on")
+        labels = [x if x is not None else {"sha256": frame_digest(f), "people": []} for x, f in zip(labels, frames)]
         write_labels(path, [str(Path(p).resolve()) for p in self.footage], self.sizes.max_frames, hi, labels,
                      teacher=self.base, flip=True)
         found = sum(bool(x["people"]) for x in labels)
         self._say(f"pseudo-labels: a confident person in {found} of {len(frames)} frames")
+        self.budget.finished("pseudo-labels", since, frames=done, of=len(frames), s_per_image=round(s_per_image, 4))
         return path
 
     def _judge_setup(self, spec_path: Path, labels: Path | None = None):
@@ -372,23 +409,60 @@ class Adapt:
         return (Judge(val, rooms, spec, PafConfig.from_metadata(grouping), self.seed, footage, self.labelled or (),
                       self.empty_frames or ()), net, grouping)
 
-    def _cached_judgement(self, name: str, judge: "Judge", net) -> dict:
+    def _judge_shipped(self, judge: "Judge", net) -> dict:
+        """The shipped network's judgement (kept in ``judged_shipped.json``); not started when the
+        pseudo-labels' pace says it would not end within the budget, stopped at its end."""
+        if self._judged("shipped", judge) is None:
+            since = self._stage("judge shipped")
+            pace = self.budget.stages.get("pseudo-labels", {}).get("s_per_image")
+            if pace and pace * judge.images() > self.budget.left():
+                raise OutOfTime(f"before judging the shipped network (about {pace * judge.images():.0f} s for "
+                                f"{judge.images()} images; {self.budget.left():.0f} s left)")
+            shipped = self._cached_judgement("shipped", judge, net, self.budget.deadline())
+            self.budget.finished("judge shipped", since)
+            return shipped
+        return self._cached_judgement("shipped", judge, net)
+
+    def _judged(self, name: str, judge: "Judge") -> dict | None:
+        """A judgement kept in the state folder, if it was made on the same photos and frames."""
         path = self.state / f"judged_{name}.json"
         if path.is_file():
             cached = read_json(path)
-            if (cached.get("labelled_frames", 0), cached.get("rooms")) == (len(judge.labelled), len(judge.rooms)):
+            if isinstance(cached, dict) and (cached.get("labelled_frames", 0), cached.get("rooms")) == \
+                    (len(judge.labelled), len(judge.rooms)):
                 return cached   # else --labels changed: judged again
+        return None
+
+    def _cached_judgement(self, name: str, judge: "Judge", net, deadline: float | None = None) -> dict:
+        cached = self._judged(name, judge)
+        if cached is not None:
+            return cached
         self._say(f"judge {name} on held-out fitted-film photos" + (" and your labelled frames" if judge.labelled else ""))
         t0 = time.perf_counter()
-        j = judge(net)
+        j = judge(net, deadline=deadline, what=f"while judging {name}")
         j["seconds"] = time.perf_counter() - t0
-        write_json(path, j, indent=1)
+        write_json(self.state / f"judged_{name}.json", j, indent=1)
         labelled = f", labelled frames PCK {j['labelled_pck']:.3f}" if "labelled_pck" in j else ""
         self._say(f"{name}: film PCK {j['film_pck']:.3f}{labelled}, clear PCK {j['clear_pck']:.3f}, "
                   f"{j['false_people']:.2f} people per empty room")
         return dict(j)
 
-    def _train(self, spec_path: Path, seconds: float) -> Path | None:
+    def _fine_tune(self, spec_path: Path, t_judge: float) -> Path | None:
+        """The trainer's run within what is left once its candidates' judging (``t_judge`` each)
+        and writing are set aside; its weights, or None when too little is left to start it."""
+        from ..runs import FINAL_WEIGHTS
+
+        final = self.state / "run" / FINAL_WEIGHTS
+        if final.is_file():   # a resumed run's, judged whatever the time
+            return final
+        since = self._stage("fine-tune")
+        reserve = (2 + len(WISE_ALPHAS)) * t_judge + WRITE_S   # judging every candidate, and writing
+        final = self._train(spec_path, self.budget.left() - reserve, t_judge)
+        if final is not None:
+            self.budget.finished("fine-tune", since)
+        return final
+
+    def _train(self, spec_path: Path, seconds: float, t_judge: float = 0.0) -> Path | None:
         import torch
 
         from ..film.spec import read_film_spec
@@ -413,17 +487,24 @@ class Adapt:
             long_side=list(self.sizes.long_side), crop=self.sizes.crop,
             layers=training_layers(spec.layers, self.sizes.layer_spread),
             film=str(spec_path), batch_size=self.sizes.batch_size, lr=self.sizes.lr, max_minutes=1.0,
-            trainable=self.sizes.trainable,
+            max_steps=self.sizes.train_steps, trainable=self.sizes.trainable,
             checkpoint_every=25, log_every=5, val_every=self.sizes.val_every, val_photos=min(30, self.sizes.val_photos),
             seed=self.seed, num_workers=1, threads=2, device="cuda" if torch.cuda.is_available() else "cpu",
             foreground=20.0, anchor=0.02, symmetric=True, false_peaks="background")
         folders = [Path(x) / "images" for x in cfg.coco_dirs] + [Path(x) for x in cfg.clear_dirs + cfg.negative_dirs]
         photos = sum(len(list(x.iterdir())) if x.is_dir() else 1 for x in folders if x.exists())
         photos += len(read_json(d / "lspet" / "joints.json").get("images", [])) if self.has_lspet() else 0
-        seconds -= self.sizes.load_s_per_photo * photos
+        resume = (run / "ckpt" / "latest.json").is_file()
+        # what the trainer spends outside its steps' clock: starting, loading its photos, validating
+        # where it starts (a fresh run), and at most one validation past its last step
+        validation = 0.0
+        if cfg.lspet_dirs and cfg.val_every:
+            validation = t_judge * cfg.val_photos / max(1, self.sizes.val_photos + self.sizes.rooms / 2)
+        seconds -= TRAINER_START_S + self.sizes.load_s_per_photo * photos + validation * (1 if resume else 2)
+        if seconds < MIN_TRAIN_S:
+            return None
         for key, value in self._footage_settings(photos).items():
             setattr(cfg, key, value)
-        resume = (run / "ckpt" / "latest.json").is_file()
         done = float(read_json(run / "ckpt" / "latest.json").get("elapsed_s", 0.0)) if resume else 0.0
         cfg.max_minutes = max(0.05, (done + seconds) / 60.0)   # the trainer counts its time over resumptions
         self._say(f"fine-tune {self.base} on the fitted film for {seconds / 60:.1f} min "
@@ -447,27 +528,45 @@ class Adapt:
                 "footage_teacher": self.sizes.footage_teacher}
 
     def _ship(self, judge: "Judge", shipped: dict, shipped_net, grouping, final: Path | None, spec_path: Path,
-              seconds_left: float) -> AdaptResult:
+              t_judge: float) -> AdaptResult:
+        """The candidates judged while the budget lasts (the last step's weights within its
+        overrun allowance too), the ship rules, and the weights written if one passes."""
         from .torch_openpose import load_weights, save_weights
 
         judged = {"shipped": shipped}
         nets = {}
-        if final is not None:
-            tuned, info = load_weights(final)
-            nets["adapted"] = tuned
-            for alpha in WISE_ALPHAS:
-                nets[average_name(alpha)] = average_weights(tuned, shipped_net, alpha)
-            best = final.parent / "best.safetensors"
-            best_step = read_json(final.parent / "best.json").get("step") if best.is_file() else None
-            # step 0's "best" is the shipped network itself, and the last step is judged already
-            if best_step and best_step != info.get("steps"):
-                nets["best validated"] = load_weights(best)[0]
-        t0 = time.perf_counter()
+        if final is None:
+            used = self.budget.used()
+            return AdaptResult(None, None, [f"no time left to fine-tune: {max(0.0, self.budget.left()):.0f} s of "
+                                            f"--minutes {self.minutes:g} were left after {used:.0f} s, and judging "
+                                            f"the candidates takes about {(2 + len(WISE_ALPHAS)) * t_judge:.0f} s "
+                                            f"beside the trainer's start (raise --minutes to "
+                                            f"{suggested_minutes(used, t_judge)} or more)"], judged, spec_path, 0.0)
+        tuned, info = load_weights(final)
+        nets["adapted"] = tuned
+        for alpha in WISE_ALPHAS:
+            nets[average_name(alpha)] = average_weights(tuned, shipped_net, alpha)
+        best = final.parent / "best.safetensors"
+        best_step = read_json(final.parent / "best.json").get("step") if best.is_file() else None
+        # step 0's "best" is the shipped network itself, and the last step is judged already
+        if best_step and best_step != info.get("steps"):
+            nets["best validated"] = load_weights(best)[0]
+        since = self._stage("judge candidates")
         for name, net in nets.items():
-            cached = (self.state / f"judged_{_file_name(name)}.json").is_file()
-            if not cached and time.perf_counter() - t0 > seconds_left and name != "adapted":
-                break   # out of time: what was judged decides
-            judged[name] = self._cached_judgement(_file_name(name), judge, net)
+            if self._judged(_file_name(name), judge) is None:
+                adapted = name == "adapted"   # the one the run is for: within the overrun too
+                left = self.budget.left() + (overrun_allowance(self.budget.total_s) if adapted else 0.0)
+                if left < (t_judge if not adapted else 0.0):
+                    break   # out of time: what was judged decides
+                try:
+                    judged[name] = self._cached_judgement(_file_name(name), judge, net,
+                                                          self.budget.deadline(overrun=adapted))
+                except OutOfTime:
+                    if adapted:
+                        raise
+                    break
+            else:
+                judged[name] = self._cached_judgement(_file_name(name), judge, net)
             judged[name].pop("seconds", None)
         reasons, passing = {}, []
         for name in nets:
@@ -478,8 +577,7 @@ class Adapt:
             if not failed:
                 passing.append(name)
         write_json(self.state / "ship.json", {"judged": judged, "failed_rules": reasons}, indent=1)
-        if not nets:
-            return AdaptResult(None, None, ["no time left to fine-tune (raise --minutes)"], judged, spec_path, 0.0)
+        self.budget.finished("judge candidates", since, judged=[n for n in nets if n in judged])
         key = judged_pck_key(shipped)
         if not passing:
             best = max(reasons, key=lambda n: judged[n][key])
@@ -493,6 +591,22 @@ class Adapt:
         save_weights(self.out, nets[chosen], **({"grouping": grouping} if grouping else {}), adapted_from=self.base,
                      adapt={"chosen": chosen, "judged": judged, "film_spec": spec.to_json()})
         return AdaptResult(self.out, chosen, [], judged, spec_path, 0.0)
+
+
+def coarse_to_fine(n: int) -> list[int]:
+    """0..n-1 in an order that covers them evenly from the start: every 16th index first (0,
+    16, 32, …), then the 8ths between them, … — so that a stage stopped part-way has covered
+    the whole footage, more sparsely."""
+    def level(i: int) -> int:
+        return 5 if i == 0 else min(5, (i & -i).bit_length() - 1)   # 16 | i: 4, 8: 3, …, odd: 0
+
+    return sorted(range(n), key=lambda i: (-level(i), i))
+
+
+def suggested_minutes(used_s: float, t_judge: float) -> int:
+    """A budget that leaves a few minutes of training after what a run spent before it
+    (``used_s``) and the judging of its candidates (``t_judge`` each)."""
+    return math.ceil((used_s + (2 + len(WISE_ALPHAS)) * t_judge + 4 * 60.0) / 60.0)
 
 
 def training_layers(fitted: int, spread: int) -> list[int]:
@@ -587,11 +701,19 @@ class Judge:
         self.labelled = list(labelled)
         self.labelled_gt = PckGroundTruth({i: s.people for i, s in enumerate(self.labelled)})
 
-    def __call__(self, net) -> dict:
+    def images(self) -> int:
+        """The images a judgement runs the network on."""
+        return 2 * len(self.validation.samples) + len(self.rooms) + len(self.labelled) + len(self.footage)
+
+    def __call__(self, net, deadline: float | None = None, what: str = "while judging") -> dict:
+        """The judgement; with ``deadline`` (a ``time.perf_counter()``), :class:`~.adapt_state.OutOfTime`
+        (saying ``what``) at the first image past it."""
         from .openpose import OpenPoseEstimator
         from .train import pck_of_counts
 
         est = OpenPoseEstimator(weights=net, paf=self.paf)   # one network export for all
+        if deadline is not None:
+            with_deadline(est, deadline, what)
         clear, film = self.validation.counts(net, estimator=est)
         people = [len(est.predict(r)) for r in self.rooms]
         out = {"film_pck": pck_of_counts(film), "clear_pck": pck_of_counts(clear),
@@ -618,7 +740,7 @@ def footage_counts(samples, estimator) -> tuple[np.ndarray, float]:
       network, not accuracy; it does not rank networks);
     - the keypoints found per frame: what ranked the protocol's candidates best of the
       label-free measures tried (Spearman ρ +0.54 with the test-split KR gain over 42 of them,
-      against +0.26 for the fitted-film judgement; docs/BENCHMARKS.md "Your own film"),
+      against +0.26 for the fitted-film judgement; docs/benchmarks/your-own-film.md "Your own film"),
       though not well enough to be a rule.
     """
     from ..metrics.groundtruth import PckGroundTruth
@@ -630,28 +752,38 @@ def footage_counts(samples, estimator) -> tuple[np.ndarray, float]:
     return prediction_counts(gt, predictions), found / max(1, len(samples))
 
 
-def photos_labelled_by_the_original(photos: list[np.ndarray], long_side: int):
+def photos_labelled_by_the_original(photos: list[np.ndarray], long_side: int, need: int = 0):
     """(samples, empty): the photos in which the original network finds a person with at least
     six parts of score ≥ ``LABEL_SCORE`` besides the neck (PCK scores COCO-17), as samples
     labelled with those parts (the others unlabelled), and the photos in which it finds no
     one, as samples holding nobody; photos with only weak people are in neither. Each photo
-    at most ``long_side`` pixels."""
+    at most ``long_side`` pixels. With ``need``: stops as soon as the photos left could not
+    make ``need`` labelled ones (``samples.missed``: the photos looked at without a labelled person)."""
     from .openpose import OpenPoseEstimator
     from .pseudo import confident_people
     from .trainset import Sample, _fit
 
     est = OpenPoseEstimator()
-    labelled, empty = [], []
+    labelled, empty = LabelledPhotos(), []
     for i, photo in enumerate(photos):
+        if need and len(labelled) + len(photos) - i < need:
+            break
         image = _fit(photo, long_side)[0]
         people = est.predict(image)
+        kept = confident_people(people, LABEL_SCORE, min_parts=6) if people else []   # PCK scores COCO-17: no neck
         if not people:
             empty.append(Sample(image, np.zeros((0, 18, 3), np.float32), f"empty{i}"))
-            continue
-        kept = confident_people(people, LABEL_SCORE, min_parts=6)   # PCK scores COCO-17: no neck
         if len(kept):
             labelled.append(Sample(image, kept, f"clear{i}"))
+        else:
+            labelled.missed += 1
     return labelled, empty
+
+
+class LabelledPhotos(list):
+    """:func:`photos_labelled_by_the_original`'s samples, and how many photos it looked at in vain."""
+
+    missed = 0
 
 
 def _held_out_rooms(folder: Path, long_side: int):

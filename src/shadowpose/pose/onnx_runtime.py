@@ -7,7 +7,7 @@ Sessions (:func:`session_options`): ONNX Runtime's intra-op threads spin while t
 work by default. On an idle machine that saves a little; on a robot's shared CPU the spinning
 threads take the cores from the processes (and from the pipeline's own decoding and grouping
 threads) that the network waits for. The 2-stage film network at 256x192 on this project's
-2-core machine, median ms per pass (`benchmarks/stream/engines_under_load.py`, docs/BENCHMARKS.md):
+2-core machine, median ms per pass (`benchmarks/stream/engines_under_load.py`, docs/benchmarks/speed.md):
 2 threads spinning 19.8 idle / 40.1 beside one CPU-bound process, not spinning 20.3 / 28.7;
 1 thread 32–34 either way. So: all the threads asked for, never spinning, one inter-op thread.
 

@@ -12,7 +12,8 @@ in pixels of the input image.
 
 Speed/accuracy: the cost of the network grows with the input area (on 2 CPU threads about
 30 ms at 256x192, 50 ms at 256x256, 200 ms at 640x480); small people need a large input.
-The released code used 432x368 — our default. See docs/BENCHMARKS.md for measured numbers.
+The released code used 432x368 — our default. Measured numbers: docs/benchmarks/pose.md (accuracy)
+and docs/benchmarks/speed.md (latency).
 
 Test-time augmentation (``scales``, ``flip``): the maps of the image at several input sizes
 and of its mirror image (turned back by :func:`mirror_maps`) are averaged before grouping, as
@@ -42,7 +43,7 @@ DEFAULT_NET_RESOLUTION = (432, 368)
 #: How the network runs (see :class:`OpenPoseEstimator`).
 ENGINES = ("cv2", "torch", "onnx")
 # Network-input pixel of stride-8 map cell 0's centre. Calibrated against COCO ground truth
-# (benchmarks/pose/pose_accuracy.py --calibrate-offset): see docs/BENCHMARKS.md. Being the centre
+# (benchmarks/pose/pose_accuracy.py --calibrate-offset): see docs/benchmarks/pose.md. Being the centre
 # of the 8-pixel cell, it also makes a mirrored input's maps the mirror of the maps.
 MAP_OFFSET = 3.5
 #: The input scales test-time augmentation accepts (relative to ``net_resolution``).

@@ -1,7 +1,7 @@
 """A fast CDR encoder for ``visualization_msgs/msg/MarkerArray``, the one message of ``--mcap``
 whose generic encoding costs: mcap-ros2-support's encoder walks a Marker's twenty-odd fields
 (the empty texture and mesh ones included) in Python per message, three quarters of the
-recording's CPU (docs/BENCHMARKS.md, "What the outputs cost the pipeline").
+recording's CPU (docs/benchmarks/outputs.md, "What the outputs cost the pipeline").
 
 ``encode_marker_array(message) -> bytes`` takes the same dict as that encoder (missing fields
 take the definition's defaults: zeros, empty strings and sequences, a quaternion's ``w`` = 1)

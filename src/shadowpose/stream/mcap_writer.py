@@ -136,7 +136,9 @@ class _Recording:
         self._closed = False
 
     def summary(self) -> str:
-        size = self.path.stat().st_size if self.path.exists() and self._closed else self._file.tell()
+        if self.frames == 0:   # (closed, nothing was written: an earlier file there is as it was)
+            return f"{self.option} {self.path}: no frames, nothing written"
+        size = self.path.stat().st_size if self._closed and self.path.exists() else self._file.tell()
         return f"{self.option} {self.path}: {self.frames} frames, {self.messages} messages, {size / 1e6:.2f} MB"
 
     def close(self) -> None:

@@ -84,7 +84,7 @@ def parse_mqtt_url(url: str) -> MqttTarget:
     >>> t.tls, t.host, t.port, t.user, t.prefix
     (True, 'broker.local', 8883, 'cam', 'building/floor2')
     """
-    where = f"--mqtt {url}"
+    where = f"--mqtt {masked_url(url)}"   # a password given in the URL is never repeated
     parts = urlsplit(url)
     if parts.scheme not in PORTS or not url.startswith(f"{parts.scheme}://"):
         raise InputError(f"{where}: give mqtt://[USER@]HOST[:PORT]/PREFIX or mqtts://… (TLS)")
@@ -94,7 +94,9 @@ def parse_mqtt_url(url: str) -> MqttTarget:
     try:
         port = parts.port
     except ValueError:
-        raise InputError(f"{where}: the port must be a number 1..65535") from None
+        port = -1
+    if port is not None and not 1 <= port <= 65535:   # (urlsplit reads ":0" as port 0, not as no port)
+        raise InputError(f"{where}: the port must be a number 1..65535")
     if not parts.hostname:
         raise InputError(f"{where}: no broker host")
     if parts.query or parts.fragment:
@@ -104,6 +106,23 @@ def parse_mqtt_url(url: str) -> MqttTarget:
         raise InputError(f"{where}: the topic prefix {prefix!r} may not contain '+', '#' or empty levels")
     return MqttTarget(url, parts.scheme == "mqtts", parts.hostname, port or PORTS[parts.scheme],
                       unquote(parts.username) if parts.username else None, prefix)
+
+
+def masked_url(url: str) -> str:
+    """``url`` with the password of its user part, if any, replaced by ``***`` — for messages:
+    a secret is never printed.
+
+    >>> masked_url("mqtt://cam:hunter2@broker/x")
+    'mqtt://cam:***@broker/x'
+    """
+    scheme, sep, rest = url.partition("://")
+    if not sep:
+        return url
+    authority, slash, path = rest.partition("/")
+    user, at, host = authority.rpartition("@")
+    if not at or ":" not in user:
+        return url
+    return f"{scheme}://{user.split(':', 1)[0]}:***@{host}{slash}{path}"
 
 
 def read_password(password_file: str | Path | None = None) -> str | None:
@@ -130,6 +149,19 @@ def camera_name(name: str, option: str = "--camera") -> str:
 def safe_camera_name(stem: str) -> str:
     """A source's name made into a camera name (``front door.mp4`` → ``front_door``)."""
     return re.sub(r"[^A-Za-z0-9_-]", "_", stem)[:64] or "camera"
+
+
+def check_ca_file(ca_file: str | Path) -> None:
+    """``--mqtt-ca``'s file holds at least one PEM (or DER) CA certificate that OpenSSL loads,
+    else one line naming the option and the file."""
+    where = f"--mqtt-ca {ca_file}"
+    try:
+        ssl.create_default_context().load_verify_locations(cafile=str(ca_file))
+    except ssl.SSLError as exc:
+        raise InputError(f"{where}: not a CA certificate OpenSSL can read (PEM: -----BEGIN CERTIFICATE-----; "
+                         f"{exc.reason or 'no certificate found'})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{where}: cannot read ({getattr(exc, 'strerror', None) or exc})") from None
 
 
 def _import_paho():
@@ -173,6 +205,8 @@ class MqttPublisher:
             raise InputError(f"--mqtt-ca {ca_file}: no such file")
         if ca_file is not None and not self.target.tls:
             raise InputError(f"--mqtt-ca {ca_file}: only for mqtts:// (TLS) URLs")
+        if ca_file is not None:
+            check_ca_file(ca_file)
         if int(queue_size) < 1:
             raise InputError(f"--mqtt-queue {queue_size}: at least 1")
         self.password, self.qos, self.ca_file = password, int(qos), ca_file
@@ -247,6 +281,12 @@ class MqttPublisher:
             client.connect(self.target.host, self.target.port, KEEPALIVE_S)
         except ssl.SSLError as exc:   # before OSError: an SSLError is one
             raise InputError(f"{where}: TLS failed ({exc.reason or exc})") from None
+        except (ConnectionResetError, BrokenPipeError) as exc:
+            if self.target.tls:   # something listens, and dropped the TLS handshake: not a TLS port
+                raise InputError(f"{where}: TLS failed: the broker at port {self.target.port} closed the connection "
+                                 f"during the TLS handshake ({exc.strerror or exc}); is it a TLS port? "
+                                 "(mqtt:// for a broker without TLS)") from None
+            raise InputError(f"{where}: the broker closed the connection at once ({exc.strerror or exc})") from None
         except socket.gaierror:
             raise InputError(f"{where}: unknown host {self.target.host!r}") from None
         except (OSError, TimeoutError) as exc:

@@ -45,7 +45,7 @@ RUN_NET_RESOLUTION = "256x192"
 #: the pipeline's default pose backend and enhancer (`shadowpose run` and `shadowpose ros` too): the
 #: 2-stage film-adapted network on the film image itself — no enhanced image ever exists. On covered
 #: indoor videos it reports the right number of people in 74 % of 2-layer frames where the paper's
-#: pipeline (`--backend openpose --enhancer default`) does in 31 % (docs/BENCHMARKS.md, benchmarks/stream/video_people.py).
+#: pipeline (`--backend openpose --enhancer default`) does in 31 % (docs/benchmarks/pose.md, benchmarks/stream/video_people.py).
 RUN_BACKEND = "openpose-film-fast"
 RUN_ENHANCER = "none"
 STAGES = ("decode", "enhance", "pose", "track")
@@ -181,9 +181,10 @@ class Pipeline:
             back in order before tracking). None: on ≤ 2 cores, one per core when no enhancer runs and the
             estimator allows concurrent calls (ONNX Runtime: :attr:`OpenPoseEstimator.concurrent`),
             else 1. One single-threaded pass per core does more frames per second than one pass
-            on all cores, idle and beside other work (docs/BENCHMARKS.md). A live source (camera,
+            on all cores, idle and beside other work (docs/benchmarks/speed.md). A live source (camera,
             URL, real-time replay) runs one frame at a time unless ``pose_workers`` is given: a
-            second frame in flight would double each frame's latency.
+            second frame in flight would double each frame's latency. Above the core count: a
+            warning on standard error, and the core count.
         save_enhanced, save_annotated: folders that receive each enhanced frame, or it
             with the skeletons drawn, as ``<stem>_<frame:012d>.png`` — images of people,
             written only when asked.
@@ -213,6 +214,11 @@ class Pipeline:
         pose_only = getattr(self.enhancer, "name", None) == "none"
         if pose_workers is not None and int(pose_workers) < 1:
             raise ValueError(f"pose_workers must be at least 1, got {pose_workers}")
+        if pose_workers is not None and int(pose_workers) > cores:
+            # more frames in flight than cores only queue for them (999 on 2 cores: 3 frames in 11.9 s)
+            print(f"shadowpose: warning: --pose-workers {pose_workers} is above this machine's {cores} cores; "
+                  f"using {cores}", file=sys.stderr)
+            pose_workers = cores
         # on a small machine every stage gets one thread; with no enhancer, the pose network
         # takes the cores either as one frame per core (if it allows concurrent calls) or all
         # of them for one frame (decided below, once the estimator exists)
@@ -235,7 +241,7 @@ class Pipeline:
         concurrent = bool(getattr(self.estimator, "concurrent", False))
         self._workers_asked = pose_workers is not None
         if pose_workers is None:
-            # measured on 2 cores (docs/BENCHMARKS.md); on more, each pass would take ONNX Runtime's
+            # measured on 2 cores (docs/benchmarks/speed.md); on more, each pass would take ONNX Runtime's
             # whole thread pool, so one frame at a time there
             pose_workers = cores if pose_only and concurrent and cores <= 2 else 1
         elif int(pose_workers) > 1 and not concurrent:
@@ -244,7 +250,7 @@ class Pipeline:
         self.pose_workers = int(pose_workers)
         if auto_threads and pose_only and self.pose_workers == 1 and threads != cores:
             # one frame at a time: the pose network has all the cores (19.9 against 17.9
-            # frames/s on 2 cores: docs/BENCHMARKS.md); cv2.dnn and PyTorch read it per call
+            # frames/s on 2 cores: docs/benchmarks/history.md); cv2.dnn and PyTorch read it per call
             self.threads = threads = cores
             cv2.setNumThreads(cores)
         torch = sys.modules.get("torch")   # imported only if a stage runs PyTorch (not with cached ONNX exports)

@@ -53,8 +53,8 @@ from .rep155 import (ADD, DELETEALL, JOINT_SIZE, LABEL_HEIGHT, LIMB_WIDTH, LINE_
 from .sources import Frame, FrameSource, put_newest
 
 __all__ = ["BodyPublisher", "TopicSource", "body_box", "check_master", "hri_msgs", "image_to_rgb", "import_rospy",
-           "init_node", "marker_array", "shutdown", "skeleton_message", "skeleton_points", "track_colour",
-           "ROI_TOPIC", "SKELETON_TOPIC", "TRACKED_TOPIC"]
+           "init_node", "leave", "marker_array", "shutdown", "skeleton_message", "skeleton_points", "track_colour",
+           "LEAVE_S", "ROI_TOPIC", "SKELETON_TOPIC", "TRACKED_TOPIC"]
 
 INSTALL_HINT = ("apt install ros-core python3-rospy python3-genpy python3-sensor-msgs "
                 "python3-visualization-msgs (docs/STREAM.md)")
@@ -65,6 +65,11 @@ MARKER_TOPIC = "~markers"
 #: 8-bit sensor_msgs/Image encodings read: channels, and the channel order that makes RGB
 ENCODINGS = {"rgb8": (3, (0, 1, 2)), "bgr8": (3, (2, 1, 0)), "rgba8": (4, (0, 1, 2)),
              "bgra8": (4, (2, 1, 0)), "mono8": (1, (0, 0, 0))}
+#: seconds a stopping node waits for the ROS master while it leaves the graph. Unregistering is
+#: an XML-RPC call to the master with no timeout (rospy's): a master that is stopped or hangs, or
+#: a host gone from the network, never answers, and a node told to stop would never exit
+#: (issue 38: a node exits within 2 s of SIGTERM whatever its master is doing).
+LEAVE_S = 0.8
 
 
 def import_rospy():
@@ -153,9 +158,12 @@ class MasterWatch:
         self._thread.start()
         return self
 
-    def stop(self) -> None:
+    def stop(self, wait_s: float = 0.5) -> None:
+        """No more polls. Waits at most ``wait_s`` for the thread: it is a daemon, and one blocked
+        on a master that does not answer (no timeout) is left behind, not waited for."""
         self._stop.set()
-        self._thread.join(5)
+        if self._thread.is_alive():
+            self._thread.join(wait_s)
 
     def _ask(self) -> int | None:
         """The master's pid, or None when no master answers."""
@@ -216,9 +224,59 @@ def init_node(name: str = "shadowpose") -> None:
     import_rospy().init_node(name, anonymous=False, disable_signals=True)
 
 
-def shutdown(reason: str = "done") -> None:
-    """Leave the ROS graph (publishers and subscribers are unregistered)."""
-    import_rospy().signal_shutdown(reason)
+def shutdown(reason: str = "done", timeout_s: float = LEAVE_S) -> bool:
+    """Leave the ROS graph: rospy unregisters every topic with the master (one call) and closes
+    its connections. Waits for that at most ``timeout_s`` seconds, whatever the master does;
+    False: it did not answer in time (see :func:`leave`)."""
+    return leave(reason=reason, timeout_s=timeout_s)
+
+
+def leave(*parts, reason: str = "done", timeout_s: float = LEAVE_S) -> bool:
+    """Stop a node's ``parts`` (a :class:`MasterWatch`, :class:`BodyPublisher` or
+    :class:`TopicSource`; None is skipped) and leave the ROS graph, in at most ``timeout_s``
+    seconds whatever the master does.
+
+    The watch stops polling first; then, in a daemon thread, rospy's shutdown unregisters
+    every topic with the master in one call (having dropped its registration listeners, so
+    that the publishers and the subscription then close without asking the master again) and
+    the parts close. A master that has gone refuses at once; one that hangs never answers
+    (rospy's calls have no timeout), so the thread is waited for ``timeout_s`` only and, if
+    still busy, left behind: the process exits anyway (rospy's exit hook sees that the
+    shutdown has begun and returns).
+
+    Returns whether the master answered (or refused) in time; False: the node went without
+    unregistering, its topics stay listed by that master until ``rosnode cleanup`` or until a
+    node of the same name registers. An error of a part's ``close`` is raised here.
+    """
+    import threading
+
+    rospy = import_rospy()
+    for part in parts:
+        if isinstance(part, MasterWatch):
+            part.stop(wait_s=0)
+    answered = threading.Event()
+    failed: list[BaseException] = []
+
+    def work() -> None:
+        try:
+            # rospy runs its shutdown hooks in order: the node's own (added by init_node), which
+            # unregisters with the master, before this one
+            rospy.core.add_shutdown_hook(lambda _reason: answered.set())
+            rospy.signal_shutdown(reason)
+            for part in parts:
+                if part is not None and not isinstance(part, MasterWatch):
+                    part.close()
+        except BaseException as exc:   # re-raised by the caller
+            failed.append(exc)
+
+    thread = threading.Thread(target=work, name="shadowpose-ros-leave", daemon=True)
+    thread.start()
+    # rospy then waits (up to 0.5 s) for its registration thread, which needs no master: the
+    # deadline covers it too, and cuts it short when the master took the time
+    thread.join(timeout_s)
+    if failed:
+        raise failed[0]
+    return answered.is_set()
 
 
 def image_to_rgb(msg) -> np.ndarray:

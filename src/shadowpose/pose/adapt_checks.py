@@ -1,0 +1,272 @@
+"""``shadowpose adapt``'s checks of its inputs, the cheap ones first (issue 41).
+
+Every bad input is one :class:`~shadowpose.errors.InputError` line within 3 s: the checks
+here import neither torch nor the film fit (importing torch alone takes 2 s on two CPU
+cores), read no more of the footage than :data:`GLANCE_FRAMES` frames, and run before
+:meth:`.adapt.Adapt.check` reads the whole footage:
+
+- :func:`check_minutes`: ``--minutes`` above 0 and at most :data:`MAX_MINUTES`;
+- :func:`glance_labels`: a ``--labels`` file that is missing, not COCO keypoints, names an
+  image that is not there, lists footage frames (by path: the footage's folders are listed,
+  its videos not opened), holds fewer than :data:`MIN_LABELLED_FRAMES` frames with a person
+  PCK counts, or frames that look unfiltered;
+- :func:`glance_footage`: footage paths that are not there or of no known kind, too few frames
+  (when counting them is cheap), frames under :data:`MIN_FRAME_SIDE` pixels, and footage
+  that looks unfiltered — the test the labels' frames get (:func:`unfiltered_share`, the
+  statistics of :func:`shadowpose.film.footage.unfiltered_share` in numpy) — refused, or warned
+  of from :data:`UNFILTERED_WARN_SHARE`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..errors import InputError
+from ..io import is_image_path, iter_image_paths, load_image
+from ..io.files import not_there, resolved
+
+#: ``--minutes`` at most this (24 h): a longer run gains nothing measured (the unknown-film
+#: protocol's curve was flat from the 12th minute of training, docs/benchmarks/your-own-film.md),
+#: and a typo (``--minutes 1e9``) is refused rather than started.
+MAX_MINUTES = 24 * 60.0
+#: Footage frames under this many pixels on their shorter side are refused: the pose network's
+#: maps are an eighth of the frame and PCK counts people at least 60 px tall, so such a frame holds no
+#: one to learn from, and the fit, which enlarges every frame to 256 px, would take the
+#: enlargement's blur for the film's (24 random 8x8 images fitted a 3-layer film, issue 41).
+MIN_FRAME_SIDE = 64
+#: The frames looked at before the footage is read: images spread evenly over the footage's
+#: images, and each video's first frames.
+GLANCE_FRAMES = 40
+#: Footage is refused when at least :data:`~shadowpose.film.footage.UNFILTERED_SHARE` (70 %) of
+#: those frames look unfiltered, as the labels' frames are, and warned of from this share:
+#: clear photo sets measured 43–72 % (COCO 57–60 %, LSPET 43 %, SOTS rooms 72 %), one layer of
+#: each of the three film models on them 0–40 % — so a light film's footage can warn, and clear
+#: photos may pass silently below it (LSPET).
+UNFILTERED_WARN_SHARE = 0.5
+#: Without labelled photos: held-out --clear photos in which the original network finds people,
+#: at least (so twice as many --clear photos), and the keypoint score that labels a part there.
+MIN_JUDGED_PHOTOS, LABEL_SCORE = 8, 0.3
+#: With --labels: at least this many labelled frames with a person PCK counts (6 labelled
+#: keypoints, a box 60 px high); on 48 such photos the 95 % rule passed no worse network, on 17
+#: or 31 it passed two worse ones of six (docs/benchmarks/your-own-film.md "Your own film"), so fewer than
+#: RECOMMENDED_LABELLED is warned of.
+MIN_LABELLED_FRAMES, RECOMMENDED_LABELLED = 10, 50
+#: With --labels: frames listed with no person (no one in view) replace the fitted-film rooms
+#: in the empty-room rule when there are at least this many (the user's room, the real film).
+MIN_EMPTY_FRAMES = 5
+#: PCK's count of a labelled person, as :func:`shadowpose.pose.train.prediction_counts` judges.
+PCK_MIN_KEYPOINTS, PCK_MIN_BOX_HEIGHT = 6, 60
+#: :data:`shadowpose.film.fit.FIT_LONG_SIDE` and ``DARK_WINDOW`` (the unfiltered test's size and
+#: dark-channel window) and :mod:`shadowpose.film.footage`'s ``UNFILTERED_DARK``,
+#: ``UNFILTERED_GRADIENT`` and ``UNFILTERED_SHARE`` (the test itself), here because importing
+#: those modules imports torch (tests/test_adapt_faults.py holds them equal).
+FIT_LONG_SIDE, DARK_WINDOW = 256, 9
+UNFILTERED_DARK, UNFILTERED_GRADIENT, UNFILTERED_SHARE = 0.25, -2.8, 0.7
+
+
+def check_minutes(minutes: float) -> None:
+    """``--minutes``: a number above 0 and at most :data:`MAX_MINUTES`."""
+    if not (isinstance(minutes, (int, float)) and math.isfinite(minutes) and 0 < minutes <= MAX_MINUTES):
+        raise InputError(f"--minutes must be above 0 and at most {MAX_MINUTES:g} (24 h), got {minutes:g}")
+
+
+# ---------------------------------------------------------------- the unfiltered test
+
+def at_fit_size(rgb: np.ndarray) -> np.ndarray:
+    """:func:`shadowpose.film.fit.fit_size` (the longer side to :data:`FIT_LONG_SIDE`)."""
+    s = FIT_LONG_SIDE / max(rgb.shape[:2])
+    if abs(s - 1) < 1e-3:
+        return np.ascontiguousarray(rgb)
+    return cv2.resize(rgb, (max(8, round(rgb.shape[1] * s)), max(8, round(rgb.shape[0] * s))),
+                      interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
+
+
+def dark_and_gradient(rgb: np.ndarray) -> tuple[float, float]:
+    """``dark_mean`` and ``grad_p90`` of :func:`shadowpose.film.fit.statistics` (the mean dark
+    channel over a 9-px window, the log 90th percentile of the luminance gradient) of an image at
+    the fitting size, in numpy: the same numbers to 1e-5, a tenth of the time, no torch."""
+    img = rgb.astype(np.float32) / 255.0
+    dark = cv2.erode(img.min(axis=2), np.ones((DARK_WINDOW, DARK_WINDOW), np.uint8))   # the border: a partial window
+    y = 0.299 * img[..., 0] + 0.587 * img[..., 1] + 0.114 * img[..., 2]
+    gx, gy = y[:, 1:] - y[:, :-1], y[1:, :] - y[:-1, :]
+    grad = np.sqrt(gx[:-1] ** 2 + gy[:, :-1] ** 2 + 1e-8)
+    return float(dark.mean()), float(np.log(np.quantile(grad, 0.9) + 1e-3))
+
+
+def unfiltered_share(frames: Sequence[np.ndarray]) -> float:
+    """:func:`shadowpose.film.footage.unfiltered_share` of ``frames`` (at the fitting size): the
+    share whose dark channel is near black and whose edges are sharp."""
+    looks = [d < UNFILTERED_DARK and g > UNFILTERED_GRADIENT for d, g in map(dark_and_gradient, frames)]
+    return float(np.mean(looks)) if looks else 0.0
+
+
+# ---------------------------------------------------------------- --labels
+
+@dataclass
+class LabelsGlance:
+    """What :func:`glance_labels` found: frames with a person PCK counts, and frames listed with no one."""
+
+    judged: int
+    labelled: int
+    empty: int
+
+
+def glance_labels(labels: Path, footage: Sequence[str], long_side: int) -> LabelsGlance:
+    """The ``--labels`` file's problems, each one :class:`InputError` naming it, cheapest first:
+    no such file, not COCO keypoints, a listed image not there (nothing decoded yet), a listed
+    frame that is also footage (trained on: it would judge nothing), fewer than
+    :data:`MIN_LABELLED_FRAMES` frames with a person PCK counts (at ``long_side``, as
+    :func:`~.trainset.labels_file_samples` scales them), frames that look unfiltered."""
+    from ..film.video import is_video_path
+    from .formats import CocoGroundTruth
+
+    labels = Path(labels)
+    if not labels.is_file():
+        raise InputError(f"{labels}: no such labels file (give COCO person keypoints of covered frames)")
+    gt = CocoGroundTruth(labels)
+    listed: list[tuple[int, Path]] = []
+    for image_id, entry in gt.images.items():   # as labels_file_samples finds them
+        name = str(entry.get("file_name", ""))
+        image_path = next((p for p in (labels.parent / name, labels.parent / "images" / name) if p.is_file()), None)
+        if not name or image_path is None:
+            raise InputError(f"{labels}: image {name or image_id!r} not found next to it (nor under images/)")
+        listed.append((image_id, image_path))
+    # the footage's images, expanded as footage_index expands them (its videos are not opened)
+    frames = {resolved(q) for p in map(Path, footage) if p.exists() and not is_video_path(p)
+              for q in iter_image_paths([p])}
+    both = [p for _, p in listed if resolved(p) in frames]
+    if both:
+        raise InputError(f"{labels}: {both[0]} is also footage ({len(both)} frames in all); keep the labelled "
+                         "frames out of FOOTAGE — adapt judges on them, and a frame trained on judges nothing")
+    images = {image_id: load_image(p) for image_id, p in listed}   # a corrupt one: one line naming it
+    people = {}
+    for image_id, image in images.items():
+        kp = [person.keypoints for person in gt.people(image_id)]
+        scaled = np.array(kp, np.float32).reshape(-1, 18, 3)
+        scaled[..., :2] *= min(1.0, long_side / max(image.shape[:2]))   # trainset._fit's scale
+        people[image_id] = scaled
+    judged = _frames_pck_counts(people)
+    with_people = sum(bool(gt.annotations(i)) for i in images)
+    if judged < MIN_LABELLED_FRAMES:
+        raise InputError(f"{labels}: {judged} of {with_people} labelled frames hold a person PCK scores "
+                         f"(6 labelled keypoints, a box 60 px high); adapt judges on at least {MIN_LABELLED_FRAMES} "
+                         f"({RECOMMENDED_LABELLED} recommended)")
+    share = unfiltered_share([at_fit_size(im) for im in images.values()])
+    if share >= UNFILTERED_SHARE:
+        raise InputError(f"{labels}: its frames look unfiltered ({share:.0%}); label frames of the camera "
+                         "covered by its film")
+    return LabelsGlance(judged, with_people, len(images) - with_people)
+
+
+def _frames_pck_counts(people: dict[int, np.ndarray]) -> int:
+    """How many frames hold a person PCK counts (:data:`PCK_MIN_KEYPOINTS` labelled keypoints, a
+    box :data:`PCK_MIN_BOX_HEIGHT` px high), as :func:`~.train.prediction_counts` counts them."""
+    from ..metrics.groundtruth import PckGroundTruth, pck
+
+    gt = PckGroundTruth(people)
+    return sum(pck(gt, {i: []}, min_keypoints=PCK_MIN_KEYPOINTS, min_box_height=PCK_MIN_BOX_HEIGHT).n_labelled > 0
+               for i in people)
+
+
+# ---------------------------------------------------------------- the footage, before it is read
+
+@dataclass
+class FootageGlance:
+    """The frames :func:`glance_footage` looked at (at the fitting size), and the warnings."""
+
+    frames: list[np.ndarray]
+    warnings: list[str] = field(default_factory=list)
+
+
+def glance_footage(footage: Sequence[str], min_frames: int, n: int = GLANCE_FRAMES) -> FootageGlance:
+    """Look at up to ``n`` frames of the footage (images spread evenly over its images, and each
+    video's first frames) before it is read; each problem one :class:`InputError`: a path that is
+    not there or neither an image, a folder of images nor a video (as
+    :func:`~shadowpose.film.footage.footage_index` says), a video that does not open or holds no
+    frame, fewer than ``min_frames`` frames (where they were all counted: images, and videos
+    shorter than their share of ``n``), an image that does not decode, frames under
+    :data:`MIN_FRAME_SIDE` px, footage that looks unfiltered."""
+    from ..film.video import is_video_path
+
+    images: list[Path] = []
+    videos: list[Path] = []
+    for raw in footage:
+        p = Path(raw)
+        if not p.exists():
+            raise InputError(not_there(p))
+        if p.is_file() and is_video_path(p):
+            videos.append(p)
+        elif p.is_dir() or is_image_path(p):
+            images += iter_image_paths([p])
+        else:
+            raise InputError(f"{p}: neither an image, a folder of images nor a video")
+    per_video = max(min_frames, n // max(1, len(videos)))
+    seen: list[tuple[str, tuple[int, int], np.ndarray]] = []   # (name, its height and width, at the fitting size)
+    counted = len(images)
+    complete = True   # every frame counted
+    for path in videos:
+        got = _first_frames(path, per_video)
+        counted += len(got)
+        complete &= len(got) < per_video
+        seen += [(f"{path} frame {k}", shape, frame) for k, (shape, frame) in enumerate(got)]
+    if complete and counted < min_frames:
+        raise InputError(f"{', '.join(map(str, footage))}: {counted} frame{'s' if counted != 1 else ''}; "
+                         f"adapt needs at least {min_frames} frames of covered footage")
+    pick = np.unique(np.linspace(0, len(images) - 1, min(n, len(images))).round().astype(int)) if images else []
+    seen = [(str(images[i]), *_sized(load_image(images[i]))) for i in pick] + seen
+    if len(seen) > n:
+        seen = [seen[i] for i in np.unique(np.linspace(0, len(seen) - 1, n).round().astype(int))]
+    small = [(name, shape) for name, shape, _ in seen if min(shape) < MIN_FRAME_SIDE]
+    if small:
+        name, (h, w) = small[0]
+        raise InputError(f"{name}: {w}x{h} pixels; adapt needs footage frames at least "
+                         f"{MIN_FRAME_SIDE} px on the shorter side ({len(small)} of the {len(seen)} frames looked "
+                         "at are smaller)")
+    frames = [f for _, _, f in seen]
+    share = unfiltered_share(frames)
+    looks = (f"{share:.0%} of the {len(frames)} frames looked at have a near-black dark channel and sharp edges, "
+             f"as clear photos have")
+    if share >= UNFILTERED_SHARE:
+        raise InputError(f"{', '.join(map(str, footage))}: looks unfiltered ({looks}); adapt needs footage of the "
+                         "camera covered by its film")
+    out = FootageGlance(frames)
+    if share >= UNFILTERED_WARN_SHARE:
+        out.warnings.append(f"the footage may be unfiltered ({looks}; refused from {UNFILTERED_SHARE:.0%}): "
+                            "if the camera was not covered, stop — adapt would fit a film that is not there")
+    small_fit = [shape for _, shape, _ in seen if max(shape) < FIT_LONG_SIDE]
+    if small_fit:
+        h, w = min(small_fit, key=max)
+        out.warnings.append(f"{len(small_fit)} of the {len(seen)} footage frames looked at are smaller than the "
+                            f"fit's {FIT_LONG_SIDE} px (the smallest {w}x{h}): enlarged, their blur is partly the "
+                            "enlargement's, and the fitted film may come out heavier than yours")
+    return out
+
+
+def _sized(rgb: np.ndarray) -> tuple[tuple[int, int], np.ndarray]:
+    return (int(rgb.shape[0]), int(rgb.shape[1])), at_fit_size(rgb)
+
+
+def _first_frames(path: Path, k: int) -> list[tuple[tuple[int, int], np.ndarray]]:
+    """A video's first ``k`` frames (their height and width, RGB at the fitting size), or an
+    :class:`InputError` as the footage's reader says."""
+    cap = cv2.VideoCapture(str(path))
+    if not cap.isOpened():
+        raise InputError(f"{path}: cannot open as a video")
+    out = []
+    try:
+        while len(out) < k:
+            ok, bgr = cap.read()
+            if not ok:
+                break
+            out.append(_sized(np.ascontiguousarray(bgr[:, :, ::-1])))
+    finally:
+        cap.release()
+    if not out:
+        raise InputError(f"{path}: no decodable frame")
+    return out
