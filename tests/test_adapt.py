@@ -173,11 +173,11 @@ def test_adapt_refuses_bad_input_before_any_work(tmp_path, data_root, capsys):
 
 @pytest.mark.skipif(not (SHARED / "lspet" / "joints.json").is_file() or not (SHARED / "sots_indoor").is_dir(),
                     reason="needs ../shared/data (lspet, sots_indoor)")
-def test_a_tiny_adapt_run_writes_loadable_weights_or_refuses_and_resumes(tmp_path, monkeypatch):
-    from shadowpose.pose import create_estimator
-    from shadowpose.pose import train as pose_train
-    from shadowpose.pose.adapt import Adapt, AdaptSizes
-    from shadowpose.pose.torch_openpose import load_weights
+def tiny_adapt_inputs(tmp_path: Path):
+    """The data folder, footage and sizes of a tiny adapt run: 50 LSPET photos, 4 rooms, 20
+    covered frames; steps, not seconds, end the fit and the training (the budget does not bind):
+    the same run on any machine."""
+    from shadowpose.pose.adapt import AdaptSizes
 
     root = tmp_path / "data"
     (root / "lspet").mkdir(parents=True)
@@ -188,10 +188,19 @@ def test_a_tiny_adapt_run_writes_loadable_weights_or_refuses_and_resumes(tmp_pat
     for n in (1400, 1401, 1402, 1405):
         os.symlink((SHARED / "sots_indoor" / "clear" / f"{n}.jpg").resolve(), root / "sots_indoor" / "clear" / f"{n}.jpg")
     footage = covered_folder(tmp_path / "footage", 20)
-    # steps, not seconds, end the fit and the training (the budget does not bind): the same run on any machine
     sizes = AdaptSizes(max_frames=20, fit_photos=4, val_photos=2, rooms=1, crop=64, long_side=(96, 128),
                        batch_size=2, val_every=4, fit_seconds=(60, 60), fit_methods=("gradient",), fit_steps=(2, 1),
                        train_steps=8)
+    return root, footage, sizes
+
+
+def test_a_tiny_adapt_run_writes_loadable_weights_or_refuses_and_resumes(tmp_path, monkeypatch):
+    from shadowpose.pose import create_estimator
+    from shadowpose.pose import train as pose_train
+    from shadowpose.pose.adapt import Adapt
+    from shadowpose.pose.torch_openpose import load_weights
+
+    root, footage, sizes = tiny_adapt_inputs(tmp_path)
     out = tmp_path / "mine.safetensors"
     job = Adapt([str(footage)], out, minutes=10, data=root, base="openpose-film-fast", progress=False, sizes=sizes)
     job.check()
@@ -233,6 +242,58 @@ def test_a_tiny_adapt_run_writes_loadable_weights_or_refuses_and_resumes(tmp_pat
     # no footage frame in the state: only JSON numbers and network weights
     kinds = {p.suffix for p in state.rglob("*") if p.is_file()}
     assert kinds <= {".json", ".safetensors", ".pt", ".csv"}, kinds
+
+
+@pytest.mark.parametrize("stage", ["fit", "pseudo-labels", "judge shipped"])
+def test_interrupted_after_a_stage_resume_gives_the_uninterrupted_result(tmp_path, monkeypatch, stage):
+    """Issue 41: an interrupted run kept only budget.json, and --resume fitted the film again
+    (340 s of a 120 s budget). Stopped right after each stage (as Ctrl-C there would), the resume
+    starts at the next stage — the kept ones are not redone — and ends with the judgements and
+    the decision of a run that was never stopped (same seed). The fine-tuning's own resume, from
+    a checkpoint, is the test above."""
+    from shadowpose.pose.adapt import Adapt
+    from shadowpose.pose.adapt_state import STAGES, STOP_AFTER_VAR
+
+    root, footage, sizes = tiny_adapt_inputs(tmp_path)
+
+    def adapt(name: str, **kw):
+        job = Adapt([str(footage)], tmp_path / f"{name}.safetensors", minutes=10, data=root,
+                    base="openpose-film-fast", progress=False, sizes=sizes, **kw)
+        job.check()
+        return job
+
+    whole = adapt("whole").run()
+    monkeypatch.setenv(STOP_AFTER_VAR, stage)
+    with pytest.raises(KeyboardInterrupt):
+        adapt("stopped").run()
+    state = tmp_path / "stopped.safetensors.adapt"
+    kept = json.loads((state / "budget.json").read_text())["stages"]
+    assert list(kept) == list(STAGES[1:STAGES.index(stage) + 1]), kept   # every stage up to it kept ("checks": no file)
+    before = {p.name: p.stat().st_mtime_ns for p in state.glob("*.json") if p.name != "budget.json"}
+    monkeypatch.delenv(STOP_AFTER_VAR)
+    resumed = adapt("stopped", resume=True).run()
+    assert {p: (state / p).stat().st_mtime_ns for p in before} == before   # nothing kept was redone
+    assert (resumed.written is None) == (whole.written is None)
+    assert resumed.reasons == whole.reasons
+    for name, judgement in whole.judged.items():
+        for key, value in judgement.items():
+            if key == "seconds":
+                continue
+            if isinstance(value, float):
+                assert resumed.judged[name][key] == pytest.approx(value, abs=1e-6), (name, key)
+            else:
+                assert resumed.judged[name][key] == value, (name, key)
+    assert without_seconds(json.loads((state / "film.json").read_text())) == \
+        without_seconds(json.loads((tmp_path / "whole.safetensors.adapt" / "film.json").read_text()))
+
+
+def without_seconds(doc):
+    """``doc`` (parsed JSON) without its "seconds" entries: the time a stage took differs between runs."""
+    if isinstance(doc, dict):
+        return {k: without_seconds(v) for k, v in doc.items() if k != "seconds"}
+    if isinstance(doc, list):
+        return [without_seconds(v) for v in doc]
+    return doc
 
 
 def astronaut_views(folder: Path, n: int) -> Path:

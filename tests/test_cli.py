@@ -2,6 +2,7 @@
 
 import json
 import sys
+import time
 
 import cv2
 import pytest
@@ -132,3 +133,29 @@ def test_console_script_is_installed():
 
     exe = Path(sys.executable).parent / "shadowpose"
     assert exe.exists() or shutil.which("shadowpose")
+
+
+def test_a_signal_swallowed_on_its_way_is_raised_again_at_the_next_check(ctrl_c):
+    """Issue 41: 2 of 24 `run --serve` stopped by SIGTERM 0.02 s after their first line never
+    stopped: the handler's exception, raised while the network loaded, was lost. The signal is
+    recorded as well, and `run` and `ros` check for it after their set-up and at each frame."""
+    import os
+    import signal
+
+    from shadowpose.cli import signals
+    from shadowpose.errors import Terminated
+
+    for signum, raised in ((signal.SIGTERM, Terminated), (signal.SIGINT, KeyboardInterrupt)):
+        previous = signals.install()
+        try:
+            signals.check()   # nothing came yet
+            try:
+                os.kill(os.getpid(), signum)
+                time.sleep(0.5)   # the handler runs here
+            except BaseException:   # as library code that swallows everything would
+                pass
+            with pytest.raises(raised):
+                signals.check()
+        finally:
+            signals.restore(previous)
+    assert signal.getsignal(signal.SIGTERM) is previous[signal.SIGTERM]

@@ -370,3 +370,53 @@ def test_the_people_per_room_example_of_stream_md_counts_two_cameras(broker, fil
     assert any(re.search(r"^[12] people in view: .*kitchen: 1", x) for x in lines), lines
     assert any("hall: 1" in x for x in lines), lines
     assert any("kitchen: offline" in x and "hall: offline" in x for x in lines), lines
+
+
+@needs_broker
+def test_no_output_ever_shows_the_password(tmp_path, film_video):
+    """Issue 41: a password given in the URL was refused — and echoed on standard error. Every
+    way a password reaches `run` (the URL, the environment, a file; right, wrong, on a broker that
+    speaks no TLS; with --debug's tracebacks) is run here, and every output is searched for it:
+    standard output and error, the files written, and every message the broker was sent."""
+    secret, wrong, in_url = "s3cret-Pass-41", "wr0ng-Pass-41", "in-Url-Pass-41"
+    broker = Broker(tmp_path, users={"cam": secret}).start()
+    password_file = tmp_path / "pw"
+    password_file.write_text(secret + "\n")
+    outputs = tmp_path / "out"
+    outputs.mkdir()
+    sub = Subscriber(broker.port, "#", user="cam", password=secret)
+    url = broker.url(user="cam")
+    cases = [  # (arguments, environment's password, exit status)
+        (["--mqtt", url.replace("cam@", f"cam:{in_url}@")], None, 2),
+        (["--debug", "--mqtt", url.replace("cam@", f"cam:{in_url}@")], None, 1),   # --debug: the traceback
+        (["--mqtt", url], wrong, 2),
+        (["--debug", "--mqtt", url], wrong, 1),
+        (["--mqtt", url.replace("mqtt://", "mqtts://"), "--mqtt-password-file", password_file], None, 2),
+        (["--mqtt", broker.url(), "--mqtt-password-file", password_file], None, 2),
+        (["--mqtt", url, "--mqtt-password-file", password_file, "--max-frames", "3", "--jsonl",
+          outputs / "k.jsonl", "--mcap", outputs / "r.mcap", "--mcap-json", outputs / "j.mcap"], None, 0),
+        (["--mqtt", url, "--max-frames", "2", "--mqtt-discovery", "homeassistant"], secret, 0),
+    ]
+    try:
+        seen = []
+        for args, env_password, status in cases:
+            env = {k: v for k, v in os.environ.items() if k != "SHADOWPOSE_MQTT_PASSWORD"}
+            if env_password:
+                env["SHADOWPOSE_MQTT_PASSWORD"] = env_password
+            debug = args[0] == "--debug"
+            cmd = [sys.executable, "-m", "shadowpose.cli", *(["--debug"] if debug else []), "run", "--source",
+                   film_video, *args[debug:]]
+            done = procs.run(cmd, capture_output=True, text=True, env=env, timeout=120)
+            assert done.returncode == status, (args, done.stderr[-2000:])
+            seen.append(done.stdout + done.stderr)
+        assert sub.wait_for(lambda: any(t.endswith("/keypoints") for t, _, _ in sub.messages), timeout=10)
+        sub.close()
+        seen += [payload.decode(errors="replace") + topic for topic, payload, _ in sub.messages]
+        seen += [p.read_bytes().decode(errors="replace") for p in outputs.iterdir()]
+        assert len(list(outputs.iterdir())) == 3
+        for text in seen:
+            for password in (secret, wrong, in_url):
+                assert password not in text, f"the password {password!r} was shown: {text[-1500:]}"
+        assert "cam:***@" in seen[0]   # the refused URL is named, masked
+    finally:
+        broker.kill()

@@ -353,6 +353,7 @@ def test_the_node_stops_within_2_s_of_sigterm_whatever_its_master_does(tmp_path,
                 os.kill(master_pid, signal.SIGKILL)
         _stop_roscore(core)
     assert node.returncode == 143, err
+    print(f"the node stopped {stopped_s:.2f} s after SIGTERM, its master {master}")   # (pytest -s shows it)
     assert stopped_s < 2.0, f"the node took {stopped_s:.2f} s to stop: {err}"
     assert "Traceback" not in err and "frames in" in err, err
     if master == "frozen":

@@ -339,10 +339,10 @@ class ConcurrentEstimator(FakeEstimator):
 def test_frame_parallel_pose_keeps_frame_order_and_tracks_as_one_worker():
     one = list(Pipeline(enhancer="none", backend=ConcurrentEstimator(crossing), smooth=False, work_size=(160, 120),
                         pose_workers=1).stream(ListSource(40)))
-    three = Pipeline(enhancer="none", backend=ConcurrentEstimator(crossing), smooth=False, work_size=(160, 120),
-                     pose_workers=3)
-    many = list(three.stream(ListSource(40)))
-    assert three.pose_workers == 3
+    two = Pipeline(enhancer="none", backend=ConcurrentEstimator(crossing), smooth=False, work_size=(160, 120),
+                   pose_workers=2)   # (at most the core count: 2 here)
+    many = list(two.stream(ListSource(40)))
+    assert two.pose_workers == 2
     assert [r.frame for r in many] == list(range(40)) == [r.frame for r in one]
     assert [r.ids for r in many] == [r.ids for r in one]
     for a, b in zip(one, many):

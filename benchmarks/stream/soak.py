@@ -18,7 +18,11 @@ Everything is bounded in time and count and stays on loopback (127.0.0.1):
   descriptors and threads are read from /proc (comparable: no client connected); growth
   must stay within 10 %. Per client: records delivered, and records dropped (gaps in the
   frame numbers it received: the server drops the oldest records of a client that reads
-  slower than the stream). The server's stderr must hold no traceback.
+  slower than the stream). The server's stderr must hold no traceback. Unless ``--no-outputs``,
+  the run also publishes to a mosquitto of the soak's own (``--mqtt``, loopback) and records
+  ``--mcap`` and ``--mcap-json``: the records the broker's subscriber received (at each
+  checkpoint and in all), and the two recordings' message counts once the run has stopped
+  (read from each file's summary: the file was closed cleanly).
 - url: an MJPEG server on loopback streams the covered video at 15 frames/s to
   ``shadowpose run --source http://127.0.0.1:PORT/stream.mjpg --jsonl -``; after
   ``--url-seconds``/3 it stops (its connections closed) for 10 s, then returns on the same
@@ -186,10 +190,69 @@ def malformed(port: int, kind: str) -> bytes:
             return b""
 
 
-def soak_serve(video: Path, out: Path, minutes: float, max_clients: int, seed: int) -> dict:
+class Broker:
+    """Debian's mosquitto on a free loopback port (no persistence) and a subscriber that counts
+    the keypoints records it is sent — ``run --mqtt``'s delivery over the soak."""
+
+    def __init__(self, out: Path) -> None:
+        import paho.mqtt.client as paho
+
+        self.port = free_port()
+        conf = out / "mosquitto.conf"
+        conf.write_text(f"listener {self.port} 127.0.0.1\npersistence false\nallow_anonymous true\n"
+                        + ("user root\n" if os.geteuid() == 0 else ""))
+        mosquitto = shutil.which("mosquitto") or "/usr/sbin/mosquitto"
+        self.proc = subprocess.Popen([mosquitto, "-c", str(conf)], stdout=subprocess.DEVNULL,
+                                     stderr=subprocess.DEVNULL, preexec_fn=_default_sigint)
+        wait_for(lambda: _connects(self.port), 10, "mosquitto")
+        self.records = 0
+        self.client = paho.Client(paho.CallbackAPIVersion.VERSION2)
+        self.client.on_connect = lambda c, *a: c.subscribe("soak/#", qos=0)
+        self.client.on_message = self._count
+        self.client.connect("127.0.0.1", self.port)
+        self.client.loop_start()
+
+    def _count(self, client, userdata, message) -> None:
+        if message.topic.endswith("/keypoints"):
+            self.records += 1
+
+    def stop(self) -> None:
+        self.client.loop_stop()
+        self.client.disconnect()
+        self.proc.kill()
+        self.proc.wait()
+
+
+def _connects(port: int) -> bool:
+    try:
+        socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
+        return True
+    except OSError:
+        return False
+
+
+def mcap_messages(path: Path) -> int | str:
+    """The messages of an MCAP file, from its summary (the file closed cleanly), or what is wrong."""
+    from mcap.reader import make_reader
+
+    try:
+        with open(path, "rb") as f:
+            return make_reader(f).get_summary().statistics.message_count
+    except Exception as exc:   # a benchmark reports what it found
+        return f"unreadable: {exc}"
+
+
+def soak_serve(video: Path, out: Path, minutes: float, max_clients: int, seed: int, outputs: bool = True) -> dict:
     port = free_port()
     err_path = out / "serve.stderr"
     cmd = [PYTHON, "-m", "shadowpose.cli", "run", "--source", str(video), "--loop", "--serve", f"127.0.0.1:{port}"]
+    broker = None
+    if outputs:   # the other live outputs at the same time (issue 41): a broker's subscriber, two recordings
+        broker = Broker(out)
+        for name in ("soak.mcap", "soak_records.mcap"):
+            (out / name).unlink(missing_ok=True)
+        cmd += ["--mqtt", f"mqtt://127.0.0.1:{broker.port}/soak", "--mcap", str(out / "soak.mcap"),
+                "--mcap-json", str(out / "soak_records.mcap")]
     with open(err_path, "w") as err:
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, preexec_fn=_default_sigint)
     rng = random.Random(seed)
@@ -210,7 +273,9 @@ def soak_serve(video: Path, out: Path, minutes: float, max_clients: int, seed: i
                     c.join(15)
                 stop = threading.Event()
                 time.sleep(3)
-                samples[due[0]] = {"t_s": round(now), **proc_stats(proc.pid)}
+                samples[due[0]] = {"t_s": round(now), **proc_stats(proc.pid),
+                                   "sse_records": sum(c.summary()["delivered"] for c in clients),
+                                   **({"mqtt_records": broker.records} if broker else {})}
                 print(f"soak serve: {due[0]} {samples[due[0]]}", file=sys.stderr)
                 if due[0] == "end":
                     break
@@ -230,7 +295,12 @@ def soak_serve(video: Path, out: Path, minutes: float, max_clients: int, seed: i
             time.sleep(1.0)
     finally:
         code = _interrupt(proc)
+        if broker is not None:
+            time.sleep(1.0)   # the last records reach the subscriber
+            broker.stop()
     stderr = err_path.read_text()
+    recordings = ({"mqtt_records_received": broker.records, "mcap_messages": mcap_messages(out / "soak.mcap"),
+                   "mcap_json_records": mcap_messages(out / "soak_records.mcap")} if broker else {})
     per_client = [c.summary() for c in clients]
     delivered = [c["delivered"] for c in per_client]
     dropped = [c["dropped"] for c in per_client]
@@ -244,7 +314,7 @@ def soak_serve(video: Path, out: Path, minutes: float, max_clients: int, seed: i
                     "clients_with_drops": sum(d > 0 for d in dropped),
                     "crawling_clients": sum(c["crawl"] for c in per_client),
                     "crawling_clients_with_drops": sum(c["crawl"] and c["dropped"] > 0 for c in per_client)},
-        "per_client": per_client, "process": samples, "growth": growth,
+        "per_client": per_client, "process": samples, "growth": growth, **recordings,
         "malformed_requests": len(bad_answers), "malformed_answered_400": sum("400" in a for _, a in bad_answers),
         "stderr_warning_lines": sum("warning: live server" in line for line in stderr.splitlines()),
         "tracebacks": stderr.count("Traceback"),
@@ -427,6 +497,8 @@ def main() -> int:
     ap.add_argument("--ros-seconds", type=float, default=40.0, help="the ROS node's run (default 40)")
     ap.add_argument("--parts", nargs="+", choices=("serve", "url", "ros"), default=["serve", "url", "ros"])
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-outputs", action="store_true",
+                    help="the serve soak without --mqtt (a mosquitto of its own) and --mcap / --mcap-json")
     args = ap.parse_args()
     if not 0.5 <= args.minutes <= 60 or not 1 <= args.clients <= 200:
         ap.error("--minutes within [0.5, 60] and --clients within [1, 200]: a soak is bounded")
@@ -435,7 +507,7 @@ def main() -> int:
     video = film_video_640(Path(args.video), out)
     results = {"video": str(video), "cpu_count": os.cpu_count()}
     if "serve" in args.parts:
-        results["serve"] = soak_serve(video, out, args.minutes, args.clients, args.seed)
+        results["serve"] = soak_serve(video, out, args.minutes, args.clients, args.seed, not args.no_outputs)
     if "url" in args.parts:
         results["url"] = soak_url(video, out, args.url_seconds)
     if "ros" in args.parts:

@@ -15,7 +15,7 @@ import sys
 
 from .. import __version__
 from ..errors import ShadowposeError, Terminated
-from . import adapt, experiments, models, pose, stream
+from . import adapt, experiments, models, pose, signals, stream
 from .args import check_outputs
 
 #: Exit statuses (README "Exit status"): the same rule for every command.
@@ -47,30 +47,13 @@ def _join_negative_resolution(argv: list[str]) -> list[str]:
 
 
 
-def _terminate(signum, frame):
-    raise Terminated
-
-
-
 def main(argv: list[str] | None = None) -> int:
     """The ``shadowpose`` command: 0 done, 1 done with inputs skipped (``--keep-going``),
     2 a bad input or a system error (one line on stderr; ``--debug`` shows the traceback),
     130 after Ctrl-C, 143 after SIGTERM."""
-    import signal
-    import threading
-
     args = build_parser().parse_args(_join_negative_resolution(list(sys.argv[1:] if argv is None else argv)))
     debug = args.debug or bool(os.environ.get("SHADOWPOSE_DEBUG"))
-    previous = previous_int = None
-    if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, _terminate)
-        # Started with SIGINT ignored (a script's background job: POSIX shells ignore it there, and
-        # Python keeps an ignored SIGINT ignored), Ctrl-C and the SIGINT a supervisor or a test sends
-        # to stop a command cleanly would never reach it: `run` and `ros` would go on for ever
-        # (issue 38). Every command takes Ctrl-C the same way, started how it may: KeyboardInterrupt,
-        # the outputs closed, exit 130.
-        if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
-            previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
+    previous = signals.install()   # Ctrl-C and SIGTERM the same way for every command, started how it may
     try:
         check_outputs(args)
         return int(args.func(args) or 0)
@@ -86,10 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         print("shadowpose: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
-        if previous_int is not None:   # main() called in-process (the tests do): the caller's SIGINT again
-            signal.signal(signal.SIGINT, previous_int)
+        signals.restore(previous)   # main() called in-process (the tests do): the caller's handlers again
 
 
 

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
+from . import signals
 from .args import NON_NEGATIVE_INT, POSITIVE, POSITIVE_INT, add_backend_args, add_min_hits, augmentation, enhancer_help
 
 
@@ -94,8 +95,10 @@ def cmd_run(args: argparse.Namespace) -> int:
                         pose_options=augmentation(args), pose_workers=args.pose_workers)
         window = "shadowpose (q to quit)"
         guard.install()
+        signals.check()   # a signal that came while the networks loaded, if library code swallowed it
         results = pipe.stream(source, max_frames=args.max_frames)
         for r in results:
+            signals.check()
             record = r.to_json()
             with guard:   # a frame's outputs are written whole, even on Ctrl-C / SIGTERM
                 for sink in sinks:
@@ -143,7 +146,7 @@ def cmd_ros(args: argparse.Namespace) -> int:
                     onnx=not args.no_onnx, multi_person=args.multi_person, pose_options=augmentation(args),
                     pose_workers=args.pose_workers)
     ros.init_node(args.node_name)
-    publisher = None
+    publisher = results = None
     watch = ros.MasterWatch().start()   # roscore stopped and started again: the node joins the new one
     try:
         source = source or ros.TopicSource(args.topic)
@@ -151,9 +154,14 @@ def cmd_ros(args: argparse.Namespace) -> int:
         print(f"shadowpose ros: {source.spec} → {ros.TRACKED_TOPIC}, {ros.SKELETON_TOPIC.format(id='<id>')}, "
               f"{ros.ROI_TOPIC.format(id='<id>')}, {publisher.markers.resolved_name} (no image is published)",
               file=sys.stderr)
-        for r in pipe.stream(source, max_frames=args.max_frames):
+        signals.check()   # a signal that came while the networks loaded, if library code swallowed it
+        results = pipe.stream(source, max_frames=args.max_frames)
+        for r in results:
+            signals.check()
             publisher.publish(r, *(r.source_meta or (None, None)))   # a topic's image: its stamp and frame_id
     finally:   # Ctrl-C or SIGTERM too: leave the ROS graph, print the summary, then exit 130 / 143
+        if results is not None:
+            results.close()   # the pipeline's threads joined before the interpreter exits (see cmd_run)
         # within ros.LEAVE_S whatever the master does: one that hangs would keep the node running
         if not ros.leave(watch, publisher, source):
             print(f"shadowpose ros: warning: no answer from the ROS master within {ros.LEAVE_S:g} s; "

@@ -142,7 +142,7 @@ def glance_labels(labels: Path, footage: Sequence[str], long_side: int) -> Label
               for q in iter_image_paths([p])}
     both = [p for _, p in listed if resolved(p) in frames]
     if both:
-        raise InputError(f"{labels}: {both[0]} is also footage ({len(both)} frames in all); keep the labelled "
+        raise InputError(f"{labels}: {both[0]} is also footage ({len(both)} frame{'s' if len(both) != 1 else ''} in all); keep the labelled "
                          "frames out of FOOTAGE — adapt judges on them, and a frame trained on judges nothing")
     images = {image_id: load_image(p) for image_id, p in listed}   # a corrupt one: one line naming it
     people = {}
