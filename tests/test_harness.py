@@ -33,7 +33,8 @@ SIGNAL_TESTS = [
     "test_mcap.py::test_sigterm_leaves_a_complete_readable_file",
     "test_mcap.py::test_a_signal_while_a_frame_is_written_waits_for_the_frame",
 ]
-ROS_TESTS = ["test_ros.py::test_the_node_waits_for_a_restarted_roscore_and_registers_again"]
+ROS_TESTS = ["test_ros.py::test_the_node_waits_for_a_restarted_roscore_and_registers_again",
+             "test_ros.py::test_the_node_publishes_ros4hri_bodies_from_a_covered_camera_topic"]
 
 FAILING_TEST = '''
 import signal, subprocess, sys
@@ -58,12 +59,14 @@ def test_the_suite_under_an_ignored_sigint_passes_and_leaves_no_process(tmp_path
     selected = [str(TESTS / t) for t in SIGNAL_TESTS + ([] if _ros_missing() else ROS_TESTS)]
     mark = uuid.uuid4().hex
     env = {**os.environ, HARNESS_VAR: mark, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")])}
-    report = tmp_path / "report.xml"
-    child = procs.start([sys.executable, "-c", IGNORE_SIGINT_THEN_EXEC, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                         f"--junitxml={report}", "--rootdir", TESTS.parent, *selected, failing],
-                        env=env, cwd=TESTS.parent, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    log = tmp_path / "suite.log"   # a file, not a pipe: a child left running would hold a pipe open
+    with open(log, "w") as sink:
+        child = procs.start([sys.executable, "-c", IGNORE_SIGINT_THEN_EXEC, "-m", "pytest", "-q", "-p",
+                             "no:cacheprovider", "--rootdir", TESTS.parent, *selected, failing],
+                            env=env, cwd=TESTS.parent, stdout=sink, stderr=subprocess.STDOUT)
     try:
-        out, _ = child.communicate(timeout=600)
+        child.wait(timeout=600)
+        out = log.read_text()
         left = []
         deadline = time.monotonic() + 5   # a process that is exiting right now gets a moment
         while (left := procs.marked(mark, HARNESS_VAR)) and time.monotonic() < deadline:

@@ -379,6 +379,7 @@ def test_no_output_ever_shows_the_password(tmp_path, film_video):
     speaks no TLS; with --debug's tracebacks) is run here, and every output is searched for it:
     standard output and error, the files written, and every message the broker was sent."""
     secret, wrong, in_url = "s3cret-Pass-41", "wr0ng-Pass-41", "in-Url-Pass-41"
+    odd = "sl/ash#Odd?Pass-41"   # a password whose "/", "#" and "?" make the URL's parts other than they seem
     broker = Broker(tmp_path, users={"cam": secret}).start()
     password_file = tmp_path / "pw"
     password_file.write_text(secret + "\n")
@@ -389,6 +390,7 @@ def test_no_output_ever_shows_the_password(tmp_path, film_video):
     cases = [  # (arguments, environment's password, exit status)
         (["--mqtt", url.replace("cam@", f"cam:{in_url}@")], None, 2),
         (["--debug", "--mqtt", url.replace("cam@", f"cam:{in_url}@")], None, 1),   # --debug: the traceback
+        (["--mqtt", url.replace("cam@", f"cam:{odd}@")], None, 2),
         (["--mqtt", url], wrong, 2),
         (["--debug", "--mqtt", url], wrong, 1),
         (["--mqtt", url.replace("mqtt://", "mqtts://"), "--mqtt-password-file", password_file], None, 2),
@@ -412,11 +414,26 @@ def test_no_output_ever_shows_the_password(tmp_path, film_video):
         assert sub.wait_for(lambda: any(t.endswith("/keypoints") for t, _, _ in sub.messages), timeout=10)
         sub.close()
         seen += [payload.decode(errors="replace") + topic for topic, payload, _ in sub.messages]
-        seen += [p.read_bytes().decode(errors="replace") for p in outputs.iterdir()]
+        seen += [recorded_text(p) for p in outputs.iterdir()]
         assert len(list(outputs.iterdir())) == 3
         for text in seen:
-            for password in (secret, wrong, in_url):
+            for password in (secret, wrong, in_url, odd, "ash#Odd"):
                 assert password not in text, f"the password {password!r} was shown: {text[-1500:]}"
         assert "cam:***@" in seen[0]   # the refused URL is named, masked
     finally:
         broker.kill()
+
+
+def recorded_text(path: Path) -> str:
+    """A file's text as a reader gets it: an MCAP recording's messages decompressed (its chunks are
+    zstd: the raw bytes would hide a password), any other file as written."""
+    if path.suffix != ".mcap":
+        return path.read_bytes().decode(errors="replace")
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        parts = [channel.topic for channel in reader.get_summary().channels.values()]
+        parts += [message.data.decode(errors="replace") for _, _, message in reader.iter_messages()]
+    assert len(parts) > 3, path
+    return "\n".join(parts)

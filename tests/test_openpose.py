@@ -169,3 +169,41 @@ def test_augmented_maps_keep_the_one_pass_size_and_batches_agree(openpose_model_
     for bad in ((), (0.1,), (1.0, 5.0)):
         with pytest.raises(ValueError, match="scales"):
             OpenPoseEstimator(model_path=openpose_model_path, scales=bad)
+
+
+def test_an_oriented_box_turns_to_the_image_and_nothing_else():
+    from shadowpose.pose.openpose import oriented_box
+
+    assert oriented_box((362, 640), (256, 192)) == (192, 256)      # portrait frame, landscape box: turned
+    assert oriented_box((640, 480), (256, 192)) == (256, 192)      # same orientation: as given
+    assert oriented_box((1080, 1920), (192, 256)) == (192, 256)
+    assert oriented_box((500, 500), (256, 192)) == (256, 192)      # a square image has no orientation
+    assert oriented_box((362, 640), (256, 256)) == (256, 256)      # nor a square box
+    assert oriented_box((362, 640), (-1, 368)) == (-1, 368)        # a -1 side follows the image already
+    # the portrait frame of issue 40 in run's 256x192 box: 112x192 fixed (44 % of the box), 144x256 turned
+    assert network_input_size((362, 640), (256, 192)) == (112, 192)
+    assert network_input_size((362, 640), (256, 192), box="oriented") == (144, 256)
+    assert network_input_size((640, 362), (256, 192), box="oriented") == network_input_size((640, 362), (256, 192))
+    with pytest.raises(ValueError, match="box must be one of"):
+        network_input_size((362, 640), (256, 192), box="sideways")
+
+
+def test_a_portrait_frame_reaches_runs_network_in_a_portrait_box(astronaut):
+    """Issue 40: `run` fitted a portrait camera's frames into its landscape 256x192 box — people
+    at 44 % of the box's pixels. By default its pipeline (and `pose`) turn the box, and the work box
+    before it, to the frame; ``box="fixed"`` keeps the old way."""
+    from shadowpose.stream.pipeline import Pipeline
+
+    portrait = np.ascontiguousarray(np.resize(astronaut, (640, 362, 3)))
+    seen = {}
+    for box in ("oriented", "fixed"):
+        pipe = Pipeline(box=box, smooth=False)
+        forward = pipe.estimator._forward
+        shapes = []
+        pipe.estimator._forward = lambda blob, f=forward, s=shapes: (s.append(blob.shape[2:]), f(blob))[1]
+        results = list(pipe.stream([portrait] * 2))
+        assert len(results) == 2
+        seen[box] = set(shapes)
+    assert seen == {"oriented": {(256, 144)}, "fixed": {(192, 112)}}   # (h, w) of the network's input
+    with pytest.raises(Exception, match="--box must be one of"):
+        Pipeline(box="sideways")

@@ -30,7 +30,9 @@ def stop_at_random(args: list, rng: random.Random, sig: int) -> tuple[int, str, 
     """Start ``run`` with ``args``, send ``sig`` at a random moment; its exit status, standard error, the moment."""
     with procs.started([sys.executable, "-m", "shadowpose.cli", "run", *map(str, args)], stop_signal=signal.SIGKILL,
                        stderr=subprocess.PIPE, text=True) as proc:
-        first = proc.stderr.readline()   # the command's first line: it has started
+        first = first_line(proc, timeout_s=120)   # the command's first line: it has started
+        if first is None:
+            return None, "no first line within 120 s", 0.0
         delay = rng.uniform(0.0, 4.0)
         time.sleep(delay)
         proc.send_signal(sig)
@@ -39,6 +41,18 @@ def stop_at_random(args: list, rng: random.Random, sig: int) -> tuple[int, str, 
         except subprocess.TimeoutExpired:
             status = None   # a hang: the exit of `started` kills it
         return status, first + proc.stderr.read() if status is not None else first, delay
+
+
+def first_line(proc, timeout_s: float) -> str | None:
+    """The child's first line on standard error, or None when none came within ``timeout_s`` (a
+    read without a deadline would hang the suite on a child that never starts)."""
+    import threading
+
+    got: list[str] = []
+    reader = threading.Thread(target=lambda: got.append(proc.stderr.readline()), daemon=True)
+    reader.start()
+    reader.join(timeout_s)
+    return got[0] if got else None
 
 
 def test_run_stops_cleanly_at_random_moments(film_video, tmp_path):

@@ -336,6 +336,7 @@ class ConcurrentEstimator(FakeEstimator):
         return super().predict(rgb)
 
 
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="several pose workers need 2 cores or more (they are capped at the core count)")
 def test_frame_parallel_pose_keeps_frame_order_and_tracks_as_one_worker():
     one = list(Pipeline(enhancer="none", backend=ConcurrentEstimator(crossing), smooth=False, work_size=(160, 120),
                         pose_workers=1).stream(ListSource(40)))
@@ -350,6 +351,7 @@ def test_frame_parallel_pose_keeps_frame_order_and_tracks_as_one_worker():
             np.testing.assert_array_equal(p.keypoints, q.keypoints)
 
 
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="several pose workers need 2 cores or more (they are capped at the core count)")
 def test_frame_parallel_needs_an_estimator_that_allows_it():
     from shadowpose.errors import InputError
 
@@ -380,6 +382,7 @@ def test_realtime_replay_keeps_the_clock_drops_and_measures_latency(tmp_path):
     assert s["startup_s"] is not None and "p95" in pipe.stats.line() and "first record after" in pipe.stats.line()
 
 
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="several pose workers need 2 cores or more (they are capped at the core count)")
 def test_pose_workers_for_a_network_that_runs_one_frame_at_a_time_is_one_line(film_video, capsys):
     assert main(["run", "--source", str(film_video), "--backend", "openpose", "--pose-workers", "2", "--jsonl", "-"]) == 2
     err = capsys.readouterr().err
@@ -393,6 +396,7 @@ def test_realtime_replay_is_for_files_and_folders(capsys):
     assert "real time already" in capsys.readouterr().err
 
 
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="several pose workers need 2 cores or more (they are capped at the core count)")
 def test_pose_workers_give_the_keypoints_of_one_frame_at_a_time(film_video, tmp_path):
     """The shipped network on a covered video: frames in flight at once change nothing in the records."""
     records = {}

@@ -100,9 +100,9 @@ class LazyHelp(argparse._StoreAction):
 
 
 def add_backend_args(p: argparse.ArgumentParser, default: str = "openpose",
-                      net_resolution: str | None = None) -> None:
+                      net_resolution: str | None = None, box: str = "oriented") -> None:
     from ..pose import BACKENDS
-    from ..pose.openpose import DEFAULT_NET_RESOLUTION, format_resolution
+    from ..pose.openpose import BOXES, DEFAULT_NET_RESOLUTION, format_resolution
 
     net_resolution = net_resolution or format_resolution(DEFAULT_NET_RESOLUTION)
     p.add_argument("--backend", type=backend_spec, default=default, metavar="NAME[:WEIGHTS]",
@@ -110,6 +110,10 @@ def add_backend_args(p: argparse.ArgumentParser, default: str = "openpose",
     p.add_argument("--net-resolution", type=resolution, default=net_resolution, metavar="WxH",
                    help="openpose networks: box the network input is fitted into, keeping the aspect "
                         f"ratio; -1 for one side (default: {net_resolution})")
+    p.add_argument("--box", choices=BOXES, default=box,
+                   help="openpose networks: 'oriented' turns the --net-resolution box to each image's orientation "
+                        "(a portrait frame gets a portrait box of the same pixels), 'fixed' keeps it as given "
+                        f"(default: {box})")
     p.add_argument("--scales", type=scale, nargs="+", default=None, metavar="S",
                    help="openpose networks, test-time augmentation: average the maps at these input scales "
                         "(x --net-resolution), e.g. 1 1.5, after the inputs; a scale s costs about s² of one pass (default: 1)")
@@ -132,7 +136,8 @@ def add_min_hits(p: argparse.ArgumentParser) -> None:
 
 def estimator_options(args: argparse.Namespace) -> dict:
     """create_estimator's keywords from a command's backend arguments."""
-    options = {"net_resolution": args.net_resolution, "threads": args.threads, "multi_person": args.multi_person}
+    options = {"net_resolution": args.net_resolution, "threads": args.threads, "multi_person": args.multi_person,
+               "box": args.box}
     if getattr(args, "engine", None):
         options["engine"] = args.engine
     return {**options, **augmentation(args)}

@@ -66,7 +66,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         threshold_relative=None if args.threshold_px is not None else args.threshold_rel,
         threshold_px=args.threshold_px, sseq=args.sseq, brisque=args.brisque, layers=args.layers,
         group_by=args.group_by or [], multi_person=args.multi_person, reference_backend=args.reference_backend,
-        scales=list(args.scales) if args.scales else None, flip=args.flip,
+        scales=list(args.scales) if args.scales else None, flip=args.flip, box=args.box,
     )
     estimator = make_estimator(args) if args.multi_person or args.threads is not None else None
     m = evaluate_pairs(args.pair_dir, args.out, cfg, gt=args.gt, sseq_model=args.sseq_model,
@@ -238,7 +238,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                         "--reference-backend openpose counts against the original network on the clear twin")
     p.add_argument("--out", required=True, metavar="OUT_DIR")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    add_backend_args(p)
+    add_backend_args(p, box="fixed")   # the box of every evaluation recorded in docs/
     p.set_defaults(func=cmd_evaluate, outputs=[("out", "dir")])
 
     p = sub.add_parser("privacy-audit", help="how many faces a detector finds again in film, enhanced and attacked images",

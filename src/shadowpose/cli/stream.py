@@ -111,21 +111,23 @@ def cmd_run(args: argparse.Namespace) -> int:
                     break
     finally:   # Ctrl-C or SIGTERM too: close the outputs, print the summary, then exit 130 / 143
         guard.uninstall()
-        if results is not None:
-            # the pipeline's threads stopped and joined now, not when the interpreter exits: a C++ thread
-            # (ONNX Runtime's, OpenCV's) still running then aborts the process (issue 41)
-            results.close()
         try:
-            close_all(sinks)
-        finally:
-            source.close()
-            if args.show:
-                import cv2
+            if results is not None:
+                # the pipeline's threads stopped and joined now, not when the interpreter exits: a C++ thread
+                # (ONNX Runtime's, OpenCV's) still running then aborts the process (issue 41)
+                results.close()
+        finally:   # (a second Ctrl-C during the join still closes the outputs)
+            try:
+                close_all(sinks)
+            finally:
+                source.close()
+                if args.show:
+                    import cv2
 
-                cv2.destroyAllWindows()
-            if pipe is not None:
-                parts = [pipe.stats.line()] + [text for text in (sink.summary() for sink in sinks) if text]
-                print(f"shadowpose run: {'; '.join(parts)}", file=sys.stderr)
+                    cv2.destroyAllWindows()
+                if pipe is not None:
+                    parts = [pipe.stats.line()] + [text for text in (sink.summary() for sink in sinks) if text]
+                    print(f"shadowpose run: {'; '.join(parts)}", file=sys.stderr)
     if pipe.stats.frames == 0:
         raise InputError(f"{args.source}: no frame could be decoded (nothing was written)")
     return 0
@@ -160,13 +162,15 @@ def cmd_ros(args: argparse.Namespace) -> int:
             signals.check()
             publisher.publish(r, *(r.source_meta or (None, None)))   # a topic's image: its stamp and frame_id
     finally:   # Ctrl-C or SIGTERM too: leave the ROS graph, print the summary, then exit 130 / 143
-        if results is not None:
-            results.close()   # the pipeline's threads joined before the interpreter exits (see cmd_run)
-        # within ros.LEAVE_S whatever the master does: one that hangs would keep the node running
-        if not ros.leave(watch, publisher, source):
-            print(f"shadowpose ros: warning: no answer from the ROS master within {ros.LEAVE_S:g} s; "
-                  "stopped without unregistering", file=sys.stderr)
-        print(f"shadowpose ros: {pipe.stats.line()}", file=sys.stderr)
+        try:
+            if results is not None:
+                results.close()   # the pipeline's threads joined before the interpreter exits (see cmd_run)
+        finally:
+            # within ros.LEAVE_S whatever the master does: one that hangs would keep the node running
+            if not ros.leave(watch, publisher, source):
+                print(f"shadowpose ros: warning: no answer from the ROS master within {ros.LEAVE_S:g} s; "
+                      "stopped without unregistering", file=sys.stderr)
+            print(f"shadowpose ros: {pipe.stats.line()}", file=sys.stderr)
     if pipe.stats.frames == 0 and args.source:
         raise InputError(f"{args.source}: no frame could be decoded (nothing was published)")
     return 0

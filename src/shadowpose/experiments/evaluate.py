@@ -59,10 +59,14 @@ class EvalConfig:
     #: input scales whose maps are averaged (None: one pass at ``net_resolution``), and the mirror image.
     scales: list[float] | None = None
     flip: bool = False
+    #: the network box: "fixed" (the paper's code's way, and every evaluation recorded in docs/) or
+    #: "oriented" (turned to each image's orientation, as `run` does)
+    box: str = "fixed"
 
     def pose_options(self) -> dict:
-        """create_estimator's test-time augmentation keywords for ``backend`` (none when off)."""
-        return augmentation_options(self.scales, self.flip)
+        """create_estimator's keywords for ``backend`` beyond the box's size: test-time augmentation and
+        an oriented box (none when off: the caches of fixed-box evaluations stay valid)."""
+        return {**augmentation_options(self.scales, self.flip), **({"box": self.box} if self.box != "fixed" else {})}
 
     def cache_key(self) -> dict:
         """The settings that change cached per-image results (weights by their checksum)."""

@@ -66,9 +66,11 @@ def _mediapipe(net_resolution=None, threads=None, multi_person=False, video_mode
         raise InputError("pose backend 'mediapipe': --scales and --flip (test-time augmentation) apply to the "
                          "openpose networks")
 
+    box = kwargs.pop("box", None)   # the openpose networks' box: the person detector's, if any
     if multi_person and "person_detector" not in kwargs:
         # BlazePose finds one person: run it on each box the openpose backend finds
-        kwargs["person_detector"] = _openpose(net_resolution, threads, engine=engine)
+        kwargs["person_detector"] = _openpose(net_resolution, threads, engine=engine,
+                                              **({"box": box} if box else {}))
     return MediaPipeEstimator(video_mode=video_mode, **kwargs)
 
 

@@ -110,15 +110,40 @@ def format_resolution(resolution: tuple[int, int]) -> str:
     return f"{resolution[0]}x{resolution[1]}"
 
 
-def network_input_size(image_wh: tuple[int, int], net_resolution: tuple[int, int], multiple: int = 16) -> tuple[int, int]:
+#: How the network box meets the image: ``"fixed"`` as given; ``"oriented"`` turned to the image's
+#: orientation — a portrait frame gets a portrait box of the same pixels (issue 40: a 362x640
+#: portrait frame fills 44 % of a landscape 256x192 box, its people 47–82 px tall; turned, the
+#: default's KR went from 0.542 / 0.248 to 0.698 / 0.390 at 2 / 3 layers, at no cost).
+BOXES = ("oriented", "fixed")
+
+
+def oriented_box(image_wh: tuple[int, int], box: tuple[int, int]) -> tuple[int, int]:
+    """``box`` (w, h) turned to the orientation of an image of size ``image_wh``: its sides swapped
+    when one is landscape and the other portrait; a square image, a square box or a box with a
+    -1 side stay as they are.
+
+    >>> oriented_box((362, 640), (256, 192)), oriented_box((640, 480), (256, 192))
+    ((192, 256), (256, 192))
+    """
+    (iw, ih), (bw, bh) = image_wh, box
+    if min(bw, bh) <= 0 or iw == ih or bw == bh or (iw > ih) == (bw > bh):
+        return box
+    return bh, bw
+
+
+def network_input_size(image_wh: tuple[int, int], net_resolution: tuple[int, int], multiple: int = 16,
+                       box: str = "fixed") -> tuple[int, int]:
     """The (w, h) the network sees for an image of size ``image_wh``.
 
     The image keeps its aspect ratio: it is scaled to fit inside ``net_resolution`` (or to
-    the given side when the other is -1), then each side is rounded to a multiple of
+    the given side when the other is -1; with ``box="oriented"`` the box first turned to the
+    image's orientation, :func:`oriented_box`), then each side is rounded to a multiple of
     ``multiple`` (the residual stretch is under half a multiple per side).
     """
+    if box not in BOXES:
+        raise ValueError(f"box must be one of {', '.join(BOXES)}, got {box!r}")
     iw, ih = image_wh
-    nw, nh = net_resolution
+    nw, nh = oriented_box(image_wh, net_resolution) if box == "oriented" else net_resolution
     if nw == -1:
         scale = nh / ih
     elif nh == -1:
@@ -152,6 +177,8 @@ class OpenPoseEstimator:
         scales: test-time augmentation: input sizes (relative to ``net_resolution``) whose
             maps are averaged, e.g. ``(1.0, 1.5)``; default one pass at ``net_resolution``.
         flip: test-time augmentation: also run each scale's mirror image (twice the passes).
+        box: ``"fixed"`` (the default: ``net_resolution`` as given, the paper's code's way) or
+            ``"oriented"`` (turned to each image's orientation: :data:`BOXES`).
         weights: other weights than the graph's: a pose-network weights file
             (:func:`shadowpose.pose.torch_openpose.save_weights`, e.g. the film-adapted
             network), an exported ``.onnx`` file, or a built network (a ``MobilenetThin``).
@@ -178,8 +205,12 @@ class OpenPoseEstimator:
         name: str | None = None,
         scales: tuple[float, ...] = (1.0,),
         flip: bool = False,
+        box: str = "fixed",
     ) -> None:
         self.net_resolution = parse_resolution(net_resolution)
+        if box not in BOXES:
+            raise ValueError(f"box must be one of {', '.join(BOXES)}, got {box!r}")
+        self.box = box
         if upsample < 1 or upsample > NET_STRIDE:
             raise ValueError(f"upsample must be in 1..{NET_STRIDE}, got {upsample}")
         self.scales = tuple(float(x) for x in scales)
@@ -236,15 +267,15 @@ class OpenPoseEstimator:
         and its size (w, h)."""
         check_image(rgb)
         ih, iw = rgb.shape[:2]
-        box = tuple(side if side == -1 else side * scale for side in self.net_resolution)
-        nw, nh = network_input_size((iw, ih), box)
+        scaled = tuple(side if side == -1 else side * scale for side in self.net_resolution)
+        nw, nh = network_input_size((iw, ih), scaled, box=self.box)
         interp = cv2.INTER_AREA if nw < iw else cv2.INTER_LINEAR
         bgr = cv2.resize(rgb, (nw, nh), interpolation=interp)[:, :, ::-1]
         return np.ascontiguousarray(bgr.astype(np.float32).transpose(2, 0, 1)[None]), (nw, nh)
 
     def _network_inputs(self, rgb: np.ndarray) -> tuple[list[np.ndarray], tuple[int, int]]:
         """The blobs of every scale, and the size (w, h) at ``net_resolution`` that the maps are averaged at."""
-        base = network_input_size(rgb.shape[1::-1], self.net_resolution)
+        base = network_input_size(rgb.shape[1::-1], self.net_resolution, box=self.box)
         return [self._network_input(rgb, x)[0] for x in self.scales], base
 
     def _forward(self, blob: np.ndarray) -> np.ndarray:

@@ -118,11 +118,12 @@ def masked_url(url: str) -> str:
     scheme, sep, rest = url.partition("://")
     if not sep:
         return url
-    authority, slash, path = rest.partition("/")
-    user, at, host = authority.rpartition("@")
+    # up to the last "@" of the whole URL, not of its host part: a password may hold "/", "?" or "#"
+    # (then the URL's parts are not what they seem, and its message must not show it either)
+    user, at, after = rest.rpartition("@")
     if not at or ":" not in user:
         return url
-    return f"{scheme}://{user.split(':', 1)[0]}:***@{host}{slash}{path}"
+    return f"{scheme}://{user.split(':', 1)[0]}:***@{after}"
 
 
 def read_password(password_file: str | Path | None = None) -> str | None:

@@ -34,6 +34,7 @@ import numpy as np
 from ..errors import InputError
 from ..io import write_image
 from ..pose.keypoints import Person
+from ..pose.openpose import BOXES, oriented_box
 from .sources import ArraySource, Frame, FrameSource, open_source, put_newest
 from .tracking import KeypointSmoother, Tracker, prefetch_imports
 
@@ -48,6 +49,9 @@ RUN_NET_RESOLUTION = "256x192"
 #: pipeline (`--backend openpose --enhancer default`) does in 31 % (docs/benchmarks/pose.md, benchmarks/stream/video_people.py).
 RUN_BACKEND = "openpose-film-fast"
 RUN_ENHANCER = "none"
+#: the pipeline's network box turns to each frame's orientation (a portrait camera gets a portrait
+#: box of the same pixels: :data:`shadowpose.pose.openpose.BOXES`; docs/benchmarks/pose.md)
+RUN_BOX = "oriented"
 STAGES = ("decode", "enhance", "pose", "track")
 
 
@@ -164,6 +168,8 @@ class Pipeline:
         backend: a pose backend name (:data:`shadowpose.pose.BACKENDS`), or a ready
             estimator (``predict(rgb)``).
         net_resolution: the openpose network's input box (default 256x192: real time on 2 cores; docs/STREAM.md).
+        box: ``"oriented"`` (default: the box — and the work box — turned to each frame's
+            orientation, so a portrait camera gets 192x256) or ``"fixed"`` (as given).
         work_size: (w, h) box frames are fitted into before enhancement (default: the
             openpose box; 480x360 for mediapipe). Never enlarges.
         track: give people persistent ids (:class:`~shadowpose.stream.tracking.Tracker`).
@@ -203,7 +209,7 @@ class Pipeline:
                  threads: int | None = None, save_enhanced: str | Path | None = None,
                  save_annotated: str | Path | None = None, keep_images: bool = False, onnx: bool = True,
                  multi_person: bool = False, pose_options: dict | None = None,
-                 pose_workers: int | None = None) -> None:
+                 pose_workers: int | None = None, box: str = RUN_BOX) -> None:
         import os
 
         self._created, self._streamed = time.perf_counter(), False
@@ -235,8 +241,12 @@ class Pipeline:
             # ONNX Runtime runs the small networks about twice as fast as PyTorch on a CPU;
             # the exported model (weights, not images) lives in a temporary folder
             self.enhancer, self._onnx_dir = with_onnx_runtime(self.enhancer, threads)
+        if box not in BOXES:
+            raise InputError(f"--box must be one of {', '.join(BOXES)}, got {box!r}")
+        self.box = box
         self.estimator = create_estimator(backend, net_resolution=net_resolution, threads=threads,
-                                          multi_person=multi_person, video_mode=True, **(pose_options or {})) \
+                                          multi_person=multi_person, video_mode=True, box=box,
+                                          **(pose_options or {})) \
             if isinstance(backend, str) else backend
         concurrent = bool(getattr(self.estimator, "concurrent", False))
         self._workers_asked = pose_workers is not None
@@ -283,9 +293,13 @@ class Pipeline:
     # -- stages ---------------------------------------------------------------------------
 
     def _fit(self, rgb: np.ndarray) -> tuple[np.ndarray, float]:
-        """The frame fitted into the work box, and the factor back to frame pixels."""
+        """The frame fitted into the work box (turned to the frame's orientation with
+        ``box="oriented"``, as the network's box is), and the factor back to frame pixels."""
         h, w = rgb.shape[:2]
-        s = min(self.work_size[0] / w, self.work_size[1] / h, 1.0)
+        bw, bh = self.work_size
+        if self.box == "oriented" and max(bw, bh) < 10**6:   # (a -1 side of the box is never turned)
+            bw, bh = oriented_box((w, h), (bw, bh))
+        s = min(bw / w, bh / h, 1.0)
         if s >= 1.0:
             return rgb, 1.0
         small = cv2.resize(rgb, (max(1, round(w * s)), max(1, round(h * s))), interpolation=cv2.INTER_AREA)
@@ -421,8 +435,6 @@ class Pipeline:
         tracker = Tracker(max_age_s=self.max_age_s, min_hits=self.min_hits) if self.track else None
         smoother = KeypointSmoother(*self.one_euro) if self.smooth else None
         t_start = time.perf_counter()
-        for t in threads:
-            t.start()
 
         def in_order() -> Iterator[tuple]:
             """The pose results in frame order (workers finish out of order), until every worker ended."""
@@ -440,6 +452,8 @@ class Pipeline:
 
         results = in_order()
         try:
+            for t in threads:   # inside the try: a signal while they start still stops and joins those started
+                t.start()
             while True:
                 try:
                     item = next(results)
@@ -466,7 +480,8 @@ class Pipeline:
         finally:
             stop.set()
             for t in threads:
-                t.join(timeout=5)
+                if t.ident is not None:   # (started)
+                    t.join(timeout=5)
             src.close()
             stats.wall_s = time.perf_counter() - t_start
             stats.corrupt, stats.reconnects = src.corrupt, src.reconnects
