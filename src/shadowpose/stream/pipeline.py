@@ -4,7 +4,7 @@
 >>> for result in Pipeline().stream("film_video.mp4"):   # doctest: +SKIP
 ...     print(result.frame, [(p["id"], p["keypoints"][0]) for p in result.to_json()["people"]])
 
-Three stages run in their own threads with bounded queues between them, so decoding,
+Three stages run in their own threads (:mod:`.stages`) with bounded queues between them, so decoding,
 enhancement and pose estimation overlap (PyTorch and OpenCV release Python's lock while
 they compute). A live source (camera, URL) that outpaces the pipeline is dropped from:
 the reader keeps only the newest frame and counts the ones it discards, so latency does
@@ -20,9 +20,7 @@ Privacy: nothing here writes a frame anywhere unless ``save_enhanced`` or
 
 from __future__ import annotations
 
-import queue
 import sys
-import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -35,7 +33,8 @@ from ..errors import InputError
 from ..io import write_image
 from ..pose.keypoints import Person
 from ..pose.openpose import BOXES, oriented_box
-from .sources import ArraySource, Frame, FrameSource, open_source, put_newest
+from .sources import ArraySource, Frame, FrameSource, open_source
+from .stages import StageThreads
 from .tracking import KeypointSmoother, Tracker, prefetch_imports
 
 #: JSON-lines schema version (docs/STREAM.md; the JSON Schema is :data:`SCHEMA_PATH`)
@@ -125,6 +124,18 @@ class StreamStats:
     stage_ms: dict[str, list[float]] = field(default_factory=lambda: {s: [] for s in STAGES})
     latency_ms: list[float] = field(default_factory=list)
 
+    def count_drop(self) -> None:
+        """One frame dropped (the stages' threads call it under their lock)."""
+        self.dropped += 1
+
+    def add(self, latency_ms: dict[str, float], wall_s: float) -> None:
+        """One more result: its per-stage and total times (ms), and the run's seconds so far."""
+        self.frames += 1
+        for k in STAGES:
+            self.stage_ms[k].append(latency_ms[k])
+        self.latency_ms.append(latency_ms["total"])
+        self.wall_s = wall_s
+
     def summary(self) -> dict:
         out = {"frames": self.frames, "dropped": self.dropped, "corrupt": self.corrupt,
                "reconnects": self.reconnects, "wall_s": round(self.wall_s, 2),
@@ -150,13 +161,6 @@ class StreamStats:
         return (f"{s['frames']} frames in {s['wall_s']:.1f} s ({s['fps']:.1f} frames/s); dropped {s['dropped']} "
                 f"({100 * s['drop_rate']:.1f} %), corrupt {s['corrupt']}, reconnects {s['reconnects']}{latency}{start}; "
                 f"per frame: {stages}")
-
-
-class _Stop(Exception):
-    pass
-
-
-_END = object()
 
 
 class Pipeline:
@@ -322,171 +326,50 @@ class Pipeline:
         first_stream, self._streamed = not self._streamed, True
         t_called = self._created if first_stream else time.perf_counter()
         self.stats = stats = StreamStats()
-        stop = threading.Event()
-        errors: list[BaseException] = []
-        q_in: queue.Queue = queue.Queue(maxsize=1 if src.live else self.queue_size)
-        q_enh: queue.Queue = queue.Queue(maxsize=1 if src.live else self.queue_size)   # live: no stale frames waiting
-        q_out: queue.Queue = queue.Queue(maxsize=self.queue_size)
-        stem = src.stem
-
-        def put(q: queue.Queue, item) -> None:
-            while not stop.is_set():
-                try:
-                    q.put(item, timeout=0.05)
-                    return
-                except queue.Full:
-                    continue
-            raise _Stop
-
-        def get(q: queue.Queue):
-            while not stop.is_set():
-                try:
-                    return q.get(timeout=0.05)
-                except queue.Empty:
-                    continue
-            raise _Stop
-
-        def guarded(body):
-            """A thread's target: run ``body``; stop quietly when told to, hand any error to
-            the consumer (and stop the others)."""
-            def run(*args) -> None:
-                try:
-                    body(*args)
-                except _Stop:
-                    pass
-                except BaseException as exc:
-                    errors.append(exc)
-                    stop.set()
-            return run
-
-        drop_lock = threading.Lock()
-
-        def count_drop(lost: bool) -> None:
-            """Two threads drop frames (the reader and the enhancer stage): one counter, no lost update."""
-            if lost:
-                with drop_lock:
-                    stats.dropped += 1
-
-        def reader() -> None:
-            for frame in src:
-                if stop.is_set():
-                    return
-                if src.live:   # keep only the newest frame: drop the waiting one, count it
-                    count_drop(put_newest(q_in, frame))
-                else:
-                    put(q_in, frame)
-            put(q_in, _END)
-
-        def stage(q_src: queue.Queue, q_dst: queue.Queue, work) -> None:
-            """Take items from q_src, put work(item) into q_dst, pass the end marker on. From a live
-            source a waiting item gives way to a newer one (and counts as dropped): a frame never
-            waits for a busy stage while a newer one exists."""
-            while True:
-                item = get(q_src)
-                if item is _END:
-                    put(q_dst, _END)
-                    return
-                if src.live:
-                    out = work(item)   # (not inside the +=: the reader counts its own drops meanwhile)
-                    count_drop(put_newest(q_dst, out))
-                else:
-                    put(q_dst, work(item))
-
-        def enhance(frame: Frame):
-            t0 = time.perf_counter()
-            work, scale = self._fit(frame.rgb)
-            enhanced = self.enhancer.enhance(work)
-            return frame, enhanced, scale, (time.perf_counter() - t0) * 1e3
-
-        def pose(item):
-            frame, enhanced, scale, enhance_ms = item
-            t0 = time.perf_counter()
-            people = self.estimator.predict(enhanced)
-            return frame, enhanced, scale, enhance_ms, people, (time.perf_counter() - t0) * 1e3
-
-        counter = iter(range(2 ** 62))
-        taking = threading.Lock()
         # a live source runs one frame at a time unless told otherwise: with a second frame in
         # flight each frame takes twice as long on a busy CPU, and a camera wants its latency low
         # more than every frame (docs/STREAM.md); a file wants every frame, fast
         workers = 1 if src.live and not self._workers_asked else self.pose_workers
-
-        def pose_worker() -> None:
-            """One of ``pose_workers``: frames in, results out (in any order, numbered in the order
-            the workers took them: the frames' order); the end marker goes back for the next
-            worker, and each worker's end is counted downstream."""
-            while True:
-                with taking:
-                    item = get(q_enh)
-                    if item is _END:
-                        put(q_enh, _END)
-                    else:
-                        seq = next(counter)
-                if item is _END:
-                    put(q_out, _END)
-                    return
-                put(q_out, (seq, pose(item)))
-
-        threads = [threading.Thread(target=guarded(reader), name="shadowpose-reader", daemon=True),
-                   threading.Thread(target=guarded(stage), args=(q_in, q_enh, enhance), name="shadowpose-enhance",
-                                    daemon=True)]
-        threads += [threading.Thread(target=guarded(pose_worker), name=f"shadowpose-pose-{k}", daemon=True)
-                    for k in range(workers)]
+        stages = StageThreads(src, self._enhance, self._pose, workers, self.queue_size, on_drop=stats.count_drop)
         tracker = Tracker(max_age_s=self.max_age_s, min_hits=self.min_hits) if self.track else None
         smoother = KeypointSmoother(*self.one_euro) if self.smooth else None
         t_start = time.perf_counter()
-
-        def in_order() -> Iterator[tuple]:
-            """The pose results in frame order (workers finish out of order), until every worker ended."""
-            waiting: dict[int, tuple] = {}
-            next_seq, ended = 0, 0
-            while ended < workers:
-                item = get(q_out)
-                if item is _END:
-                    ended += 1
-                    continue
-                waiting[item[0]] = item[1]
-                while next_seq in waiting:
-                    yield waiting.pop(next_seq)
-                    next_seq += 1
-
-        results = in_order()
         try:
-            for t in threads:   # inside the try: a signal while they start still stops and joins those started
-                t.start()
-            while True:
-                try:
-                    item = next(results)
-                except (_Stop, StopIteration):
-                    break
-                frame, enhanced, scale, enhance_ms, people, pose_ms = item
+            stages.start()   # inside the try: a signal while they start still stops and joins those started
+            for frame, enhanced, scale, enhance_ms, people, pose_ms in stages.results():
                 t0 = time.perf_counter()
-                result = self._finish(frame, enhanced, scale, people, tracker, smoother, stem)
-                track_ms = (time.perf_counter() - t0) * 1e3
+                result = self._finish(frame, enhanced, scale, people, tracker, smoother, src.stem)
                 result.latency_ms = {"decode": frame.decode_ms, "enhance": enhance_ms, "pose": pose_ms,
-                                     "track": track_ms, "total": (time.perf_counter() - frame.captured) * 1e3}
+                                     "track": (time.perf_counter() - t0) * 1e3,
+                                     "total": (time.perf_counter() - frame.captured) * 1e3}
                 result.dropped = stats.dropped
                 if stats.frames == 0:   # the process's first stream: from its start; a later one: from its call
                     age = process_age_s() if first_stream else None
                     stats.startup_s = age if age is not None else time.perf_counter() - t_called
-                stats.frames += 1
-                for k in STAGES:
-                    stats.stage_ms[k].append(result.latency_ms[k])
-                stats.latency_ms.append(result.latency_ms["total"])
-                stats.wall_s = time.perf_counter() - t_start
+                stats.add(result.latency_ms, time.perf_counter() - t_start)
                 yield result
                 if max_frames is not None and stats.frames >= max_frames:
                     break
         finally:
-            stop.set()
-            for t in threads:
-                if t.ident is not None:   # (started)
-                    t.join(timeout=5)
+            stages.close()
             src.close()
             stats.wall_s = time.perf_counter() - t_start
             stats.corrupt, stats.reconnects = src.corrupt, src.reconnects
-        if errors:
-            raise errors[0]
+        stages.raise_error()
+
+    def _enhance(self, frame: Frame) -> tuple:
+        """The enhancer stage: the frame fitted into the work box and enhanced, with its timing."""
+        t0 = time.perf_counter()
+        work, scale = self._fit(frame.rgb)
+        enhanced = self.enhancer.enhance(work)
+        return frame, enhanced, scale, (time.perf_counter() - t0) * 1e3
+
+    def _pose(self, item: tuple) -> tuple:
+        """The pose stage: the people of the enhanced frame, with its timing."""
+        frame, enhanced, scale, enhance_ms = item
+        t0 = time.perf_counter()
+        people = self.estimator.predict(enhanced)
+        return frame, enhanced, scale, enhance_ms, people, (time.perf_counter() - t0) * 1e3
 
     def _finish(self, frame: Frame, enhanced: np.ndarray, scale: float, people: list[Person],
                 tracker: Tracker | None, smoother: KeypointSmoother | None, stem: str) -> FrameResult:
