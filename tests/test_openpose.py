@@ -189,9 +189,9 @@ def test_an_oriented_box_turns_to_the_image_and_nothing_else():
 
 
 def test_a_portrait_frame_reaches_runs_network_in_a_portrait_box(astronaut):
-    """Issue 40: `run` fitted a portrait camera's frames into its landscape 256x192 box — people
-    at 44 % of the box's pixels. By default its pipeline (and `pose`) turn the box, and the work box
-    before it, to the frame; ``box="fixed"`` keeps the old way."""
+    """Issue 40: `run` fits a portrait camera's frames into its landscape 256x192 box — people
+    at 44 % of the box's pixels. With ``box="oriented"`` (`--box oriented`) its pipeline turns the
+    box, and the work box before it, to the frame; ``box="fixed"`` (the default) keeps it as given."""
     from shadowpose.stream.pipeline import Pipeline
 
     portrait = np.ascontiguousarray(np.resize(astronaut, (640, 362, 3)))

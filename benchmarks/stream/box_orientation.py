@@ -28,8 +28,8 @@ import cv2
 import numpy as np
 
 CONFIGS = [  # (name, backend, net_resolution, box)
-    ("run's default, box as given", "openpose-film-fast", "256x192", "fixed"),
-    ("run's default, box turned (now the default)", "openpose-film-fast", "256x192", "oriented"),
+    ("run's default (box as given)", "openpose-film-fast", "256x192", "fixed"),
+    ("run's default network, box turned (--box oriented)", "openpose-film-fast", "256x192", "oriented"),
     ("6 stages, box as given", "openpose-film", "256x192", "fixed"),
     ("6 stages, box turned", "openpose-film", "256x192", "oriented"),
     ("6 stages, 432x368 as given", "openpose-film", "432x368", "fixed"),

@@ -100,7 +100,7 @@ class LazyHelp(argparse._StoreAction):
 
 
 def add_backend_args(p: argparse.ArgumentParser, default: str = "openpose",
-                      net_resolution: str | None = None, box: str = "oriented") -> None:
+                      net_resolution: str | None = None, box: str = "fixed") -> None:
     from ..pose import BACKENDS
     from ..pose.openpose import BOXES, DEFAULT_NET_RESOLUTION, format_resolution
 

@@ -238,7 +238,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                         "--reference-backend openpose counts against the original network on the clear twin")
     p.add_argument("--out", required=True, metavar="OUT_DIR")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    add_backend_args(p, box="fixed")   # the box of every evaluation recorded in docs/
+    add_backend_args(p)
     p.set_defaults(func=cmd_evaluate, outputs=[("out", "dir")])
 
     p = sub.add_parser("privacy-audit", help="how many faces a detector finds again in film, enhanced and attacked images",

@@ -60,7 +60,7 @@ class EvalConfig:
     scales: list[float] | None = None
     flip: bool = False
     #: the network box: "fixed" (the paper's code's way, and every evaluation recorded in docs/) or
-    #: "oriented" (turned to each image's orientation, as `run` does)
+    #: "oriented" (turned to each image's orientation)
     box: str = "fixed"
 
     def pose_options(self) -> dict:

@@ -48,9 +48,11 @@ RUN_NET_RESOLUTION = "256x192"
 #: pipeline (`--backend openpose --enhancer default`) does in 31 % (docs/benchmarks/pose.md, benchmarks/stream/video_people.py).
 RUN_BACKEND = "openpose-film-fast"
 RUN_ENHANCER = "none"
-#: the pipeline's network box turns to each frame's orientation (a portrait camera gets a portrait
-#: box of the same pixels: :data:`shadowpose.pose.openpose.BOXES`; docs/benchmarks/pose.md)
-RUN_BOX = "oriented"
+#: the pipeline's network box as given; "oriented" turns it to each frame's orientation (a portrait
+#: camera gets a portrait box of the same pixels: :data:`shadowpose.pose.openpose.BOXES`). Not the
+#: default yet: on portrait covered video it found more keypoints (KR +0.06 / +0.08 at 2 / 3 layers)
+#: but the right count of people less often (0.739 → 0.611 at 2 layers): docs/benchmarks/pose.md
+RUN_BOX = "fixed"
 STAGES = ("decode", "enhance", "pose", "track")
 
 
@@ -172,8 +174,8 @@ class Pipeline:
         backend: a pose backend name (:data:`shadowpose.pose.BACKENDS`), or a ready
             estimator (``predict(rgb)``).
         net_resolution: the openpose network's input box (default 256x192: real time on 2 cores; docs/STREAM.md).
-        box: ``"oriented"`` (default: the box — and the work box — turned to each frame's
-            orientation, so a portrait camera gets 192x256) or ``"fixed"`` (as given).
+        box: ``"fixed"`` (default: as given) or ``"oriented"`` (the box — and the work box —
+            turned to each frame's orientation, so a portrait camera gets 192x256).
         work_size: (w, h) box frames are fitted into before enhancement (default: the
             openpose box; 480x360 for mediapipe). Never enlarges.
         track: give people persistent ids (:class:`~shadowpose.stream.tracking.Tracker`).
