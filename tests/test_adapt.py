@@ -509,3 +509,22 @@ def test_the_trainer_sees_the_fitted_layer_count_and_its_neighbours():
     assert sorted(training_layers(2, 1)) == [0, 1, 2, 2, 3]
     assert sorted(training_layers(3, 1)) == [0, 2, 3, 3] and sorted(training_layers(1, 1)) == [0, 1, 1, 2]
     assert set(training_layers(1, 2)) == {0, 1, 2, 3}
+
+
+def test_the_numpy_unfiltered_test_reads_the_fits_statistics():
+    """adapt's quick test of unfiltered footage (numpy, no torch: film/unfiltered.py) computes the
+    dark channel and gradient statistics of the film fit's torch ``statistics``, on clear and
+    covered photos alike, and classifies them as a test on those statistics would."""
+    from shadowpose.film.fit import STAT_NAMES, image_statistics
+    from shadowpose.film.unfiltered import UNFILTERED_DARK, UNFILTERED_GRADIENT, dark_and_gradient, unfiltered_share
+
+    dark, grad = STAT_NAMES.index("dark_mean"), STAT_NAMES.index("grad_p90")
+    photos = [fit_size(p) for p in bundled_photos()]
+    images = photos + [simulate_third(p, n, seed=n)[0] for p in photos[:4] for n in (1, 2, 3)]
+    looks = []
+    for im in images:
+        mine, theirs = dark_and_gradient(im), image_statistics(im)
+        assert mine == pytest.approx((theirs[dark], theirs[grad]), abs=1e-4)
+        looks.append(theirs[dark] < UNFILTERED_DARK and theirs[grad] > UNFILTERED_GRADIENT)
+    assert unfiltered_share(images) == pytest.approx(np.mean(looks))
+    assert unfiltered_share(photos) > 0.5 and 0 < np.mean(looks) < 1   # the test tells them apart

@@ -27,8 +27,8 @@ ATX_HEADING = re.compile(r"^\s{0,3}(#{1,6})\s+(.*?)\s*#*\s*$")
 HTML_ID = re.compile(r"<a\s[^>]*\b(?:name|id)\s*=\s*[\"']([^\"']+)[\"']", re.I)
 
 
-def _prose_lines(text: str):
-    """(line number, line) outside fenced code blocks, inline code spans blanked."""
+def _outside_fences(text: str):
+    """(line number, line) of the lines outside fenced code blocks."""
     fence = None
     for number, line in enumerate(text.splitlines(), 1):
         m = FENCE.match(line)
@@ -39,7 +39,13 @@ def _prose_lines(text: str):
                 fence = None
             continue
         if fence is None:
-            yield number, INLINE_CODE.sub(lambda c: " " * len(c.group(0)), line)
+            yield number, line
+
+
+def _prose_lines(text: str):
+    """(line number, line) outside fenced code blocks, inline code spans blanked."""
+    for number, line in _outside_fences(text):
+        yield number, INLINE_CODE.sub(lambda c: " " * len(c.group(0)), line)
 
 
 def github_slug(heading: str) -> str:
@@ -59,17 +65,7 @@ def anchors(path: Path) -> frozenset[str]:
     text = path.read_text(encoding="utf-8")
     seen: dict[str, int] = {}
     out = set()
-    fence = None
-    for line in text.splitlines():
-        m = FENCE.match(line)
-        if m:
-            if fence is None:
-                fence = m.group(1)
-            elif line.strip().startswith(fence):
-                fence = None
-            continue
-        if fence is not None:
-            continue
+    for _, line in _outside_fences(text):
         out.update(HTML_ID.findall(line))
         h = ATX_HEADING.match(line)
         if not h:

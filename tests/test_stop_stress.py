@@ -17,8 +17,6 @@ import subprocess
 import sys
 import time
 
-import pytest
-
 import procs
 from test_mqtt import MOSQUITTO, Broker, free_port, paho
 

@@ -35,7 +35,6 @@ import math
 import time
 from dataclasses import dataclass, replace
 
-import cv2
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -45,14 +44,10 @@ from .forward import render
 from .forward_torch import render_torch
 from .params import DEFAULT_RANGES, MAX_LAYERS, FilmParams, LayerParams, sample_fields
 from .spec import FilmSpec
+from .unfiltered import DARK_WINDOW, FIT_LONG_SIDE, fit_size   # (the fitting size and window: written there)
 
-#: Frames and clear photos are fitted at this longer side (the film's lobes scale with the
-#: width; its noise and roughness are per pixel, at this size).
-FIT_LONG_SIDE = 256
 #: The fitted distribution: each parameter ± this share of its fitted value.
 SPREAD = 0.15
-#: The dark channel's window (pixels at FIT_LONG_SIDE).
-DARK_WINDOW = 9
 #: The adversarial fit's critic sees square patches of this side (pixels at FIT_LONG_SIDE),
 #: this many from each image per step.
 PATCH, PATCHES_PER_IMAGE = 48, 8
@@ -128,15 +123,6 @@ def _spectrum_bands(y: torch.Tensor, n: int = 6) -> torch.Tensor:
         hi, lo = 2.0 ** (-k), 2.0 ** (-k - 1)
         out.append(torch.log(p[(r > lo) & (r <= hi)].sum() / total + 1e-7))
     return torch.stack(out)
-
-
-def fit_size(rgb: np.ndarray, long_side: int = FIT_LONG_SIDE) -> np.ndarray:
-    """An HxWx3 uint8 image resized (area) so that its longer side is ``long_side``."""
-    s = long_side / max(rgb.shape[:2])
-    if abs(s - 1) < 1e-3:
-        return np.ascontiguousarray(rgb)
-    return cv2.resize(rgb, (max(8, round(rgb.shape[1] * s)), max(8, round(rgb.shape[0] * s))),
-                      interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
 
 
 def image_statistics(rgb: np.ndarray) -> np.ndarray:
@@ -506,5 +492,5 @@ def spec_from_fit(values: dict, layers: int, jpeg_quality: int, fit: dict | None
     return FilmSpec(layers=int(layers), ranges=ranges, fitted=fitted, fit=dict(fit or {}))
 
 
-__all__ = ["DEFAULT_METHODS", "FIT_LONG_SIDE", "FREE", "METHODS", "Identification", "PatchCritic", "STAT_NAMES", "Target", "identify", "image_statistics",
+__all__ = ["DARK_WINDOW", "DEFAULT_METHODS", "FIT_LONG_SIDE", "FREE", "METHODS", "Identification", "PatchCritic", "STAT_NAMES", "Target", "identify", "image_statistics",
            "spec_from_fit", "statistics"]

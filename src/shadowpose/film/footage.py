@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import is_image_path, iter_image_paths, load_image
-from .fit import FIT_LONG_SIDE, STAT_NAMES, fit_size, image_statistics
+from .unfiltered import FIT_LONG_SIDE, fit_size
 from .video import is_video_path
 
 #: Fewer frames than this give statistics too noisy to fit a film to.
@@ -98,22 +98,3 @@ def read_frames(inputs: Sequence[str | os.PathLike], max_frames: int = MAX_FRAME
         raise InputError(f"{', '.join(map(str, inputs))}: {len(frames)} decodable frames; adapt needs at least "
                          f"{min_frames}")
     return frames
-
-
-#: A frame "looks unfiltered" when its dark channel is near black (the dark channel prior of
-#: haze-free images: He et al. 2009; film's scattered light lifts it) and its edges are sharp
-#: (the 90th percentile of the luminance gradient). Measured on COCO photos at the fitting
-#: size: clear median 0.20 / −1.99 (the bundled photos: 0.11–0.22 / −1.5 to −2.7); every film model's
-#: 1 layer of median dark channel above 0.29.
-UNFILTERED_DARK = 0.25
-UNFILTERED_GRADIENT = -2.8
-#: Footage looks unfiltered when this share of its frames does.
-UNFILTERED_SHARE = 0.7
-
-
-def unfiltered_share(frames: Sequence[np.ndarray]) -> float:
-    """The share of ``frames`` (at the fitting size) that look like a camera without film."""
-    dark, grad = STAT_NAMES.index("dark_mean"), STAT_NAMES.index("grad_p90")
-    looks = [float(s[dark]) < UNFILTERED_DARK and float(s[grad]) > UNFILTERED_GRADIENT
-             for s in (image_statistics(f) for f in frames)]
-    return float(np.mean(looks)) if looks else 0.0

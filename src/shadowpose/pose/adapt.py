@@ -64,9 +64,8 @@ from ..errors import InputError
 from ..assets import bundled_photos
 from ..io import check_output_file, iter_image_paths, load_image, read_json, write_json
 from ..io.files import resolved
-from .adapt_checks import (LABEL_SCORE, MAX_MINUTES, MIN_EMPTY_FRAMES, MIN_FRAME_SIDE, MIN_JUDGED_PHOTOS,
-                           MIN_LABELLED_FRAMES, RECOMMENDED_LABELLED, LabelsGlance, check_minutes, glance_footage,
-                           glance_labels)
+from .adapt_checks import (LABEL_SCORE, MIN_EMPTY_FRAMES, MIN_JUDGED_PHOTOS, MIN_LABELLED_FRAMES,
+                           RECOMMENDED_LABELLED, LabelsGlance, check_minutes, glance_footage, glance_labels)
 from .adapt_state import STAGES, Budget, OutOfTime, overrun_allowance, with_deadline
 
 #: The bases adapt starts from: backend name → its number of stages.

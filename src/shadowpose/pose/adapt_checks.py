@@ -12,8 +12,8 @@ cores), read no more of the footage than :data:`GLANCE_FRAMES` frames, and run b
   PCK counts, or frames that look unfiltered;
 - :func:`glance_footage`: footage paths that are not there or of no known kind, too few frames
   (when counting them is cheap), frames under :data:`MIN_FRAME_SIDE` pixels, and footage
-  that looks unfiltered — the test the labels' frames get (:func:`unfiltered_share`, the
-  statistics of :func:`shadowpose.film.footage.unfiltered_share` in numpy) — refused, or warned
+  that looks unfiltered — the test the labels' frames get
+  (:func:`shadowpose.film.unfiltered.unfiltered_share`, numpy) — refused, or warned
   of from :data:`UNFILTERED_WARN_SHARE`.
 """
 
@@ -29,6 +29,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import is_image_path, iter_image_paths, load_image
+from ..film.unfiltered import FIT_LONG_SIDE, UNFILTERED_SHARE, fit_size, unfiltered_share
 from ..io.files import not_there, resolved
 
 #: ``--minutes`` at most this (24 h): a longer run gains nothing measured (the unknown-film
@@ -43,7 +44,7 @@ MIN_FRAME_SIDE = 64
 #: The frames looked at before the footage is read: images spread evenly over the footage's
 #: images, and each video's first frames.
 GLANCE_FRAMES = 40
-#: Footage is refused when at least :data:`~shadowpose.film.footage.UNFILTERED_SHARE` (70 %) of
+#: Footage is refused when at least :data:`~shadowpose.film.unfiltered.UNFILTERED_SHARE` (70 %) of
 #: those frames look unfiltered, as the labels' frames are, and warned of from this share:
 #: clear photo sets measured 43–72 % (COCO 57–60 %, LSPET 43 %, SOTS rooms 72 %), one layer of
 #: each of the three film models on them 0–40 % — so a light film's footage can warn, and clear
@@ -62,48 +63,12 @@ MIN_LABELLED_FRAMES, RECOMMENDED_LABELLED = 10, 50
 MIN_EMPTY_FRAMES = 5
 #: PCK's count of a labelled person, as :func:`shadowpose.pose.train.prediction_counts` judges.
 PCK_MIN_KEYPOINTS, PCK_MIN_BOX_HEIGHT = 6, 60
-#: :data:`shadowpose.film.fit.FIT_LONG_SIDE` and ``DARK_WINDOW`` (the unfiltered test's size and
-#: dark-channel window) and :mod:`shadowpose.film.footage`'s ``UNFILTERED_DARK``,
-#: ``UNFILTERED_GRADIENT`` and ``UNFILTERED_SHARE`` (the test itself), here because importing
-#: those modules imports torch (tests/test_adapt_faults.py holds them equal).
-FIT_LONG_SIDE, DARK_WINDOW = 256, 9
-UNFILTERED_DARK, UNFILTERED_GRADIENT, UNFILTERED_SHARE = 0.25, -2.8, 0.7
 
 
 def check_minutes(minutes: float) -> None:
     """``--minutes``: a number above 0 and at most :data:`MAX_MINUTES`."""
     if not (isinstance(minutes, (int, float)) and math.isfinite(minutes) and 0 < minutes <= MAX_MINUTES):
         raise InputError(f"--minutes must be above 0 and at most {MAX_MINUTES:g} (24 h), got {minutes:g}")
-
-
-# ---------------------------------------------------------------- the unfiltered test
-
-def at_fit_size(rgb: np.ndarray) -> np.ndarray:
-    """:func:`shadowpose.film.fit.fit_size` (the longer side to :data:`FIT_LONG_SIDE`)."""
-    s = FIT_LONG_SIDE / max(rgb.shape[:2])
-    if abs(s - 1) < 1e-3:
-        return np.ascontiguousarray(rgb)
-    return cv2.resize(rgb, (max(8, round(rgb.shape[1] * s)), max(8, round(rgb.shape[0] * s))),
-                      interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
-
-
-def dark_and_gradient(rgb: np.ndarray) -> tuple[float, float]:
-    """``dark_mean`` and ``grad_p90`` of :func:`shadowpose.film.fit.statistics` (the mean dark
-    channel over a 9-px window, the log 90th percentile of the luminance gradient) of an image at
-    the fitting size, in numpy: the same numbers to 1e-5, a tenth of the time, no torch."""
-    img = rgb.astype(np.float32) / 255.0
-    dark = cv2.erode(img.min(axis=2), np.ones((DARK_WINDOW, DARK_WINDOW), np.uint8))   # the border: a partial window
-    y = 0.299 * img[..., 0] + 0.587 * img[..., 1] + 0.114 * img[..., 2]
-    gx, gy = y[:, 1:] - y[:, :-1], y[1:, :] - y[:-1, :]
-    grad = np.sqrt(gx[:-1] ** 2 + gy[:, :-1] ** 2 + 1e-8)
-    return float(dark.mean()), float(np.log(np.quantile(grad, 0.9) + 1e-3))
-
-
-def unfiltered_share(frames: Sequence[np.ndarray]) -> float:
-    """:func:`shadowpose.film.footage.unfiltered_share` of ``frames`` (at the fitting size): the
-    share whose dark channel is near black and whose edges are sharp."""
-    looks = [d < UNFILTERED_DARK and g > UNFILTERED_GRADIENT for d, g in map(dark_and_gradient, frames)]
-    return float(np.mean(looks)) if looks else 0.0
 
 
 # ---------------------------------------------------------------- --labels
@@ -157,7 +122,7 @@ def glance_labels(labels: Path, footage: Sequence[str], long_side: int) -> Label
         raise InputError(f"{labels}: {judged} of {with_people} labelled frames hold a person PCK scores "
                          f"(6 labelled keypoints, a box 60 px high); adapt judges on at least {MIN_LABELLED_FRAMES} "
                          f"({RECOMMENDED_LABELLED} recommended)")
-    share = unfiltered_share([at_fit_size(im) for im in images.values()])
+    share = unfiltered_share([fit_size(im) for im in images.values()])
     if share >= UNFILTERED_SHARE:
         raise InputError(f"{labels}: its frames look unfiltered ({share:.0%}); label frames of the camera "
                          "covered by its film")
@@ -249,7 +214,7 @@ def glance_footage(footage: Sequence[str], min_frames: int, n: int = GLANCE_FRAM
 
 
 def _sized(rgb: np.ndarray) -> tuple[tuple[int, int], np.ndarray]:
-    return (int(rgb.shape[0]), int(rgb.shape[1])), at_fit_size(rgb)
+    return (int(rgb.shape[0]), int(rgb.shape[1])), fit_size(rgb)
 
 
 def _first_frames(path: Path, k: int) -> list[tuple[tuple[int, int], np.ndarray]]:

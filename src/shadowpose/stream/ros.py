@@ -53,7 +53,7 @@ from .rep155 import (ADD, DELETEALL, JOINT_SIZE, LABEL_HEIGHT, LIMB_WIDTH, LINE_
 from .sources import Frame, FrameSource, put_newest
 
 __all__ = ["BodyPublisher", "TopicSource", "body_box", "check_master", "hri_msgs", "image_to_rgb", "import_rospy",
-           "init_node", "leave", "marker_array", "shutdown", "skeleton_message", "skeleton_points", "track_colour",
+           "init_node", "leave", "marker_array", "skeleton_message", "skeleton_points", "track_colour",
            "LEAVE_S", "ROI_TOPIC", "SKELETON_TOPIC", "TRACKED_TOPIC"]
 
 INSTALL_HINT = ("apt install ros-core python3-rospy python3-genpy python3-sensor-msgs "
@@ -222,13 +222,6 @@ def init_node(name: str = "shadowpose") -> None:
     the command's (rospy's signal handlers are off). Raises ``InputError`` as :func:`check_master`."""
     check_master()
     import_rospy().init_node(name, anonymous=False, disable_signals=True)
-
-
-def shutdown(reason: str = "done", timeout_s: float = LEAVE_S) -> bool:
-    """Leave the ROS graph: rospy unregisters every topic with the master (one call) and closes
-    its connections. Waits for that at most ``timeout_s`` seconds, whatever the master does;
-    False: it did not answer in time (see :func:`leave`)."""
-    return leave(reason=reason, timeout_s=timeout_s)
 
 
 def leave(*parts, reason: str = "done", timeout_s: float = LEAVE_S) -> bool:
