@@ -18,7 +18,7 @@ SRC = Path(shadowpose.__file__).parent
 #: layer or a lower one. The package's own __init__ is the tiny public API over all of it.
 LAYERS = [
     ("foundations", ["errors", "registry", "checks", "io", "assets", "runs", "data"]),
-    ("core", ["pose", "film", "enhance", "metrics"]),
+    ("core", ["pose", "film", "enhance", "metrics", "signals"]),
     ("product", ["stream", "privacy"]),
     ("experiments", ["experiments"]),
     ("apps", ["cli", "demo", "__init__"]),

@@ -181,7 +181,7 @@ def test_an_earlier_output_of_the_same_kind_is_replaced(tmp_path, photos, capsys
     results.write_text("[]")
     assert main(["run", "--source", str(photos), "--jsonl", str(records), "--max-frames", "1"]) == 0
     assert main(["pose", str(photos), "--format", "coco", "--out", str(results), "-q"]) == 0
-    assert looks_like("jsonl", records.read_bytes()) and '"v": 1' in records.read_text()
+    assert looks_like("jsonl", records.read_bytes()) and '"v": 2' in records.read_text()
     assert results.read_text() != "[]" and looks_like("json", results.read_bytes())
 
 

@@ -19,9 +19,9 @@ import procs
 
 def record(frame: int, people: int = 1) -> dict:
     kp = [[100.0 + 10 * k, 80.0 + 20 * k, 0.9] for k in range(18)]
-    return {"v": 1, "frame": frame, "time": frame / 30, "width": 640, "height": 480,
+    return {"v": 2, "frame": frame, "time": frame / 30, "width": 640, "height": 480,
             "people": [{"id": i + 1, "score": 1.0, "keypoints": [[x + 150 * i, y, c] for x, y, c in kp]}
-                       for i in range(people)],
+                       for i in range(people)], "events": [],
             "latency_ms": {"decode": 1.0, "enhance": 1.0, "pose": 10.0, "track": 0.1, "total": 20.0}, "dropped": 0}
 
 

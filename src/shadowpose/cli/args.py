@@ -29,6 +29,7 @@ def number(kind: type, low: float | None = None, high: float | None = None, low_
     return parse
 
 
+FINITE = number(float)
 POSITIVE_INT = number(int, 1)
 NON_NEGATIVE_INT = number(int, 0)
 POSITIVE = number(float, 0, low_open=True)

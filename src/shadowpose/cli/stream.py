@@ -8,7 +8,7 @@ import sys
 
 from ..errors import InputError
 from . import signals
-from .args import NON_NEGATIVE_INT, POSITIVE, POSITIVE_INT, add_backend_args, add_min_hits, augmentation, enhancer_help
+from .args import FINITE, NON_NEGATIVE_INT, POSITIVE, POSITIVE_INT, add_backend_args, add_min_hits, augmentation, enhancer_help
 
 
 def _mqtt_publisher(args: argparse.Namespace, camera: str):
@@ -56,6 +56,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.no_track and args.min_hits > 1:
         raise InputError("--min-hits needs the tracker: drop --no-track")
     camera = camera_name(args.camera) if args.camera else None
+    signals_wanted = signal_options(args)
     mqtt = _mqtt_publisher(args, camera or "camera")   # every option checked before anything opens
     source = open_source(args.source, fps=args.fps, retries=args.retries, realtime=args.realtime, loop=args.loop)
     sinks: list = []
@@ -91,7 +92,9 @@ def cmd_run(args: argparse.Namespace) -> int:
                         smooth=not args.no_smooth, min_hits=args.min_hits, threads=args.threads,
                         save_enhanced=args.save_enhanced, save_annotated=args.save_annotated,
                         keep_images=args.show_image, onnx=not args.no_onnx, multi_person=args.multi_person,
-                        pose_options=augmentation(args), pose_workers=args.pose_workers)
+                        pose_options=augmentation(args), pose_workers=args.pose_workers,
+                        signals=signals_wanted)
+        say_signals(pipe, "run")
         window = "shadowpose (q to quit)"
         guard.install()
         signals.check()   # a signal that came while the networks loaded, if library code swallowed it
@@ -138,6 +141,7 @@ def cmd_ros(args: argparse.Namespace) -> int:
     from ..stream.sources import open_source
 
     one_source(args)
+    signals_wanted = signal_options(args)
     ros.check_master()   # a missing ROS or master is reported before the networks load
     if args.loop and not args.source:
         raise InputError("--loop needs --source (a video file or an image folder)")
@@ -145,7 +149,8 @@ def cmd_ros(args: argparse.Namespace) -> int:
     pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
                     smooth=not args.no_smooth, min_hits=args.min_hits, threads=args.threads,
                     onnx=not args.no_onnx, multi_person=args.multi_person, pose_options=augmentation(args),
-                    pose_workers=args.pose_workers)
+                    pose_workers=args.pose_workers, signals=signals_wanted)
+    say_signals(pipe, "ros")
     ros.init_node(args.node_name)
     publisher = results = None
     watch = ros.MasterWatch().start()   # roscore stopped and started again: the node joins the new one
@@ -188,6 +193,43 @@ def _add_pipeline_args(p: argparse.ArgumentParser) -> None:
                         "(default: on ≤ 2 cores one per core when no enhancer runs and the network runs on ONNX "
                         "Runtime, else 1; a live source: 1). Above the machine's core count: a warning, and the "
                         "core count is used")
+
+
+def _add_signal_args(p: argparse.ArgumentParser) -> None:
+    """Where the camera is and what the signals need (docs/SIGNALS.md); `run` and `ros` alike."""
+    g = p.add_argument_group("signals: distance, zone, engagement, gestures, posture (docs/SIGNALS.md)")
+    where = g.add_mutually_exclusive_group()
+    where.add_argument("--camera-fov", type=FINITE, metavar="DEG",
+                       help="the camera's horizontal field of view (degrees): positions, distances and zones in metres")
+    where.add_argument("--camera-info", metavar="FILE",
+                       help="or its calibration: a ROS camera_info YAML or an OpenCV calibration file")
+    g.add_argument("--camera-height", type=FINITE, metavar="M",
+                   help="the camera's height above the floor (m): the feet on the floor sharpen the distance")
+    g.add_argument("--camera-tilt", type=FINITE, metavar="DEG",
+                   help="how far the camera looks down (degrees; negative: up; default 0)")
+    g.add_argument("--long-lie-s", type=FINITE, default=30.0, metavar="S",
+                   help="seconds lying before a long-lie event (default 30)")
+    g.add_argument("--no-signals", action="store_true", help="keypoints and ids only")
+
+
+def signal_options(args: argparse.Namespace) -> dict | bool:
+    """The pipeline's ``signals`` argument from the options (False with --no-signals);
+    checked here, so that a bad value stops the command before anything opens."""
+    from ..signals import SignalTracker
+
+    if getattr(args, "no_signals", False):
+        return False
+    options = {"camera_fov": args.camera_fov, "camera_info": args.camera_info, "camera_height": args.camera_height,
+            "camera_tilt": args.camera_tilt, "long_lie_s": args.long_lie_s}
+    SignalTracker(**options)
+    return options
+
+
+def say_signals(pipe, command: str) -> None:
+    """The one line at start that says why the metric fields stay null, if they do."""
+    why = pipe.signals.why_not_metric() if pipe.signals is not None else None
+    if why:
+        print(f"shadowpose {command}: {why}", file=sys.stderr)
 
 
 def _add_replay_args(p: argparse.ArgumentParser, loop_help: str) -> None:
@@ -242,6 +284,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-track", action="store_true", help="no persistent person ids (and no smoothing)")
     p.add_argument("--no-smooth", action="store_true", help="no One-Euro smoothing of keypoints")
     add_min_hits(p)
+    _add_signal_args(p)
     p.add_argument("--save-enhanced", metavar="DIR", help="write each enhanced frame (images of people: only if you need them)")
     p.add_argument("--save-annotated", metavar="DIR", help="write each enhanced frame with skeletons drawn")
     p.add_argument("--retries", type=NON_NEGATIVE_INT, default=5, help="URL reconnection attempts before giving up (default 5)")
@@ -267,6 +310,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-frames", type=POSITIVE_INT, default=None, metavar="N", help="stop after N frames")
     p.add_argument("--no-smooth", action="store_true", help="no One-Euro smoothing of keypoints")
     add_min_hits(p)
+    _add_signal_args(p)
     _add_replay_args(p, "with --source: a video file or an image folder starts again after its last frame "
                         "(frame numbers go on)")
     p.set_defaults(func=cmd_ros)

@@ -33,12 +33,14 @@ from ..errors import InputError
 from ..io import write_image
 from ..pose.keypoints import Person
 from ..pose.openpose import BOXES, oriented_box
+from ..signals import SignalTracker
 from .sources import ArraySource, Frame, FrameSource, open_source
 from .stages import StageThreads
 from .tracking import KeypointSmoother, Tracker, prefetch_imports
 
-#: JSON-lines schema version (docs/STREAM.md; the JSON Schema is :data:`SCHEMA_PATH`)
-STREAM_SCHEMA = 1
+#: JSON-lines schema version (docs/STREAM.md; the JSON Schema is :data:`SCHEMA_PATH`). 2: each
+#: person's signals (position, zone, yaw, engagement, posture, gestures …) and the record's events
+STREAM_SCHEMA = 2
 SCHEMA_PATH = Path(__file__).with_name("schema.json")
 #: default pose network input box of the pipeline (see docs/STREAM.md for its cost in accuracy)
 RUN_NET_RESOLUTION = "256x192"
@@ -54,6 +56,8 @@ RUN_ENHANCER = "none"
 #: but the right count of people less often (0.739 → 0.611 at 2 layers): docs/benchmarks/pose.md
 RUN_BOX = "fixed"
 STAGES = ("decode", "enhance", "pose", "track")
+#: parts of a stage timed on their own (``signals``: the signals layer's share of ``track``)
+PARTS = ("signals",)
 
 
 @dataclass
@@ -64,7 +68,10 @@ class FrameResult:
     persistent track ids (0 when tracking is off); ``latency_ms`` has one entry per stage
     and ``total`` (decode to result, queueing included); ``dropped`` counts the frames of a
     live source discarded so far. ``image`` (the enhanced frame at work size, in memory
-    only) is set only when the pipeline was made with ``keep_images=True``.
+    only) is set only when the pipeline was made with ``keep_images=True``. ``signals`` (one
+    :class:`~shadowpose.signals.PersonSignals` per person, None when the signals are off)
+    and ``events`` (``{"event": NAME, "id": ID}``: a fall, a long lie, a gesture's onset …)
+    come from :class:`~shadowpose.signals.SignalTracker` (docs/SIGNALS.md).
     """
 
     frame: int
@@ -79,19 +86,25 @@ class FrameResult:
     work_scale: float = 1.0
     image: np.ndarray | None = None   # the enhanced work-size frame, only with keep_images
     source_meta: object = None        # the frame's Frame.source_meta (not in the JSON record)
+    signals: list | None = None       # PersonSignals per person (None: signals off)
+    events: list[dict] = field(default_factory=list)
 
     def to_json(self) -> dict:
         """The JSON-lines record (docs/STREAM.md)."""
+        people = [{"id": i, "score": round(float(p.score), 4),
+                   "keypoints": [[round(float(x), 2), round(float(y), 2), round(float(c), 4)]
+                                 for x, y, c in p.keypoints]}
+                  for i, p in zip(self.ids, self.people)]
+        for person, sig in zip(people, self.signals or ()):
+            person.update(sig.to_json())
         return {
             "v": STREAM_SCHEMA,
             "frame": self.frame,
             "time": round(self.time, 4),
             "width": self.width,
             "height": self.height,
-            "people": [{"id": i, "score": round(float(p.score), 4),
-                        "keypoints": [[round(float(x), 2), round(float(y), 2), round(float(c), 4)]
-                                      for x, y, c in p.keypoints]}
-                       for i, p in zip(self.ids, self.people)],
+            "people": people,
+            "events": list(self.events),
             "latency_ms": {k: round(v, 2) for k, v in self.latency_ms.items()},
             "dropped": self.dropped,
         }
@@ -135,6 +148,9 @@ class StreamStats:
         self.frames += 1
         for k in STAGES:
             self.stage_ms[k].append(latency_ms[k])
+        for k in PARTS:
+            if k in latency_ms:
+                self.stage_ms.setdefault(k, []).append(latency_ms[k])
         self.latency_ms.append(latency_ms["total"])
         self.wall_s = wall_s
 
@@ -156,7 +172,7 @@ class StreamStats:
 
     def line(self) -> str:
         s = self.summary()
-        stages = ", ".join(f"{k} {s[f'{k}_ms']:.1f} ms" for k in STAGES if f"{k}_ms" in s)
+        stages = ", ".join(f"{k} {s[f'{k}_ms']:.1f} ms" for k in STAGES + PARTS if f"{k}_ms" in s)
         latency = (f"; latency p50 {s['latency_p50_ms']:.0f} ms, p95 {s['latency_p95_ms']:.0f} ms"
                    if "latency_p50_ms" in s else "")
         start = f"; first record after {s['startup_s']:.2f} s" if s["startup_s"] is not None else ""
@@ -207,6 +223,10 @@ class Pipeline:
         multi_person: a one-person backend (mediapipe) runs once per openpose box.
         pose_options: more keywords for :func:`~shadowpose.pose.create_estimator`, e.g. the
             test-time augmentation ``{"scales": (1.0, 1.5), "flip": True}`` (each pass costs frames/s).
+        signals: the signals of each tracked person (:class:`~shadowpose.signals.SignalTracker`;
+            needs ``track``): True (default: no camera intrinsics, so no metric fields), a dict
+            of its options (``camera_fov``, ``camera_info``, ``camera_height``, ``camera_tilt``,
+            ``long_lie_s``), or False. Bad options raise :class:`~shadowpose.errors.InputError` here.
     """
 
     def __init__(self, enhancer=RUN_ENHANCER, backend=RUN_BACKEND, net_resolution: str = RUN_NET_RESOLUTION,
@@ -215,10 +235,13 @@ class Pipeline:
                  threads: int | None = None, save_enhanced: str | Path | None = None,
                  save_annotated: str | Path | None = None, keep_images: bool = False, onnx: bool = True,
                  multi_person: bool = False, pose_options: dict | None = None,
-                 pose_workers: int | None = None, box: str = RUN_BOX) -> None:
+                 pose_workers: int | None = None, box: str = RUN_BOX, signals: bool | dict = True) -> None:
         import os
 
         self._created, self._streamed = time.perf_counter(), False
+        # the signals' options are checked before anything loads (a fresh tracker per stream)
+        self.signal_options = None if signals is False or not track else ({} if signals is True else dict(signals))
+        self.signals = SignalTracker(**self.signal_options) if self.signal_options is not None else None
         from ..enhance import create_enhancer
         from ..pose import create_estimator
         self.enhancer = create_enhancer(enhancer) if isinstance(enhancer, str) else enhancer
@@ -335,15 +358,20 @@ class Pipeline:
         stages = StageThreads(src, self._enhance, self._pose, workers, self.queue_size, on_drop=stats.count_drop)
         tracker = Tracker(max_age_s=self.max_age_s, min_hits=self.min_hits) if self.track else None
         smoother = KeypointSmoother(*self.one_euro) if self.smooth else None
+        signals = SignalTracker(**self.signal_options) if self.signal_options is not None else None
         t_start = time.perf_counter()
         try:
             stages.start()   # inside the try: a signal while they start still stops and joins those started
             for frame, enhanced, scale, enhance_ms, people, pose_ms in stages.results():
                 t0 = time.perf_counter()
                 result = self._finish(frame, enhanced, scale, people, tracker, smoother, src.stem)
+                t1 = time.perf_counter()
+                if signals is not None:
+                    result.signals, result.events = signals.update_result(result)
+                t2 = time.perf_counter()
                 result.latency_ms = {"decode": frame.decode_ms, "enhance": enhance_ms, "pose": pose_ms,
-                                     "track": (time.perf_counter() - t0) * 1e3,
-                                     "total": (time.perf_counter() - frame.captured) * 1e3}
+                                     "track": (t2 - t0) * 1e3, "signals": (t2 - t1) * 1e3,
+                                     "total": (t2 - frame.captured) * 1e3}
                 result.dropped = stats.dropped
                 if stats.frames == 0:   # the process's first stream: from its start; a later one: from its call
                     age = process_age_s() if first_stream else None
