@@ -20,7 +20,7 @@ import pytest
 
 from shadowpose.cli import main
 from shadowpose.errors import InputError
-from shadowpose.stream.mqtt import MqttPublisher, parse_mqtt_url, read_password
+from shadowpose.stream.mqtt import SIGNAL_FLAGS, MqttPublisher, parse_mqtt_url, read_password
 
 import procs
 
@@ -224,6 +224,38 @@ def test_a_broker_that_is_down_never_stalls_the_pipeline():
 
 
 # -- against mosquitto --------------------------------------------------------------------------
+
+@needs_broker
+def test_signals_are_retained_on_off_topics_with_home_assistant_binary_sensors(broker):
+    """Waving and a fall turn their retained topics ON and back OFF; each flag has a binary
+    sensor's discovery config, available with the camera's state; all OFF once the run ends."""
+    sub = Subscriber(broker.port, "home/#")
+    pub = MqttPublisher(broker.url("home"), "hall", discovery_prefix="homeassistant").start()
+    person = {"id": 1, "gestures": [], "engagement": "disengaged", "fallen": False, "long_lie": False}
+    frames = [person, {**person, "gestures": ["waving"]}, {**person, "gestures": ["waving"]},
+              {**person, "fallen": True}, person]
+    for i, p in enumerate(frames):
+        pub.write(None, {"frame": i, "people": [p]})
+        # each change goes out before the next frame (a flag that flickers within one send is not lost)
+        assert sub.wait_for(lambda: pub._flags_dirty == set() and not pub._queue, timeout=5)
+    assert sub.wait_for(lambda: len(sub.on("/signals/fall")) >= 3, timeout=10)
+    waving = [m[1].decode() for m in sub.on("home/hall/signals/waving")]
+    fall = [m[1].decode() for m in sub.on("home/hall/signals/fall")]
+    assert waving == ["OFF", "ON", "OFF"] and fall == ["OFF", "ON", "OFF"]
+    configs = {t: c for t, c in pub.signal_discovery()}
+    assert set(configs) == {f"homeassistant/binary_sensor/shadowpose_hall/{n}/config" for n in SIGNAL_FLAGS}
+    fall_config = retained(broker.port, "homeassistant/binary_sensor/shadowpose_hall/fall/config")
+    assert fall_config["state_topic"] == "home/hall/signals/fall" and fall_config["device_class"] == "safety"
+    assert fall_config["availability"][0]["topic"] == "home/hall/state"
+    pub.write(None, {"frame": 5, "people": [{**person, "gestures": ["waving"]}]})
+    assert sub.wait_for(lambda: len(sub.on("/signals/waving")) >= 4, timeout=10)
+    pub.close()
+    probe = Subscriber(broker.port, "home/hall/signals/#")
+    assert probe.wait_for(lambda: len(probe.messages) >= len(SIGNAL_FLAGS), timeout=5)
+    assert {m[1] for m in probe.messages} == {b"OFF"} and all(m[2] for m in probe.messages)   # retained
+    probe.close()
+    sub.close()
+
 
 @needs_broker
 def test_every_record_in_order_schema_valid_with_retained_state_and_discovery(broker, film_video, tmp_path, capsys):

@@ -35,7 +35,10 @@ import procs
 #: built against the real package refuse the connection.
 ROS4HRI_MD5 = {"IdsList": "84a63f55b5676f78b625e8a8bb809fe5", "Skeleton2D": "efedc2dc59671380a1d9b497f0740be4",
                "NormalizedPointOfInterest2D": "eb224da30b2d872f41cf40e039cdb0d6",
-               "NormalizedRegionOfInterest2D": "33eb96af02d4b1dd1457132b5c2149c2"}
+               "NormalizedRegionOfInterest2D": "33eb96af02d4b1dd1457132b5c2149c2",
+               # computed with genpy from ROS4HRI's own definitions (hri_msgs msg/*.msg)
+               "BodyPosture": "52f95070a71954a985e0ab92dd4d4eb9", "Gesture": "c64cc745a3c18d0a7abe6aed5be4f345",
+               "EngagementLevel": "98693df082bea7da40fa598b187373d9"}
 
 
 def _ros_missing() -> str | None:
@@ -218,7 +221,8 @@ def test_the_node_publishes_ros4hri_bodies_from_a_covered_camera_topic(roscore, 
 
     frame = simulate(demo_image(), layers=2, rng=0)
     np.save(tmp_path / "frames.npy", frame[None])
-    with procs.started([sys.executable, "-m", "shadowpose.cli", "ros", "--topic", "/camera/image_raw", "--no-smooth"],
+    with procs.started([sys.executable, "-m", "shadowpose.cli", "ros", "--topic", "/camera/image_raw", "--no-smooth",
+                        "--camera-fov", "60"],
                        stop_signal=signal.SIGINT, env=roscore, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                        text=True) as node:
         try:
@@ -241,7 +245,17 @@ def test_the_node_publishes_ros4hri_bodies_from_a_covered_camera_topic(roscore, 
     assert any(t.endswith("/roi") and v == "hri_msgs/NormalizedRegionOfInterest2D" for t, v in topics.items())
     assert not set(topics.values()) & set(got["image_types"])
     assert set(topics.values()) <= {"hri_msgs/IdsList", "hri_msgs/Skeleton2D", "hri_msgs/NormalizedRegionOfInterest2D",
-                                    "visualization_msgs/MarkerArray", "rosgraph_msgs/Log"}
+                                    "visualization_msgs/MarkerArray", "rosgraph_msgs/Log", "hri_msgs/BodyPosture",
+                                    "hri_msgs/Gesture", "hri_msgs/EngagementLevel", "geometry_msgs/PointStamped",
+                                    "geometry_msgs/TwistStamped", "std_msgs/String"}
+    # the signals: each body's position, velocity, posture, gesture; its person's engagement and link
+    body = next(t.split("/")[3] for t in topics if t.endswith("/skeleton2d"))
+    assert topics.get(ros.POSITION_TOPIC.format(id=body)) == "geometry_msgs/PointStamped"
+    assert topics.get(ros.VELOCITY_TOPIC.format(id=body)) == "geometry_msgs/TwistStamped"
+    assert topics.get(ros.POSTURE_TOPIC.format(id=body)) == "hri_msgs/BodyPosture"
+    assert topics.get(ros.ENGAGEMENT_TOPIC.format(id=body)) == "hri_msgs/EngagementLevel"
+    assert topics.get(ros.PERSON_BODY_TOPIC.format(id=body)) == "std_msgs/String"
+    assert topics.get(ros.PERSONS_TRACKED_TOPIC) == "hri_msgs/IdsList"
 
     # one person, tracked under one id, on its skeleton topic, stamped with its image's time
     ids = [t["ids"] for t in got["tracked"] if t["ids"]]

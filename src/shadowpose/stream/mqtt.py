@@ -9,9 +9,15 @@ Topics of a camera named ``CAMERA`` (``--camera``, by default the source's name)
   of people changes and at least every :data:`STATE_PERIOD_S` seconds; ``"offline"`` when the
   run ends, and the same by the broker (the client's last will) when the process dies or its
   network goes;
+- ``PREFIX/CAMERA/signals/NAME`` — retained, QoS 1, ``ON`` or ``OFF``: whether anyone in
+  view is doing what :data:`SIGNAL_FLAGS` names (waving, a hand raised, engaged with the
+  camera, fallen and still lying, in a long lie), published when it changes (and all of
+  them at each connection; ``OFF`` when the run ends);
 - with Home Assistant discovery (``--mqtt-discovery [PREFIX]``, default ``homeassistant``),
   ``homeassistant/sensor/shadowpose_CAMERA/people/config`` (retained): a "People in view"
-  sensor that appears in Home Assistant by itself, available while the state is online.
+  sensor, and ``homeassistant/binary_sensor/shadowpose_CAMERA/NAME/config`` for each signal
+  ("Someone waving", "Fall detected" …): they appear in Home Assistant by themselves,
+  available while the state is online.
 
 The pipeline never waits for the network: :meth:`MqttPublisher.write` puts the record in a
 bounded queue (:data:`QUEUE_SIZE`; when it is full the oldest record is dropped and
@@ -60,6 +66,30 @@ STATE_PERIOD_S = 5.0
 KEEPALIVE_S = 30
 INSTALL_HINT = "pip install paho-mqtt (the version in constraints.txt)"
 CAMERA_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+#: the retained binary signals: topic level → (Home Assistant's name, device class, icon)
+SIGNAL_FLAGS = {
+    "waving": ("Someone waving", None, "mdi:hand-wave"),
+    "hand_raised": ("Hand raised", None, "mdi:hand-back-right"),
+    "engaged": ("Someone engaged", "occupancy", "mdi:account-eye"),
+    "fall": ("Fall detected", "safety", "mdi:human-handsdown"),
+    "long_lie": ("Long lie", "problem", "mdi:bed-clock"),
+}
+
+
+def signal_flags(record: dict) -> dict[str, bool]:
+    """A record's retained signals (:data:`SIGNAL_FLAGS`): whether anyone in it waves, has a
+    hand raised, is engaged, has fallen (and still lies), is in a long lie.
+
+    >>> signal_flags({"people": [{"gestures": ["waving"], "engagement": "engaged"}]})
+    {'waving': True, 'hand_raised': False, 'engaged': True, 'fall': False, 'long_lie': False}
+    """
+    people = record.get("people", [])
+    gestures = {g for p in people for g in p.get("gestures", ())}
+    return {"waving": "waving" in gestures,
+            "hand_raised": bool(gestures & {"left_hand_raised", "right_hand_raised", "both_hands_raised"}),
+            "engaged": any(p.get("engagement") == "engaged" for p in people),
+            "fall": any(p.get("fallen") for p in people),
+            "long_lie": any(p.get("long_lie") for p in people)}
 
 
 @dataclass(frozen=True)
@@ -224,6 +254,8 @@ class MqttPublisher:
         self._state: dict = {"state": "online", "people": 0, "fps": 0.0, "frame": None}
         self._state_due = 0.0
         self._state_dirty = False
+        self._flags = dict.fromkeys(SIGNAL_FLAGS, False)
+        self._flags_dirty: set[str] = set()
         self._arrivals: deque[float] = deque(maxlen=30)
         self._stopping = False
         self._sender: threading.Thread | None = None
@@ -250,6 +282,10 @@ class MqttPublisher:
     @property
     def state_topic(self) -> str:
         return f"{self.target.prefix}/{self.camera}/state"
+
+    def signal_topic(self, name: str) -> str:
+        """The retained ON/OFF topic of one of :data:`SIGNAL_FLAGS`."""
+        return f"{self.target.prefix}/{self.camera}/signals/{name}"
 
     # -- connection -----------------------------------------------------------------------
 
@@ -359,6 +395,10 @@ class MqttPublisher:
                 self._state_dirty = True
                 self._state_due = now + STATE_PERIOD_S
             self._state.update(people=people, fps=round(fps, 2), frame=record["frame"])
+            for name, on in signal_flags(record).items():
+                if on != self._flags[name]:
+                    self._flags[name] = on
+                    self._flags_dirty.add(name)
             self._cond.notify_all()
 
     # -- the sender thread ----------------------------------------------------------------
@@ -367,8 +407,7 @@ class MqttPublisher:
         return json.dumps({**self._state, "state": state, "camera": self.camera, "updated": round(time.time(), 3)},
                           separators=(",", ":"))
 
-    def discovery(self) -> tuple[str, dict]:
-        """Home Assistant's discovery topic and config for this camera's "People in view" sensor."""
+    def _device(self) -> tuple[dict, dict]:
         from importlib.metadata import PackageNotFoundError, version
 
         try:
@@ -376,24 +415,46 @@ class MqttPublisher:
         except PackageNotFoundError:
             release = "unknown"
         object_id = f"shadowpose_{self.camera}"
+        return ({"identifiers": [object_id], "name": f"shadowpose {self.camera}", "manufacturer": "shadowpose",
+                 "model": "film-covered camera", "sw_version": release},
+                {"name": "shadowpose", "sw_version": release})
+
+    def _availability(self) -> list[dict]:
+        return [{"topic": self.state_topic, "value_template": "{{ value_json.state }}",
+                 "payload_available": "online", "payload_not_available": "offline"}]
+
+    def discovery(self) -> tuple[str, dict]:
+        """Home Assistant's discovery topic and config for this camera's "People in view" sensor."""
+        device, origin = self._device()
+        object_id = f"shadowpose_{self.camera}"
         config = {
             "name": "People in view", "unique_id": f"{object_id}_people", "icon": "mdi:account-multiple",
             "state_topic": self.state_topic, "value_template": "{{ value_json.people }}",
             "state_class": "measurement", "json_attributes_topic": self.state_topic,
-            "availability": [{"topic": self.state_topic, "value_template": "{{ value_json.state }}",
-                              "payload_available": "online", "payload_not_available": "offline"}],
-            "device": {"identifiers": [object_id], "name": f"shadowpose {self.camera}", "manufacturer": "shadowpose",
-                       "model": "film-covered camera", "sw_version": release},
-            "origin": {"name": "shadowpose", "sw_version": release},
+            "availability": self._availability(), "device": device, "origin": origin,
         }
         return f"{self.discovery_prefix}/sensor/{object_id}/people/config", config
+
+    def signal_discovery(self) -> list[tuple[str, dict]]:
+        """Home Assistant's discovery topics and configs of the binary sensors (:data:`SIGNAL_FLAGS`)."""
+        device, origin = self._device()
+        object_id = f"shadowpose_{self.camera}"
+        out = []
+        for name, (title, device_class, icon) in SIGNAL_FLAGS.items():
+            config = {"name": title, "unique_id": f"{object_id}_{name}", "icon": icon,
+                      "state_topic": self.signal_topic(name), "payload_on": "ON", "payload_off": "OFF",
+                      "availability": self._availability(), "device": device, "origin": origin}
+            if device_class:
+                config["device_class"] = device_class
+            out.append((f"{self.discovery_prefix}/binary_sensor/{object_id}/{name}/config", config))
+        return out
 
     def _send_loop(self) -> None:
         client = self._client
         while True:
             with self._cond:
                 while not (self._stopping or (self._connected and (
-                        self._announce or self._state_dirty
+                        self._announce or self._state_dirty or self._flags_dirty
                         or (self._queue and self._handed - self._acked < MAX_IN_FLIGHT)))):
                     self._cond.wait(0.5)
                 if self._stopping:
@@ -401,16 +462,20 @@ class MqttPublisher:
                 announce, self._announce = self._announce, False
                 state = self._state_dirty or announce
                 self._state_dirty = False
+                flags = {n: self._flags[n] for n in (SIGNAL_FLAGS if announce else self._flags_dirty)}
+                self._flags_dirty = set()
                 payload = self._queue.popleft() if self._queue and self._handed - self._acked < MAX_IN_FLIGHT else None
                 if payload is not None:
                     self._handed += 1
             # paho takes its own locks here (and calls back into on_publish under them): never
             # call it while holding ours
             if announce and self.discovery_prefix:
-                topic, config = self.discovery()
-                client.publish(topic, json.dumps(config), qos=1, retain=True)
+                for topic, config in [self.discovery(), *self.signal_discovery()]:
+                    client.publish(topic, json.dumps(config), qos=1, retain=True)
             if state:
                 client.publish(self.state_topic, self._state_payload(), qos=1, retain=True)
+            for name, on in flags.items():
+                client.publish(self.signal_topic(name), "ON" if on else "OFF", qos=1, retain=True)
             if payload is not None:
                 info = client.publish(self.keypoints_topic, payload, qos=self.qos)
                 with self._cond:
@@ -446,6 +511,8 @@ class MqttPublisher:
         if self._sender is not None:
             self._sender.join(5)
         if self._connected:
+            for name in SIGNAL_FLAGS:   # nobody is seen doing anything once the camera is off
+                self._client.publish(self.signal_topic(name), "OFF", qos=1, retain=True)
             info = self._client.publish(self.state_topic, self._state_payload("offline"), qos=1, retain=True)
             try:
                 info.wait_for_publish(min(2.0, max(0.2, deadline - time.monotonic() + 1.0)))

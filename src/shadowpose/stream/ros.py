@@ -50,6 +50,9 @@ from ..errors import InputError
 from .rep155 import (ADD, DELETEALL, JOINT_SIZE, LABEL_HEIGHT, LIMB_WIDTH, LINE_LIST, MARKER_LIFETIME_S, MARKER_NS,
                      ROI_TOPIC, SKELETON_TOPIC, SPHERE_LIST, TEXT_VIEW_FACING, TRACKED_TOPIC, body_box, body_markers,
                      body_prefix, skeleton_points, track_colour)
+from ..signals.engagement import LEVELS
+from ..signals.gestures import GESTURE_CODES
+from ..signals.posture import POSTURE_CODES
 from .sources import Frame, FrameSource, put_newest
 
 __all__ = ["BodyPublisher", "TopicSource", "body_box", "check_master", "hri_msgs", "image_to_rgb", "import_rospy",
@@ -61,6 +64,19 @@ INSTALL_HINT = ("apt install ros-core python3-rospy python3-genpy python3-sensor
 #: where Debian's python3-rospy and ROS distributions put their Python packages
 ROS_PYTHON_DIRS = ("/usr/lib/python3/dist-packages", "/opt/ros/*/lib/python3/dist-packages")
 MSG_DIR = Path(__file__).with_name("ros_msgs")
+#: each body's signals (REP-155's names; a person per body, with the body's id, linked by body_id)
+POSITION_TOPIC = "/humans/bodies/{id}/position"
+VELOCITY_TOPIC = "/humans/bodies/{id}/velocity"
+POSTURE_TOPIC = "/humans/bodies/{id}/posture"
+GESTURE_TOPIC = "/humans/bodies/{id}/gesture"
+ENGAGEMENT_TOPIC = "/humans/persons/{id}/engagement_status"
+PERSON_BODY_TOPIC = "/humans/persons/{id}/body_id"
+PERSONS_TRACKED_TOPIC = "/humans/persons/tracked"
+#: of several gestures at once, the one a Gesture message carries (it holds one)
+GESTURE_ORDER = ("waving", "both_hands_raised", "left_hand_raised", "right_hand_raised", "arms_crossed")
+#: the hri_msgs types published (the first holds the others' types for genpy)
+HRI_MESSAGES = ("Skeleton2D", "NormalizedPointOfInterest2D", "IdsList", "NormalizedRegionOfInterest2D",
+                "BodyPosture", "Gesture", "EngagementLevel")
 MARKER_TOPIC = "~markers"
 #: 8-bit sensor_msgs/Image encodings read: channels, and the channel order that makes RGB
 ENCODINGS = {"rgb8": (3, (0, 1, 2)), "bgr8": (3, (2, 1, 0)), "rgba8": (4, (0, 1, 2)),
@@ -95,17 +111,15 @@ def import_rospy():
 
 @functools.cache
 def hri_msgs() -> SimpleNamespace:
-    """The ``hri_msgs`` classes this node publishes: ``IdsList``, ``Skeleton2D``,
-    ``NormalizedPointOfInterest2D``, ``NormalizedRegionOfInterest2D`` — the installed
+    """The ``hri_msgs`` classes this node publishes: :data:`HRI_MESSAGES` — the installed
     package's, or generated with genpy."""
     import_rospy()
     try:
-        from hri_msgs.msg import IdsList, NormalizedPointOfInterest2D, NormalizedRegionOfInterest2D, Skeleton2D
-    except ImportError:
+        import hri_msgs.msg as installed
+
+        return SimpleNamespace(**{name: getattr(installed, name) for name in HRI_MESSAGES})
+    except (ImportError, AttributeError):
         pass
-    else:
-        return SimpleNamespace(IdsList=IdsList, Skeleton2D=Skeleton2D, NormalizedPointOfInterest2D=NormalizedPointOfInterest2D,
-                               NormalizedRegionOfInterest2D=NormalizedRegionOfInterest2D)
     try:
         import genpy.dynamic
         from std_msgs.msg import Header
@@ -116,8 +130,8 @@ def hri_msgs() -> SimpleNamespace:
         return (MSG_DIR / f"{name}.msg").read_text(encoding="utf-8")
 
     # genpy's input is one message followed by the other types ("gendeps --cat"); it makes a
-    # class for each, so one call builds all four (and the Header they share)
-    names = ("Skeleton2D", "NormalizedPointOfInterest2D", "IdsList", "NormalizedRegionOfInterest2D")
+    # class for each, so one call builds them all (and the Header they share)
+    names = HRI_MESSAGES
     texts = [definition(names[0]), "MSG: std_msgs/Header\n" + Header._full_text]
     texts += [f"MSG: hri_msgs/{name}\n" + definition(name) for name in names[1:]]
     classes = genpy.dynamic.generate_dynamic(f"hri_msgs/{names[0]}", ("\n" + "=" * 80 + "\n").join(texts))
@@ -392,15 +406,19 @@ def marker_array(people, track_ids, body_ids, width: int, height: int, header,
 
 @dataclass
 class _Body:
-    """One body's publishers and the stream time (s) it was last seen."""
+    """One body's publishers and the stream time (s) it was last seen; its signals'
+    publishers (:data:`SIGNAL_TOPICS`) are made when the first signals come."""
 
     skeleton: object
     roi: object
     last_seen: float
+    signals: dict | None = None
 
     def unregister(self) -> None:
         self.skeleton.unregister()
         self.roi.unregister()
+        for pub in (self.signals or {}).values():
+            pub.unregister()
 
 
 class BodyPublisher:
@@ -425,6 +443,39 @@ class BodyPublisher:
         self.tracked = rospy.Publisher(TRACKED_TOPIC, self._msgs.IdsList, queue_size=1)
         self.markers = rospy.Publisher(MARKER_TOPIC, MarkerArray, queue_size=1)
         self._bodies: dict[str, _Body] = {}
+        self.persons = rospy.Publisher(PERSONS_TRACKED_TOPIC, self._msgs.IdsList, queue_size=1)
+
+    def _signal_publishers(self, body_id: str) -> dict:
+        from geometry_msgs.msg import PointStamped, TwistStamped
+        from std_msgs.msg import String
+
+        m, P = self._msgs, self._rospy.Publisher
+        pubs = {"position": P(POSITION_TOPIC.format(id=body_id), PointStamped, queue_size=1),
+                "velocity": P(VELOCITY_TOPIC.format(id=body_id), TwistStamped, queue_size=1),
+                "posture": P(POSTURE_TOPIC.format(id=body_id), m.BodyPosture, queue_size=1),
+                "gesture": P(GESTURE_TOPIC.format(id=body_id), m.Gesture, queue_size=1),
+                "engagement": P(ENGAGEMENT_TOPIC.format(id=body_id), m.EngagementLevel, queue_size=1),
+                "body_id": P(PERSON_BODY_TOPIC.format(id=body_id), String, queue_size=1, latch=True)}
+        pubs["body_id"].publish(String(data=body_id))   # the person is this body (latched, as REP-155's links)
+        return pubs
+
+    def _publish_signals(self, body: _Body, body_id: str, sig, header) -> None:
+        from geometry_msgs.msg import Point, PointStamped, TwistStamped, Vector3
+
+        if body.signals is None:
+            body.signals = self._signal_publishers(body_id)
+        pubs, m = body.signals, self._msgs
+        if sig.position is not None:
+            pubs["position"].publish(PointStamped(header=header, point=Point(*sig.position)))
+            twist = TwistStamped(header=header)
+            twist.twist.linear = Vector3(*sig.velocity)
+            pubs["velocity"].publish(twist)
+        if sig.posture in POSTURE_CODES and sig.posture != "unknown":
+            pubs["posture"].publish(m.BodyPosture(header=header, posture=POSTURE_CODES[sig.posture]))
+        gesture = next((g for g in GESTURE_ORDER if g in sig.gestures), None)
+        if gesture is not None:
+            pubs["gesture"].publish(m.Gesture(header=header, gesture=GESTURE_CODES[gesture]))
+        pubs["engagement"].publish(m.EngagementLevel(header=header, level=LEVELS.index(sig.engagement)))
 
     def body_id(self, track_id: int) -> str:
         return f"{self.prefix}{int(track_id)}"
@@ -451,6 +502,10 @@ class BodyPublisher:
             body.roi.publish(self._msgs.NormalizedRegionOfInterest2D(header=header, xmin=x0, ymin=y0, xmax=x1,
                                                                      ymax=y1, c=c))
             body.last_seen = result.time
+        for body_id, sig in zip(ids, result.signals or ()):
+            self._publish_signals(self._bodies[body_id], body_id, sig, header)
+        if result.signals is not None:
+            self.persons.publish(self._msgs.IdsList(header=header, ids=ids))
         for body_id in [b for b, body in self._bodies.items() if result.time - body.last_seen > self.linger_s]:
             self._bodies.pop(body_id).unregister()
         self.markers.publish(marker_array(result.people, result.ids, ids, result.width, result.height, header))
@@ -461,4 +516,5 @@ class BodyPublisher:
             body.unregister()
         self._bodies.clear()
         self.tracked.unregister()
+        self.persons.unregister()
         self.markers.unregister()
