@@ -19,6 +19,9 @@ from shadowpose.stream.mcap_writer import MARKER_TOPIC, RECORDS_TOPIC, ros2_defi
 from shadowpose.stream.rep155 import body_box, skeleton_points
 from test_mqtt import frame_folder, validator
 
+from shadowpose.signals.engagement import LEVELS
+from shadowpose.signals.posture import POSTURE_CODES
+
 import procs
 
 mcap = pytest.importorskip("mcap", reason="needs the mcap library (pip install mcap)")
@@ -77,6 +80,16 @@ def check_against_records(messages, records: list[dict], frame_id: str = "camera
             np.testing.assert_allclose([roi.xmin, roi.ymin, roi.xmax, roi.ymax, roi.c],
                                        body_box(kp, record["width"], record["height"]), atol=1e-6)
             assert (skeleton.header.stamp.sec, skeleton.header.stamp.nanosec) == (stamp.sec, stamp.nanosec)
+            # the signals: the person's engagement, posture, position as the JSON line has them
+            engagement = frame[f"/humans/persons/{body_id}/engagement_status"]
+            assert engagement.level == LEVELS.index(person["engagement"])
+            if person["posture"] != "unknown":
+                assert frame[f"/humans/bodies/{body_id}/posture"].posture == POSTURE_CODES[person["posture"]]
+            if person["position"] is not None:
+                point = frame[f"/humans/bodies/{body_id}/position"].point
+                np.testing.assert_allclose([point.x, point.y, point.z], person["position"], atol=1e-9)
+                assert frame[f"/humans/bodies/{body_id}/velocity"].twist.linear.z == pytest.approx(person["velocity"][2])
+        assert list(frame["/humans/persons/tracked"].ids) == list(ids.ids)
         markers = frame[MARKER_TOPIC].markers
         assert markers[0].action == 3 and len(markers) == 1 + 3 * len(record["people"])   # DELETEALL, then 3 per body
         for person, (limbs, joints, label) in zip(record["people"], zip(*[iter(markers[1:])] * 3)):
@@ -91,9 +104,10 @@ def check_against_records(messages, records: list[dict], frame_id: str = "camera
 def recorded(film_video, tmp_path_factory):
     out = tmp_path_factory.mktemp("mcap")
     assert main(["run", "--source", str(film_video), "--jsonl", str(out / "k.jsonl"), "--mcap", str(out / "r.mcap"),
-                 "--mcap-json", str(out / "records.mcap"), "--frame-id", "head_camera"]) == 0
+                 "--mcap-json", str(out / "records.mcap"), "--frame-id", "head_camera", "--camera-fov", "60"]) == 0
     records = [json.loads(line) for line in (out / "k.jsonl").read_text().splitlines()]
     assert sum(len(r["people"]) for r in records) >= 8, "the astronaut is found in most frames"
+    assert any(p["position"] is not None for r in records for p in r["people"]), "no position with --camera-fov"
     return out, records
 
 
@@ -137,7 +151,9 @@ def test_the_embedded_definitions_are_ros2_humbles():
     humble = get_typestore(Stores.ROS2_HUMBLE)
     compared = set()
     for name in ("visualization_msgs/MarkerArray", "hri_msgs/Skeleton2D", "hri_msgs/IdsList",
-                 "hri_msgs/NormalizedRegionOfInterest2D"):
+                 "hri_msgs/NormalizedRegionOfInterest2D", "hri_msgs/BodyPosture", "hri_msgs/Gesture",
+                 "hri_msgs/EngagementLevel", "geometry_msgs/PointStamped", "geometry_msgs/TwistStamped",
+                 "std_msgs/String"):
         text = ros2_definition(name)
         parts = text.split("=" * 80 + "\nMSG: ")
         types = get_types_from_msg(parts[0], name.replace("/", "/msg/"))
@@ -149,7 +165,8 @@ def test_the_embedded_definitions_are_ros2_humbles():
                 assert fields == humble.fielddefs[typename][1], typename
                 compared.add(typename)
     assert {"visualization_msgs/msg/Marker", "std_msgs/msg/Header", "builtin_interfaces/msg/Time",
-            "sensor_msgs/msg/CompressedImage", "visualization_msgs/msg/MeshFile"} <= compared
+            "sensor_msgs/msg/CompressedImage", "visualization_msgs/msg/MeshFile", "geometry_msgs/msg/PointStamped",
+            "geometry_msgs/msg/TwistStamped", "geometry_msgs/msg/Twist", "std_msgs/msg/String"} <= compared
     skeleton = get_types_from_msg(ros2_definition("hri_msgs/Skeleton2D").split("=" * 80)[0], "hri_msgs/msg/Skeleton2D")
     fields = dict(skeleton["hri_msgs/msg/Skeleton2D"][1])
     assert fields["skeleton"][1][1] == 18                       # NormalizedPointOfInterest2D[18]

@@ -47,10 +47,13 @@ def read_events(response, n: int) -> list[dict]:
     return out
 
 
-def publish_until(srv, stop: threading.Event, people: int = 1):
+def publish_until(srv, stop: threading.Event, people: int = 1, **signals):
     frame = 0
     while not stop.is_set():
-        srv.publish(record(frame, people))
+        rec = record(frame, people)
+        for p in rec["people"]:
+            p.update(signals)
+        srv.publish(rec)
         frame += 1
         time.sleep(0.03)
 
@@ -129,17 +132,21 @@ def test_a_port_in_use_is_a_one_line_error(server):
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
-def coloured_pixels(png: bytes) -> int:
-    """Pixels in the skeletons' colours (saturated and bright) of a PNG screenshot."""
+def coloured_pixels(png: bytes, red: bool = False) -> int:
+    """Pixels in the skeletons' colours (saturated and bright) of a PNG screenshot; ``red``:
+    only the red of the viewer's fall badge (no track's colour is red)."""
     import cv2
 
     image = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
     assert image is not None, "chromium sent no screenshot"
     hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
-    return int(((hsv[..., 1] > 120) & (hsv[..., 2] > 120)).sum())
+    bright = (hsv[..., 1] > 120) & (hsv[..., 2] > 120)
+    if red:
+        bright &= (hsv[..., 0] < 6) | (hsv[..., 0] > 174)
+    return int(bright.sum())
 
 
-async def coloured_pixels_on_page(url: str, profile, enough: int, deadline_s: float = 90.0) -> int:
+async def coloured_pixels_on_page(url: str, profile, enough: int, deadline_s: float = 90.0, red: bool = False) -> int:
     """Open ``url`` in headless chromium and screenshot it over the DevTools protocol every
     half second until ``enough`` pixels have the skeletons' colours or the deadline passes;
     returns the last count. (A fixed ``--screenshot --timeout`` raced chromium's start on a
@@ -181,7 +188,7 @@ async def coloured_pixels_on_page(url: str, profile, enough: int, deadline_s: fl
                     reply: dict = {}
                     while reply.get("id") != request:   # skip events and other replies
                         reply = await ws.receive_json(timeout=max(1.0, end - loop.time()))
-                    coloured = coloured_pixels(base64.b64decode(reply["result"]["data"]))
+                    coloured = coloured_pixels(base64.b64decode(reply["result"]["data"]), red)
                     await asyncio.sleep(0.5)
                 return coloured
     finally:
@@ -202,3 +209,20 @@ def test_a_real_browser_draws_skeletons_on_the_canvas(server, tmp_path):
     finally:
         stop.set()
     assert coloured >= 500, "no skeleton pixels on the page"
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="no chromium (Debian's chromium package; .ci/run installs it)")
+def test_a_real_browser_draws_a_fall_badge_and_none_without_a_fall(server, tmp_path):
+    import asyncio
+
+    for fallen in (False, True):
+        stop = threading.Event()
+        threading.Thread(target=publish_until, args=(server, stop, 1), daemon=True,
+                         kwargs={"fallen": fallen, "posture": "lying" if fallen else "standing",
+                                 "engagement": "disengaged", "gestures": [], "distance": 2.5, "zone": "social"}).start()
+        try:
+            red = asyncio.run(coloured_pixels_on_page(server.url, tmp_path / f"profile{fallen}", enough=200,
+                                                      deadline_s=60 if fallen else 8, red=True))
+        finally:
+            stop.set()
+        assert (red >= 200) if fallen else red < 20, (fallen, red)

@@ -9,7 +9,13 @@ in an MCAP file with their JSON Schema, for readers without ROS.
 - ``/humans/bodies/<id>/skeleton2d`` ``hri_msgs/msg/Skeleton2D`` and ``/humans/bodies/<id>/roi``
   ``hri_msgs/msg/NormalizedRegionOfInterest2D`` per body (REP-155; a channel per body);
 - ``/shadowpose/markers`` ``visualization_msgs/msg/MarkerArray`` — a DELETEALL, then limbs,
-  joints and the id of each body, on a plane 1 m in front of the camera.
+  joints and the id of each body, on a plane 1 m in front of the camera;
+- with the signals (docs/SIGNALS.md), per body as the ROS 1 node publishes them:
+  ``/humans/bodies/<id>/position`` ``geometry_msgs/msg/PointStamped`` and ``…/velocity``
+  ``geometry_msgs/msg/TwistStamped`` (with intrinsics), ``…/posture`` ``hri_msgs/msg/BodyPosture``,
+  ``…/gesture`` ``hri_msgs/msg/Gesture`` (while one is made), ``/humans/persons/<id>/engagement_status``
+  ``hri_msgs/msg/EngagementLevel`` and ``/humans/persons/<id>/body_id`` ``std_msgs/msg/String``
+  (once per body), and ``/humans/persons/tracked``.
 
 :class:`JsonRecorder` writes ``/shadowpose/records``: each frame's JSON record (the same as
 ``--jsonl``), message encoding ``json``, schema encoding ``jsonschema`` (``schema.json``).
@@ -37,7 +43,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .rep155 import (ADD, DELETEALL, JOINT_SIZE, LABEL_HEIGHT, LIMB_WIDTH, LINE_LIST, MARKER_LIFETIME_S, MARKER_NS,
+from .rep155 import (ENGAGEMENT_TOPIC, GESTURE_TOPIC, PERSON_BODY_TOPIC, PERSONS_TRACKED_TOPIC, POSITION_TOPIC,
+                     POSTURE_TOPIC, VELOCITY_TOPIC, body_signals, ADD, DELETEALL, JOINT_SIZE, LABEL_HEIGHT, LIMB_WIDTH, LINE_LIST, MARKER_LIFETIME_S, MARKER_NS,
                      ROI_TOPIC, SKELETON_TOPIC, SPHERE_LIST, TEXT_VIEW_FACING, TRACKED_TOPIC, body_box, body_markers,
                      body_prefix, skeleton_points)
 from .marker_cdr import encode_marker_array
@@ -224,9 +231,39 @@ class McapRecorder(_Recording):
             x0, y0, x1, y1, c = body_box(keypoints, width, height)
             self._write(ROI_TOPIC.format(id=body_id), "hri_msgs/NormalizedRegionOfInterest2D",
                         {"header": header, "xmin": x0, "ymin": y0, "xmax": x1, "ymax": y1, "c": c}, stamp_ns)
+        self._write_signals(record, header, stamp_ns)
         self._write(MARKER_TOPIC, "visualization_msgs/MarkerArray",
                     {"markers": self._markers(people, width, height, header)}, stamp_ns)
         self.frames += 1
+
+    def _write_signals(self, record: dict, header: dict, stamp_ns: int) -> None:
+        ids = []
+        for person in record["people"]:
+            values = body_signals(person)
+            if values is None:
+                return
+            body_id = self.body_id(person["id"])
+            ids.append(body_id)
+            topic = PERSON_BODY_TOPIC.format(id=body_id)
+            if topic not in self._channels:   # the person is this body: once, as the ROS node's latched topic
+                self._write(topic, "std_msgs/String", {"data": body_id}, stamp_ns)
+            if values.position is not None:
+                x, y, z = values.position
+                self._write(POSITION_TOPIC.format(id=body_id), "geometry_msgs/PointStamped",
+                            {"header": header, "point": {"x": x, "y": y, "z": z}}, stamp_ns)
+                vx, vy, vz = values.velocity
+                self._write(VELOCITY_TOPIC.format(id=body_id), "geometry_msgs/TwistStamped",
+                            {"header": header, "twist": {"linear": {"x": vx, "y": vy, "z": vz},
+                                                         "angular": {"x": 0.0, "y": 0.0, "z": 0.0}}}, stamp_ns)
+            if values.posture is not None:
+                self._write(POSTURE_TOPIC.format(id=body_id), "hri_msgs/BodyPosture",
+                            {"header": header, "posture": values.posture}, stamp_ns)
+            if values.gesture is not None:
+                self._write(GESTURE_TOPIC.format(id=body_id), "hri_msgs/Gesture",
+                            {"header": header, "gesture": values.gesture}, stamp_ns)
+            self._write(ENGAGEMENT_TOPIC.format(id=body_id), "hri_msgs/EngagementLevel",
+                        {"header": header, "level": values.engagement}, stamp_ns)
+        self._write(PERSONS_TRACKED_TOPIC, "hri_msgs/IdsList", {"header": header, "ids": ids}, stamp_ns)
 
     @staticmethod
     def _markers(people, width: int, height: int, header: dict) -> list[dict]:

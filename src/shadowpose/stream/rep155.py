@@ -14,10 +14,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..pose.keypoints import DRAWN_LIMBS, REP155_TO_COCO18_INDEX
+from ..signals.engagement import LEVELS
+from ..signals.gestures import GESTURE_CODES
+from ..signals.posture import POSTURE_CODES
 
 TRACKED_TOPIC = "/humans/bodies/tracked"
 SKELETON_TOPIC = "/humans/bodies/{id}/skeleton2d"
 ROI_TOPIC = "/humans/bodies/{id}/roi"
+#: each body's signals (REP-155's names; a person per body, with the body's id, linked by body_id)
+POSITION_TOPIC = "/humans/bodies/{id}/position"
+VELOCITY_TOPIC = "/humans/bodies/{id}/velocity"
+POSTURE_TOPIC = "/humans/bodies/{id}/posture"
+GESTURE_TOPIC = "/humans/bodies/{id}/gesture"
+ENGAGEMENT_TOPIC = "/humans/persons/{id}/engagement_status"
+PERSON_BODY_TOPIC = "/humans/persons/{id}/body_id"
+PERSONS_TRACKED_TOPIC = "/humans/persons/tracked"
+#: of several gestures at once, the one a Gesture message carries (it holds one)
+GESTURE_ORDER = ("waving", "both_hands_raised", "left_hand_raised", "right_hand_raised", "arms_crossed")
 #: the markers' namespace, and their sizes in metres on the plane 1 m in front of the camera
 MARKER_NS = "shadowpose"
 LIMB_WIDTH, JOINT_SIZE, LABEL_HEIGHT = 0.008, 0.02, 0.05
@@ -31,6 +44,34 @@ ADD, DELETEALL = 0, 3
 def body_prefix() -> str:
     """4 random lowercase letters: body ids are ``<prefix><track id>``, unique across runs, as REP-155 asks."""
     return "".join(random.choices(string.ascii_lowercase, k=4))
+
+
+@dataclass(frozen=True)
+class BodySignals:
+    """A person's signals as REP-155 messages carry them: position and velocity (metres,
+    m/s, optical frame; None when unknown), hri_msgs/BodyPosture's and hri_msgs/Gesture's
+    codes (None: nothing to publish) and hri_msgs/EngagementLevel's level."""
+
+    position: tuple[float, float, float] | None
+    velocity: tuple[float, float, float] | None
+    posture: int | None
+    gesture: int | None
+    engagement: int
+
+
+def body_signals(person: dict) -> BodySignals | None:
+    """A JSON record's person (:class:`~shadowpose.signals.PersonSignals`' fields) → its
+    messages' values; None when the record has no signals (``--no-signals``)."""
+    if "engagement" not in person:
+        return None
+    posture = person.get("posture", "unknown")
+    gesture = next((g for g in GESTURE_ORDER if g in person.get("gestures", ())), None)
+    position, velocity = person.get("position"), person.get("velocity")
+    return BodySignals(tuple(position) if position is not None else None,
+                       tuple(velocity) if velocity is not None else None,
+                       POSTURE_CODES[posture] if posture != "unknown" else None,
+                       GESTURE_CODES[gesture] if gesture is not None else None,
+                       LEVELS.index(person["engagement"]))
 
 
 def skeleton_points(keypoints: np.ndarray, width: int, height: int) -> np.ndarray:

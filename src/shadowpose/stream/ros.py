@@ -47,12 +47,10 @@ from types import SimpleNamespace
 import numpy as np
 
 from ..errors import InputError
-from .rep155 import (ADD, DELETEALL, JOINT_SIZE, LABEL_HEIGHT, LIMB_WIDTH, LINE_LIST, MARKER_LIFETIME_S, MARKER_NS,
+from .rep155 import (ENGAGEMENT_TOPIC, PERSON_BODY_TOPIC, PERSONS_TRACKED_TOPIC, POSITION_TOPIC,
+                     POSTURE_TOPIC, GESTURE_TOPIC, VELOCITY_TOPIC, ADD, DELETEALL, JOINT_SIZE, LABEL_HEIGHT, LIMB_WIDTH, LINE_LIST, MARKER_LIFETIME_S, MARKER_NS,
                      ROI_TOPIC, SKELETON_TOPIC, SPHERE_LIST, TEXT_VIEW_FACING, TRACKED_TOPIC, body_box, body_markers,
-                     body_prefix, skeleton_points, track_colour)
-from ..signals.engagement import LEVELS
-from ..signals.gestures import GESTURE_CODES
-from ..signals.posture import POSTURE_CODES
+                     body_prefix, body_signals, skeleton_points, track_colour)
 from .sources import Frame, FrameSource, put_newest
 
 __all__ = ["BodyPublisher", "TopicSource", "body_box", "check_master", "hri_msgs", "image_to_rgb", "import_rospy",
@@ -64,16 +62,6 @@ INSTALL_HINT = ("apt install ros-core python3-rospy python3-genpy python3-sensor
 #: where Debian's python3-rospy and ROS distributions put their Python packages
 ROS_PYTHON_DIRS = ("/usr/lib/python3/dist-packages", "/opt/ros/*/lib/python3/dist-packages")
 MSG_DIR = Path(__file__).with_name("ros_msgs")
-#: each body's signals (REP-155's names; a person per body, with the body's id, linked by body_id)
-POSITION_TOPIC = "/humans/bodies/{id}/position"
-VELOCITY_TOPIC = "/humans/bodies/{id}/velocity"
-POSTURE_TOPIC = "/humans/bodies/{id}/posture"
-GESTURE_TOPIC = "/humans/bodies/{id}/gesture"
-ENGAGEMENT_TOPIC = "/humans/persons/{id}/engagement_status"
-PERSON_BODY_TOPIC = "/humans/persons/{id}/body_id"
-PERSONS_TRACKED_TOPIC = "/humans/persons/tracked"
-#: of several gestures at once, the one a Gesture message carries (it holds one)
-GESTURE_ORDER = ("waving", "both_hands_raised", "left_hand_raised", "right_hand_raised", "arms_crossed")
 #: the hri_msgs types published (the first holds the others' types for genpy)
 HRI_MESSAGES = ("Skeleton2D", "NormalizedPointOfInterest2D", "IdsList", "NormalizedRegionOfInterest2D",
                 "BodyPosture", "Gesture", "EngagementLevel")
@@ -465,17 +453,17 @@ class BodyPublisher:
         if body.signals is None:
             body.signals = self._signal_publishers(body_id)
         pubs, m = body.signals, self._msgs
-        if sig.position is not None:
-            pubs["position"].publish(PointStamped(header=header, point=Point(*sig.position)))
+        values = body_signals(sig.to_json())
+        if values.position is not None:
+            pubs["position"].publish(PointStamped(header=header, point=Point(*values.position)))
             twist = TwistStamped(header=header)
-            twist.twist.linear = Vector3(*sig.velocity)
+            twist.twist.linear = Vector3(*values.velocity)
             pubs["velocity"].publish(twist)
-        if sig.posture in POSTURE_CODES and sig.posture != "unknown":
-            pubs["posture"].publish(m.BodyPosture(header=header, posture=POSTURE_CODES[sig.posture]))
-        gesture = next((g for g in GESTURE_ORDER if g in sig.gestures), None)
-        if gesture is not None:
-            pubs["gesture"].publish(m.Gesture(header=header, gesture=GESTURE_CODES[gesture]))
-        pubs["engagement"].publish(m.EngagementLevel(header=header, level=LEVELS.index(sig.engagement)))
+        if values.posture is not None:
+            pubs["posture"].publish(m.BodyPosture(header=header, posture=values.posture))
+        if values.gesture is not None:
+            pubs["gesture"].publish(m.Gesture(header=header, gesture=values.gesture))
+        pubs["engagement"].publish(m.EngagementLevel(header=header, level=values.engagement))
 
     def body_id(self, track_id: int) -> str:
         return f"{self.prefix}{int(track_id)}"

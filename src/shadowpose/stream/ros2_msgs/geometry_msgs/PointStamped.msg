@@ -1,0 +1,3 @@
+# A point with a reference frame and a time stamp.
+std_msgs/Header header
+Point point
