@@ -27,8 +27,9 @@ def test_distance_within_the_body_size_prior_and_nearly_exact_with_the_floor(z):
         kp = body.keypoints(CAM, x=0.3, z=z)
         truth = float(np.linalg.norm(body.keypoints(CAM, x=0.3, z=z, world=True)[[2, 5, 8, 11]].mean(axis=0)))
         p, sd = locate(kp, plain)
-        # size alone: off by the body's share of stature (1.88 m is 2 sd above the prior's mean)
-        assert abs(np.linalg.norm(p) / truth - 1.70 / stature) < 0.04, (stature, p, truth)
+        # size alone: off by the body's share of stature (1.88 m is 2 sd above the prior's mean), and
+        # up to 5 % farther near the camera, where the tilt foreshortens the legs that are still kept
+        assert abs(np.linalg.norm(p) / truth - 1.70 / stature) < 0.06, (stature, p, truth)
         # a known camera height: the feet on the floor pull it toward the truth, with less doubt
         p_floor, sd_floor = locate(kp, CAM)
         assert abs(np.linalg.norm(p_floor) - truth) < abs(np.linalg.norm(p) - truth) + 0.01
@@ -221,3 +222,64 @@ def test_ros_and_opencv_calibrations_read_alike(tmp_path):
     # distortion is undone: a distorted point maps back to the pinhole's
     pts = np.array([[600.0, 50.0]])
     assert not np.allclose(a.undistort(pts), pts)
+
+
+def test_the_python_example_in_signals_md_runs(capsys):
+    import re
+
+    from conftest import REPO
+
+    blocks = re.findall(r"```python\n(.*?)```", (REPO / "docs" / "SIGNALS.md").read_text(), flags=re.S)
+    assert blocks
+    for code in blocks:
+        exec(compile(code, "docs/SIGNALS.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert "waving (person 1)" in out and "2.0 m (social)" in out and "engaged" in out
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--camera-height", "1.2"], "need the camera's intrinsics"),
+    (["--camera-fov", "200"], "--camera-fov 200"),
+    (["--camera-fov", "60", "--camera-tilt", "95"], "--camera-tilt 95"),
+    (["--camera-fov", "60", "--camera-height", "1.0", "--camera-tilt", "-40"], "floor is out of view"),
+    (["--camera-info", "no_such.yaml"], "no such calibration file"),
+    (["--camera-fov", "60", "--long-lie-s", "0"], "--long-lie-s 0"),
+])
+def test_bad_camera_options_are_one_line_before_anything_opens(argv, message, film_video, tmp_path, capsys):
+    from shadowpose.cli import main
+
+    out = tmp_path / "k.jsonl"
+    assert main(["run", "--source", str(film_video), "--jsonl", str(out), *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not out.exists()
+    with pytest.raises(SystemExit) as stop:   # argparse's own check: its usage, then the error
+        main(["run", "--source", str(film_video), "--jsonl", str(out), "--camera-fov", "nan"])
+    assert stop.value.code == 2 and "not a finite number" in capsys.readouterr().err and not out.exists()
+
+
+def test_run_records_carry_valid_signals_and_say_once_why_metric_fields_are_null(film_video, tmp_path, capsys):
+    import json
+
+    import jsonschema
+
+    from shadowpose.cli import main
+    from shadowpose.stream.pipeline import SCHEMA_PATH
+
+    validate = jsonschema.Draft202012Validator(json.loads(SCHEMA_PATH.read_text())).validate
+    for extra, metric in (([], False), (["--camera-fov", "60"], True)):
+        out = tmp_path / f"k{metric}.jsonl"
+        assert main(["run", "--source", str(film_video), "--jsonl", str(out), *extra]) == 0
+        err = capsys.readouterr().err
+        assert err.count("no camera intrinsics") == (0 if metric else 1)
+        records = [json.loads(line) for line in out.read_text().splitlines()]
+        people = [p for r in records for p in r["people"]]
+        assert people and all(r["v"] == 2 and isinstance(r["events"], list) for r in records)
+        for r in records:
+            validate(r)
+        assert any(p["distance"] is not None for p in people) == metric
+        assert all(p["zone"] == "unknown" for p in people) != metric
+    out = tmp_path / "plain.jsonl"
+    assert main(["run", "--source", str(film_video), "--jsonl", str(out), "--no-signals"]) == 0
+    plain = [json.loads(line) for line in out.read_text().splitlines()]
+    assert all("engagement" not in p for r in plain for p in r["people"])

@@ -41,8 +41,9 @@ HIDDEN_FOUND_NZ, VISIBLE_MISSING_NZ = 0.35, -0.6
 FOUND_HIDDEN_COST, MISSING_VISIBLE_COST = 6.0, 2.0
 #: the scale prior's spread (log): a head is 15 % bigger or smaller than the template's
 SCALE_LOG_SD = 0.15
-#: a keypoint's x error, as a share of the head's scale (pixels per metre × this many metres)
-POINT_SD_M = 0.012
+#: a keypoint's x error in metres at the head (× pixels per metre): a sharp keypoint's 1.2 cm, and
+#: the share of the torso's length that a film adds (:data:`~shadowpose.signals.priors.KEYPOINT_SD_TORSO`)
+POINT_SD_M = math.hypot(0.012, priors.KEYPOINT_SD_TORSO * priors.TORSO_M)
 #: a yaw less certain than this (degrees, circular sd) is not reported
 MAX_YAW_SD = 35.0
 

@@ -31,10 +31,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import priors
-from .body import any_point, point
+from .body import any_point, point, torso_length
 from .camera import Camera
 
-#: keypoint position noise (pixels) assumed for a cue's measurement error, beside a share of its length
+#: keypoint position noise assumed for a cue's measurement error: a few pixels, and the share of
+#: the torso's length a film adds (:data:`~shadowpose.signals.priors.KEYPOINT_SD_TORSO`)
 PIXEL_SD = 2.0
 #: a cue is kept when its log depth is within this many sds of the nearest cue's (see the module's text)
 KEEP_SD = 2.0
@@ -59,6 +60,8 @@ def size_cues(kp: np.ndarray, cam: Camera) -> dict[str, tuple[float, float]]:
     out = {}
     norm = _normalised(kp, cam)
     f = math.sqrt(cam.fx * cam.fy)
+    unit = torso_length(kp)
+    point_sd = math.hypot(PIXEL_SD, priors.KEYPOINT_SD_TORSO * unit) if unit is not None else PIXEL_SD
     for name, (a, b, share) in priors.SEGMENTS.items():
         pa, pb = point(norm, *a), point(norm, *b)
         if pa is None or pb is None:
@@ -66,7 +69,7 @@ def size_cues(kp: np.ndarray, cam: Camera) -> dict[str, tuple[float, float]]:
         length = math.hypot(pa[0] - pb[0], pa[1] - pb[1])
         if length * f < 3 * PIXEL_SD:   # a few pixels long: no measurement
             continue
-        meas_sd = math.sqrt(2) * PIXEL_SD / (length * f)
+        meas_sd = math.sqrt(2) * point_sd / (length * f)
         out[name] = (math.log(share * priors.STATURE_M / length), math.hypot(priors.PROPORTION_SD, meas_sd))
     return out
 

@@ -39,6 +39,12 @@ SEGMENTS: dict[str, tuple[tuple[int, ...], tuple[int, ...], float]] = {
 TORSO_M = SEGMENTS["torso"][2] * STATURE_M
 SHOULDERS_M = SEGMENTS["shoulders"][2] * STATURE_M
 ARM_M = (SEGMENTS["right_upper_arm"][2] + SEGMENTS["right_forearm"][2]) * STATURE_M
+#: how far a keypoint seen through the film strays, in torso lengths (sd in x and in y): what
+#: `run`'s network does at 2 layers on people 20-40 px tall in its input (0.057; 0.03-0.10 from
+#: 1 to 3 layers: benchmarks/signals/keypoint_noise.py). The depth and yaw weigh their cues by it;
+#: chosen from that measurement, and 0.03-0.08 gave distance errors within 1.5 points of each
+#: other (benchmarks/signals/geometry.py, seed 0)
+KEYPOINT_SD_TORSO = 0.06
 #: the ankle keypoint's height above the floor when standing (m)
 ANKLE_HEIGHT_M = 0.08
 

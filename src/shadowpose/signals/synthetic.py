@@ -108,10 +108,11 @@ class Body:
     def keypoints(self, cam: Camera, x: float, z: float, body_yaw: float = 0.0, head_yaw: float = 0.0,
                   posture: str = "standing", arms: str = "down", phase: float = 0.0,
                   point_elevation_deg: float = 90.0, point_azimuth_deg: float = 0.0,
-                  world: bool = False) -> np.ndarray:
+                  world: bool = False, hidden_nz: tuple[float, float] = (0.35, 0.35)) -> np.ndarray:
         """The person at (x, z) on the floor, seen by ``cam``: (18, 3) pixels and confidence 1
-        (0 for a joint behind the camera or outside the image). ``world``: the (18, 3) joints
-        in the optical frame instead."""
+        (0 for a joint behind the camera or outside the image, and for a face point or an ear
+        whose surface faces away from the camera more than ``hidden_nz`` (face, ears): the z of
+        its outward normal). ``world``: the (18, 3) joints in the optical frame instead."""
         j = self.joints("standing" if posture == "lying" else posture, arms, phase,
                         point_elevation_deg, point_azimuth_deg)
         head = self.head(j[priors.NECK], head_yaw)
@@ -144,7 +145,8 @@ class Body:
         # what the camera cannot see of the head: ears and the face turned away
         total = math.radians(body_yaw + head_yaw)
         for k, (nx, nz) in zip(priors.HEAD_POINTS, priors.HEAD_NORMALS):
-            if nx * math.sin(total) + nz * math.cos(total) > 0.35:
+            limit = hidden_nz[1] if k in (priors.R_EAR, priors.L_EAR) else hidden_nz[0]
+            if nx * math.sin(total) + nz * math.cos(total) > limit:
                 out[k] = 0
         return out
 
