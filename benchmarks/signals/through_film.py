@@ -5,9 +5,10 @@ Usage (nothing else running; about 15 minutes on 2 cores, the covered renderings
         [--films default:1 default:2 default:3 second:2 second:3 third:2 third:3] [--fov 60] [--videos ...]
 
 Each shared video (the Sports2D walk and fitness clips, the NTU clip, the four lab views) goes
-through `shadowpose run`'s pipeline with its defaults and ``--camera-fov 60`` (the clips'
-lenses are not known: the covered and the clear run assume the same), clear and through each
-film: the default simulator (severity 1, the video film of `shadowpose simulate --video`), and
+through `shadowpose run`'s pipeline with its defaults, clear and through each film, and the
+signals are computed from its tracked keypoints as the pipeline does, with ``--camera-fov 60``
+(the clips' lenses are not known: the covered and the clear run assume the same; the
+keypoints are cached in ``--out``, the signals computed afresh each time). The films: the default simulator (severity 1, the video film of `shadowpose simulate --video`), and
 the second and third independent film models (no network trained on them; one film per video,
 noise per frame). The clear run's signals are the reference. Per film:
 
@@ -39,6 +40,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "stream"))
 from video_people import second_video  # noqa: E402
 
+from shadowpose.signals import SignalTracker  # noqa: E402
 from shadowpose.stream.pipeline import Pipeline  # noqa: E402
 
 VIDEOS = ("../shared/data/videos/indoor_walk_1person.mp4", "../shared/data/videos/indoor_fitness_1person.mp4",
@@ -76,13 +78,27 @@ def covered(src: str, film: str, out: Path) -> Path:
 
 
 def run(path: Path | str, fov: float, cache: Path) -> list[dict]:
-    """`run`'s records of a video (cached as JSON lines)."""
-    if cache.is_file():
-        return [json.loads(line) for line in cache.read_text().splitlines()]
-    pipe = Pipeline(signals={"camera_fov": fov})
-    records = [r.to_json() for r in pipe.stream(str(path))]
-    cache.parent.mkdir(parents=True, exist_ok=True)
-    cache.write_text("".join(json.dumps(r) + "\n" for r in records))
+    """`run`'s records of a video, their keypoints cached as JSON lines; the signals computed
+    afresh from them (:func:`with_signals`), so a change to a rule needs no network pass."""
+    if not cache.is_file():
+        pipe = Pipeline(signals=False)
+        records = [r.to_json() for r in pipe.stream(str(path))]
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        part = cache.with_suffix(".part")   # written whole, then renamed: a stopped run leaves no half file
+        part.write_text("".join(json.dumps(r) + "\n" for r in records))
+        part.replace(cache)
+    return with_signals([json.loads(line) for line in cache.read_text().splitlines()], fov)
+
+
+def with_signals(records: list[dict], fov: float) -> list[dict]:
+    """The records with each person's signals and the events, as the pipeline computes them
+    from the same tracked keypoints (:meth:`SignalTracker.update`)."""
+    tracker = SignalTracker(camera_fov=fov)
+    for r in records:
+        people, r["events"] = tracker.update(r["time"], r["width"], r["height"], [p["id"] for p in r["people"]],
+                                             [np.array(p["keypoints"], np.float32) for p in r["people"]])
+        for p, sig in zip(r["people"], people):
+            p.update(sig.to_json())
     return records
 
 

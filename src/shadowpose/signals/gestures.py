@@ -9,8 +9,8 @@ thresholds (on, off) so that noise at a border does not flicker it.
 - **hand raised**: the wrist above the shoulder by :data:`RAISED_ON` (off under
   :data:`RAISED_OFF`); both raised is ``both_hands_raised`` alone;
 - **waving**: a hand held above its elbow whose wrist swings sideways (relative to the
-  elbow) with at least :data:`WAVE_REVERSALS` reversals of at least :data:`WAVE_SWING`
-  body units in the last :data:`WAVE_WINDOW_S`;
+  elbow, averaged over :data:`WAVE_SMOOTH_S`) with at least :data:`WAVE_REVERSALS` reversals
+  of at least :data:`WAVE_SWING` body units in the last :data:`WAVE_WINDOW_S`;
 - **arms crossed**: each wrist past the body's middle toward the other side (along the
   shoulders' axis) by :data:`CROSS_ON`, between the shoulders' and the hips' height;
 - **pointing**: one arm (not both: that is a stretch) held straight (elbow angle above :data:`STRAIGHT_ON_DEG`) and raised
@@ -32,7 +32,11 @@ from . import body, priors
 from .hysteresis import Debounced, schmitt
 
 RAISED_ON, RAISED_OFF = 0.30, 0.15
-WAVE_WINDOW_S, WAVE_REVERSALS, WAVE_SWING = 1.5, 2, 0.2
+#: waving: reversals of the wrist's sideways swing (relative to the elbow; each at least WAVE_SWING
+#: torso lengths from the last extreme) within the window, on the swing averaged over WAVE_SMOOTH_S
+#: — a still raised hand through 2 layers of film made 2 reversals of 0.2 in most clips
+#: (benchmarks/signals/events_synthetic.py), a wave at 1-3 Hz makes 3 within 1.5 s
+WAVE_WINDOW_S, WAVE_REVERSALS, WAVE_SWING, WAVE_SMOOTH_S = 1.5, 3, 0.25, 0.1
 CROSS_ON, CROSS_OFF = 0.10, 0.0
 STRAIGHT_ON_DEG, STRAIGHT_OFF_DEG = 150.0, 135.0
 POINT_ELEVATION_DEG = (45.0, 35.0)      # on, off: the arm's angle from the body's down direction
@@ -115,10 +119,7 @@ class Gestures:
 
     def update(self, t: float, kp: np.ndarray, unit: float | None, lying: bool) -> tuple[list[str], list[str]]:
         before = set(self.active)
-        if unit is None or lying:
-            usable = False
-        else:
-            usable = True
+        usable = unit is not None and not lying
         raised = {}
         for side, (s, e, w) in SIDES.items():
             height = None
@@ -161,16 +162,26 @@ class Gestures:
     def _waving(self, t: float, kp: np.ndarray, unit: float, side: str) -> bool:
         _, e, w = SIDES[side]
         track = self._swing[side]
-        if kp.item(e, 2) > 0 and kp.item(w, 2) > 0 and kp.item(w, 1) < kp.item(e, 1):
-            track.append((t, (kp.item(w, 0) - kp.item(e, 0)) / unit))
-        else:
-            track.clear()
+        if kp.item(e, 2) > 0 and kp.item(w, 2) > 0:
+            if kp.item(w, 1) < kp.item(e, 1):
+                track.append((t, (kp.item(w, 0) - kp.item(e, 0)) / unit))
+            else:
+                track.clear()   # the hand came down: a new wave starts from scratch
+        # (a frame that lost the wrist or the elbow leaves the swing as it was: the film loses one
+        # keypoint in ten, and a wave must survive that)
         while track and track[0][0] < t - WAVE_WINDOW_S:
             track.popleft()
         if len(track) < 4:
             return False
         # reversals of the swing, each at least WAVE_SWING from the last extreme (a noise-proof zigzag)
-        xs = [x for _, x in track]
+        # a causal average over the last WAVE_SMOOTH_S: the film's frame-to-frame jitter is faster than a wave
+        times = [s for s, _ in track]
+        raw = [x for _, x in track]
+        xs, lo_k = [], 0
+        for k, s in enumerate(times):
+            while times[lo_k] < s - WAVE_SMOOTH_S:
+                lo_k += 1
+            xs.append(sum(raw[lo_k:k + 1]) / (k + 1 - lo_k))
         reversals, direction, lo, hi = 0, 0, xs[0], xs[0]
         for x in xs[1:]:
             lo, hi = min(lo, x), max(hi, x)

@@ -26,7 +26,7 @@ uncertainty once, after the mean, and smoothing over time does not reduce it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -101,8 +101,6 @@ def floor_cue(kp: np.ndarray, cam: Camera) -> tuple[float, float] | None:
     if z is None:
         return None
     # the sd from a pixel's error and from the height's and tilt's: each perturbed once
-    from dataclasses import replace
-
     errors = [depth(cam, PIXEL_SD), depth(replace(cam, height_m=cam.height_m + HEIGHT_SD_M)),
               depth(replace(cam, tilt_deg=cam.tilt_deg + TILT_SD_DEG))]
     sd = math.sqrt(sum((z - e) ** 2 if e is not None else z ** 2 for e in errors)) / z

@@ -10,8 +10,9 @@ Rules, in body units (:mod:`.body`), each with hysteresis:
   → sitting, above :data:`STANDING_ABOVE` → standing, between: unchanged. A thigh turned
   toward the camera looks short too: a standing person seen from well above (a tilted
   ceiling camera) reads as standing still, since the thigh runs down the image;
-- **fall**: lying begins while, within the :data:`FALL_WINDOW_S` before, the neck was at
-  least :data:`FALL_DROP` body units higher in a frame that was not lying;
+- **fall**: lying begins while, within the :data:`FALL_WINDOW_S` before (and the dwell), the
+  neck was at least :data:`FALL_DROP` body units higher in a frame that was not lying — fast;
+  lying down, however quickly one does it on purpose, drops it more slowly;
 - **long lie**: lying without a break for ``long_lie_s`` seconds (default 30).
 
 Each state needs :data:`DWELL_S` of agreeing frames to change (the latency it adds).
@@ -29,7 +30,10 @@ from .hysteresis import Debounced, schmitt
 LYING_ON_DEG, LYING_OFF_DEG = 60.0, 45.0
 WIDE_ON, WIDE_OFF = 1.6, 1.1            # width / height of the found keypoints
 SITTING_BELOW, STANDING_ABOVE = 0.45, 0.6
-FALL_WINDOW_S, FALL_DROP = 1.5, 0.8
+#: a fall: the neck this many torso lengths lower than within the window before lying began. A
+#: fall from standing drops it about 2.7 torso lengths in under a second; lying down from sitting
+#: about 0.7 per second (benchmarks/signals/events_synthetic.py: 0.8 in 1.5 s called that a fall)
+FALL_WINDOW_S, FALL_DROP = 1.0, 1.2
 DWELL_S = 0.3
 LONG_LIE_S = 30.0
 LONG_LIE_RANGE = (1.0, 3600.0)
@@ -53,7 +57,6 @@ class Posture:
         self._lying = Debounced(DWELL_S, DWELL_S)
         self._sitting_raw: bool | None = None
         self._sit = Debounced(DWELL_S, DWELL_S)
-        self._upright_seen = False
         self._last_measured = -np.inf
         self._necks: deque[tuple[float, float, float, bool]] = deque()   # t, neck y, unit, lying
         self._long_lie_said = False

@@ -23,10 +23,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from . import body, priors
+from . import body
 from .camera import Camera, load_camera_info
 from .engagement import WINDOW_S, Engagement
-from .gestures import Gestures, pointing_ray_3d
+from .gestures import SIDES, Gestures, pointing_ray_3d
 from .heading import estimate_heading
 from .hysteresis import zone as zone_of
 from .position import PositionFilter, locate
@@ -212,8 +212,7 @@ class SignalTracker:
 
     @staticmethod
     def _pointing(kp: np.ndarray, side: str, cam: Camera | None, sig: PersonSignals, heading) -> dict:
-        s_i, _, w_i = {"right": (priors.R_SHOULDER, priors.R_ELBOW, priors.R_WRIST),
-                       "left": (priors.L_SHOULDER, priors.L_ELBOW, priors.L_WRIST)}[side]
+        s_i, _, w_i = SIDES[side]
         s, w = kp[s_i, :2], kp[w_i, :2]
         d = w - s
         d = d / max(float(np.hypot(*d)), 1e-9)
