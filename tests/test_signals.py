@@ -283,3 +283,13 @@ def test_run_records_carry_valid_signals_and_say_once_why_metric_fields_are_null
     assert main(["run", "--source", str(film_video), "--jsonl", str(out), "--no-signals"]) == 0
     plain = [json.loads(line) for line in out.read_text().splitlines()]
     assert all("engagement" not in p for r in plain for p in r["people"])
+
+
+def test_a_person_too_small_to_read_gets_unknown_never_a_guess():
+    cam = Camera.from_fov(70.0).for_size(640, 480)
+    kp = Body().keypoints(cam, 0.0, 2.5, arms="raised")
+    centre = kp[:, :2].mean(axis=0)
+    tiny = kp.copy()
+    tiny[:, :2] = centre + (kp[:, :2] - centre) * 0.05   # a person 5 % of their size: a few pixels tall
+    sig = track_signals([k / 10 for k in range(20)], [tiny] * 20, 640, 480, camera_fov=70.0)[-1]
+    assert sig.posture == "unknown" and sig.gestures == [] and sig.position is None and sig.zone == "unknown"

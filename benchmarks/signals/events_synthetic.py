@@ -18,8 +18,9 @@ and smoothed by `run`'s One-Euro filter, as the pipeline does before the signals
 - **lying down**: standing 2 s, sitting 3 s, lying down within 2.5 s, lying 4 s — not a fall;
 - **standing**: standing 30 s with the arms down and a slight sway — every event here is false.
 
-Per event: the share of clips where it came within 2 s of the motion's end (a long lie:
-within 2 s of its 10 s), the median latency from the motion's end, and false events per
+Per event: the share of clips where it came between the motion's start and 2 s after its end
+(a long lie: within 2 s of its 10 s), the median latency from the motion's end (negative: the
+state changed before the motion was over; a wave's motion is the waving), and false events per
 hour (an event of another kind, or one in the standing clips). Writes nothing; prints the
 table of docs/benchmarks/signals.md.
 """
@@ -44,16 +45,18 @@ from shadowpose.stream.tracking import KeypointSmoother  # noqa: E402
 
 CAM = Camera.from_fov(60.0, height_m=1.4)
 SIZED = CAM.for_size(640, 480)
-#: clip → [(seconds, pose or (from, to) poses to move between)]; the event it should give and when its motion ends
+#: clip → [(seconds, pose or (from, to) poses to move between)]; the event it should give, and when
+#: its motion starts and ends (s)
 CLIPS = {
     "right_hand_raised": ([(2.0, "down"), (0.4, ("down", "raised")), (2.0, "raised"), (0.4, ("raised", "down")),
-                           (1.0, "down")], "right_hand_raised", 2.4),
-    "waving": ([(2.0, "down"), (0.4, ("down", "raised")), (2.0, "wave"), (1.0, "down")], "waving", 2.4),
+                           (1.0, "down")], "right_hand_raised", 2.0, 2.4),
+    "waving": ([(2.0, "down"), (0.4, ("down", "raised")), (2.0, "wave"), (1.0, "down")], "waving", 2.4, 2.4),
     "sitting": ([(2.0, "standing"), (1.0, ("standing", "sitting")), (4.0, "sitting"), (1.0, ("sitting", "standing")),
-                 (1.0, "standing")], "sitting", 3.0),
-    "fall": ([(2.0, "standing"), (0.8, ("standing", "lying")), (12.0, "lying")], "fall", 2.8),
-    "lying down": ([(2.0, "standing"), (3.0, "sitting"), (2.5, ("sitting", "lying")), (4.0, "lying")], "lying", 7.5),
-    "standing": ([(30.0, "standing")], None, None),
+                 (1.0, "standing")], "sitting", 2.0, 3.0),
+    "fall": ([(2.0, "standing"), (0.8, ("standing", "lying")), (12.0, "lying")], "fall", 2.0, 2.8),
+    "lying down": ([(2.0, "standing"), (3.0, "sitting"), (2.5, ("sitting", "lying")), (4.0, "lying")], "lying",
+                   5.0, 7.5),
+    "standing": ([(30.0, "standing")], None, None, None),
 }
 
 
@@ -123,7 +126,7 @@ def main() -> int:
     rng = np.random.default_rng(args.seed)
     conditions = {"clean": None, "2 layers": noise[2], "3 layers": noise[3]}
     rows = []
-    for clip, (plan, want, end) in CLIPS.items():
+    for clip, (plan, want, start, end) in CLIPS.items():
         stats = {c: {"found": 0, "latency": [], "false": 0, "seconds": 0.0, "long_lie": 0} for c in conditions}
         for _ in range(args.people):
             body = Body.sample(rng)
@@ -139,7 +142,7 @@ def main() -> int:
                     first = next((t for t, e in events if e == f"posture:{want}"), None)
                 else:
                     first = next((t for t, e in events if e == want), None)
-                if first is not None and end - 1.0 <= first <= end + 2.0:
+                if first is not None and start <= first <= end + 2.0:
                     s["found"] += 1
                     s["latency"].append(first - end)
                 allowed = {want, "right_hand_raised", "engaged"} if want == "waving" else {want, "engaged"}
@@ -150,7 +153,7 @@ def main() -> int:
                 s["false"] += sum(1 for e in names if e not in allowed)
         for c, s in stats.items():
             rows.append((clip, c, s))
-    print("| motion | keypoints | event found (within 2 s) | median latency after the motion (s) | "
+    print("| motion | keypoints | event found (by 2 s after the motion) | median latency after the motion (s) | "
           "false events / hour | long lie within 2 s of 10 s |")
     print("|---|---|---|---|---|---|")
     for clip, c, s in rows:

@@ -7,6 +7,7 @@
 from .errors import InputError, ModelError, ShadowposeError
 from .io import load_image
 from .pose import BACKENDS, Person, PoseEstimator, create_estimator
+from .signals import SignalTracker
 
 
 def __getattr__(name: str):
@@ -21,6 +22,6 @@ def __getattr__(name: str):
 __version__ = "0.1.0"
 
 __all__ = [
-    "BACKENDS", "InputError", "ModelError", "Person", "Pipeline", "PoseEstimator", "ShadowposeError",
+    "BACKENDS", "InputError", "ModelError", "Person", "Pipeline", "PoseEstimator", "ShadowposeError", "SignalTracker",
     "__version__", "create_estimator", "load_image",
 ]

@@ -15,6 +15,9 @@ import numpy as np
 from . import priors
 
 SHOULDERS_PER_TORSO = priors.SEGMENTS["shoulders"][2] / priors.SEGMENTS["torso"][2]
+#: a body whose torso is shorter than this in the frame (pixels) is too small to read: no unit,
+#: so no gesture or posture (UNKNOWN, never a guess)
+MIN_TORSO_PX = 8.0
 
 
 # (scalar reads with ndarray.item: a frame calls these hundreds of times on tiny arrays, where
@@ -48,12 +51,12 @@ def torso_length(kp: np.ndarray) -> float | None:
     hp = any_point(kp, priors.R_HIP, priors.L_HIP)
     if sh is not None and hp is not None:
         length = float(np.hypot(*(sh - hp)))
-        if length > 4:
+        if length >= MIN_TORSO_PX:
             return length
     r, l = point(kp, priors.R_SHOULDER), point(kp, priors.L_SHOULDER)
     if r is not None and l is not None:
         width = float(np.hypot(*(r - l)))
-        if width > 4:
+        if width / SHOULDERS_PER_TORSO >= MIN_TORSO_PX:
             return width / SHOULDERS_PER_TORSO
     return None
 

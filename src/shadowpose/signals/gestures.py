@@ -13,7 +13,8 @@ thresholds (on, off) so that noise at a border does not flicker it.
   of at least :data:`WAVE_SWING` body units in the last :data:`WAVE_WINDOW_S`;
 - **arms crossed**: each wrist past the body's middle toward the other side (along the
   shoulders' axis) by :data:`CROSS_ON`, between the shoulders' and the hips' height;
-- **pointing**: one arm (not both: that is a stretch) held straight (elbow angle above :data:`STRAIGHT_ON_DEG`) and raised
+- **pointing**: one arm (the other hanging down, under :data:`OTHER_ARM_DOWN_DEG`, or not
+  seen: both up is a stretch or a lateral raise) held straight (elbow angle above :data:`STRAIGHT_ON_DEG`) and raised
   :data:`POINT_ELEVATION_DEG` from the body's down direction, the hand not above the head;
   its ray runs from the shoulder through the wrist (2D), and in 3D from the shoulder's
   position with the arm's length prior (:func:`pointing_ray_3d`).
@@ -39,9 +40,13 @@ RAISED_ON, RAISED_OFF = 0.30, 0.15
 WAVE_WINDOW_S, WAVE_REVERSALS, WAVE_SWING, WAVE_SMOOTH_S = 1.5, 3, 0.25, 0.1
 CROSS_ON, CROSS_OFF = 0.10, 0.0
 STRAIGHT_ON_DEG, STRAIGHT_OFF_DEG = 150.0, 135.0
-POINT_ELEVATION_DEG = (45.0, 35.0)      # on, off: the arm's angle from the body's down direction
+POINT_ELEVATION_DEG = (60.0, 45.0)      # on, off: the arm's angle from the body's down direction
 POINT_MAX_ELEVATION_DEG = 135.0
+#: the other arm hangs below this (degrees from down), or is not seen: a lateral raise lifts both
+#: arms together, one a moment ahead of the other (it read as pointing on the shared fitness clip)
+OTHER_ARM_DOWN_DEG = 30.0
 ON_S, OFF_S = 0.2, 0.3
+POINT_ON_S = 0.5
 WAVE_ON_S, WAVE_OFF_S = 0.0, 0.5        # the oscillation itself is the wait
 #: the names, as REP-155's hri_msgs/Gesture (and the codes of those it has)
 GESTURES = ("left_hand_raised", "right_hand_raised", "both_hands_raised", "waving", "arms_crossed", "pointing")
@@ -112,7 +117,8 @@ class Gestures:
         self._swing: dict[str, deque] = {s: deque() for s in SIDES}
         self._straight = {"left": False, "right": False}
         self._elevated = {"left": False, "right": False}
-        self._point = {s: Debounced(0.3, OFF_S) for s in SIDES}
+        # held half a second: an arm passing through on its way up or down is not a point
+        self._point = {s: Debounced(POINT_ON_S, OFF_S) for s in SIDES}
         self.confidence: dict[str, float] = {}
         self.pointing: str | None = None
         self.active: list[str] = []
@@ -133,9 +139,10 @@ class Gestures:
         waving = self._wave.update(t, usable and any(self._waving(t, kp, unit, side) for side in SIDES))
         crossed = self._crossed.update(t, usable and self._arms_crossed(kp, unit))
         self.pointing = None
-        pointing = []
+        pointing, elevations = [], {}
         for side in SIDES:
             ang, elev = (elbow_angle(kp, side), arm_elevation(kp, side)) if usable else (None, None)
+            elevations[side] = elev
             self._straight[side] = schmitt(ang, self._straight[side], STRAIGHT_ON_DEG, STRAIGHT_OFF_DEG) \
                 if ang is not None else False
             self._elevated[side] = schmitt(elev, self._elevated[side], *POINT_ELEVATION_DEG) \
@@ -143,7 +150,9 @@ class Gestures:
             if self._point[side].update(t, self._straight[side] and self._elevated[side] and not raised[side]):
                 pointing.append(side)
         if len(pointing) == 1:   # both arms out straight is a stretch (a T-pose), not a point
-            self.pointing = pointing[0]
+            other = elevations["left" if pointing[0] == "right" else "right"]
+            if other is None or other < OTHER_ARM_DOWN_DEG:
+                self.pointing = pointing[0]
         active = []
         if both:
             active.append("both_hands_raised")
