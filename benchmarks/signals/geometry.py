@@ -14,13 +14,14 @@ skeleton's joints (a face point hidden when it faces away from the camera more t
 an ear more than 0.5 — not the estimator's own 0.35), then, for "2 layers" and "3 layers",
 each keypoint dropped and displaced as `keypoint_noise.py` measured for `run`'s network
 through the film (per keypoint, by the torso's size in the network's input), independently
-in every frame. Each person is seen for 1 s at 10 frames/s standing still, through
-:class:`~shadowpose.signals.SignalTracker` (with and without the camera's height: the floor
-cue). Reported per condition: the median relative distance error on the first frame and
-after 1 s (the Kalman track) at 1-5 m, by metre; zone agreement of people more than 0.2 m
+in every frame, and smoothed by `run`'s One-Euro filter as the pipeline does. Each person is
+seen for 2 s at 10 frames/s standing still, through :class:`~shadowpose.signals.SignalTracker`
+(with and without the camera's height: the floor cue). Reported per condition: the median
+relative distance error on the first frame and after 2 s (the Kalman track) at 1-5 m, by metre; zone agreement of people more than 0.2 m
 from a border; the head yaw's mean absolute error for |yaw| < 60° and the share of frames
-with a yaw; the pointing ray's angle to the true arm direction (3D, and in the image).
-Independent noise per frame makes the 1 s numbers optimistic for video, where a film's
+with a yaw; pointing: the share of pointing people the gesture finds, its ray's angle to the
+true arm direction, and the 3D ray's error for every pointing arm (its geometry alone).
+Independent noise per frame makes the 2 s numbers optimistic for video, where a film's
 error persists from frame to frame: the first-frame numbers are the safe ones.
 """
 
@@ -38,10 +39,12 @@ import numpy as np
 from shadowpose.signals import SignalTracker
 from shadowpose.signals import priors
 from shadowpose.signals.camera import Camera
+from shadowpose.signals.gestures import pointing_ray_3d
 from shadowpose.signals.hysteresis import ZONES
 from shadowpose.signals.synthetic import Body, line_of_sight_yaw
+from shadowpose.stream.tracking import KeypointSmoother
 
-FRAMES, FPS = 10, 10.0
+FRAMES, FPS = 20, 10.0
 NET_SCALE = 256 / 640     # the frame in run's 256x192 work box
 FACE_HIDDEN_NZ, EAR_HIDDEN_NZ = 0.2, 0.5
 
@@ -99,18 +102,26 @@ def simulate(people: int, noise: dict, seed: int) -> dict:
         truth_dir = world[priors.R_WRIST] - world[priors.R_SHOULDER]
         for cname, cam in cams.items():
             for nname, model in conditions.items():
-                tracker = SignalTracker(camera=cam)
+                tracker, smoother = SignalTracker(camera=cam), KeypointSmoother()
                 first = None
                 t0 = time.perf_counter()
                 for f in range(FRAMES):
                     kp = clean if model is None else add_noise(clean, model, rng)
+                    kp = smoother(1, kp, f / FPS)
                     (sig,), _ = tracker.update(f / FPS, 640, 480, [1], [kp])
                     if f == 0:
                         first = sig
                 cost.append((time.perf_counter() - t0) / FRAMES)
+                ray = None   # the 3D ray of the arm known to point (its geometry, apart from the gesture's detection)
+                sized = cam.for_size(640, 480)
+                if pointing and sig.position is not None and kp[priors.R_SHOULDER, 2] > 0 and kp[priors.R_WRIST, 2] > 0:
+                    s_px, w_px = kp[priors.R_SHOULDER, :2], kp[priors.R_WRIST, :2]
+                    u, v = sized.undistort(s_px[None])[0]
+                    facing = sig.yaw is None or abs(sig.yaw) < 90
+                    _, ray = pointing_ray_3d(s_px, w_px, sized, sized.ray(u, v) * sig.position[2], facing)
                 rows[(cname, nname)].append(dict(d=truth_d, first=first.distance, last=sig.distance, zone=sig.zone,
                                                  yaw=truth_yaw, yaw_est=first.yaw, pointing=pointing,
-                                                 ray=sig.pointing, truth_dir=truth_dir))
+                                                 ray=sig.pointing, ray_known=ray, truth_dir=truth_dir))
     return {"rows": rows, "cost_ms": 1e3 * float(np.median(cost))}
 
 
@@ -135,6 +146,8 @@ def summarise(rows: list[dict]) -> dict:
     out["pointing_found"] = len(found) / len(pts) if pts else None
     out["pointing_3d_median_deg"] = float(np.median([angle(np.array(r["ray"]["direction"]), r["truth_dir"])
                                                      for r in found])) if found else None
+    known = [r for r in pts if r["ray_known"] is not None]
+    out["ray_median_deg"] = float(np.median([angle(r["ray_known"], r["truth_dir"]) for r in known])) if known else None
     return out
 
 
@@ -147,17 +160,18 @@ def main() -> int:
     args = ap.parse_args()
     result = simulate(args.people, load_noise(args.noise), args.seed)
     summary = {f"{c} | {n}": summarise(r) for (c, n), r in result["rows"].items()}
-    print("| cues | keypoints | position given | median rel. distance error 1-5 m, first frame / after 1 s | "
+    print("| cues | keypoints | position given | median rel. distance error 1-5 m, first frame / after 2 s | "
           "by metre 1-2 / 2-3 / 3-4 / 4-5 / 5-6 m (first frame) | zone agreement (> 0.2 m from a border) | "
-          "yaw MAE, abs(yaw) < 60 (share with a yaw) | pointing: found, median 3D error |")
-    print("|---|---|---|---|---|---|---|---|")
+          "yaw MAE, abs(yaw) < 60 (share with a yaw) | pointing: found as the gesture, median 3D error | "
+          "3D ray of every pointing arm: median error |")
+    print("|---|---|---|---|---|---|---|---|---|")
     pct = lambda v: "–" if v is None else f"{100 * v:.1f} %"
     for key, s in summary.items():
         cues, noise = key.split(" | ")
         by = " / ".join(pct(v) for v in s["by_metre"].values())
         print(f"| {cues} | {noise} | {pct(s['coverage'])} | {pct(s['median_rel_first'])} / {pct(s['median_rel_1s'])} | "
               f"{by} | {pct(s['zone_agreement'])} | {s['yaw_mae']:.1f}° ({pct(s['yaw_coverage'])}) | "
-              f"{pct(s['pointing_found'])}, {s['pointing_3d_median_deg']:.0f}° |")
+              f"{pct(s['pointing_found'])}, {s['pointing_3d_median_deg']:.0f}° | {s['ray_median_deg']:.0f}° |")
     print(f"signals per person per frame: {result['cost_ms']:.3f} ms (median; one thread)", file=sys.stderr)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

@@ -143,10 +143,14 @@ class Gestures:
         for side in SIDES:
             ang, elev = (elbow_angle(kp, side), arm_elevation(kp, side)) if usable else (None, None)
             elevations[side] = elev
-            self._straight[side] = schmitt(ang, self._straight[side], STRAIGHT_ON_DEG, STRAIGHT_OFF_DEG) \
-                if ang is not None else False
-            self._elevated[side] = schmitt(elev, self._elevated[side], *POINT_ELEVATION_DEG) \
-                if elev is not None and elev < POINT_MAX_ELEVATION_DEG else False
+            # a frame that lost a joint keeps the arm's state (one keypoint in ten is lost through
+            # the film: a point must survive that); an arm above the head is not pointing
+            if not usable:
+                self._straight[side] = self._elevated[side] = False
+            else:
+                self._straight[side] = schmitt(ang, self._straight[side], STRAIGHT_ON_DEG, STRAIGHT_OFF_DEG)
+                self._elevated[side] = schmitt(elev, self._elevated[side], *POINT_ELEVATION_DEG) \
+                    and (elev is None or elev < POINT_MAX_ELEVATION_DEG)
             if self._point[side].update(t, self._straight[side] and self._elevated[side] and not raised[side]):
                 pointing.append(side)
         if len(pointing) == 1:   # both arms out straight is a stretch (a T-pose), not a point
@@ -206,12 +210,11 @@ class Gestures:
         r_s, l_s = body.point(kp, priors.R_SHOULDER), body.point(kp, priors.L_SHOULDER)
         r_w, l_w = body.point(kp, priors.R_WRIST), body.point(kp, priors.L_WRIST)
         if r_s is None or l_s is None or r_w is None or l_w is None:
-            self._crossed_raw = False
-            return False
+            return self._crossed_raw   # a lost joint keeps the state (as for pointing)
         axis = l_s - r_s
         width2 = float(axis @ axis)
         if width2 < 1:
-            return False
+            return self._crossed_raw
         mid = (l_s + r_s) / 2
         # along the shoulders' axis, in half-widths: the right wrist toward the left (+), the left toward the right (−)
         a_r = float((r_w - mid) @ axis) / width2 * 2
