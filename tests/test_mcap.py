@@ -90,6 +90,15 @@ def check_against_records(messages, records: list[dict], frame_id: str = "camera
                 np.testing.assert_allclose([point.x, point.y, point.z], person["position"], atol=1e-9)
                 assert frame[f"/humans/bodies/{body_id}/velocity"].twist.linear.z == pytest.approx(person["velocity"][2])
         assert list(frame["/humans/persons/tracked"].ids) == list(ids.ids)
+        placed = [(b, p) for b, p in zip(ids.ids, record["people"]) if p["position"] is not None]
+        if placed:   # each body with a position is a TF frame at it
+            tf = {t.child_frame_id: t.transform for t in frame["/tf"].transforms}
+            for body_id, person in placed:
+                move = tf[f"body_{body_id}"]
+                np.testing.assert_allclose([move.translation.x, move.translation.y, move.translation.z],
+                                           person["position"], atol=1e-9)
+                q = [move.rotation.x, move.rotation.y, move.rotation.z, move.rotation.w]
+                assert abs(np.linalg.norm(q) - 1) < 1e-9
         markers = frame[MARKER_TOPIC].markers
         assert markers[0].action == 3 and len(markers) == 1 + 3 * len(record["people"])   # DELETEALL, then 3 per body
         for person, (limbs, joints, label) in zip(record["people"], zip(*[iter(markers[1:])] * 3)):
@@ -153,7 +162,7 @@ def test_the_embedded_definitions_are_ros2_humbles():
     for name in ("visualization_msgs/MarkerArray", "hri_msgs/Skeleton2D", "hri_msgs/IdsList",
                  "hri_msgs/NormalizedRegionOfInterest2D", "hri_msgs/BodyPosture", "hri_msgs/Gesture",
                  "hri_msgs/EngagementLevel", "geometry_msgs/PointStamped", "geometry_msgs/TwistStamped",
-                 "std_msgs/String"):
+                 "std_msgs/String", "tf2_msgs/TFMessage"):
         text = ros2_definition(name)
         parts = text.split("=" * 80 + "\nMSG: ")
         types = get_types_from_msg(parts[0], name.replace("/", "/msg/"))
@@ -166,7 +175,8 @@ def test_the_embedded_definitions_are_ros2_humbles():
                 compared.add(typename)
     assert {"visualization_msgs/msg/Marker", "std_msgs/msg/Header", "builtin_interfaces/msg/Time",
             "sensor_msgs/msg/CompressedImage", "visualization_msgs/msg/MeshFile", "geometry_msgs/msg/PointStamped",
-            "geometry_msgs/msg/TwistStamped", "geometry_msgs/msg/Twist", "std_msgs/msg/String"} <= compared
+            "geometry_msgs/msg/TwistStamped", "geometry_msgs/msg/Twist", "std_msgs/msg/String",
+            "tf2_msgs/msg/TFMessage", "geometry_msgs/msg/TransformStamped", "geometry_msgs/msg/Transform"} <= compared
     skeleton = get_types_from_msg(ros2_definition("hri_msgs/Skeleton2D").split("=" * 80)[0], "hri_msgs/msg/Skeleton2D")
     fields = dict(skeleton["hri_msgs/msg/Skeleton2D"][1])
     assert fields["skeleton"][1][1] == 18                       # NormalizedPointOfInterest2D[18]

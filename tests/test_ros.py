@@ -164,6 +164,8 @@ def test_the_generated_hri_msgs_are_ros4hri_s():
     msg = ros.skeleton_message(kp, 100, 100, Header(frame_id="cam"))
     assert len(msg.skeleton) == 18 and msg.skeleton[1].x == pytest.approx(0.1) and msg.skeleton[0].c == 0
     assert msgs.Skeleton2D.LEFT_EYE == 14 and msgs.Skeleton2D.RIGHT_EAR == 17
+    tf = ros.tf_message()
+    assert tf._type == "tf2_msgs/TFMessage" and tf._md5sum == "94810edda583a504dfda3829e70d7eec"   # tf2_msgs' own
 
 
 def _free_port() -> int:
@@ -247,7 +249,7 @@ def test_the_node_publishes_ros4hri_bodies_from_a_covered_camera_topic(roscore, 
     assert set(topics.values()) <= {"hri_msgs/IdsList", "hri_msgs/Skeleton2D", "hri_msgs/NormalizedRegionOfInterest2D",
                                     "visualization_msgs/MarkerArray", "rosgraph_msgs/Log", "hri_msgs/BodyPosture",
                                     "hri_msgs/Gesture", "hri_msgs/EngagementLevel", "geometry_msgs/PointStamped",
-                                    "geometry_msgs/TwistStamped", "std_msgs/String"}
+                                    "geometry_msgs/TwistStamped", "std_msgs/String", "tf2_msgs/TFMessage"}
     # the signals: each body's position, velocity, posture, gesture; its person's engagement and link
     body = next(t.split("/")[3] for t in topics if t.endswith("/skeleton2d"))
     assert topics.get(ros.POSITION_TOPIC.format(id=body)) == "geometry_msgs/PointStamped"
@@ -256,6 +258,7 @@ def test_the_node_publishes_ros4hri_bodies_from_a_covered_camera_topic(roscore, 
     assert topics.get(ros.ENGAGEMENT_TOPIC.format(id=body)) == "hri_msgs/EngagementLevel"
     assert topics.get(ros.PERSON_BODY_TOPIC.format(id=body)) == "std_msgs/String"
     assert topics.get(ros.PERSONS_TRACKED_TOPIC) == "hri_msgs/IdsList"
+    assert topics.get("/tf") == "tf2_msgs/TFMessage"        # body_<id> frames (a position came)
 
     # one person, tracked under one id, on its skeleton topic, stamped with its image's time
     ids = [t["ids"] for t in got["tracked"] if t["ids"]]

@@ -72,7 +72,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.mcap:
             from ..stream.mcap_writer import McapRecorder
 
-            sinks.append(McapRecorder(args.mcap, frame_id=args.frame_id, clock=clock))
+            sinks.append(McapRecorder(args.mcap, frame_id=args.frame_id, clock=clock,
+                                      camera_tilt=args.camera_tilt or 0.0))
         if args.mcap_json:
             from ..stream.mcap_writer import JsonRecorder
 
@@ -156,7 +157,7 @@ def cmd_ros(args: argparse.Namespace) -> int:
     watch = ros.MasterWatch().start()   # roscore stopped and started again: the node joins the new one
     try:
         source = source or ros.TopicSource(args.topic)
-        publisher = ros.BodyPublisher(frame_id=args.frame_id)
+        publisher = ros.BodyPublisher(frame_id=args.frame_id, camera_tilt=args.camera_tilt or 0.0)
         print(f"shadowpose ros: {source.spec} → {ros.TRACKED_TOPIC}, {ros.SKELETON_TOPIC.format(id='<id>')}, "
               f"{ros.ROI_TOPIC.format(id='<id>')}, {publisher.markers.resolved_name} (no image is published)",
               file=sys.stderr)

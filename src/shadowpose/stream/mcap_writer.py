@@ -15,7 +15,8 @@ in an MCAP file with their JSON Schema, for readers without ROS.
   ``geometry_msgs/msg/TwistStamped`` (with intrinsics), ``…/posture`` ``hri_msgs/msg/BodyPosture``,
   ``…/gesture`` ``hri_msgs/msg/Gesture`` (while one is made), ``/humans/persons/<id>/engagement_status``
   ``hri_msgs/msg/EngagementLevel`` and ``/humans/persons/<id>/body_id`` ``std_msgs/msg/String``
-  (once per body), and ``/humans/persons/tracked``.
+  (once per body), ``/humans/persons/tracked``, and ``/tf`` ``tf2_msgs/msg/TFMessage``: each body
+  with a position as the frame ``body_<id>`` (:func:`~shadowpose.stream.rep155.body_transform`).
 
 :class:`JsonRecorder` writes ``/shadowpose/records``: each frame's JSON record (the same as
 ``--jsonl``), message encoding ``json``, schema encoding ``jsonschema`` (``schema.json``).
@@ -43,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .rep155 import (ENGAGEMENT_TOPIC, GESTURE_TOPIC, PERSON_BODY_TOPIC, PERSONS_TRACKED_TOPIC, POSITION_TOPIC,
+from .rep155 import (BODY_FRAME, TF_TOPIC, body_transform, ENGAGEMENT_TOPIC, GESTURE_TOPIC, PERSON_BODY_TOPIC, PERSONS_TRACKED_TOPIC, POSITION_TOPIC,
                      POSTURE_TOPIC, VELOCITY_TOPIC, body_signals, ADD, DELETEALL, JOINT_SIZE, LABEL_HEIGHT, LIMB_WIDTH, LINE_LIST, MARKER_LIFETIME_S, MARKER_NS,
                      ROI_TOPIC, SKELETON_TOPIC, SPHERE_LIST, TEXT_VIEW_FACING, TRACKED_TOPIC, body_box, body_markers,
                      body_prefix, skeleton_points)
@@ -173,18 +174,20 @@ class McapRecorder(_Recording):
         frame_id: the headers' frame_id (the camera's TF frame).
         prefix: body ids' prefix (default: 4 random letters, as the ROS 1 node's).
         clock: stamps shared with other recordings of the run.
+        camera_tilt: the camera's downward tilt (degrees): the body frames' up.
     """
 
     profile = "ros2"
 
     def __init__(self, path: str | Path, frame_id: str = "camera", prefix: str | None = None,
-                 clock: StreamClock | None = None, chunk_size: int = CHUNK_SIZE) -> None:
+                 clock: StreamClock | None = None, chunk_size: int = CHUNK_SIZE, camera_tilt: float = 0.0) -> None:
         try:
             from mcap_ros2._dynamic import serialize_dynamic
         except ImportError:
             raise InputError(f"--mcap needs mcap-ros2-support: {INSTALL_HINT}") from None
         super().__init__(path, clock, chunk_size)
         self.frame_id, self.prefix = frame_id, prefix or body_prefix()
+        self.camera_tilt = float(camera_tilt)
         self._schemas: dict[str, tuple[int, object]] = {}
         self._channels: dict[str, int] = {}
         # mcap-ros2-support's own Writer owns its file, so the CDR encoders come from the
@@ -237,7 +240,7 @@ class McapRecorder(_Recording):
         self.frames += 1
 
     def _write_signals(self, record: dict, header: dict, stamp_ns: int) -> None:
-        ids = []
+        ids, transforms = [], []
         for person in record["people"]:
             values = body_signals(person)
             if values is None:
@@ -251,6 +254,10 @@ class McapRecorder(_Recording):
                 x, y, z = values.position
                 self._write(POSITION_TOPIC.format(id=body_id), "geometry_msgs/PointStamped",
                             {"header": header, "point": {"x": x, "y": y, "z": z}}, stamp_ns)
+                (tx, ty, tz), (qx, qy, qz, qw) = body_transform(values.position, person.get("yaw"), self.camera_tilt)
+                transforms.append({"header": header, "child_frame_id": BODY_FRAME.format(id=body_id),
+                                   "transform": {"translation": {"x": tx, "y": ty, "z": tz},
+                                                 "rotation": {"x": qx, "y": qy, "z": qz, "w": qw}}})
                 vx, vy, vz = values.velocity
                 self._write(VELOCITY_TOPIC.format(id=body_id), "geometry_msgs/TwistStamped",
                             {"header": header, "twist": {"linear": {"x": vx, "y": vy, "z": vz},
@@ -264,6 +271,8 @@ class McapRecorder(_Recording):
             self._write(ENGAGEMENT_TOPIC.format(id=body_id), "hri_msgs/EngagementLevel",
                         {"header": header, "level": values.engagement}, stamp_ns)
         self._write(PERSONS_TRACKED_TOPIC, "hri_msgs/IdsList", {"header": header, "ids": ids}, stamp_ns)
+        if transforms:
+            self._write(TF_TOPIC, "tf2_msgs/TFMessage", {"transforms": transforms}, stamp_ns)
 
     @staticmethod
     def _markers(people, width: int, height: int, header: dict) -> list[dict]:

@@ -29,6 +29,9 @@ GESTURE_TOPIC = "/humans/bodies/{id}/gesture"
 ENGAGEMENT_TOPIC = "/humans/persons/{id}/engagement_status"
 PERSON_BODY_TOPIC = "/humans/persons/{id}/body_id"
 PERSONS_TRACKED_TOPIC = "/humans/persons/tracked"
+#: each body with a position as a TF frame (REP-155's ``body_<id>``: x where the person faces, z up)
+TF_TOPIC = "/tf"
+BODY_FRAME = "body_{id}"
 #: of several gestures at once, the one a Gesture message carries (it holds one)
 GESTURE_ORDER = ("waving", "both_hands_raised", "left_hand_raised", "right_hand_raised", "arms_crossed")
 #: the markers' namespace, and their sizes in metres on the plane 1 m in front of the camera
@@ -72,6 +75,49 @@ def body_signals(person: dict) -> BodySignals | None:
                        POSTURE_CODES[posture] if posture != "unknown" else None,
                        GESTURE_CODES[gesture] if gesture is not None else None,
                        LEVELS.index(person["engagement"]))
+
+
+def body_transform(position, yaw_deg: float | None, tilt_deg: float = 0.0) -> tuple[tuple, tuple]:
+    """The ``body_<id>`` frame in the camera's optical frame: (translation (x, y, z) m,
+    rotation quaternion (x, y, z, w)). Its origin is the body's position; z points up (the
+    world's up: the camera tilted ``tilt_deg`` down), x where the person faces — the line of
+    sight to the camera turned by the head's yaw about the vertical (positive toward the
+    image's right), toward the camera when the yaw is unknown — and y to the person's left
+    (REP-103's axes, as REP-155's frames).
+
+    >>> t, q = body_transform((0.0, 0.0, 2.0), 0.0)
+    >>> t, [round(v, 3) for v in q]      # facing the camera: x = -z of the optical frame
+    ((0.0, 0.0, 2.0), [0.5, 0.5, -0.5, 0.5])
+    """
+    p = np.asarray(position, np.float64)
+    t = np.radians(tilt_deg)
+    up = np.array([0.0, -np.cos(t), -np.sin(t)])
+    to_camera = -p - (-p @ up) * up
+    norm = np.linalg.norm(to_camera)
+    to_camera = to_camera / norm if norm > 1e-9 else np.array([0.0, 0.0, -1.0])
+    a = np.radians(yaw_deg or 0.0)
+    # Rodrigues about up: positive angles turn the facing toward the image's right (+x)
+    x = to_camera * np.cos(a) + np.cross(up, to_camera) * np.sin(a) + up * (up @ to_camera) * (1 - np.cos(a))
+    y = np.cross(up, x)
+    return tuple(float(v) for v in p), _quaternion(np.stack([x, y, up], axis=1))
+
+
+def _quaternion(m: np.ndarray) -> tuple[float, float, float, float]:
+    """A rotation matrix → its unit quaternion (x, y, z, w), w ≥ 0 (Shepperd's method)."""
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    if tr > 0:
+        s = 2 * np.sqrt(tr + 1)
+        q = ((m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4)
+    else:
+        i = int(np.argmax(np.diag(m)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2 * np.sqrt(1 + m[i, i] - m[j, j] - m[k, k])
+        v = [0.0, 0.0, 0.0]
+        v[i], v[j], v[k] = s / 4, (m[j, i] + m[i, j]) / s, (m[k, i] + m[i, k]) / s
+        q = (*v, (m[k, j] - m[j, k]) / s)
+    q = np.array(q, np.float64)
+    q = q if q[3] >= 0 else -q
+    return tuple(float(v) for v in q / np.linalg.norm(q))
 
 
 def skeleton_points(keypoints: np.ndarray, width: int, height: int) -> np.ndarray:

@@ -47,7 +47,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from ..errors import InputError
-from .rep155 import (ENGAGEMENT_TOPIC, PERSON_BODY_TOPIC, PERSONS_TRACKED_TOPIC, POSITION_TOPIC,
+from .rep155 import (BODY_FRAME, TF_TOPIC, body_transform, ENGAGEMENT_TOPIC, PERSON_BODY_TOPIC, PERSONS_TRACKED_TOPIC, POSITION_TOPIC,
                      POSTURE_TOPIC, GESTURE_TOPIC, VELOCITY_TOPIC, ADD, DELETEALL, JOINT_SIZE, LABEL_HEIGHT, LIMB_WIDTH, LINE_LIST, MARKER_LIFETIME_S, MARKER_NS,
                      ROI_TOPIC, SKELETON_TOPIC, SPHERE_LIST, TEXT_VIEW_FACING, TRACKED_TOPIC, body_box, body_markers,
                      body_prefix, body_signals, skeleton_points, track_colour)
@@ -124,6 +124,25 @@ def hri_msgs() -> SimpleNamespace:
     texts += [f"MSG: hri_msgs/{name}\n" + definition(name) for name in names[1:]]
     classes = genpy.dynamic.generate_dynamic(f"hri_msgs/{names[0]}", ("\n" + "=" * 80 + "\n").join(texts))
     return SimpleNamespace(**{name: classes[f"hri_msgs/{name}"] for name in names})
+
+
+@functools.cache
+def tf_message():
+    """``tf2_msgs/TFMessage``: the installed package's, or generated with genpy from its one
+    field (``geometry_msgs/TransformStamped[] transforms``: the same md5sum)."""
+    import_rospy()
+    try:
+        from tf2_msgs.msg import TFMessage
+
+        return TFMessage
+    except ImportError:
+        pass
+    import genpy.dynamic
+    from geometry_msgs.msg import TransformStamped
+
+    text = ("geometry_msgs/TransformStamped[] transforms\n\n" + "=" * 80 + "\nMSG: geometry_msgs/TransformStamped\n"
+            + TransformStamped._full_text)
+    return genpy.dynamic.generate_dynamic("tf2_msgs/TFMessage", text)["tf2_msgs/TFMessage"]
 
 
 def check_master() -> None:
@@ -419,9 +438,11 @@ class BodyPublisher:
             person lost for a moment keeps the id and the subscribers keep their
             connection); at least the tracker's ``max_age_s``.
         prefix: the body ids' prefix (default: 4 random lowercase letters).
+        camera_tilt: the camera's downward tilt (degrees): the body frames' up.
     """
 
-    def __init__(self, frame_id: str = "camera", linger_s: float = 2.0, prefix: str | None = None) -> None:
+    def __init__(self, frame_id: str = "camera", linger_s: float = 2.0, prefix: str | None = None,
+                 camera_tilt: float = 0.0) -> None:
         rospy = import_rospy()
         from visualization_msgs.msg import MarkerArray
 
@@ -432,6 +453,8 @@ class BodyPublisher:
         self.markers = rospy.Publisher(MARKER_TOPIC, MarkerArray, queue_size=1)
         self._bodies: dict[str, _Body] = {}
         self.persons = rospy.Publisher(PERSONS_TRACKED_TOPIC, self._msgs.IdsList, queue_size=1)
+        self.camera_tilt = float(camera_tilt)
+        self._tf = None   # /tf, advertised with the first body that has a position
 
     def _signal_publishers(self, body_id: str) -> dict:
         from geometry_msgs.msg import PointStamped, TwistStamped
@@ -465,6 +488,23 @@ class BodyPublisher:
             pubs["gesture"].publish(m.Gesture(header=header, gesture=values.gesture))
         pubs["engagement"].publish(m.EngagementLevel(header=header, level=values.engagement))
 
+    def _publish_frames(self, ids: list[str], signals, header) -> None:
+        """Each body with a position as the TF frame ``body_<id>`` (:func:`body_transform`)."""
+        from geometry_msgs.msg import Quaternion, TransformStamped, Vector3
+
+        transforms = []
+        for body_id, sig in zip(ids, signals):
+            if sig.position is None:
+                continue
+            (x, y, z), (qx, qy, qz, qw) = body_transform(sig.position, sig.yaw, self.camera_tilt)
+            tf = TransformStamped(header=header, child_frame_id=BODY_FRAME.format(id=body_id))
+            tf.transform.translation, tf.transform.rotation = Vector3(x, y, z), Quaternion(qx, qy, qz, qw)
+            transforms.append(tf)
+        if transforms:
+            if self._tf is None:
+                self._tf = self._rospy.Publisher(TF_TOPIC, tf_message(), queue_size=10)
+            self._tf.publish(tf_message()(transforms=transforms))
+
     def body_id(self, track_id: int) -> str:
         return f"{self.prefix}{int(track_id)}"
 
@@ -494,6 +534,7 @@ class BodyPublisher:
             self._publish_signals(self._bodies[body_id], body_id, sig, header)
         if result.signals is not None:
             self.persons.publish(self._msgs.IdsList(header=header, ids=ids))
+            self._publish_frames(ids, result.signals, header)
         for body_id in [b for b, body in self._bodies.items() if result.time - body.last_seen > self.linger_s]:
             self._bodies.pop(body_id).unregister()
         self.markers.publish(marker_array(result.people, result.ids, ids, result.width, result.height, header))
@@ -505,4 +546,6 @@ class BodyPublisher:
         self._bodies.clear()
         self.tracked.unregister()
         self.persons.unregister()
+        if self._tf is not None:
+            self._tf.unregister()
         self.markers.unregister()
