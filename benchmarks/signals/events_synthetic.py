@@ -1,6 +1,6 @@
 """The signals' events on synthetic motions with exact truth, clean and with the film's keypoint noise.
 
-Usage (about 2 minutes; nothing else running):
+Usage (about 15 minutes, most of them the 3 hours of standing clips; nothing else running):
     .venv/bin/python benchmarks/signals/events_synthetic.py [--people 60] [--fps 20] [--seed 0]
         [--noise benchmarks/signals/noise_model.json]
 
@@ -16,7 +16,9 @@ and smoothed by `run`'s One-Euro filter, as the pipeline does before the signals
 - **sitting**: standing 2 s, sitting down within 1 s, seated 4 s, up again;
 - **fall**: standing 2 s, on the floor within 0.8 s, lying 12 s (``--long-lie-s 10``);
 - **lying down**: standing 2 s, sitting 3 s, lying down within 2.5 s, lying 4 s — not a fall;
-- **standing**: standing 30 s with the arms down and a slight sway — every event here is false.
+- **standing**: standing 30 s with the arms down and a slight sway — every event here is false;
+  ``--standing-hours`` of such clips (default 3: with no false event in 3 hours, the rate is
+  below 1 per hour at 95 % confidence).
 
 Per event: the share of clips where it came between the motion's start and 2 s after its end
 (a long lie: within 2 s of its 10 s), the median latency from the motion's end (negative: the
@@ -121,6 +123,7 @@ def main() -> int:
     ap.add_argument("--fps", type=float, default=20.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--noise", default=str(Path(__file__).with_name("noise_model.json")))
+    ap.add_argument("--standing-hours", type=float, default=3.0, help="hours of the standing clips (default 3)")
     args = ap.parse_args()
     noise = load_noise(args.noise)
     rng = np.random.default_rng(args.seed)
@@ -128,7 +131,8 @@ def main() -> int:
     rows = []
     for clip, (plan, want, start, end) in CLIPS.items():
         stats = {c: {"found": 0, "latency": [], "false": 0, "seconds": 0.0, "long_lie": 0} for c in conditions}
-        for _ in range(args.people):
+        people = args.people if want is not None else max(1, round(args.standing_hours * 3600 / plan[0][0]))
+        for _ in range(people):
             body = Body.sample(rng)
             where = dict(x=float(rng.uniform(-0.5, 0.5)), z=float(rng.uniform(3.0, 5.5)),
                          body_yaw=float(rng.uniform(-40, 40)))
@@ -152,15 +156,16 @@ def main() -> int:
                         s["long_lie"] += 1
                 s["false"] += sum(1 for e in names if e not in allowed)
         for c, s in stats.items():
-            rows.append((clip, c, s))
+            rows.append((clip, c, s, people))
     print("| motion | keypoints | event found (by 2 s after the motion) | median latency after the motion (s) | "
           "false events / hour | long lie within 2 s of 10 s |")
     print("|---|---|---|---|---|---|")
-    for clip, c, s in rows:
+    for clip, c, s, n in rows:
         lat = f"{np.median(s['latency']):.2f}" if s["latency"] else "–"
-        ll = f"{s['long_lie'] / args.people:.2f}" if clip == "fall" else ""
-        found = f"{s['found'] / args.people:.2f}" if CLIPS[clip][1] else "–"
-        print(f"| {clip} | {c} | {found} | {lat} | {s['false'] / (s['seconds'] / 3600):.0f} | {ll} |")
+        ll = f"{s['long_lie'] / n:.2f}" if clip == "fall" else ""
+        found = f"{s['found'] / n:.2f}" if CLIPS[clip][1] else "–"
+        hours = s["seconds"] / 3600
+        print(f"| {clip} | {c} | {found} | {lat} | {s['false'] / hours:.1f} ({s['false']} in {hours:.2f} h) | {ll} |")
     print(json.dumps({"people": args.people, "fps": args.fps, "seed": args.seed}), file=sys.stderr)
     return 0
 

@@ -12,8 +12,8 @@ keypoints are cached in ``--out``, the signals computed afresh each time). The f
 the second and third independent film models (no network trained on them; one film per video,
 noise per frame). The clear run's signals are the reference. Per film:
 
-- **events** — gesture onsets, fall, long lie and posture changes ("sitting", "standing",
-  "lying" when the state turns to it): a covered event matches a clear one of the same name
+- **events** — gesture onsets, fall, long lie, engaged, and posture changes ("sitting",
+  "standing", "lying" when the state turns to it from another known one): a covered event matches a clear one of the same name
   and person within ±1 s; precision, recall, F1, the median latency of the matched ones
   (covered minus clear: what the film adds), and the unmatched covered events per hour of
   video (false triggers);
@@ -128,16 +128,19 @@ def pair(a: list[dict], b: list[dict]) -> list[tuple[dict, dict | None]]:
 
 
 def events(records: list[dict], ids: dict[int, int] | None = None) -> list[tuple[float, str, int]]:
-    """(time, name, person) of a run's events and posture changes; ``ids`` maps the run's ids
-    to the reference run's (covered → clear), unmapped ids stay as they are (negative)."""
+    """(time, name, person) of a run's events and posture changes (from one known posture to
+    another: sat down, stood up, lay down); ``ids`` maps the run's ids to the reference run's
+    (covered → clear), unmapped ids stay as they are (negative)."""
     out, posture = [], {}
     for r in records:
         for e in r["events"]:
             out.append((r["time"], e["event"], e["id"]))
         for p in r["people"]:
-            if p["posture"] != posture.get(p["id"], "unknown") and p["posture"] != "unknown":
-                out.append((r["time"], p["posture"], p["id"]))
-            posture[p["id"]] = p["posture"]
+            before = posture.get(p["id"], "unknown")
+            if p["posture"] != "unknown":
+                if before != "unknown" and p["posture"] != before:
+                    out.append((r["time"], p["posture"], p["id"]))
+                posture[p["id"]] = p["posture"]
     if ids is not None:
         out = [(t, n, ids.get(i, -i)) for t, n, i in out]
     return out

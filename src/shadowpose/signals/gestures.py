@@ -13,8 +13,8 @@ thresholds (on, off) so that noise at a border does not flicker it.
   of at least :data:`WAVE_SWING` body units in the last :data:`WAVE_WINDOW_S`;
 - **arms crossed**: each wrist past the body's middle toward the other side (along the
   shoulders' axis) by :data:`CROSS_ON`, between the shoulders' and the hips' height;
-- **pointing**: one arm (the other hanging down, under :data:`OTHER_ARM_DOWN_DEG`, or not
-  seen: both up is a stretch or a lateral raise) held straight (elbow angle above :data:`STRAIGHT_ON_DEG`) and raised
+- **pointing**: one arm (the other seen hanging down, under :data:`OTHER_ARM_DOWN_DEG`: both
+  up is a stretch or a lateral raise) held straight (elbow angle above :data:`STRAIGHT_ON_DEG`) and raised
   :data:`POINT_ELEVATION_DEG` from the body's down direction, the hand not above the head;
   its ray runs from the shoulder through the wrist (2D), and in 3D from the shoulder's
   position with the arm's length prior (:func:`pointing_ray_3d`).
@@ -42,9 +42,10 @@ CROSS_ON, CROSS_OFF = 0.10, 0.0
 STRAIGHT_ON_DEG, STRAIGHT_OFF_DEG = 150.0, 135.0
 POINT_ELEVATION_DEG = (60.0, 45.0)      # on, off: the arm's angle from the body's down direction
 POINT_MAX_ELEVATION_DEG = 135.0
-#: the other arm hangs below this (degrees from down), or is not seen: a lateral raise lifts both
-#: arms together, one a moment ahead of the other (it read as pointing on the shared fitness clip)
-OTHER_ARM_DOWN_DEG = 30.0
+#: the other arm hangs below this (degrees from down), seen within OTHER_ARM_MEMORY_S: a lateral
+#: raise lifts both arms together, one a moment ahead of the other, and through the film the other
+#: arm is often lost for a frame (both read as pointing on the shared fitness clip)
+OTHER_ARM_DOWN_DEG, OTHER_ARM_MEMORY_S = 30.0, 1.0
 ON_S, OFF_S = 0.2, 0.3
 POINT_ON_S = 0.5
 WAVE_ON_S, WAVE_OFF_S = 0.0, 0.5        # the oscillation itself is the wait
@@ -121,6 +122,7 @@ class Gestures:
         self._point = {s: Debounced(POINT_ON_S, OFF_S) for s in SIDES}
         self.confidence: dict[str, float] = {}
         self.pointing: str | None = None
+        self._last_elevation = {s: (-math.inf, None) for s in SIDES}   # when each arm's elevation was last seen
         self.active: list[str] = []
 
     def update(self, t: float, kp: np.ndarray, unit: float | None, lying: bool) -> tuple[list[str], list[str]]:
@@ -142,7 +144,10 @@ class Gestures:
         pointing, elevations = [], {}
         for side in SIDES:
             ang, elev = (elbow_angle(kp, side), arm_elevation(kp, side)) if usable else (None, None)
-            elevations[side] = elev
+            if elev is not None:
+                self._last_elevation[side] = (t, elev)
+            seen_t, seen = self._last_elevation[side]
+            elevations[side] = seen if t - seen_t <= OTHER_ARM_MEMORY_S else None
             # a frame that lost a joint keeps the arm's state (one keypoint in ten is lost through
             # the film: a point must survive that); an arm above the head is not pointing
             if not usable:
@@ -151,11 +156,13 @@ class Gestures:
                 self._straight[side] = schmitt(ang, self._straight[side], STRAIGHT_ON_DEG, STRAIGHT_OFF_DEG)
                 self._elevated[side] = schmitt(elev, self._elevated[side], *POINT_ELEVATION_DEG) \
                     and (elev is None or elev < POINT_MAX_ELEVATION_DEG)
-            if self._point[side].update(t, self._straight[side] and self._elevated[side] and not raised[side]):
+            now = self._straight[side] and self._elevated[side] and not raised[side]
+            # on after its dwell, off at once: an arm lowered from a stretch must not linger as a point
+            if self._point[side].update(t, now) and now:
                 pointing.append(side)
         if len(pointing) == 1:   # both arms out straight is a stretch (a T-pose), not a point
             other = elevations["left" if pointing[0] == "right" else "right"]
-            if other is None or other < OTHER_ARM_DOWN_DEG:
+            if other is not None and other < OTHER_ARM_DOWN_DEG:   # the other arm seen, and down
                 self.pointing = pointing[0]
         active = []
         if both:
