@@ -1,8 +1,9 @@
 """The signals against hand labels of the shared videos, clear and through the film.
 
-Usage (after benchmarks/signals/through_film.py, whose records it reads):
+Usage (after benchmarks/signals/through_film.py, whose cached keypoints it reads; the signals
+are computed from them afresh, as through_film does, with its lens):
     .venv/bin/python benchmarks/signals/timeline.py [--records bench_out/signals_film/records]
-        [--labels benchmarks/signals/labels.json]
+        [--labels benchmarks/signals/labels.json] [--fov 60]
 
 ``labels.json`` holds the labels and the rule each follows (written down there): when the
 person is in view, their posture, which way they face (toward the camera, in profile to the
@@ -19,7 +20,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from through_film import with_signals  # noqa: E402  (the signals from the cached keypoints, as through_film computes them)
 
 
 def label_at(intervals: list, t: float) -> str | None:
@@ -57,13 +62,14 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--records", default="bench_out/signals_film/records")
     ap.add_argument("--labels", default=str(Path(__file__).with_name("labels.json")))
+    ap.add_argument("--fov", type=float, default=60.0, help="the lens through_film assumed (default 60)")
     args = ap.parse_args()
     labels = json.loads(Path(args.labels).read_text())["videos"]
     totals: dict[str, dict] = {}
     for stem, lab in labels.items():
         for path in sorted(Path(args.records).glob(f"{stem}_*.jsonl")):
             film = path.stem[len(stem) + 1:]
-            s = score([json.loads(line) for line in path.read_text().splitlines()], lab)
+            s = score(with_signals([json.loads(line) for line in path.read_text().splitlines()], args.fov), lab)
             acc = totals.setdefault(film, {"frames": 0, "posture": [0, 0], "facing": [0, 0, 0], "gesture_frames": 0,
                                            "onsets": 0, "hours": 0.0})
             acc["frames"] += s["frames"]

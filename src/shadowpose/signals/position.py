@@ -74,6 +74,21 @@ def size_cues(kp: np.ndarray, cam: Camera) -> dict[str, tuple[float, float]]:
     return out
 
 
+_PERTURBED: dict[int, tuple[Camera, Camera, Camera]] = {}
+
+
+def _perturbed(cam: Camera) -> tuple[Camera, Camera]:
+    """``cam`` a height sd higher and a tilt sd more tilted (made once per camera: a frame
+    would otherwise build two cameras per person)."""
+    entry = _PERTURBED.get(id(cam))
+    if entry is None or entry[0] is not cam:
+        if len(_PERTURBED) > 32:
+            _PERTURBED.clear()
+        entry = _PERTURBED[id(cam)] = (cam, replace(cam, height_m=cam.height_m + HEIGHT_SD_M),
+                                       replace(cam, tilt_deg=cam.tilt_deg + TILT_SD_DEG))
+    return entry[1], entry[2]
+
+
 def floor_cue(kp: np.ndarray, cam: Camera) -> tuple[float, float] | None:
     """The ankles on the floor (needs the camera's height) → (log depth of the body's anchor
     (:func:`anchor_pixel`), sd), or None. The anchor stands above the ankles: its depth is
@@ -101,8 +116,8 @@ def floor_cue(kp: np.ndarray, cam: Camera) -> tuple[float, float] | None:
     if z is None:
         return None
     # the sd from a pixel's error and from the height's and tilt's: each perturbed once
-    errors = [depth(cam, PIXEL_SD), depth(replace(cam, height_m=cam.height_m + HEIGHT_SD_M)),
-              depth(replace(cam, tilt_deg=cam.tilt_deg + TILT_SD_DEG))]
+    higher, tilted = _perturbed(cam)
+    errors = [depth(cam, PIXEL_SD), depth(higher), depth(tilted)]
     sd = math.sqrt(sum((z - e) ** 2 if e is not None else z ** 2 for e in errors)) / z
     return math.log(z), sd
 
@@ -177,6 +192,9 @@ def _normalised(kp: np.ndarray, cam: Camera) -> np.ndarray:
 
 _EYE3, _EYE6 = np.eye(3), np.eye(6)
 _POS, _VEL = np.arange(3), np.arange(3, 6)
+# the process noise's three blocks (position, position-velocity, velocity), scaled per step
+# (np.kron per frame cost more than the filter's arithmetic)
+_Q_PP, _Q_PV, _Q_VV = (np.kron(np.array(m, float), _EYE3) for m in ([[1, 0], [0, 0]], [[0, 1], [1, 0]], [[0, 0], [0, 1]]))
 
 
 class PositionFilter:
@@ -212,7 +230,7 @@ class PositionFilter:
         F = _EYE6.copy()
         F[_POS, _VEL] = dt
         q = self.accel_sd ** 2
-        Q = np.kron(np.array([[dt ** 4 / 4, dt ** 3 / 2], [dt ** 3 / 2, dt ** 2]]) * q, _EYE3)
+        Q = (dt ** 4 / 4 * q) * _Q_PP + (dt ** 3 / 2 * q) * _Q_PV + (dt ** 2 * q) * _Q_VV
         self.x = F @ self.x
         self.P = F @ self.P @ F.T + Q
         # H = [I 0]: its products are the top-left block and the left columns

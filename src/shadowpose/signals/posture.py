@@ -15,7 +15,8 @@ Rules, in body units (:mod:`.body`), each with hysteresis:
   lying down, however quickly one does it on purpose, drops it more slowly;
 - **long lie**: lying without a break for ``long_lie_s`` seconds (default 30).
 
-Each state needs :data:`DWELL_S` of agreeing frames to change (the latency it adds).
+Each state needs :data:`DWELL_S` of agreeing frames to change (the latency it adds); sitting
+down :data:`SIT_DWELL_S`.
 """
 
 from __future__ import annotations
@@ -29,12 +30,18 @@ from .hysteresis import Debounced, schmitt
 
 LYING_ON_DEG, LYING_OFF_DEG = 60.0, 45.0
 WIDE_ON, WIDE_OFF = 1.6, 1.1            # width / height of the found keypoints
-SITTING_BELOW, STANDING_ABOVE = 0.45, 0.6
+#: the thighs' vertical extent (torso lengths) below which a person sits, above which they stand.
+#: 0.45 with a 0.3 s dwell read a walker through 3 layers as sitting 4 times in 4 minutes of the
+#: shared videos; 0.35 and 0.6 s once, the synthetic sitting down still found every time, 0.4 s
+#: later (docs/benchmarks/signals.md, "Sitting through the film")
+SITTING_BELOW, STANDING_ABOVE = 0.35, 0.6
 #: a fall: the neck this many torso lengths lower than within the window before lying began. A
 #: fall from standing drops it about 2.7 torso lengths in under a second; lying down from sitting
 #: about 0.7 per second (benchmarks/signals/events_synthetic.py: 0.8 in 1.5 s called that a fall)
 FALL_WINDOW_S, FALL_DROP = 1.0, 1.2
 DWELL_S = 0.3
+#: sitting down needs this long (standing up again :data:`DWELL_S`)
+SIT_DWELL_S = 0.6
 LONG_LIE_S = 30.0
 LONG_LIE_RANGE = (1.0, 3600.0)
 POSTURES = ("standing", "sitting", "lying", "unknown")
@@ -56,7 +63,7 @@ class Posture:
         self._lying_raw = False
         self._lying = Debounced(DWELL_S, DWELL_S)
         self._sitting_raw: bool | None = None
-        self._sit = Debounced(DWELL_S, DWELL_S)
+        self._sit = Debounced(SIT_DWELL_S, DWELL_S)
         self._last_measured = -np.inf
         self._necks: deque[tuple[float, float, float, bool]] = deque()   # t, neck y, unit, lying
         self._long_lie_said = False
