@@ -90,3 +90,27 @@ def film_video(clear_video, tmp_path_factory):
     out = tmp_path_factory.mktemp("film") / "covered.mp4"
     assert main(["simulate", str(clear_video), "--layers", "2", "--out", str(out), "-q"]) == 0
     return out
+
+
+@pytest.fixture(scope="session")
+def second_film_video(clear_video, tmp_path_factory):
+    """The clear test video played backwards, through 2 layers: a second camera's footage (test_cameras, test_mqtt)."""
+    import cv2
+
+    from shadowpose.cli import main
+
+    folder = tmp_path_factory.mktemp("second")
+    cap, frames = cv2.VideoCapture(str(clear_video)), []
+    while True:
+        ok, f = cap.read()
+        if not ok:
+            break
+        frames.append(f)
+    clear = folder / "clear_backwards.mp4"
+    w = cv2.VideoWriter(str(clear), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (320, 240))
+    for f in frames[::-1]:
+        w.write(f)
+    w.release()
+    out = folder / "hall.mp4"
+    assert main(["simulate", str(clear), "--layers", "2", "--out", str(out), "-q"]) == 0
+    return out

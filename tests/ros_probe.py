@@ -6,6 +6,8 @@ topic, subscribes to what shadowpose publishes, and writes what it received as J
 
 FRAMES.npy: (N, H, W, 3) uint8 RGB frames, published in turn as bgr8 images, 5 per second,
 until three skeletons, a box and a marker array with limbs came back (or the timeout).
+FRAMES ``-``: publish nothing (a node with its own sources) and listen until skeletons in
+``--frames-ids`` frames and a tracked list of that many bodies came (markers: ``--markers``).
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ def main() -> None:
     ap.add_argument("out")
     ap.add_argument("--timeout", type=float, default=90.0)
     ap.add_argument("--node", default="/shadowpose")
+    ap.add_argument("--frame-ids", nargs="*", default=[], help="with FRAMES -: the cameras' frames to wait for")
+    ap.add_argument("--markers", nargs="*", default=None, help="marker topics (default: NODE/markers)")
     args = ap.parse_args()
     rospy = ros.import_rospy()
     import rosgraph
@@ -35,7 +39,7 @@ def main() -> None:
 
     msgs = ros.hri_msgs()
     rospy.init_node("probe", disable_signals=True)
-    frames = np.load(args.frames)
+    frames = np.load(args.frames) if args.frames != "-" else None
     got = {"tracked": [], "skeletons": [], "rois": [], "markers": [], "sent_stamps": [], "md5": {
         "IdsList": msgs.IdsList._md5sum, "Skeleton2D": msgs.Skeleton2D._md5sum}}
     subscribed: dict[str, object] = {}
@@ -68,12 +72,19 @@ def main() -> None:
                                "texts": [m.text for m in msg.markers]})
 
     rospy.Subscriber(ros.TRACKED_TOPIC, msgs.IdsList, on_tracked)
-    rospy.Subscriber(args.node + "/markers", MarkerArray, on_markers)
+    for topic in args.markers or [args.node + "/markers"]:
+        rospy.Subscriber(topic, MarkerArray, on_markers)
     camera = rospy.Publisher("/camera/image_raw", Image, queue_size=1)
     master = rosgraph.Master("/probe")
     deadline = time.monotonic() + args.timeout
     i = 0
-    while time.monotonic() < deadline:
+    while frames is None and time.monotonic() < deadline:   # listening only
+        time.sleep(0.2)
+        seen = {sk["frame_id"] for sk in got["skeletons"]}
+        if seen >= set(args.frame_ids) and any(len(t["ids"]) >= len(args.frame_ids) for t in got["tracked"]) \
+                and len(got["markers"]) >= len(args.frame_ids):
+            break
+    while frames is not None and time.monotonic() < deadline:
         rgb = frames[i % len(frames)]
         msg = Image(height=rgb.shape[0], width=rgb.shape[1], encoding="bgr8", is_bigendian=0,
                     step=rgb.shape[1] * 3, data=np.ascontiguousarray(rgb[:, :, ::-1]).tobytes())

@@ -117,7 +117,11 @@ CASES = {
     "adapt --figure over weights": (lambda t, p: ["adapt", str(p), "--out", str(t / "w.safetensors"), "--figure",
                                                   str(_write(t / "f.png", "not a picture"))], "is not a figure"),
     # 11. what would be dropped without a word
-    "run --source twice": (lambda t, p: ["run", "--source", str(p), "--source", str(t)], "--source given 2 times"),
+    "run --source twice": (lambda t, p: ["run", "--source", str(p), "--source", str(p)], "two cameras are named"),
+    "run one source for two cameras": (lambda t, p: ["run", "--source", f"a={p}", "--source", f"b={p}"],
+                                       "camera 'b': the same source as camera 'a'"),
+    "ros one source for two cameras": (lambda t, p: ["ros", "--source", f"a={p}", "--source", f"b={p}"],
+                                       "camera 'b': the same source as camera 'a'"),
     "run --mqtt port 0": (lambda t, p: ["run", "--source", str(p), "--mqtt", "mqtt://127.0.0.1:0/x"],
                           "the port must be a number 1..65535"),
     "run --mqtt-ca that is no certificate": (lambda t, p: ["run", "--source", str(p), "--mqtt", "mqtts://127.0.0.1/x",
@@ -181,7 +185,7 @@ def test_an_earlier_output_of_the_same_kind_is_replaced(tmp_path, photos, capsys
     results.write_text("[]")
     assert main(["run", "--source", str(photos), "--jsonl", str(records), "--max-frames", "1"]) == 0
     assert main(["pose", str(photos), "--format", "coco", "--out", str(results), "-q"]) == 0
-    assert looks_like("jsonl", records.read_bytes()) and '"v": 2' in records.read_text()
+    assert looks_like("jsonl", records.read_bytes()) and '"v": 3' in records.read_text()
     assert results.read_text() != "[]" and looks_like("json", results.read_bytes())
 
 

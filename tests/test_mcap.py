@@ -284,3 +284,17 @@ def test_our_marker_encoder_writes_the_bytes_of_mcap_ros2_supports():
         "mesh_resource": "package://y"}]}]
     for message in messages:
         assert encode_marker_array(message) == generic(message)
+
+
+def test_several_cameras_record_one_file_each_with_its_own_frame(film_video, second_film_video, tmp_path):
+    assert main(["run", "--source", f"door={film_video}", "--source", f"hall={second_film_video}",
+                 "--jsonl", str(tmp_path / "{camera}.jsonl"), "--mcap", str(tmp_path / "r_{camera}.mcap"),
+                 "--mcap-json", str(tmp_path / "j_{camera}.mcap"), "--camera-fov", "60"]) == 0
+    for name in ("door", "hall"):
+        records = [json.loads(line) for line in (tmp_path / f"{name}.jsonl").read_text().splitlines()]
+        assert {r["camera"] for r in records} == {name} and len(records) == 12
+        check_against_records(read_mcap_ros2(tmp_path / f"r_{name}.mcap"), records, frame_id=name)
+        from mcap.reader import make_reader
+
+        with open(tmp_path / f"j_{name}.mcap", "rb") as f:
+            assert [json.loads(m.data)["camera"] for _, _, m in make_reader(f).iter_messages()] == [name] * 12

@@ -379,7 +379,7 @@ def test_tls_a_certificate_not_trusted_is_one_line_and_a_trusted_one_works(tmp_p
 
 
 @needs_broker
-def test_the_people_per_room_example_of_stream_md_counts_two_cameras(broker, film_video, tmp_path):
+def test_the_people_per_room_example_of_stream_md_counts_two_cameras(broker, film_video, second_film_video, tmp_path):
     from conftest import REPO
 
     text = (REPO / "docs" / "STREAM.md").read_text()
@@ -390,8 +390,15 @@ def test_the_people_per_room_example_of_stream_md_counts_two_cameras(broker, fil
                        stop_signal=signal.SIGKILL, grace_s=0, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                        text=True) as consumer:
         time.sleep(1.0)   # subscribed
+        sub = Subscriber(broker.port, "building/+/keypoints")
+        # one run for both cameras: each camera's records and retained state under its own name
+        assert main(["run", "--source", f"kitchen={film_video}", "--source", f"hall={second_film_video}",
+                     "--mqtt", broker.url()]) == 0
+        assert sub.wait_for(lambda: len(sub.messages) >= 24, timeout=10)
         for room in ("kitchen", "hall"):
-            assert main(["run", "--source", str(film_video), "--mqtt", broker.url(), "--camera", room]) == 0
+            mine = [json.loads(p) for _, p, _ in sub.on(f"building/{room}/keypoints")]
+            assert [r["frame"] for r in mine] == list(range(12)) and {r["camera"] for r in mine} == {room}
+        sub.close()
         lines: list[str] = []
         deadline = time.time() + 20
         while time.time() < deadline and not any("kitchen: offline" in x and "hall: offline" in x for x in lines):
@@ -402,6 +409,20 @@ def test_the_people_per_room_example_of_stream_md_counts_two_cameras(broker, fil
     assert any(re.search(r"^[12] people in view: .*kitchen: 1", x) for x in lines), lines
     assert any("hall: 1" in x for x in lines), lines
     assert any("kitchen: offline" in x and "hall: offline" in x for x in lines), lines
+
+
+@needs_broker
+def test_a_camera_that_ends_goes_offline_while_the_others_go_on(broker, film_video, tmp_path):
+    sub = Subscriber(broker.port, "building/#")
+    folder = frame_folder(tmp_path / "hall", 60)
+    assert main(["run", "--source", f"kitchen={film_video}", "--source", f"hall={folder}", "--mqtt", broker.url()]) == 0
+    assert sub.wait_for(lambda: any(json.loads(p)["state"] == "offline" for _, p, _ in sub.on("hall/state")))
+    topics = [(t, json.loads(p)) for t, p, _ in sub.messages if t.endswith(("/state", "/keypoints"))]
+    kitchen_off = next(k for k, (t, m) in enumerate(topics) if t == "building/kitchen/state" and m["state"] == "offline")
+    last_hall = max(k for k, (t, _) in enumerate(topics) if t == "building/hall/keypoints")
+    assert kitchen_off < last_hall                      # offline at its end, not at the run's
+    assert topics[kitchen_off][1]["frame"] == 11 and "error" not in topics[kitchen_off][1]
+    sub.close()
 
 
 @needs_broker

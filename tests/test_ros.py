@@ -375,3 +375,35 @@ def test_the_node_stops_within_2_s_of_sigterm_whatever_its_master_does(tmp_path,
     assert "Traceback" not in err and "frames in" in err, err
     if master == "frozen":
         assert "no answer from the ROS master" in err, err
+
+
+@needs_ros
+def test_one_node_publishes_the_bodies_of_two_cameras_each_in_its_own_frame(roscore, tmp_path):
+    from shadowpose.demo import demo_image
+    from shadowpose.film import simulate
+    from shadowpose.io import write_image
+
+    for name, shift in (("door", 0), ("hall", 40)):
+        write_image(tmp_path / name / "f0.png", simulate(np.roll(demo_image(), shift, axis=1), layers=2, rng=0))
+    with procs.started([sys.executable, "-m", "shadowpose.cli", "ros", "--source", f"door={tmp_path / 'door'}",
+                        "--source", f"hall={tmp_path / 'hall'}", "--loop", "--fps", "5", "--no-smooth"],
+                       stop_signal=signal.SIGINT, env=roscore, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                       text=True) as node:
+        try:
+            probe = procs.run([sys.executable, Path(__file__).with_name("ros_probe.py"), "-", tmp_path / "got.json",
+                               "--timeout", "120", "--frame-ids", "door", "hall",
+                               "--markers", "/shadowpose/door/markers", "/shadowpose/hall/markers"],
+                              env=roscore, capture_output=True, text=True, timeout=200)
+            assert probe.returncode == 0, probe.stderr[-2000:]
+        finally:
+            node.send_signal(signal.SIGINT)
+            out, err = node.communicate(timeout=60)
+    assert node.returncode == 130, err[-2000:]
+    assert "Traceback" not in err and "camera door:" in err and "camera hall:" in err
+    got = json.loads((tmp_path / "got.json").read_text())
+    frames = {s["topic"].split("/")[3]: s["frame_id"] for s in got["skeletons"]}
+    assert set(frames.values()) == {"door", "hall"}            # each camera's bodies in its frame
+    both = [t["ids"] for t in got["tracked"] if len(t["ids"]) == 2]
+    assert both and len(set(both[-1])) == 2                     # one tracked list: the bodies of both cameras
+    assert {frames[b] for b in both[-1]} == {"door", "hall"}
+    assert "/shadowpose/door/markers" in got["node_topics"] and "/shadowpose/hall/markers" in got["node_topics"]

@@ -19,7 +19,7 @@ import procs
 
 def record(frame: int, people: int = 1) -> dict:
     kp = [[100.0 + 10 * k, 80.0 + 20 * k, 0.9] for k in range(18)]
-    return {"v": 2, "frame": frame, "time": frame / 30, "width": 640, "height": 480,
+    return {"v": 3, "camera": "camera", "frame": frame, "time": frame / 30, "width": 640, "height": 480,
             "people": [{"id": i + 1, "score": 1.0, "keypoints": [[x + 150 * i, y, c] for x, y, c in kp]}
                        for i in range(people)], "events": [],
             "latency_ms": {"decode": 1.0, "enhance": 1.0, "pose": 10.0, "track": 0.1, "total": 20.0}, "dropped": 0}
@@ -132,6 +132,10 @@ def test_a_port_in_use_is_a_one_line_error(server):
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
+#: the viewer's header, above the canvas, in the 1000x620 window's screenshots
+HEADER_PX = 40
+
+
 def coloured_pixels(png: bytes, red: bool = False) -> int:
     """Pixels in the skeletons' colours (saturated and bright) of a PNG screenshot; ``red``:
     only the red of the viewer's fall badge (no track's colour is red)."""
@@ -139,6 +143,7 @@ def coloured_pixels(png: bytes, red: bool = False) -> int:
 
     image = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
     assert image is not None, "chromium sent no screenshot"
+    image = image[HEADER_PX:]   # the canvas only: the header's "connecting…" is red too
     hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
     bright = (hsv[..., 1] > 120) & (hsv[..., 2] > 120)
     if red:
@@ -226,3 +231,35 @@ def test_a_real_browser_draws_a_fall_badge_and_none_without_a_fall(server, tmp_p
         finally:
             stop.set()
         assert (red >= 200) if fallen else red < 20, (fallen, red)
+
+
+def publish_two_cameras(srv, stop: threading.Event) -> None:
+    """Records of two cameras in turn, as one run of several cameras sends them: someone has fallen
+    in view of the porch camera, the hall camera sees a person standing."""
+    frame = 0
+    while not stop.is_set():
+        for camera, fallen in (("porch", True), ("hall", False)):
+            rec = record(frame)
+            rec["camera"] = camera
+            rec["people"][0].update(fallen=fallen, posture="lying" if fallen else "standing", engagement="disengaged",
+                                    gestures=[], distance=2.5, zone="social")
+            srv.publish(rec)
+        frame += 1
+        time.sleep(0.03)
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="no chromium (Debian's chromium package; .ci/run installs it)")
+def test_a_real_browser_shows_the_camera_it_is_switched_to(server, tmp_path):
+    import asyncio
+
+    stop = threading.Event()
+    threading.Thread(target=publish_two_cameras, args=(server, stop), daemon=True).start()
+    try:
+        porch = asyncio.run(coloured_pixels_on_page(server.url + "?camera=porch", tmp_path / "p1", enough=200,
+                                                    deadline_s=60, red=True))
+        hall = asyncio.run(coloured_pixels_on_page(server.url + "?camera=hall", tmp_path / "p2", enough=200,
+                                                   deadline_s=8, red=True))
+        hall_skeleton = asyncio.run(coloured_pixels_on_page(server.url + "?camera=hall", tmp_path / "p3", enough=500))
+    finally:
+        stop.set()
+    assert porch >= 200 and hall < 20 and hall_skeleton >= 500, (porch, hall, hall_skeleton)

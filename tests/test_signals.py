@@ -274,7 +274,7 @@ def test_run_records_carry_valid_signals_and_say_once_why_metric_fields_are_null
         assert err.count("no camera intrinsics") == (0 if metric else 1)
         records = [json.loads(line) for line in out.read_text().splitlines()]
         people = [p for r in records for p in r["people"]]
-        assert people and all(r["v"] == 2 and isinstance(r["events"], list) for r in records)
+        assert people and all(r["v"] == 3 and isinstance(r["events"], list) for r in records)
         for r in records:
             validate(r)
         assert any(p["distance"] is not None for p in people) == metric

@@ -35,7 +35,7 @@ from pathlib import Path
 
 def record(frame: int) -> dict:
     kp = [[312.41 + k, 101.93 + 7 * k, 0.8123] for k in range(18)]
-    return {"v": 2, "frame": frame, "time": round(frame / 30, 4), "width": 640, "height": 480,
+    return {"v": 3, "camera": "camera", "frame": frame, "time": round(frame / 30, 4), "width": 640, "height": 480,
             "people": [{"id": 1, "score": 0.8311, "keypoints": kp}], "events": [],
             "latency_ms": {"decode": 0.52, "enhance": 0.01, "pose": 31.2, "track": 0.61, "total": 48.3}, "dropped": 0}
 

@@ -31,63 +31,176 @@ def _mqtt_publisher(args: argparse.Namespace, camera: str):
                          ca_file=args.mqtt_ca, queue_size=args.mqtt_queue or QUEUE_SIZE)
 
 
-def one_source(args: argparse.Namespace) -> None:
-    """``--source`` given once (argparse keeps every one, so that a second is not dropped without a
-    word): ``args.source`` becomes that one, or None."""
+#: the outputs that take one camera (several: the others; --mcap and --mcap-json one file per camera)
+ONE_CAMERA_OUTPUTS = (("--show", "show"),)
+
+
+def cameras_of(args: argparse.Namespace) -> list | None:
+    """The cameras of a run with several (``--source`` more than once, or ``--cameras FILE``),
+    checked before anything opens; None for one (``args.source`` is then its spec and
+    ``args.camera`` its name, from ``--source NAME=SRC`` if given so)."""
+    from ..stream.camera_names import camera_name
+    from ..stream.cameras import parse_sources, read_cameras_file
+
     sources = args.source or []
-    if len(sources) > 1:
-        raise InputError(f"--source given {len(sources)} times ({', '.join(sources)}): one camera per process "
-                         "for now — run one `shadowpose run` per camera (docs/STREAM.md)")
-    args.source = sources[0] if sources else None
+    if args.cameras:
+        if sources:
+            raise InputError("--cameras FILE and --source: give one or the other")
+        specs = read_cameras_file(args.cameras)
+    else:
+        specs = parse_sources(sources)
+    if len(specs) == 1 and not args.cameras:
+        args.source = specs[0].source
+        named = specs[0].source != sources[0]
+        args.camera = camera_name(args.camera) if args.camera else (specs[0].name if named else None)
+        return None
+    if args.camera:
+        raise InputError("--camera names one camera; name each of several with --source NAME=SRC "
+                         "or name = \"…\" in the cameras file")
+    for flag, dest in ONE_CAMERA_OUTPUTS:
+        if getattr(args, dest) and len(specs) > 1:
+            raise InputError(f"{flag} shows one camera; with several, --serve shows each (docs/STREAM.md)")
+    for flag, dest in (("--mcap", "mcap"), ("--mcap-json", "mcap_json")):
+        if getattr(args, dest) and "{camera}" not in getattr(args, dest) and len(specs) > 1:
+            raise InputError(f"{flag} {getattr(args, dest)}: with several cameras, one recording per camera: put "
+                             "{camera} in the path (e.g. run_{camera}.mcap)")
+    return specs
+
+
+def _outputs(args: argparse.Namespace, names: list[str], stem: str | None = None) -> list:
+    """The file outputs of a run: one per camera where the option asks for it (``--jsonl`` with
+    ``{camera}`` in its path; ``--openpose-json`` names its files by camera, or by the source's
+    ``stem`` when there is one camera: OpenPose's ``<source>_<frame>_keypoints.json``)."""
+    from ..stream.sinks import JsonlSink, OneCamera, OpenPoseJsonSink
+
+    sinks: list = []
+    if args.jsonl:
+        if "{camera}" in args.jsonl:
+            sinks += [OneCamera(JsonlSink(args.jsonl.replace("{camera}", name)), name) for name in names]
+        else:   # one stream of records, each with its camera
+            sinks.append(JsonlSink(args.jsonl))
+    if args.openpose_json:
+        if stem is not None:
+            sinks.append(OpenPoseJsonSink(args.openpose_json, stem))
+        else:
+            sinks += [OneCamera(OpenPoseJsonSink(args.openpose_json, name), name) for name in names]
+    return sinks
+
+
+def results_per_camera(stats) -> dict[str, int]:
+    """The results so far of each camera of a multi-camera stream."""
+    return {name: len(lat) for name, lat in stats.camera_latency_ms.items()}
+
+
+def close_ended_cameras(source, stats, sinks: list) -> list[str]:
+    """Several cameras: a camera that ended (its file is over, or it failed) and whose every frame
+    has come out gets its own outputs closed now — its MQTT state goes offline, with the error —
+    while the others go on. The closed sinks leave ``sinks``; returns what they said (the summary's)."""
+    from ..stream.sinks import OneCamera
+
+    notes = []
+    for name, error in source.finished(results_per_camera(stats)).items():
+        for sink in [s for s in sinks if isinstance(s, OneCamera) and s.camera == name]:
+            if error and hasattr(sink.sink, "stopped_by"):
+                sink.sink.stopped_by = error
+            sinks.remove(sink)
+            sink.close()
+            if sink.summary():
+                notes.append(sink.summary())
+    return notes
+
+
+def mark_failed_cameras(source, sinks: list) -> None:
+    """At the end: the outputs of each camera that failed say why (its MQTT offline state)."""
+    from ..stream.sinks import OneCamera
+
+    failed = source.errors()
+    for sink in sinks:
+        if isinstance(sink, OneCamera) and sink.camera in failed and hasattr(sink.sink, "stopped_by"):
+            sink.sink.stopped_by = failed[sink.camera]
+
+
+def _recordings(args: argparse.Namespace, cameras: dict[str, float | None] | None, single_name: str = "camera") -> list:
+    """``--mcap`` and ``--mcap-json``: one recording, or one per camera (``{camera}`` in the path;
+    each camera's headers then carry its name as their frame_id unless ``--frame-id`` is given).
+    ``cameras``: name → its own ``camera_tilt`` (the cameras file's, or None), None for one camera
+    (named ``single_name`` where a path or ``--frame-id`` says ``{camera}``).
+    A camera's recordings share a clock: one stamp per frame in both."""
+    from ..stream.sinks import OneCamera, StreamClock
+
+    sinks: list = []
+    clocks = {name: StreamClock() for name in cameras or [None]}
+    for dest in ("mcap", "mcap_json"):
+        path = getattr(args, dest)
+        if not path:
+            continue
+        from ..stream.mcap_writer import JsonRecorder, McapRecorder
+
+        for name, clock in clocks.items():
+            label = name or single_name
+            frame_id = (args.frame_id or ("camera" if name is None else name)).replace("{camera}", label)
+            target = path.replace("{camera}", label)
+            tilt = (cameras or {}).get(name)
+            tilt = args.camera_tilt if tilt is None else tilt
+            sink = (McapRecorder(target, frame_id=frame_id, clock=clock, camera_tilt=tilt or 0.0)
+                    if dest == "mcap" else JsonRecorder(target, clock=clock))
+            sinks.append(sink if name is None else OneCamera(sink, name))
+    return sinks
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from ..stream.mqtt import camera_name, safe_camera_name
+    from ..stream.camera_names import safe_camera_name
+    from ..stream.cameras import MultiSource, camera_signal_options, open_cameras
     from ..stream.pipeline import Pipeline, show_canvas
-    from ..stream.sinks import DeferSignals, JsonlSink, OpenPoseJsonSink, StreamClock, close_all
+    from ..stream.sinks import DeferSignals, OneCamera, close_all
     from ..stream.sources import open_source
 
-    one_source(args)
     if args.show_image and not args.show:
         raise InputError("--show-image needs --show")
+    specs = cameras_of(args)
     if args.show and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
                                                                or os.environ.get("WAYLAND_DISPLAY")):
         raise InputError("--show needs a display (DISPLAY is not set); use --jsonl to see the keypoints")
     if args.no_track and args.min_hits > 1:
         raise InputError("--min-hits needs the tracker: drop --no-track")
-    camera = camera_name(args.camera) if args.camera else None
+    camera = args.camera
     signals_wanted = signal_options(args)
-    mqtt = _mqtt_publisher(args, camera or "camera")   # every option checked before anything opens
-    source = open_source(args.source, fps=args.fps, retries=args.retries, realtime=args.realtime, loop=args.loop)
+    for spec in specs or ():   # each camera's own signals options, checked now
+        if signals_wanted is not False and spec.signals:
+            check_signal_options(camera_signal_options(signals_wanted, spec.signals), f"camera {spec.name!r}")
+    # every option checked before anything opens
+    mqtts = {spec.name: _mqtt_publisher(args, spec.name) for spec in specs} if specs else \
+        {None: _mqtt_publisher(args, camera or "camera")}
+    open_options = {"fps": args.fps, "retries": args.retries, "realtime": args.realtime, "loop": args.loop}
+    if specs:
+        source = MultiSource(open_cameras(specs, **open_options))
+        names = source.names
+    else:
+        source = open_source(args.source, **open_options)
+        camera = camera or safe_camera_name(source.stem)
+        names = [camera]
     sinks: list = []
+    notes: list[str] = []   # what the outputs of a camera that ended early said when closed
     pipe = results = None
     guard = DeferSignals()
     try:
-        if mqtt is not None:
-            mqtt.camera = camera or safe_camera_name(source.stem)
-            sinks.append(mqtt.start())   # a refused login or a TLS failure stops here, before the networks load
+        for name, mqtt in mqtts.items():
+            if mqtt is None or (name is not None and name not in names):   # (a camera left out at start)
+                continue
+            mqtt.camera = name or camera
+            # a refused login or a TLS failure stops here, before the networks load
+            sinks.append(mqtt.start() if name is None else OneCamera(mqtt.start(), name))
             print(f"shadowpose run: records on {mqtt.keypoints_topic}, state on {mqtt.state_topic} "
                   f"({args.mqtt})", file=sys.stderr)
-        clock = StreamClock()   # one stamp per frame for both recordings
-        if args.mcap:
-            from ..stream.mcap_writer import McapRecorder
-
-            sinks.append(McapRecorder(args.mcap, frame_id=args.frame_id, clock=clock,
-                                      camera_tilt=args.camera_tilt or 0.0))
-        if args.mcap_json:
-            from ..stream.mcap_writer import JsonRecorder
-
-            sinks.append(JsonRecorder(args.mcap_json, clock=clock))
+        sinks += _recordings(args, {spec.name: spec.signals.get("camera_tilt") for spec in specs
+                                    if spec.name in names} if specs else None, camera or "camera")
         if args.serve:
             from ..stream.server import LiveServer, parse_serve
 
             server = LiveServer(*parse_serve(args.serve)).start()
             sinks.append(server)
             print(f"shadowpose run: live skeletons at {server.url} (records: {server.url}events)", file=sys.stderr)
-        if args.jsonl:
-            sinks.append(JsonlSink(args.jsonl))
-        if args.openpose_json:
-            sinks.append(OpenPoseJsonSink(args.openpose_json, source.stem))
+        sinks += _outputs(args, names, None if specs else source.stem)
         pipe = Pipeline(enhancer=args.enhancer, backend=args.backend,
                         net_resolution="x".join(map(str, args.net_resolution)), track=not args.no_track,
                         smooth=not args.no_smooth, min_hits=args.min_hits, threads=args.threads,
@@ -96,16 +209,20 @@ def cmd_run(args: argparse.Namespace) -> int:
                         pose_options=augmentation(args), pose_workers=args.pose_workers,
                         signals=signals_wanted)
         say_signals(pipe, "run")
+        if specs:
+            print(f"shadowpose run: {len(names)} cameras ({', '.join(names)}), one network", file=sys.stderr)
         window = "shadowpose (q to quit)"
         guard.install()
         signals.check()   # a signal that came while the networks loaded, if library code swallowed it
-        results = pipe.stream(source, max_frames=args.max_frames)
+        results = pipe.stream(source, max_frames=args.max_frames, camera=camera)
         for r in results:
             signals.check()
             record = r.to_json()
             with guard:   # a frame's outputs are written whole, even on Ctrl-C / SIGTERM
                 for sink in sinks:
                     sink.write(r, record)
+                if specs:
+                    notes += close_ended_cameras(source, pipe.stats, sinks)
             if args.show:
                 import cv2
 
@@ -121,6 +238,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                 results.close()
         finally:   # (a second Ctrl-C during the join still closes the outputs)
             try:
+                if specs:
+                    mark_failed_cameras(source, sinks)
                 close_all(sinks)
             finally:
                 source.close()
@@ -129,24 +248,34 @@ def cmd_run(args: argparse.Namespace) -> int:
 
                     cv2.destroyAllWindows()
                 if pipe is not None:
-                    parts = [pipe.stats.line()] + [text for text in (sink.summary() for sink in sinks) if text]
+                    parts = [pipe.stats.line()] + [text for text in (sink.summary() for sink in sinks) if text] \
+                        + notes
                     print(f"shadowpose run: {'; '.join(parts)}", file=sys.stderr)
     if pipe.stats.frames == 0:
-        raise InputError(f"{args.source}: no frame could be decoded (nothing was written)")
+        what = args.source if not specs else f"cameras {', '.join(names)}"
+        raise InputError(f"{what}: no frame could be decoded (nothing was written)")
     return 0
 
 
 def cmd_ros(args: argparse.Namespace) -> int:
     from ..stream import ros
+    from ..stream.cameras import MultiSource, camera_signal_options, open_cameras
     from ..stream.pipeline import Pipeline
     from ..stream.sources import open_source
 
-    one_source(args)
+    specs = ros_cameras(args)
     signals_wanted = signal_options(args)
+    for spec in specs or ():   # each camera's own signals options, checked now
+        if signals_wanted is not False and spec.signals:
+            check_signal_options(camera_signal_options(signals_wanted, spec.signals), f"camera {spec.name!r}")
     ros.check_master()   # a missing ROS or master is reported before the networks load
-    if args.loop and not args.source:
+    if args.loop and not (args.source or specs):
         raise InputError("--loop needs --source (a video file or an image folder)")
-    source = open_source(args.source, fps=args.fps, realtime=args.realtime, loop=args.loop) if args.source else None
+    open_options = {"fps": args.fps, "realtime": args.realtime, "loop": args.loop}
+    if specs:
+        source = MultiSource(open_cameras(specs, **open_options))
+    else:
+        source = open_source(args.source, **open_options) if args.source else None
     pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
                     smooth=not args.no_smooth, min_hits=args.min_hits, threads=args.threads,
                     onnx=not args.no_onnx, multi_person=args.multi_person, pose_options=augmentation(args),
@@ -154,18 +283,27 @@ def cmd_ros(args: argparse.Namespace) -> int:
     say_signals(pipe, "ros")
     ros.init_node(args.node_name)
     publisher = results = None
+    ended: set[str] = set()
     watch = ros.MasterWatch().start()   # roscore stopped and started again: the node joins the new one
     try:
         source = source or ros.TopicSource(args.topic)
-        publisher = ros.BodyPublisher(frame_id=args.frame_id, camera_tilt=args.camera_tilt or 0.0)
+        cameras = ({spec.name: ((args.frame_id or spec.name).replace("{camera}", spec.name),
+                                spec.signals.get("camera_tilt")) for spec in specs if spec.name in source.names}
+                   if specs else None)
+        publisher = ros.BodyPublisher(frame_id=args.frame_id or "camera", camera_tilt=args.camera_tilt or 0.0,
+                                      cameras=cameras)
+        markers = ", ".join(m.resolved_name for m in publisher.camera_markers.values())
         print(f"shadowpose ros: {source.spec} → {ros.TRACKED_TOPIC}, {ros.SKELETON_TOPIC.format(id='<id>')}, "
-              f"{ros.ROI_TOPIC.format(id='<id>')}, {publisher.markers.resolved_name} (no image is published)",
-              file=sys.stderr)
+              f"{ros.ROI_TOPIC.format(id='<id>')}, {markers} (no image is published)", file=sys.stderr)
         signals.check()   # a signal that came while the networks loaded, if library code swallowed it
         results = pipe.stream(source, max_frames=args.max_frames)
         for r in results:
             signals.check()
             publisher.publish(r, *(r.source_meta or (None, None)))   # a topic's image: its stamp and frame_id
+            if specs:   # a camera that ended, every frame of it out: its bodies leave the tracked list
+                for name in set(source.finished(results_per_camera(pipe.stats))) - ended:
+                    ended.add(name)
+                    publisher.camera_ended(name)
     finally:   # Ctrl-C or SIGTERM too: leave the ROS graph, print the summary, then exit 130 / 143
         try:
             if results is not None:
@@ -176,10 +314,24 @@ def cmd_ros(args: argparse.Namespace) -> int:
                 print(f"shadowpose ros: warning: no answer from the ROS master within {ros.LEAVE_S:g} s; "
                       "stopped without unregistering", file=sys.stderr)
             print(f"shadowpose ros: {pipe.stats.line()}", file=sys.stderr)
-    if pipe.stats.frames == 0 and args.source:
-        raise InputError(f"{args.source}: no frame could be decoded (nothing was published)")
+    if pipe.stats.frames == 0 and (args.source or specs):
+        what = args.source if not specs else "cameras " + ", ".join(spec.name for spec in specs)
+        raise InputError(f"{what}: no frame could be decoded (nothing was published)")
     return 0
 
+
+def ros_cameras(args: argparse.Namespace) -> list | None:
+    """The node's cameras when it has several (``--source`` more than once, or ``--cameras``),
+    checked; None for one (``args.source`` then its spec, or None with ``--topic``)."""
+    from ..stream.cameras import parse_sources, read_cameras_file
+
+    if args.cameras:
+        return read_cameras_file(args.cameras)
+    sources = args.source or []
+    if len(sources) > 1:
+        return parse_sources(sources)
+    args.source = parse_sources(sources)[0].source if sources else None
+    return None
 
 
 def _add_pipeline_args(p: argparse.ArgumentParser) -> None:
@@ -226,6 +378,16 @@ def signal_options(args: argparse.Namespace) -> dict | bool:
     return options
 
 
+def check_signal_options(options: dict, where: str) -> None:
+    """A camera's own signals options (the cameras file), checked: a bad one is one line naming the camera."""
+    from ..signals import SignalTracker
+
+    try:
+        SignalTracker(**options)
+    except InputError as exc:
+        raise InputError(f"{where}: {exc}") from None
+
+
 def say_signals(pipe, command: str) -> None:
     """The one line at start that says why the metric fields stay null, if they do."""
     why = pipe.signals.why_not_metric() if pipe.signals is not None else None
@@ -248,10 +410,16 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                        description="Run the covered-camera pipeline on a camera, video, image folder or URL and "
                                    "write one JSON line of tracked keypoints per frame (docs/STREAM.md). "
                                    "No frame is written anywhere unless --save-enhanced/--save-annotated ask for it.")
-    p.add_argument("--source", required=True, metavar="SRC", action="append",
-                   help="camera index (0), video file, image folder, or rtsp://, http:// URL (one per run)")
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("--source", metavar="[NAME=]SRC", action="append",
+                       help="camera index (0), video file, image folder, or rtsp://, http:// URL; give it again for "
+                            "more cameras in the same run (one network; NAME= names the camera)")
+    where.add_argument("--cameras", metavar="FILE.toml",
+                       help="or the cameras of a room or a building: a TOML file of [[camera]] tables (name, source, "
+                            "max_fps, and each camera's --camera-* options; docs/STREAM.md)")
     _add_pipeline_args(p)
-    p.add_argument("--jsonl", metavar="PATH", help="write one JSON line per frame here ('-': standard output)")
+    p.add_argument("--jsonl", metavar="PATH", help="write one JSON line per frame here ('-': standard output); "
+                                                    "{camera} in PATH: one file per camera")
     p.add_argument("--openpose-json", metavar="DIR", help="also write <source>_<frame:012d>_keypoints.json per frame")
     p.add_argument("--show", action="store_true", help="show the skeletons in a window (on a blank canvas)")
     p.add_argument("--serve", metavar="[HOST:]PORT",
@@ -263,7 +431,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                         "ros2 bag play and Foxglove")
     p.add_argument("--mcap-json", metavar="FILE.mcap",
                    help="record the JSON records with their JSON Schema in an MCAP file, for readers without ROS")
-    p.add_argument("--frame-id", default="camera", help="--mcap: the headers' frame_id (default: camera)")
+    p.add_argument("--frame-id", default=None,
+                   help="--mcap: the headers' frame_id (default: camera; several cameras: each camera's name)")
     mqtt = p.add_argument_group("MQTT (docs/STREAM.md, \"A building with many cameras\")")
     mqtt.add_argument("--mqtt", metavar="URL",
                       help="publish to mqtt://[USER@]HOST[:PORT]/PREFIX (mqtts:// for TLS): records on "
@@ -302,12 +471,15 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                                    "(docs/STREAM.md). Needs a running roscore (ROS_MASTER_URI).")
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--topic", metavar="TOPIC", help="a sensor_msgs/Image topic: the covered camera")
-    where.add_argument("--source", metavar="SRC", action="append",
-                       help="or any `run` source: camera index, video, folder, URL (one per node)")
+    where.add_argument("--source", metavar="[NAME=]SRC", action="append",
+                       help="or any `run` source: camera index, video, folder, URL; again for more cameras (each "
+                            "camera's bodies in its own frame, NAME or the source's name)")
+    where.add_argument("--cameras", metavar="FILE.toml", help="or the cameras of a cameras file (docs/STREAM.md)")
     _add_pipeline_args(p)
     p.add_argument("--node-name", default="shadowpose", help="the ROS node's name (default: shadowpose)")
-    p.add_argument("--frame-id", default="camera",
-                   help="the headers' frame_id for --source (a topic's images keep theirs; default: camera)")
+    p.add_argument("--frame-id", default=None,
+                   help="the headers' frame_id for --source (a topic's images keep theirs; default: camera; several "
+                        "cameras: each camera's name, or this with {camera} in it)")
     p.add_argument("--max-frames", type=POSITIVE_INT, default=None, metavar="N", help="stop after N frames")
     p.add_argument("--no-smooth", action="store_true", help="no One-Euro smoothing of keypoints")
     add_min_hits(p)

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import socket
 import ssl
 import sys
@@ -47,6 +46,7 @@ from pathlib import Path
 from urllib.parse import unquote, urlsplit
 
 from ..errors import InputError
+from .camera_names import camera_name, safe_camera_name  # noqa: F401  (re-exported: the names were born here)
 
 PASSWORD_ENV = "SHADOWPOSE_MQTT_PASSWORD"
 DEFAULT_PREFIX = "shadowpose"
@@ -65,7 +65,6 @@ FLUSH_TIMEOUT_S = 3.0
 STATE_PERIOD_S = 5.0
 KEEPALIVE_S = 30
 INSTALL_HINT = "pip install paho-mqtt (the version in constraints.txt)"
-CAMERA_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 #: the retained binary signals: topic level → (Home Assistant's name, device class, icon)
 SIGNAL_FLAGS = {
     "waving": ("Someone waving", None, "mdi:hand-wave"),
@@ -170,18 +169,6 @@ def read_password(password_file: str | Path | None = None) -> str | None:
     return os.environ.get(PASSWORD_ENV) or None
 
 
-def camera_name(name: str, option: str = "--camera") -> str:
-    """A camera name usable as a topic level and a Home Assistant id: letters, digits, ``_``, ``-``."""
-    if not CAMERA_RE.match(name):
-        raise InputError(f"{option} {name!r}: use 1-64 letters, digits, '_' or '-' (it becomes an MQTT topic level)")
-    return name
-
-
-def safe_camera_name(stem: str) -> str:
-    """A source's name made into a camera name (``front door.mp4`` → ``front_door``)."""
-    return re.sub(r"[^A-Za-z0-9_-]", "_", stem)[:64] or "camera"
-
-
 def check_ca_file(ca_file: str | Path) -> None:
     """``--mqtt-ca``'s file holds at least one PEM (or DER) CA certificate that OpenSSL loads,
     else one line naming the option and the file."""
@@ -263,6 +250,8 @@ class MqttPublisher:
         self._refused: str | None = None
         self._warned_refused = False
         self._started = False   # start() has stopped waiting for the broker's first answer
+        #: why the camera stopped before the run ended (several cameras: it failed), in the offline state
+        self.stopped_by: str | None = None
 
     @property
     def camera(self) -> str:
@@ -404,8 +393,9 @@ class MqttPublisher:
     # -- the sender thread ----------------------------------------------------------------
 
     def _state_payload(self, state: str = "online") -> str:
-        return json.dumps({**self._state, "state": state, "camera": self.camera, "updated": round(time.time(), 3)},
-                          separators=(",", ":"))
+        extra = {"error": self.stopped_by} if state == "offline" and self.stopped_by else {}
+        return json.dumps({**self._state, "state": state, "camera": self.camera, "updated": round(time.time(), 3),
+                           **extra}, separators=(",", ":"))
 
     def _device(self) -> tuple[dict, dict]:
         from importlib.metadata import PackageNotFoundError, version

@@ -34,13 +34,16 @@ from ..io import write_image
 from ..pose.keypoints import Person
 from ..pose.openpose import BOXES, oriented_box
 from ..signals import SignalTracker
+from .camera_names import safe_camera_name
+from .cameras import MultiSource, camera_signal_options
 from .sources import ArraySource, Frame, FrameSource, open_source
 from .stages import StageThreads
 from .tracking import KeypointSmoother, Tracker, prefetch_imports
 
 #: JSON-lines schema version (docs/STREAM.md; the JSON Schema is :data:`SCHEMA_PATH`). 2: each
-#: person's signals (position, zone, yaw, engagement, posture, gestures …) and the record's events
-STREAM_SCHEMA = 2
+#: person's signals (position, zone, yaw, engagement, posture, gestures …) and the record's events;
+#: 3: the record's ``camera`` (several cameras in one run)
+STREAM_SCHEMA = 3
 SCHEMA_PATH = Path(__file__).with_name("schema.json")
 #: default pose network input box of the pipeline (see docs/STREAM.md for its cost in accuracy)
 RUN_NET_RESOLUTION = "256x192"
@@ -71,7 +74,10 @@ class FrameResult:
     only) is set only when the pipeline was made with ``keep_images=True``. ``signals`` (one
     :class:`~shadowpose.signals.PersonSignals` per person, None when the signals are off)
     and ``events`` (``{"event": NAME, "id": ID}``: a fall, a long lie, a gesture's onset …)
-    come from :class:`~shadowpose.signals.SignalTracker` (docs/SIGNALS.md).
+    come from :class:`~shadowpose.signals.SignalTracker` (docs/SIGNALS.md). ``camera`` names
+    the camera (several in one run: :mod:`~shadowpose.stream.cameras`; one: the source's name);
+    with several, ``frame``, ``time`` and ``dropped`` are that camera's and the ids are unique
+    across the cameras.
     """
 
     frame: int
@@ -88,6 +94,7 @@ class FrameResult:
     source_meta: object = None        # the frame's Frame.source_meta (not in the JSON record)
     signals: list | None = None       # PersonSignals per person (None: signals off)
     events: list[dict] = field(default_factory=list)
+    camera: str = "camera"
 
     def to_json(self) -> dict:
         """The JSON-lines record (docs/STREAM.md)."""
@@ -99,6 +106,7 @@ class FrameResult:
             person.update(sig.to_json())
         return {
             "v": STREAM_SCHEMA,
+            "camera": self.camera,
             "frame": self.frame,
             "time": round(self.time, 4),
             "width": self.width,
@@ -138,13 +146,18 @@ class StreamStats:
     startup_s: float | None = None
     stage_ms: dict[str, list[float]] = field(default_factory=lambda: {s: [] for s in STAGES})
     latency_ms: list[float] = field(default_factory=list)
+    #: several cameras in one stream: per camera, its results' latencies (ms) and its source's counts
+    #: (:meth:`~shadowpose.stream.cameras.MultiSource.per_camera`); empty for one camera
+    camera_latency_ms: dict[str, list[float]] = field(default_factory=dict)
+    camera_counts: dict[str, dict] = field(default_factory=dict)
 
     def count_drop(self) -> None:
         """One frame dropped (the stages' threads call it under their lock)."""
         self.dropped += 1
 
-    def add(self, latency_ms: dict[str, float], wall_s: float) -> None:
-        """One more result: its per-stage and total times (ms), and the run's seconds so far."""
+    def add(self, latency_ms: dict[str, float], wall_s: float, camera: str | None = None) -> None:
+        """One more result: its per-stage and total times (ms), the run's seconds so far, and
+        the camera it came from when a stream carries several."""
         self.frames += 1
         for k in STAGES:
             self.stage_ms[k].append(latency_ms[k])
@@ -153,6 +166,8 @@ class StreamStats:
                 self.stage_ms.setdefault(k, []).append(latency_ms[k])
         self.latency_ms.append(latency_ms["total"])
         self.wall_s = wall_s
+        if camera is not None:
+            self.camera_latency_ms.setdefault(camera, []).append(latency_ms["total"])
 
     def summary(self) -> dict:
         out = {"frames": self.frames, "dropped": self.dropped, "corrupt": self.corrupt,
@@ -168,6 +183,14 @@ class StreamStats:
         if self.latency_ms:
             p50, p95 = np.percentile(self.latency_ms, [50, 95])
             out["latency_p50_ms"], out["latency_p95_ms"] = round(float(p50), 1), round(float(p95), 1)
+        if self.camera_counts:
+            out["cameras"] = {}
+            for name, counts in self.camera_counts.items():
+                lat = self.camera_latency_ms.get(name, [])
+                out["cameras"][name] = {"frames": len(lat), "dropped": counts["dropped"], "capped": counts["capped"],
+                                        "corrupt": counts["corrupt"], "reconnects": counts["reconnects"],
+                                        "error": counts["error"],
+                                        "latency_p95_ms": round(float(np.percentile(lat, 95)), 1) if lat else None}
         return out
 
     def line(self) -> str:
@@ -176,9 +199,60 @@ class StreamStats:
         latency = (f"; latency p50 {s['latency_p50_ms']:.0f} ms, p95 {s['latency_p95_ms']:.0f} ms"
                    if "latency_p50_ms" in s else "")
         start = f"; first record after {s['startup_s']:.2f} s" if s["startup_s"] is not None else ""
+        cameras = "".join(f"; camera {name}: {c['frames']} frames, dropped {c['dropped']}"
+                          + (f", p95 {c['latency_p95_ms']:.0f} ms" if c["latency_p95_ms"] is not None else "")
+                          + (f", over max_fps {c['capped']}" if c["capped"] else "")
+                          + (f", reconnects {c['reconnects']}" if c["reconnects"] else "")
+                          + (f", stopped: {c['error']}" if c["error"] else "")
+                          for name, c in s.get("cameras", {}).items())
         return (f"{s['frames']} frames in {s['wall_s']:.1f} s ({s['fps']:.1f} frames/s); dropped {s['dropped']} "
                 f"({100 * s['drop_rate']:.1f} %), corrupt {s['corrupt']}, reconnects {s['reconnects']}{latency}{start}; "
-                f"per frame: {stages}")
+                f"per frame: {stages}{cameras}")
+
+
+class _OneAtATime:
+    """An estimator that allows no concurrent calls, shared by pose workers: one call at a time."""
+
+    def __init__(self, estimator) -> None:
+        import threading
+
+        self.estimator, self._lock = estimator, threading.Lock()
+
+    def predict(self, rgb: np.ndarray):
+        with self._lock:
+            return self.estimator.predict(rgb)
+
+
+@dataclass
+class _Tracks:
+    """What one camera keeps between its frames: the tracker, the keypoint smoother, the signals."""
+
+    tracker: Tracker | None
+    smoother: KeypointSmoother | None
+    signals: SignalTracker | None
+
+
+class _IdSpace:
+    """Ids unique across the cameras of one stream: each camera's track ids (1, 2, … per
+    tracker) get the next free number the first time they are seen; forgotten with the track."""
+
+    def __init__(self) -> None:
+        self._ids: dict[tuple[str | None, int], int] = {}
+        self._next = 1
+
+    def map(self, camera: str | None, local: list[int], tracker: Tracker | None) -> list[int]:
+        if tracker is None:   # no tracking: no ids to keep apart
+            return list(local)
+        out = []
+        for i in local:
+            key = (camera, i)
+            if key not in self._ids:
+                self._ids[key], self._next = self._next, self._next + 1
+            out.append(self._ids[key])
+        live = set(tracker.live_ids())
+        for key in [k for k in self._ids if k[0] == camera and k[1] not in live]:
+            del self._ids[key]
+        return out
 
 
 class Pipeline:
@@ -273,10 +347,15 @@ class Pipeline:
         if box not in BOXES:
             raise InputError(f"--box must be one of {', '.join(BOXES)}, got {box!r}")
         self.box = box
-        self.estimator = create_estimator(backend, net_resolution=net_resolution, threads=threads,
-                                          multi_person=multi_person, video_mode=True, box=box,
-                                          **(pose_options or {})) \
+        # (kept for the networks a camera of several may name for itself: made with the same options)
+        self._estimator_options = {"net_resolution": net_resolution, "multi_person": multi_person, "video_mode": True,
+                                   "box": box, **(pose_options or {})}
+        self.estimator = create_estimator(backend, threads=threads, **self._estimator_options) \
             if isinstance(backend, str) else backend
+        self._camera_estimators: dict[str, object] = {}   # backend spec → estimator, shared by its cameras
+        if isinstance(backend, str):
+            self._camera_estimators[backend] = self.estimator
+        self._estimator_of: dict[str, object] = {}         # camera → its own network (several cameras)
         concurrent = bool(getattr(self.estimator, "concurrent", False))
         self._workers_asked = pose_workers is not None
         if pose_workers is None:
@@ -334,10 +413,12 @@ class Pipeline:
         small = cv2.resize(rgb, (max(1, round(w * s)), max(1, round(h * s))), interpolation=cv2.INTER_AREA)
         return small, w / small.shape[1]
 
-    def stream(self, source, max_frames: int | None = None) -> Iterator[FrameResult]:
+    def stream(self, source, max_frames: int | None = None, camera: str | None = None) -> Iterator[FrameResult]:
         """Results for the frames of ``source``: a spec for :func:`~shadowpose.stream.sources.open_source`
-        (camera index, video, folder, URL), a :class:`~shadowpose.stream.sources.FrameSource`, or
-        any iterable of HxWx3 uint8 RGB arrays.
+        (camera index, video, folder, URL), a :class:`~shadowpose.stream.sources.FrameSource`
+        (a :class:`~shadowpose.stream.cameras.MultiSource` for several cameras: each tracked on
+        its own, ids unique across them), or any iterable of HxWx3 uint8 RGB arrays. ``camera``
+        names a single source in ``FrameResult.camera`` (default: the source's name).
 
         Stops at the end of the source, after ``max_frames`` results, or when the consumer
         stops iterating (``break``, Ctrl-C); ``self.stats`` then holds the run's summary.
@@ -348,44 +429,73 @@ class Pipeline:
             src = open_source(source)
         else:
             src = ArraySource(source)
+        multi = isinstance(src, MultiSource)
         first_stream, self._streamed = not self._streamed, True
         t_called = self._created if first_stream else time.perf_counter()
         self.stats = stats = StreamStats()
         # a live source runs one frame at a time unless told otherwise: with a second frame in
         # flight each frame takes twice as long on a busy CPU, and a camera wants its latency low
-        # more than every frame (docs/STREAM.md); a file wants every frame, fast
+        # more than every frame (docs/STREAM.md); a file wants every frame, fast. Several cameras
+        # want every core: their frames are independent
         workers = 1 if src.live and not self._workers_asked else self.pose_workers
-        stages = StageThreads(src, self._enhance, self._pose, workers, self.queue_size, on_drop=stats.count_drop)
-        tracker = Tracker(max_age_s=self.max_age_s, min_hits=self.min_hits) if self.track else None
-        smoother = KeypointSmoother(*self.one_euro) if self.smooth else None
-        signals = SignalTracker(**self.signal_options) if self.signal_options is not None else None
+        # several live cameras: one frame waiting per stage, so a frame is never older than the queues allow
+        queue_size = 1 if multi and src.any_live else self.queue_size
+        stages = StageThreads(src, self._enhance, self._pose, workers, queue_size, on_drop=stats.count_drop)
+        default_name = camera or safe_camera_name(src.stem)
+        options = {spec.name: spec.signals for spec, _ in src.cameras} if multi else {}
+        self._estimator_of = {spec.name: self._network(spec.backend) for spec, _ in src.cameras
+                              if spec.backend} if multi else {}
+        tracks: dict[str | None, _Tracks] = {}
+        ids = _IdSpace() if multi else None
         t_start = time.perf_counter()
         try:
             stages.start()   # inside the try: a signal while they start still stops and joins those started
             for frame, enhanced, scale, enhance_ms, people, pose_ms in stages.results():
                 t0 = time.perf_counter()
-                result = self._finish(frame, enhanced, scale, people, tracker, smoother, src.stem)
+                state = tracks.get(frame.camera)
+                if state is None:
+                    state = tracks[frame.camera] = self._new_tracks(options.get(frame.camera, {}))
+                result = self._finish(frame, enhanced, scale, people, state, src.stem)
+                result.camera = frame.camera or default_name
+                if ids is not None:
+                    result.ids = ids.map(frame.camera, result.ids, state.tracker)
                 t1 = time.perf_counter()
-                if signals is not None:
-                    result.signals, result.events = signals.update_result(result)
+                if state.signals is not None:
+                    result.signals, result.events = state.signals.update_result(result)
                 t2 = time.perf_counter()
                 result.latency_ms = {"decode": frame.decode_ms, "enhance": enhance_ms, "pose": pose_ms,
                                      "track": (t2 - t0) * 1e3, "signals": (t2 - t1) * 1e3,
                                      "total": (t2 - frame.captured) * 1e3}
-                result.dropped = stats.dropped
+                if multi:
+                    stats.dropped = src.dropped
+                    result.dropped = src.dropped_of(frame.camera)
+                else:
+                    result.dropped = stats.dropped
                 if stats.frames == 0:   # the process's first stream: from its start; a later one: from its call
                     age = process_age_s() if first_stream else None
                     stats.startup_s = age if age is not None else time.perf_counter() - t_called
-                stats.add(result.latency_ms, time.perf_counter() - t_start)
+                stats.add(result.latency_ms, time.perf_counter() - t_start, frame.camera if multi else None)
                 yield result
                 if max_frames is not None and stats.frames >= max_frames:
                     break
         finally:
+            if multi:   # the cameras' readers first: the stages' reader waits in the merged stream
+                src.request_stop()
             stages.close()
             src.close()
             stats.wall_s = time.perf_counter() - t_start
             stats.corrupt, stats.reconnects = src.corrupt, src.reconnects
+            if multi:
+                stats.dropped, stats.camera_counts = src.dropped, src.per_camera()
         stages.raise_error()
+
+    def _new_tracks(self, signal_options: dict) -> _Tracks:
+        """A camera's tracker, smoother and signals (its own ``signal_options`` over the pipeline's)."""
+        tracker = Tracker(max_age_s=self.max_age_s, min_hits=self.min_hits) if self.track else None
+        smoother = KeypointSmoother(*self.one_euro) if self.smooth else None
+        signals = (SignalTracker(**camera_signal_options(self.signal_options, signal_options))
+                   if self.signal_options is not None else None)
+        return _Tracks(tracker, smoother, signals)
 
     def _enhance(self, frame: Frame) -> tuple:
         """The enhancer stage: the frame fitted into the work box and enhanced, with its timing."""
@@ -394,15 +504,29 @@ class Pipeline:
         enhanced = self.enhancer.enhance(work)
         return frame, enhanced, scale, (time.perf_counter() - t0) * 1e3
 
+    def _network(self, backend: str):
+        """A camera's own pose network (``NAME[:WEIGHTS]``), made once per distinct spec, with the
+        pipeline's options; one that allows no concurrent calls runs one frame at a time."""
+        if backend not in self._camera_estimators:
+            from ..pose import create_estimator
+
+            est = create_estimator(backend, threads=self.threads, **self._estimator_options)
+            if hasattr(est, "net_resolution"):   # its first pass plans its memory: before the first frame
+                w, h = (side if side > 0 else 192 for side in est.net_resolution)
+                est.predict(np.zeros((h, w, 3), np.uint8))
+            self._camera_estimators[backend] = est if getattr(est, "concurrent", False) else _OneAtATime(est)
+        return self._camera_estimators[backend]
+
     def _pose(self, item: tuple) -> tuple:
-        """The pose stage: the people of the enhanced frame, with its timing."""
+        """The pose stage: the people of the enhanced frame (by its camera's network), with its timing."""
         frame, enhanced, scale, enhance_ms = item
         t0 = time.perf_counter()
-        people = self.estimator.predict(enhanced)
+        people = self._estimator_of.get(frame.camera, self.estimator).predict(enhanced)
         return frame, enhanced, scale, enhance_ms, people, (time.perf_counter() - t0) * 1e3
 
     def _finish(self, frame: Frame, enhanced: np.ndarray, scale: float, people: list[Person],
-                tracker: Tracker | None, smoother: KeypointSmoother | None, stem: str) -> FrameResult:
+                state: _Tracks, stem: str) -> FrameResult:
+        tracker, smoother = state.tracker, state.smoother
         out = []
         for p in people:
             kp = p.keypoints.copy()
@@ -417,7 +541,7 @@ class Pipeline:
             kept = [k for k, i in enumerate(ids) if tracker.confirmed(i)]
             out, ids, people = [out[k] for k in kept], [ids[k] for k in kept], [people[k] for k in kept]
         if self.save_enhanced or self.save_annotated:
-            name = f"{stem}_{frame.index:012d}.png"
+            name = f"{frame.camera or stem}_{frame.index:012d}.png"
             if self.save_enhanced:
                 write_image(self.save_enhanced / name, enhanced)
             if self.save_annotated:

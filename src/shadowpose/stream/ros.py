@@ -420,6 +420,7 @@ class _Body:
     roi: object
     last_seen: float
     signals: dict | None = None
+    camera: str | None = None   # the camera it was seen by (several cameras: stream times are per camera)
 
     def unregister(self) -> None:
         self.skeleton.unregister()
@@ -439,10 +440,14 @@ class BodyPublisher:
             connection); at least the tracker's ``max_age_s``.
         prefix: the body ids' prefix (default: 4 random lowercase letters).
         camera_tilt: the camera's downward tilt (degrees): the body frames' up.
+        cameras: several cameras in one stream (``FrameResult.camera``): name → (its frame id, its
+            tilt or None for ``camera_tilt``). Each camera's bodies are stamped with its frame;
+            ``/humans/bodies/tracked`` lists the bodies every camera sees now (ids are unique
+            across cameras); each camera draws its markers on ``~<camera>/markers``.
     """
 
     def __init__(self, frame_id: str = "camera", linger_s: float = 2.0, prefix: str | None = None,
-                 camera_tilt: float = 0.0) -> None:
+                 camera_tilt: float = 0.0, cameras: dict[str, tuple[str, float | None]] | None = None) -> None:
         rospy = import_rospy()
         from visualization_msgs.msg import MarkerArray
 
@@ -450,8 +455,16 @@ class BodyPublisher:
         self.frame_id, self.linger_s = frame_id, float(linger_s)
         self.prefix = prefix or body_prefix()
         self.tracked = rospy.Publisher(TRACKED_TOPIC, self._msgs.IdsList, queue_size=1)
-        self.markers = rospy.Publisher(MARKER_TOPIC, MarkerArray, queue_size=1)
+        self.cameras = dict(cameras or {})
+        if self.cameras:
+            self.camera_markers = {name: rospy.Publisher(f"~{name}/markers", MarkerArray, queue_size=1)
+                                   for name in self.cameras}
+            self.markers = next(iter(self.camera_markers.values()))
+        else:
+            self.markers = rospy.Publisher(MARKER_TOPIC, MarkerArray, queue_size=1)
+            self.camera_markers = {None: self.markers}
         self._bodies: dict[str, _Body] = {}
+        self._seen: dict[str | None, tuple[list[str], bool]] = {}   # camera → (its bodies now, with signals)
         self.persons = rospy.Publisher(PERSONS_TRACKED_TOPIC, self._msgs.IdsList, queue_size=1)
         self.camera_tilt = float(camera_tilt)
         self._tf = None   # /tf, advertised with the first body that has a position
@@ -488,7 +501,7 @@ class BodyPublisher:
             pubs["gesture"].publish(m.Gesture(header=header, gesture=values.gesture))
         pubs["engagement"].publish(m.EngagementLevel(header=header, level=values.engagement))
 
-    def _publish_frames(self, ids: list[str], signals, header) -> None:
+    def _publish_frames(self, ids: list[str], signals, header, tilt: float) -> None:
         """Each body with a position as the TF frame ``body_<id>`` (:func:`body_transform`)."""
         from geometry_msgs.msg import Quaternion, TransformStamped, Vector3
 
@@ -496,7 +509,7 @@ class BodyPublisher:
         for body_id, sig in zip(ids, signals):
             if sig.position is None:
                 continue
-            (x, y, z), (qx, qy, qz, qw) = body_transform(sig.position, sig.yaw, self.camera_tilt)
+            (x, y, z), (qx, qy, qz, qw) = body_transform(sig.position, sig.yaw, tilt)
             tf = TransformStamped(header=header, child_frame_id=BODY_FRAME.format(id=body_id))
             tf.transform.translation, tf.transform.rotation = Vector3(x, y, z), Quaternion(qx, qy, qz, qw)
             transforms.append(tf)
@@ -515,16 +528,22 @@ class BodyPublisher:
             stamp = self._rospy.Time.from_sec(time.time() - result.latency_ms.get("total", 0.0) / 1000)
         from std_msgs.msg import Header
 
-        header = Header(stamp=stamp, frame_id=frame_id or self.frame_id)
+        camera = result.camera if self.cameras else None
+        own_frame, own_tilt = self.cameras.get(camera, (self.frame_id, None))
+        tilt = self.camera_tilt if own_tilt is None else float(own_tilt)
+        header = Header(stamp=stamp, frame_id=frame_id or own_frame)
         ids = [self.body_id(i) for i in result.ids]
-        self.tracked.publish(self._msgs.IdsList(header=header, ids=ids))
+        self._seen[camera] = (ids, result.signals is not None)
+        # what every camera sees now (one camera: this frame's bodies)
+        tracked = [b for seen, _ in self._seen.values() for b in seen]
+        self.tracked.publish(self._msgs.IdsList(header=header, ids=tracked))
         for body_id, person in zip(ids, result.people):
             body = self._bodies.get(body_id)
             if body is None:
                 body = self._bodies[body_id] = _Body(
                     self._rospy.Publisher(SKELETON_TOPIC.format(id=body_id), self._msgs.Skeleton2D, queue_size=1),
                     self._rospy.Publisher(ROI_TOPIC.format(id=body_id), self._msgs.NormalizedRegionOfInterest2D,
-                                          queue_size=1), result.time)
+                                          queue_size=1), result.time, camera=camera)
             body.skeleton.publish(skeleton_message(person.keypoints, result.width, result.height, header))
             x0, y0, x1, y1, c = body_box(person.keypoints, result.width, result.height)
             body.roi.publish(self._msgs.NormalizedRegionOfInterest2D(header=header, xmin=x0, ymin=y0, xmax=x1,
@@ -533,12 +552,23 @@ class BodyPublisher:
         for body_id, sig in zip(ids, result.signals or ()):
             self._publish_signals(self._bodies[body_id], body_id, sig, header)
         if result.signals is not None:
-            self.persons.publish(self._msgs.IdsList(header=header, ids=ids))
-            self._publish_frames(ids, result.signals, header)
-        for body_id in [b for b, body in self._bodies.items() if result.time - body.last_seen > self.linger_s]:
+            persons = [b for seen, with_signals in self._seen.values() if with_signals for b in seen]
+            self.persons.publish(self._msgs.IdsList(header=header, ids=persons))
+            self._publish_frames(ids, result.signals, header, tilt)
+        gone = [b for b, body in self._bodies.items()
+                if body.camera == camera and result.time - body.last_seen > self.linger_s]
+        for body_id in gone:
             self._bodies.pop(body_id).unregister()
-        self.markers.publish(marker_array(result.people, result.ids, ids, result.width, result.height, header))
+        self.camera_markers[camera].publish(marker_array(result.people, result.ids, ids, result.width, result.height,
+                                                         header))
         return ids
+
+    def camera_ended(self, camera: str) -> None:
+        """Several cameras: ``camera`` ended (its file is over, or it failed): its bodies leave the
+        tracked lists and their topics are unadvertised."""
+        self._seen.pop(camera, None)
+        for body_id in [b for b, body in self._bodies.items() if body.camera == camera]:
+            self._bodies.pop(body_id).unregister()
 
     def close(self) -> None:
         for body in self._bodies.values():
@@ -548,4 +578,5 @@ class BodyPublisher:
         self.persons.unregister()
         if self._tf is not None:
             self._tf.unregister()
-        self.markers.unregister()
+        for markers in self.camera_markers.values():
+            markers.unregister()

@@ -118,6 +118,25 @@ class OpenPoseJsonSink:
         return None
 
 
+class OneCamera:
+    """``sink`` fed only the records of camera ``camera`` (several cameras in one run: a file or
+    an MQTT topic per camera)."""
+
+    def __init__(self, sink, camera: str) -> None:
+        self.sink, self.camera = sink, camera
+
+    def write(self, result, record: dict) -> None:
+        if result.camera == self.camera:
+            self.sink.write(result, record)
+
+    def close(self) -> None:
+        self.sink.close()
+
+    def summary(self) -> str | None:
+        text = self.sink.summary()
+        return f"{self.camera}: {text}" if text else None
+
+
 class DeferSignals:
     """Ctrl-C and SIGTERM wait while a frame's outputs are written, so a recording interrupted
     between two frames closes cleanly instead of being cut inside a message.

@@ -64,6 +64,8 @@ class Frame:
             the start of the capture-to-result latency.
         source_meta: what the source knows of the frame beyond its pixels (a ROS image's
             (stamp, frame_id)); the pipeline hands it on in ``FrameResult.source_meta``.
+        camera: the name of the camera it came from when one stream carries several
+            (:class:`~shadowpose.stream.cameras.MultiSource`), else None.
     """
 
     index: int
@@ -73,6 +75,7 @@ class Frame:
     decode_ms: float = 0.0
     captured: float = 0.0
     source_meta: Any = None
+    camera: str | None = None
 
 
 def put_newest(q: queue.Queue, item) -> bool:
