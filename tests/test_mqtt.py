@@ -426,6 +426,15 @@ def test_a_camera_that_ends_goes_offline_while_the_others_go_on(broker, film_vid
 
 
 @needs_broker
+def test_a_camera_that_cannot_open_says_so_in_its_retained_state(broker, film_video):
+    assert main(["run", "--source", f"kitchen={film_video}", "--source", "porch=http://127.0.0.1:9/x.mjpg",
+                 "--retries", "0", "--mqtt", broker.url()]) == 0
+    porch, kitchen = retained(broker.port, "building/porch/state"), retained(broker.port, "building/kitchen/state")
+    assert porch["state"] == "offline" and porch["error"].startswith("cannot open: http://127.0.0.1:9/x.mjpg")
+    assert kitchen["state"] == "offline" and kitchen["frame"] == 11 and "error" not in kitchen
+
+
+@needs_broker
 def test_no_output_ever_shows_the_password(tmp_path, film_video):
     """Issue 41: a password given in the URL was refused — and echoed on standard error. Every
     way a password reaches `run` (the URL, the environment, a file; right, wrong, on a broker that

@@ -92,22 +92,34 @@ def results_per_camera(stats) -> dict[str, int]:
     return {name: len(lat) for name, lat in stats.camera_latency_ms.items()}
 
 
-def close_ended_cameras(source, stats, sinks: list) -> list[str]:
+def close_ended_cameras(source, stats, sinks: list, closing: list) -> None:
     """Several cameras: a camera that ended (its file is over, or it failed) and whose every frame
     has come out gets its own outputs closed now — its MQTT state goes offline, with the error —
-    while the others go on. The closed sinks leave ``sinks``; returns what they said (the summary's)."""
+    while the others go on. The closed sinks leave ``sinks``; each closes in a thread of its own
+    (a broker's flush may take seconds: the other cameras' frames do not wait), appended to
+    ``closing`` as (thread, sink) for the caller to join."""
+    import threading
+
     from ..stream.sinks import OneCamera
 
-    notes = []
     for name, error in source.finished(results_per_camera(stats)).items():
         for sink in [s for s in sinks if isinstance(s, OneCamera) and s.camera == name]:
             if error and hasattr(sink.sink, "stopped_by"):
                 sink.sink.stopped_by = error
             sinks.remove(sink)
-            sink.close()
-            if sink.summary():
-                notes.append(sink.summary())
-    return notes
+            thread = threading.Thread(target=sink.close, name=f"shadowpose-close-{name}", daemon=True)
+            thread.start()
+            closing.append((thread, sink))
+
+
+def join_closing(closing: list, timeout_s: float = 10.0) -> list[str]:
+    """Wait for the outputs :func:`close_ended_cameras` is closing; what they said (the summary's)."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    for thread, _ in closing:
+        thread.join(max(0.0, deadline - time.monotonic()))
+    return [text for text in (sink.summary() for _, sink in closing) if text]
 
 
 def mark_failed_cameras(source, sinks: list) -> None:
@@ -172,20 +184,24 @@ def cmd_run(args: argparse.Namespace) -> int:
     mqtts = {spec.name: _mqtt_publisher(args, spec.name) for spec in specs} if specs else \
         {None: _mqtt_publisher(args, camera or "camera")}
     open_options = {"fps": args.fps, "retries": args.retries, "realtime": args.realtime, "loop": args.loop}
+    left_out: dict[str, str] = {}   # cameras that could not be opened: name → why
     if specs:
-        source = MultiSource(open_cameras(specs, **open_options))
+        source = MultiSource(open_cameras(specs, left_out=left_out, **open_options))
         names = source.names
     else:
         source = open_source(args.source, **open_options)
         camera = camera or safe_camera_name(source.stem)
         names = [camera]
     sinks: list = []
-    notes: list[str] = []   # what the outputs of a camera that ended early said when closed
+    closing: list = []   # the outputs of cameras that ended early, closing in threads
     pipe = results = None
     guard = DeferSignals()
     try:
         for name, mqtt in mqtts.items():
-            if mqtt is None or (name is not None and name not in names):   # (a camera left out at start)
+            if mqtt is not None and name in left_out:   # its retained state says why it is not there
+                mqtt.camera, mqtt.stopped_by = name, f"cannot open: {left_out[name]}"
+                mqtt.start().close()
+            if mqtt is None or (name is not None and name not in names):
                 continue
             mqtt.camera = name or camera
             # a refused login or a TLS failure stops here, before the networks load
@@ -222,7 +238,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                 for sink in sinks:
                     sink.write(r, record)
                 if specs:
-                    notes += close_ended_cameras(source, pipe.stats, sinks)
+                    close_ended_cameras(source, pipe.stats, sinks, closing)
             if args.show:
                 import cv2
 
@@ -237,12 +253,16 @@ def cmd_run(args: argparse.Namespace) -> int:
                 # (ONNX Runtime's, OpenCV's) still running then aborts the process (issue 41)
                 results.close()
         finally:   # (a second Ctrl-C during the join still closes the outputs)
+            notes: list[str] = []
             try:
                 if specs:
                     mark_failed_cameras(source, sinks)
                 close_all(sinks)
             finally:
-                source.close()
+                try:
+                    notes = join_closing(closing)   # (the outputs of cameras that ended before the rest)
+                finally:
+                    source.close()
                 if args.show:
                     import cv2
 

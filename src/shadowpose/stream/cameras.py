@@ -193,11 +193,12 @@ def check_cameras(specs: list[CameraSpec], where: str) -> list[CameraSpec]:
     return specs
 
 
-def open_cameras(specs: list[CameraSpec], **options) -> list[tuple[CameraSpec, FrameSource]]:
+def open_cameras(specs: list[CameraSpec], left_out: dict[str, str] | None = None,
+                 **options) -> list[tuple[CameraSpec, FrameSource]]:
     """Each camera's source (:func:`~shadowpose.stream.sources.open_source` with ``options``).
     A path that does not exist is bad input (:class:`InputError`, nothing opened); a camera
-    or URL that cannot be opened is left out with a warning on standard error, unless none
-    opens (then the first camera's error)."""
+    or URL that cannot be opened is left out with a warning on standard error (and its error
+    in ``left_out``, by name), unless none opens (then the first camera's error)."""
     for spec in specs:   # every path checked before any camera opens
         if not spec.source.isdigit() and "://" not in spec.source and not Path(spec.source).exists():
             raise InputError(f"camera {spec.name!r}: {spec.source}: no such file or folder")
@@ -210,6 +211,8 @@ def open_cameras(specs: list[CameraSpec], **options) -> list[tuple[CameraSpec, F
                 if isinstance(exc, InputError):
                     raise InputError(f"camera {spec.name!r}: {exc}") from None
                 errors.append(exc)
+                if left_out is not None:
+                    left_out[spec.name] = one_line(exc)
                 print(f"shadowpose: warning: camera {spec.name!r} left out: {exc}", file=sys.stderr)
     except BaseException:
         for _, src in opened:
