@@ -436,3 +436,41 @@ def test_loop_starts_a_file_or_a_folder_again_and_refuses_live_sources(tmp_path,
     assert main(["run", "--source", str(tmp_path / "frames"), "--loop", "--max-frames", "7", "--enhancer", "none",
                  "--backend", "openpose", "--jsonl", str(out)]) == 0
     assert [json.loads(line)["frame"] for line in out.read_text().splitlines()] == list(range(7))
+
+
+@pytest.fixture(scope="module")
+def portrait_film_video(tmp_path_factory, astronaut):
+    """8 portrait frames (180x320) of the astronaut through 2 layers: a portrait camera."""
+    folder = tmp_path_factory.mktemp("portrait")
+    clear = folder / "clear.mp4"
+    w = cv2.VideoWriter(str(clear), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (180, 320))
+    for i in range(8):
+        crop = astronaut[4 * i:4 * i + 480, 120:390]
+        w.write(cv2.resize(crop, (180, 320), interpolation=cv2.INTER_AREA)[:, :, ::-1].copy())
+    w.release()
+    out = folder / "portrait.mp4"
+    assert main(["simulate", str(clear), "--layers", "2", "--out", str(out), "-q"]) == 0
+    return out
+
+
+def test_box_and_quality_reach_the_pipeline(portrait_film_video, tmp_path, capsys, openpose_model_path):
+    from shadowpose.stream.pipeline import QUALITY
+
+    def people(**options):
+        return [r.to_json()["people"] for r in Pipeline(**options).stream(str(portrait_film_video))]
+
+    def run(*extra):
+        out = tmp_path / f"run{len(list(tmp_path.iterdir()))}.jsonl"
+        assert main(["run", "--source", str(portrait_film_video), "--jsonl", str(out), "--no-signals", *extra]) == 0
+        return [json.loads(line)["people"] for line in out.read_text().splitlines()]
+
+    fixed, turned = run(), run("--box", "oriented")
+    assert turned == people(box="oriented", signals=False) and fixed == people(signals=False)
+    assert turned != fixed                                   # a portrait frame: the turned box sees it larger
+    backend, resolution, box = QUALITY["accurate"]
+    assert run("--quality", "accurate") == people(backend=backend, net_resolution=resolution, box=box, signals=False)
+    assert main(["run", "--source", str(portrait_film_video), "--quality", "accurate", "--box", "oriented"]) == 2
+    assert "--quality accurate sets the network" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stop:   # argparse's choices: its one line, exit 2
+        main(["run", "--source", str(portrait_film_video), "--quality", "best"])
+    assert stop.value.code == 2 and "invalid choice: 'best'" in capsys.readouterr().err

@@ -12,7 +12,9 @@ times whole `shadowpose run` processes over it, the configurations side by side 
 - `paper`: `run --backend openpose --enhancer default` (the paper's pipeline: enhancer, then
   the original network on cv2.dnn);
 - `defaults --realtime`: the video played at its frame rate as a camera would deliver it, for
-  the capture-to-result latency (p50 / p95) and the share of frames dropped.
+  the capture-to-result latency (p50 / p95) and the share of frames dropped;
+- `--quality balanced`, `--quality accurate`: the other named points of the accuracy/speed
+  frontier (benchmarks/stream/quality_frontier.py).
 
 Loads: `idle`; `cpuN`: N CPU-bound neighbour processes (`while True: pass`); `run`: a second
 `shadowpose run` with the defaults, restarted in a loop, as the neighbour. For each it prints
@@ -43,6 +45,9 @@ CONFIGS = {
     "defaults": [],
     "paper": ["--backend", "openpose", "--enhancer", "default"],
     "defaults --realtime": ["--realtime"],
+    "--quality balanced": ["--quality", "balanced"],
+    "--quality accurate": ["--quality", "accurate"],
+    "--quality balanced --realtime": ["--quality", "balanced", "--realtime"],
 }
 SUMMARY = re.compile(r"(?P<frames>\d+) frames in (?P<wall>[\d.]+) s \((?P<fps>[\d.]+) frames/s\); dropped (?P<dropped>\d+) "
                      r"\((?P<drop_pct>[\d.]+) %\).*?(latency p50 (?P<p50>[\d.]+) ms, p95 (?P<p95>[\d.]+) ms)?"

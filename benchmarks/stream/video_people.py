@@ -3,7 +3,7 @@
 Usage (nothing else running):
     .venv/bin/python benchmarks/stream/video_people.py [--out bench_out/video_people] [--layers 1 2 3]
         [--severities 1.0 1.6] [--methods paper openpose-film] [--method NAME=BACKEND,ENHANCER ...]
-        [--videos PATH=PEOPLE ...] [--two-people] [--film second] [--box oriented|fixed]
+        [--videos PATH=PEOPLE ...] [--two-people] [--film second] [--box oriented|fixed] [--net-resolution WxH]
 
 Every shared video shows the same people in every frame, so a frame's count of people is
 checked against that number: fewer is a miss, more a false person. The default videos are
@@ -139,6 +139,7 @@ def main() -> int:
     ap.add_argument("--out", default="bench_out/video_people")
     ap.add_argument("--layers", type=int, nargs="+", default=[0, 1, 2, 3], help="0: the camera alone (once)")
     ap.add_argument("--severities", type=float, nargs="+", default=[1.0, 1.6])
+    ap.add_argument("--net-resolution", default="256x192", help="the network box (default 256x192, as `run`)")
     ap.add_argument("--box", choices=["oriented", "fixed"], default="fixed",
                     help="the network box: as given (default, as `run`), or turned to each frame (`run --box oriented`)")
     ap.add_argument("--methods", nargs="*", default=list(METHODS), choices=list(METHODS),
@@ -180,7 +181,7 @@ def main() -> int:
         for name, (backend, enhancer) in methods.items():
             ids, kept, truth, per_person = [], [], [], []   # per frame; confirmation runs within each video
             for path, people in films[(sev, n)]:
-                pipe = Pipeline(enhancer=enhancer, backend=backend, box=args.box)
+                pipe = Pipeline(enhancer=enhancer, backend=backend, box=args.box, net_resolution=args.net_resolution)
                 video_ids = [list(r.ids) for r in pipe.stream(str(path))]
                 ids += video_ids
                 kept += confirmed(video_ids)

@@ -35,6 +35,25 @@ def _mqtt_publisher(args: argparse.Namespace, camera: str):
 ONE_CAMERA_OUTPUTS = (("--show", "show"),)
 
 
+def apply_quality(args: argparse.Namespace) -> None:
+    """``--quality NAME``: the network, its input box and the box's orientation of that point of
+    the accuracy/speed frontier (:data:`~shadowpose.stream.pipeline.QUALITY`); with any of
+    ``--backend``, ``--net-resolution``, ``--box`` changed too: one line, exit 2."""
+    from ..stream.pipeline import QUALITY, RUN_BACKEND, RUN_BOX, RUN_NET_RESOLUTION
+
+    if args.quality is None:
+        return
+    given = [flag for flag, value, default in (("--backend", args.backend, RUN_BACKEND),
+                                               ("--net-resolution", "x".join(map(str, args.net_resolution)),
+                                                RUN_NET_RESOLUTION), ("--box", args.box, RUN_BOX))
+             if value != default]
+    if given:
+        raise InputError(f"--quality {args.quality} sets the network, --net-resolution and --box: drop {given[0]} "
+                         "or --quality")
+    backend, resolution, box = QUALITY[args.quality]
+    args.backend, args.net_resolution, args.box = backend, tuple(int(v) for v in resolution.split("x")), box
+
+
 def cameras_of(args: argparse.Namespace) -> list | None:
     """The cameras of a run with several (``--source`` more than once, or ``--cameras FILE``),
     checked before anything opens; None for one (``args.source`` is then its spec and
@@ -169,6 +188,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     if args.show_image and not args.show:
         raise InputError("--show-image needs --show")
+    apply_quality(args)
     specs = cameras_of(args)
     if args.show and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
                                                                or os.environ.get("WAYLAND_DISPLAY")):
@@ -217,7 +237,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             sinks.append(server)
             print(f"shadowpose run: live skeletons at {server.url} (records: {server.url}events)", file=sys.stderr)
         sinks += _outputs(args, names, None if specs else source.stem)
-        pipe = Pipeline(enhancer=args.enhancer, backend=args.backend,
+        pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, box=args.box,
                         net_resolution="x".join(map(str, args.net_resolution)), track=not args.no_track,
                         smooth=not args.no_smooth, min_hits=args.min_hits, threads=args.threads,
                         save_enhanced=args.save_enhanced, save_annotated=args.save_annotated,
@@ -283,6 +303,7 @@ def cmd_ros(args: argparse.Namespace) -> int:
     from ..stream.pipeline import Pipeline
     from ..stream.sources import open_source
 
+    apply_quality(args)
     specs = ros_cameras(args)
     signals_wanted = signal_options(args)
     for spec in specs or ():   # each camera's own signals options, checked now
@@ -297,7 +318,7 @@ def cmd_ros(args: argparse.Namespace) -> int:
     else:
         source = open_source(args.source, **open_options) if args.source else None
     pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
-                    smooth=not args.no_smooth, min_hits=args.min_hits, threads=args.threads,
+                    box=args.box, smooth=not args.no_smooth, min_hits=args.min_hits, threads=args.threads,
                     onnx=not args.no_onnx, multi_person=args.multi_person, pose_options=augmentation(args),
                     pose_workers=args.pose_workers, signals=signals_wanted)
     say_signals(pipe, "ros")
@@ -356,11 +377,15 @@ def ros_cameras(args: argparse.Namespace) -> list | None:
 
 def _add_pipeline_args(p: argparse.ArgumentParser) -> None:
     """The pipeline's options that `run` and `ros` share: enhancer, pose backend, pose workers."""
-    from ..stream.pipeline import RUN_BACKEND, RUN_ENHANCER, RUN_NET_RESOLUTION
+    from ..stream.pipeline import QUALITY, RUN_BACKEND, RUN_BOX, RUN_ENHANCER, RUN_NET_RESOLUTION
 
     p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER))
     p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
-    add_backend_args(p, default=RUN_BACKEND, net_resolution=RUN_NET_RESOLUTION)
+    add_backend_args(p, default=RUN_BACKEND, net_resolution=RUN_NET_RESOLUTION, box=RUN_BOX)
+    p.add_argument("--quality", choices=tuple(QUALITY), default=None,
+                   help="a point of the accuracy/speed frontier in place of --backend/--net-resolution/--box: "
+                        + "; ".join(f"{q}: {b} {r} {x}" for q, (b, r, x) in QUALITY.items())
+                        + " (default: fast; docs/STREAM.md)")
     p.add_argument("--pose-workers", type=POSITIVE_INT, default=None, metavar="N",
                    help="frames whose pose network runs at once, one thread each with the default --threads "
                         "(default: on ≤ 2 cores one per core when no enhancer runs and the network runs on ONNX "

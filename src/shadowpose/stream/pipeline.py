@@ -58,6 +58,13 @@ RUN_ENHANCER = "none"
 #: default yet: on portrait covered video it found more keypoints (KR +0.06 / +0.08 at 2 / 3 layers)
 #: but the right count of people less often (0.739 → 0.611 at 2 layers): docs/benchmarks/pose.md
 RUN_BOX = "fixed"
+#: ``--quality``: named points of `run`'s accuracy/speed frontier, (backend, net resolution, box)
+#: (benchmarks/stream/quality_frontier.py; docs/STREAM.md "Quality"). ``fast`` is the default.
+QUALITY = {
+    "fast": (RUN_BACKEND, RUN_NET_RESOLUTION, RUN_BOX),
+    "balanced": ("openpose-film-fast", "320x240", "oriented"),
+    "accurate": ("openpose-film", "432x368", "oriented"),
+}
 STAGES = ("decode", "enhance", "pose", "track")
 #: parts of a stage timed on their own (``signals``: the signals layer's share of ``track``)
 PARTS = ("signals",)
