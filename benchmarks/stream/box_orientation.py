@@ -51,6 +51,21 @@ def read_frames(path: Path, size: tuple[int, int]) -> list[np.ndarray]:
     return frames
 
 
+def portrait_args(ap: argparse.ArgumentParser, out_default: str) -> tuple[argparse.Namespace, tuple[int, int], Path]:
+    """The portrait lab views' options (shared with quality_frontier.py): the parsed arguments,
+    the frames' size and the output folder (made)."""
+    ap.add_argument("--videos", nargs="+", type=Path,
+                    default=[Path("../shared/data/videos/lab_1person_cam2.mp4"),
+                             Path("../shared/data/videos/lab_1person_cam4.mp4")])
+    ap.add_argument("--layers", nargs="+", type=int, default=[2, 3])
+    ap.add_argument("--size", default="362x640", help="the frames' size WxH (default 362x640: portrait)")
+    ap.add_argument("--out", default=out_default)
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    return args, tuple(int(v) for v in args.size.split("x")), out
+
+
 def main() -> int:
     from shadowpose.film.video import VideoFilm
     from shadowpose.metrics.pose import keypoint_threshold, twin_counts
@@ -58,16 +73,7 @@ def main() -> int:
     from shadowpose.stream.pipeline import Pipeline
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--videos", nargs="+", type=Path,
-                    default=[Path("../shared/data/videos/lab_1person_cam2.mp4"),
-                             Path("../shared/data/videos/lab_1person_cam4.mp4")])
-    ap.add_argument("--layers", nargs="+", type=int, default=[2, 3])
-    ap.add_argument("--size", default="362x640", help="the frames' size WxH (default 362x640: portrait)")
-    ap.add_argument("--out", default="bench_out/box_orientation")
-    args = ap.parse_args()
-    size = tuple(int(v) for v in args.size.split("x"))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    args, size, out = portrait_args(ap, "bench_out/box_orientation")
     clips = {v.stem: read_frames(v, size) for v in args.videos}
     reference = create_estimator("openpose", net_resolution="432x368", box="oriented")
     clear_people = {name: [reference.predict(f) for f in frames] for name, frames in clips.items()}

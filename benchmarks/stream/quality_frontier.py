@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from box_orientation import read_frames  # noqa: E402  (the same frames)
+from box_orientation import portrait_args, read_frames  # noqa: E402  (the same frames and options)
 
 CONFIGS = [  # (backend, net_resolution, box)
     ("openpose-film-fast", "256x192", "fixed"),
@@ -46,16 +46,7 @@ def main() -> int:
     from shadowpose.stream.pipeline import QUALITY, Pipeline
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--videos", nargs="+", type=Path,
-                    default=[Path("../shared/data/videos/lab_1person_cam2.mp4"),
-                             Path("../shared/data/videos/lab_1person_cam4.mp4")])
-    ap.add_argument("--layers", nargs="+", type=int, default=[2, 3])
-    ap.add_argument("--size", default="362x640", help="the frames' size WxH (default 362x640: portrait)")
-    ap.add_argument("--out", default="bench_out/quality_frontier")
-    args = ap.parse_args()
-    size = tuple(int(v) for v in args.size.split("x"))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    args, size, out = portrait_args(ap, "bench_out/quality_frontier")
     clips = {v.stem: read_frames(v, size)[:100] for v in args.videos}
     reference = create_estimator("openpose", net_resolution="432x368", box="oriented")
     clear_people = {name: [reference.predict(f) for f in frames] for name, frames in clips.items()}
