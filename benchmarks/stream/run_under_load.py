@@ -48,6 +48,8 @@ CONFIGS = {
     "--quality balanced": ["--quality", "balanced"],
     "--quality accurate": ["--quality", "accurate"],
     "--quality balanced --realtime": ["--quality", "balanced", "--realtime"],
+    "--quality balanced --realtime --pose-workers 2": ["--quality", "balanced", "--realtime", "--pose-workers", "2"],
+    "defaults --realtime --pose-workers 2": ["--realtime", "--pose-workers", "2"],
 }
 SUMMARY = re.compile(r"(?P<frames>\d+) frames in (?P<wall>[\d.]+) s \((?P<fps>[\d.]+) frames/s\); dropped (?P<dropped>\d+) "
                      r"\((?P<drop_pct>[\d.]+) %\).*?(latency p50 (?P<p50>[\d.]+) ms, p95 (?P<p95>[\d.]+) ms)?"
