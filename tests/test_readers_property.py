@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from shadowpose.errors import ShadowposeError
@@ -172,6 +172,7 @@ def test_run_folders_in_any_shape(latest, config, log):
 @given(manifest=raw_bytes | json_values | st.fixed_dictionaries(
     {"film_version": st.just("1.0") | scalars, "seed": st.just(0) | scalars},
     optional={"ranges": json_values, "layers": st.lists(st.integers(0, 3) | scalars, max_size=3) | json_values}))
+@example(manifest={"film_version": "\n", "seed": 0})   # found on 2026-12-25: a newline in the message
 def test_pair_folder_manifests_in_any_shape(manifest):
     from shadowpose.film import DEFAULT_RANGES
     from shadowpose.film.dataset import MANIFEST, _check_manifest

@@ -171,7 +171,8 @@ def _check_manifest(out: Path, seed: int, ranges: FilmRanges, layers: list[int])
                        **{k: tuple(v) if isinstance(v, list) else v for k, v in have.get("ranges", {}).items()}}
         if have.get("film_version") != want["film_version"] or have.get("seed") != want["seed"] \
                 or have_ranges != want["ranges"]:
-            raise InputError(f"{out}: was made with film {have.get('film_version')}, seed {have.get('seed')} "
+            # (repr: the manifest's values are whatever the file holds; the message stays one line)
+            raise InputError(f"{out}: was made with film {have.get('film_version')!r}, seed {have.get('seed')!r} "
                              f"(and its ranges); use the same settings to add to it, or another --out")
         layers = sorted(set(layers) | set(have.get("layers", [])))
     write_json(path, {**want, "layers": layers}, indent=1)
