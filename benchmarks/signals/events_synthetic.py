@@ -104,6 +104,14 @@ def clip_keypoints(body: Body, plan, where: dict, fps: float):
     return times, out
 
 
+def sample_clip(plan, rng, fps: float):
+    """One synthetic person (the priors' spread) somewhere in the camera's view doing ``plan``:
+    (times, keypoints) of :func:`clip_keypoints`."""
+    body = Body.sample(rng)
+    where = dict(x=float(rng.uniform(-0.5, 0.5)), z=float(rng.uniform(3.0, 5.5)), body_yaw=float(rng.uniform(-40, 40)))
+    return clip_keypoints(body, plan, where, fps)
+
+
 def run_clip(times, kps, model, rng) -> list[tuple[float, str]]:
     tracker, smoother, events = SignalTracker(camera=CAM, long_lie_s=10.0), KeypointSmoother(), []
     for t, kp in zip(times, kps):
@@ -133,10 +141,7 @@ def main() -> int:
         stats = {c: {"found": 0, "latency": [], "false": 0, "seconds": 0.0, "long_lie": 0} for c in conditions}
         people = args.people if want is not None else max(1, round(args.standing_hours * 3600 / plan[0][0]))
         for _ in range(people):
-            body = Body.sample(rng)
-            where = dict(x=float(rng.uniform(-0.5, 0.5)), z=float(rng.uniform(3.0, 5.5)),
-                         body_yaw=float(rng.uniform(-40, 40)))
-            times, kps = clip_keypoints(body, plan, where, args.fps)
+            times, kps = sample_clip(plan, rng, args.fps)
             for c, model in conditions.items():
                 s = stats[c]
                 events = run_clip(times, kps, model, rng)

@@ -52,13 +52,7 @@ def onsets(events: list[tuple[float, str]], name: str) -> list[float]:
 
 
 def clips(name: str, n: int, rng) -> list:
-    plan = es.CLIPS[name][0]
-    out = []
-    for _ in range(n):
-        body = es.Body.sample(rng)
-        where = dict(x=float(rng.uniform(-0.5, 0.5)), z=float(rng.uniform(3.0, 5.5)), body_yaw=float(rng.uniform(-40, 40)))
-        out.append(es.clip_keypoints(body, plan, where, 20.0))
-    return out
+    return [es.sample_clip(es.CLIPS[name][0], rng, 20.0) for _ in range(n)]
 
 
 def sitting(records: Path) -> None:

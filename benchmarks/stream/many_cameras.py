@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import os
 import re
-import signal
 import statistics
 import subprocess
 import sys
@@ -33,6 +32,8 @@ import time
 from pathlib import Path
 
 import cv2
+
+from run_under_load import stop_load  # a sibling script: kill by process group
 
 from shadowpose.film.video import simulate_video
 
@@ -89,16 +90,6 @@ def start(argv: list[str], err: Path) -> subprocess.Popen:
     return subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=open(err, "w"), start_new_session=True)
 
 
-def stop(procs: list[subprocess.Popen]) -> None:
-    for p in procs:
-        if p.poll() is None:
-            try:
-                os.killpg(p.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-        p.wait()
-
-
 def wait_all(procs: list[subprocess.Popen]) -> list:
     """os.wait4 each process: its exit status and resource usage (CPU, peak memory)."""
     usages = []
@@ -117,7 +108,7 @@ def one_process(films: list[Path], folder: Path) -> dict:
     try:
         (usage,) = wait_all(procs)
     finally:
-        stop(procs)
+        stop_load(procs)
     text = err.read_text()
     if procs[0].returncode != 0:
         raise SystemExit(f"the one process failed: {text[-800:]}")
@@ -136,7 +127,7 @@ def separate(films: list[Path], folder: Path) -> dict:
     try:
         usages = wait_all(procs)
     finally:
-        stop(procs)
+        stop_load(procs)
     rows = []
     for k, p in enumerate(procs):
         text = (folder / f"sep{k}.err").read_text()

@@ -31,10 +31,6 @@ def _mqtt_publisher(args: argparse.Namespace, camera: str):
                          ca_file=args.mqtt_ca, queue_size=args.mqtt_queue or QUEUE_SIZE)
 
 
-#: the outputs that take one camera (several: the others; --mcap and --mcap-json one file per camera)
-ONE_CAMERA_OUTPUTS = (("--show", "show"),)
-
-
 def apply_quality(args: argparse.Namespace) -> None:
     """``--quality NAME``: the network, its input box and the box's orientation of that point of
     the accuracy/speed frontier (:data:`~shadowpose.stream.pipeline.QUALITY`); with any of
@@ -59,15 +55,9 @@ def cameras_of(args: argparse.Namespace) -> list | None:
     checked before anything opens; None for one (``args.source`` is then its spec and
     ``args.camera`` its name, from ``--source NAME=SRC`` if given so)."""
     from ..stream.camera_names import camera_name
-    from ..stream.cameras import parse_sources, read_cameras_file
 
     sources = args.source or []
-    if args.cameras:
-        if sources:
-            raise InputError("--cameras FILE and --source: give one or the other")
-        specs = read_cameras_file(args.cameras)
-    else:
-        specs = parse_sources(sources)
+    specs = camera_specs(args)
     if len(specs) == 1 and not args.cameras:
         args.source = specs[0].source
         named = specs[0].source != sources[0]
@@ -76,9 +66,8 @@ def cameras_of(args: argparse.Namespace) -> list | None:
     if args.camera:
         raise InputError("--camera names one camera; name each of several with --source NAME=SRC "
                          "or name = \"…\" in the cameras file")
-    for flag, dest in ONE_CAMERA_OUTPUTS:
-        if getattr(args, dest) and len(specs) > 1:
-            raise InputError(f"{flag} shows one camera; with several, --serve shows each (docs/STREAM.md)")
+    if args.show and len(specs) > 1:
+        raise InputError("--show shows one camera; with several, --serve shows each (docs/STREAM.md)")
     for flag, dest in (("--mcap", "mcap"), ("--mcap-json", "mcap_json")):
         if getattr(args, dest) and "{camera}" not in getattr(args, dest) and len(specs) > 1:
             raise InputError(f"{flag} {getattr(args, dest)}: with several cameras, one recording per camera: put "
@@ -181,7 +170,7 @@ def _recordings(args: argparse.Namespace, cameras: dict[str, float | None] | Non
 
 def cmd_run(args: argparse.Namespace) -> int:
     from ..stream.camera_names import safe_camera_name
-    from ..stream.cameras import MultiSource, camera_signal_options, open_cameras
+    from ..stream.cameras import MultiSource, open_cameras
     from ..stream.pipeline import Pipeline, show_canvas
     from ..stream.sinks import DeferSignals, OneCamera, close_all
     from ..stream.sources import open_source
@@ -197,9 +186,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise InputError("--min-hits needs the tracker: drop --no-track")
     camera = args.camera
     signals_wanted = signal_options(args)
-    for spec in specs or ():   # each camera's own signals options, checked now
-        if signals_wanted is not False and spec.signals:
-            check_signal_options(camera_signal_options(signals_wanted, spec.signals), f"camera {spec.name!r}")
+    check_camera_signals(specs, signals_wanted)
     # every option checked before anything opens
     mqtts = {spec.name: _mqtt_publisher(args, spec.name) for spec in specs} if specs else \
         {None: _mqtt_publisher(args, camera or "camera")}
@@ -299,16 +286,14 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_ros(args: argparse.Namespace) -> int:
     from ..stream import ros
-    from ..stream.cameras import MultiSource, camera_signal_options, open_cameras
+    from ..stream.cameras import MultiSource, open_cameras
     from ..stream.pipeline import Pipeline
     from ..stream.sources import open_source
 
     apply_quality(args)
     specs = ros_cameras(args)
     signals_wanted = signal_options(args)
-    for spec in specs or ():   # each camera's own signals options, checked now
-        if signals_wanted is not False and spec.signals:
-            check_signal_options(camera_signal_options(signals_wanted, spec.signals), f"camera {spec.name!r}")
+    check_camera_signals(specs, signals_wanted)
     ros.check_master()   # a missing ROS or master is reported before the networks load
     if args.loop and not (args.source or specs):
         raise InputError("--loop needs --source (a video file or an image folder)")
@@ -364,15 +349,20 @@ def cmd_ros(args: argparse.Namespace) -> int:
 def ros_cameras(args: argparse.Namespace) -> list | None:
     """The node's cameras when it has several (``--source`` more than once, or ``--cameras``),
     checked; None for one (``args.source`` then its spec, or None with ``--topic``)."""
+    specs = camera_specs(args)
+    if args.cameras or len(specs) > 1:
+        return specs
+    args.source = specs[0].source if specs else None
+    return None
+
+
+def camera_specs(args: argparse.Namespace) -> list:
+    """The cameras a command names: its cameras file, or each ``--source`` (``[NAME=]SRC``),
+    checked (:mod:`~shadowpose.stream.cameras`). ``--source`` and ``--cameras`` are one or the
+    other (argparse's group)."""
     from ..stream.cameras import parse_sources, read_cameras_file
 
-    if args.cameras:
-        return read_cameras_file(args.cameras)
-    sources = args.source or []
-    if len(sources) > 1:
-        return parse_sources(sources)
-    args.source = parse_sources(sources)[0].source if sources else None
-    return None
+    return read_cameras_file(args.cameras) if args.cameras else parse_sources(args.source or [])
 
 
 def _add_pipeline_args(p: argparse.ArgumentParser) -> None:
@@ -423,14 +413,18 @@ def signal_options(args: argparse.Namespace) -> dict | bool:
     return options
 
 
-def check_signal_options(options: dict, where: str) -> None:
-    """A camera's own signals options (the cameras file), checked: a bad one is one line naming the camera."""
+def check_camera_signals(specs: list | None, signals_wanted: dict | bool) -> None:
+    """Each camera's own signals options (the cameras file) over the command's, checked now: a
+    bad one is one line naming the camera."""
     from ..signals import SignalTracker
+    from ..stream.cameras import camera_signal_options
 
-    try:
-        SignalTracker(**options)
-    except InputError as exc:
-        raise InputError(f"{where}: {exc}") from None
+    for spec in specs or ():
+        if signals_wanted is not False and spec.signals:
+            try:
+                SignalTracker(**camera_signal_options(signals_wanted, spec.signals))
+            except InputError as exc:
+                raise InputError(f"camera {spec.name!r}: {exc}") from None
 
 
 def say_signals(pipe, command: str) -> None:

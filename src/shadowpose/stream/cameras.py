@@ -42,8 +42,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import InputError, ShadowposeError
+from ..io.files import not_there
 from .camera_names import camera_name, safe_camera_name
-from .sources import Frame, FrameSource, open_source, put_newest
+from .sources import URL_RE, Frame, FrameSource, open_source, put_newest
 
 log = logging.getLogger(__name__)
 
@@ -72,6 +73,12 @@ class CameraSpec:
     max_fps: float | None = None
     signals: dict = field(default_factory=dict)
     backend: str | None = None
+
+
+def is_path(spec: str) -> bool:
+    """A source spec that names a file or a folder (not a camera index, not a URL), as
+    :func:`~shadowpose.stream.sources.open_source` reads it."""
+    return not spec.isdigit() and not URL_RE.match(spec)
 
 
 def stem_of(spec: str) -> str:
@@ -133,7 +140,7 @@ def read_cameras_file(path: str | Path) -> list[CameraSpec]:
         if not isinstance(table.get("source"), (str, int)) or isinstance(table.get("source"), bool):
             raise InputError(f"{where}: needs source = \"…\" (a camera index, video, folder or URL)")
         source = str(table["source"])
-        if not source.isdigit() and "://" not in source and not Path(source).is_absolute():
+        if is_path(source) and not Path(source).is_absolute():
             source = str(path.parent / source)
         name = table.get("name", stem_of(source))
         if not isinstance(name, str):
@@ -186,7 +193,7 @@ def check_cameras(specs: list[CameraSpec], where: str) -> list[CameraSpec]:
         if spec.name in names:
             raise InputError(f"{where}: two cameras are named {spec.name!r} ({names[spec.name]} and {spec.source}); "
                              "name them (--source NAME=SRC, or name = \"…\" in a cameras file)")
-        key = spec.source if "://" in spec.source or spec.source.isdigit() else str(Path(spec.source).resolve())
+        key = str(Path(spec.source).resolve()) if is_path(spec.source) else spec.source
         if key in sources:
             raise InputError(f"{where}: camera {spec.name!r}: the same source as camera {sources[key]!r} ({spec.source})")
         names[spec.name], sources[key] = spec.source, spec.name
@@ -200,8 +207,8 @@ def open_cameras(specs: list[CameraSpec], left_out: dict[str, str] | None = None
     or URL that cannot be opened is left out with a warning on standard error (and its error
     in ``left_out``, by name), unless none opens (then the first camera's error)."""
     for spec in specs:   # every path checked before any camera opens
-        if not spec.source.isdigit() and "://" not in spec.source and not Path(spec.source).exists():
-            raise InputError(f"camera {spec.name!r}: {spec.source}: no such file or folder")
+        if is_path(spec.source) and not Path(spec.source).exists():
+            raise InputError(f"camera {spec.name!r}: {not_there(spec.source)}")
     opened, errors = [], []
     try:
         for spec in specs:

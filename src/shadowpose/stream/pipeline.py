@@ -217,6 +217,15 @@ class StreamStats:
                 f"per frame: {stages}{cameras}")
 
 
+def warm_up(estimator):
+    """An openpose network's first pass plans its memory (100-200 ms): done on a blank frame,
+    before the first real one, not on it. Returns the estimator."""
+    if hasattr(estimator, "net_resolution"):
+        w, h = (side if side > 0 else 192 for side in estimator.net_resolution)
+        estimator.predict(np.zeros((h, w, 3), np.uint8))
+    return estimator
+
+
 class _OneAtATime:
     """An estimator that allows no concurrent calls, shared by pose workers: one call at a time."""
 
@@ -400,10 +409,7 @@ class Pipeline:
         self.stats = StreamStats()
         if self.track:
             prefetch_imports()
-        if hasattr(self.estimator, "net_resolution"):
-            # the network's first pass plans its memory (100-200 ms): before the first frame, not on it
-            w, h = (side if side > 0 else 192 for side in self.estimator.net_resolution)
-            self.estimator.predict(np.zeros((h, w, 3), np.uint8))
+        warm_up(self.estimator)
 
     # -- stages ---------------------------------------------------------------------------
 
@@ -517,10 +523,7 @@ class Pipeline:
         if backend not in self._camera_estimators:
             from ..pose import create_estimator
 
-            est = create_estimator(backend, threads=self.threads, **self._estimator_options)
-            if hasattr(est, "net_resolution"):   # its first pass plans its memory: before the first frame
-                w, h = (side if side > 0 else 192 for side in est.net_resolution)
-                est.predict(np.zeros((h, w, 3), np.uint8))
+            est = warm_up(create_estimator(backend, threads=self.threads, **self._estimator_options))
             self._camera_estimators[backend] = est if getattr(est, "concurrent", False) else _OneAtATime(est)
         return self._camera_estimators[backend]
 

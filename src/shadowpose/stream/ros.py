@@ -456,13 +456,10 @@ class BodyPublisher:
         self.prefix = prefix or body_prefix()
         self.tracked = rospy.Publisher(TRACKED_TOPIC, self._msgs.IdsList, queue_size=1)
         self.cameras = dict(cameras or {})
-        if self.cameras:
-            self.camera_markers = {name: rospy.Publisher(f"~{name}/markers", MarkerArray, queue_size=1)
-                                   for name in self.cameras}
-            self.markers = next(iter(self.camera_markers.values()))
-        else:
-            self.markers = rospy.Publisher(MARKER_TOPIC, MarkerArray, queue_size=1)
-            self.camera_markers = {None: self.markers}
+        # the rviz markers: ~markers, or each camera's own ~<camera>/markers
+        self.camera_markers = ({name: rospy.Publisher(f"~{name}/markers", MarkerArray, queue_size=1)
+                                for name in self.cameras} if self.cameras
+                               else {None: rospy.Publisher(MARKER_TOPIC, MarkerArray, queue_size=1)})
         self._bodies: dict[str, _Body] = {}
         self._seen: dict[str | None, tuple[list[str], bool]] = {}   # camera → (its bodies now, with signals)
         self.persons = rospy.Publisher(PERSONS_TRACKED_TOPIC, self._msgs.IdsList, queue_size=1)
