@@ -528,3 +528,96 @@ def test_the_numpy_unfiltered_test_reads_the_fits_statistics():
         looks.append(theirs[dark] < UNFILTERED_DARK and theirs[grad] > UNFILTERED_GRADIENT)
     assert unfiltered_share(images) == pytest.approx(np.mean(looks))
     assert unfiltered_share(photos) > 0.5 and 0 < np.mean(looks) < 1   # the test tells them apart
+
+
+def empty_room_frames(path: Path, n: int) -> Path:
+    """Covered frames of a room with nobody in view: smooth walls and blurred furniture blocks
+    through 2 layers of the third family."""
+    import cv2
+
+    rng = np.random.default_rng(3)
+    for i in range(n):
+        room = np.zeros((96, 128, 3), np.float32) + rng.uniform(60, 200, 3)
+        for _ in range(4):
+            x, y = rng.integers(0, 100), rng.integers(0, 70)
+            room[y:y + rng.integers(10, 30), x:x + rng.integers(10, 40)] = rng.uniform(20, 230, 3)
+        room = cv2.GaussianBlur(room, (0, 0), 2.0).clip(0, 255).astype(np.uint8)
+        write_image(path / f"e{i:02d}.png", simulate_third(room, 2, seed=100 + i)[0])
+    return path
+
+
+def test_empty_footage_names_the_frames_with_people_and_refuses_footage_full_of_them(tmp_path, astronaut, data_root,
+                                                                                     capsys):
+    import cv2
+
+    from shadowpose.errors import InputError
+    from shadowpose.film import simulate
+    from shadowpose.pose.adapt_checks import check_empty_footage
+
+    empty = empty_room_frames(tmp_path / "empty", 6)
+    person = cv2.resize(astronaut, (96, 128), interpolation=cv2.INTER_AREA)
+    for k in range(2):
+        write_image(empty / f"p{k}.png", simulate(person, 1, rng=k))
+    footage = covered_folder(tmp_path / "footage", 4)
+    out = check_empty_footage([str(empty)], [str(footage)], "openpose-film-fast", 128)
+    named = {name for name, n in zip(out.names, out.found) if n}
+    assert {Path(n).name for n in named} == {"p0.png", "p1.png"} and out.clean == 6
+    assert "p0.png" in out.warnings[0] and "p1.png" in out.warnings[0] and "used as empty all the same" in out.warnings[0]
+    assert len(out.warnings) == 2 and "fewer than 5 judged" in out.warnings[1]   # 8 frames: 4 judged
+    people = tmp_path / "people"
+    for k in range(3):
+        write_image(people / f"p{k}.png", simulate(person, 1, rng=k))
+    with pytest.raises(InputError, match="finds people in 3 of its 3 frames"):
+        check_empty_footage([str(people)], [str(footage)], "openpose-film-fast", 128)
+    with pytest.raises(InputError, match="given as FOOTAGE and as --empty"):
+        check_empty_footage([str(footage)], [str(footage)], "openpose-film-fast", 128)
+    footage = covered_folder(tmp_path / "footage20", 20)   # the command: one line, exit 2, nothing written
+    out_file = tmp_path / "w.safetensors"
+    msg = adapt_error(capsys, str(footage), "--out", str(out_file), "--data", str(data_root), "--base",
+                      "openpose-film-fast", "--empty", str(people))
+    assert msg.startswith(f"shadowpose: error: {people}: the shipped openpose-film-fast finds people in 3 of its 3")
+    assert not out_file.exists() and not (tmp_path / "w.safetensors.adapt").exists()
+
+
+def test_a_tiny_adapt_run_with_empty_footage_trains_on_half_and_judges_on_the_other(tmp_path):
+    from dataclasses import replace
+
+    from shadowpose.pose.adapt import Adapt
+    from shadowpose.pose.pseudo import empty_samples
+
+    root, footage, sizes = tiny_adapt_inputs(tmp_path)
+    empty = empty_room_frames(tmp_path / "empty", 10)
+    out = tmp_path / "mine.safetensors"
+    job = Adapt([str(footage)], out, minutes=10, data=root, base="openpose-film-fast", progress=False,
+                sizes=replace(sizes, train_steps=4), empty=[str(empty)])
+    job.check()
+    job.run()
+    state = tmp_path / "mine.safetensors.adapt"
+    doc = json.loads((state / "empty_frames.json").read_text())
+    assert len(doc["frames"]) == 10 and all(f["people"] == [] and f["found"] == 0 for f in doc["frames"])
+    train, held_out = (empty_samples(state / "empty_frames.json", part) for part in ("train", "held_out"))
+    assert len(train) == len(held_out) == 5 and all(s.covered and s.empty for s in train + held_out)
+    assert not {s.name for s in train} & {s.name for s in held_out}
+    config = json.loads((state / "run" / "config.json").read_text())
+    assert config["empty_labels"] == str(state / "empty_frames.json") and config["trainable"] == "all"
+    assert config["empty_repeat"] >= 1
+    judged = json.loads((state / "ship.json").read_text())["judged"]
+    assert judged["shipped"]["rooms_seen"] == "empty footage" and judged["shipped"]["rooms"] == 5
+    kinds = {p.suffix for p in state.rglob("*") if p.is_file()}   # still no frame written
+    assert kinds <= {".json", ".safetensors", ".pt", ".csv"}, kinds
+
+
+def test_empty_frames_are_targets_of_no_person():
+    from shadowpose.pose.torch_openpose import MobilenetThin
+    from shadowpose.pose.train import batch_targets
+
+    torch = pytest.importorskip("torch")
+    torch.manual_seed(0)
+    teacher = MobilenetThin(2).eval()
+    film = clear = torch.rand(2, 3, 32, 32)
+    gt, has_gt = torch.zeros(2, 18, 4, 4), torch.ones(2, dtype=torch.bool)
+    covered = empty = torch.tensor([False, True])
+    out = batch_targets(teacher, None, film, clear, gt, has_gt, covered, True, empty)
+    assert float(out[1, :18].abs().max()) == 0.0 and float(out[1, 19:].abs().max()) == 0.0
+    assert torch.equal(out[1, 18], batch_targets(teacher, None, film, clear, gt, has_gt, covered, True)[1, 18])
+    assert float(out[0].abs().max()) > 0   # a photo keeps the teacher's maps

@@ -189,15 +189,15 @@ def test_an_oriented_box_turns_to_the_image_and_nothing_else():
 
 
 def test_a_portrait_frame_reaches_runs_network_in_a_portrait_box(astronaut):
-    """Issue 40: `run` fits a portrait camera's frames into its landscape 256x192 box — people
-    at 44 % of the box's pixels. With ``box="oriented"`` (`--box oriented`) its pipeline turns the
-    box, and the work box before it, to the frame; ``box="fixed"`` (the default) keeps it as given."""
+    """Issue 40: `run` fitted a portrait camera's frames into its landscape 256x192 box — people
+    at 44 % of the box's pixels. With ``box="oriented"`` (the default since) its pipeline turns the
+    box, and the work box before it, to the frame; ``box="fixed"`` keeps it as given."""
     from shadowpose.stream.pipeline import Pipeline
 
     portrait = np.ascontiguousarray(np.resize(astronaut, (640, 362, 3)))
     seen = {}
     for box in ("oriented", "fixed"):
-        pipe = Pipeline(box=box, smooth=False)
+        pipe = Pipeline(box=box, smooth=False, net_resolution="256x192")
         forward = pipe.estimator._forward
         shapes = []
         pipe.estimator._forward = lambda blob, f=forward, s=shapes: (s.append(blob.shape[2:]), f(blob))[1]
@@ -205,5 +205,6 @@ def test_a_portrait_frame_reaches_runs_network_in_a_portrait_box(astronaut):
         assert len(results) == 2
         seen[box] = set(shapes)
     assert seen == {"oriented": {(256, 144)}, "fixed": {(192, 112)}}   # (h, w) of the network's input
+    assert Pipeline(smooth=False).box == "oriented"   # run's default
     with pytest.raises(Exception, match="--box must be one of"):
         Pipeline(box="sideways")

@@ -67,7 +67,7 @@ def test_samples_are_deterministic_and_keep_labels_in_the_crop():
     people[0, :, :2] = (150, 100)
     people[0, :, 2] = 1
     data = PoseFilmSamples([Sample(image, people, "a")], crop=64, long_side=(120, 160), severity=(1.0, 1.5))
-    film, clear, gt, has_gt, covered = data[(0, 0)]
+    film, clear, gt, has_gt, covered, empty = data[(0, 0)]
     again = data[(0, 0)]
     assert film.shape == clear.shape == (3, 64, 64) and gt.shape == (18, 8, 8) and bool(has_gt) and not bool(covered)
     assert torch.equal(film, again[0]) and torch.equal(gt, again[2])
@@ -85,7 +85,7 @@ def test_camera_degradation_changes_only_the_film_image_and_is_deterministic(ast
     people = np.zeros((0, 18, 3), np.float32)
     plain = PoseFilmSamples([Sample(img, people, "a")], crop=64, long_side=(120, 160))
     always = PoseFilmSamples([Sample(img, people, "a")], crop=64, long_side=(120, 160), camera_degrade=1.0)
-    (f0, c0, g0, _, _), (f1, c1, g1, _, _) = plain[(0, 0)], always[(0, 0)]
+    (f0, c0, g0, *_), (f1, c1, g1, *_) = plain[(0, 0)], always[(0, 0)]
     assert torch.equal(c0, c1) and torch.equal(g0, g1) and not torch.equal(f0, f1)
 
 
@@ -99,7 +99,7 @@ def test_negatives_are_labelled_empty_repeated_and_keep_the_held_out_ids_out(tmp
     samples = negative_samples([tmp_path], long_side=100, repeat=3)
     assert sorted({s.name for s in samples}) == ["1401.jpg", "1402.png", "kitchen.jpg"] and len(samples) == 9
     assert max(samples[0].image.shape[:2]) == 100
-    film, clear, gt, has_gt, _ = PoseFilmSamples(samples, crop=64, long_side=(80, 100))[(0, 0)]
+    film, clear, gt, has_gt, *_ = PoseFilmSamples(samples, crop=64, long_side=(80, 100))[(0, 0)]
     assert bool(has_gt) and float(gt.max()) == 0.0   # labelled: nobody there
 
 

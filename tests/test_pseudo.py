@@ -98,10 +98,10 @@ def test_a_covered_frame_gets_no_simulated_film():
     people = np.zeros((1, 18, 3), np.float32)
     covered = PoseFilmSamples([Sample(image, people, "f", covered=True)], crop=64, long_side=(80, 96),
                               camera_degrade=1.0)
-    film, clear, _, has_gt, is_covered = covered[(0, 0)]
-    assert torch.equal(film, clear) and bool(is_covered) and bool(has_gt)
+    film, clear, _, has_gt, is_covered, is_empty = covered[(0, 0)]
+    assert torch.equal(film, clear) and bool(is_covered) and bool(has_gt) and not bool(is_empty)
     photo = PoseFilmSamples([Sample(image, people, "p")], crop=64, long_side=(80, 96))
-    film, clear, _, _, is_covered = photo[(0, 0)]
+    film, clear, _, _, is_covered, _ = photo[(0, 0)]
     assert not bool(is_covered) and (film - clear).abs().mean() > 0.02   # a photo: the film is simulated
 
 

@@ -362,6 +362,32 @@ def test_frame_parallel_needs_an_estimator_that_allows_it():
     assert Pipeline(enhancer="none", backend=ConcurrentEstimator()).pose_workers == (cores if cores <= 2 else 1)
 
 
+class SlowConcurrentEstimator(FakeEstimator):
+    """A fake that may run in several threads at once, ``delay`` seconds a frame (sleeping: it
+    needs no core, so two run in the time of one, as two single-threaded passes on two cores)."""
+
+    concurrent = True
+
+
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="several pose workers need 2 cores or more (they are capped at the core count)")
+def test_a_live_source_gets_a_second_frame_in_flight_only_once_it_falls_behind():
+    # a camera at 50 frames/s, a network of 30 ms a frame: one frame at a time keeps 33 of 50
+    behind = Pipeline(enhancer="none", backend=SlowConcurrentEstimator(delay=0.03), work_size=(160, 120))
+    assert behind.pose_workers == 2
+    list(behind.stream(ListSource(150, live=True, period=0.02)))
+    one = Pipeline(enhancer="none", backend=SlowConcurrentEstimator(delay=0.03), work_size=(160, 120), pose_workers=1)
+    list(one.stream(ListSource(150, live=True, period=0.02)))
+    s, s1 = behind.stats.summary(), one.stats.summary()
+    assert s1["drop_rate"] > 0.2 and s["drop_rate"] < 0.5 * s1["drop_rate"], (s, s1)
+    assert s["two_in_flight_frames"] > 40 and "with two in flight" in behind.stats.line()
+    assert "of the camera's" in behind.stats.line() and 30 < s["camera_fps"] < 55
+    # a network that keeps up: one frame at a time all along, each frame as soon as it can be
+    keeps_up = Pipeline(enhancer="none", backend=SlowConcurrentEstimator(delay=0.005), work_size=(160, 120))
+    list(keeps_up.stream(ListSource(60, live=True, period=0.02)))
+    k = keeps_up.stats.summary()
+    assert k["dropped"] == 0 and k["two_in_flight_frames"] == 0 and "two in flight" not in keeps_up.stats.line()
+
+
 def test_realtime_replay_keeps_the_clock_drops_and_measures_latency(tmp_path):
     from shadowpose.stream.sources import RealtimeSource
 
@@ -464,12 +490,16 @@ def test_box_and_quality_reach_the_pipeline(portrait_film_video, tmp_path, capsy
         assert main(["run", "--source", str(portrait_film_video), "--jsonl", str(out), "--no-signals", *extra]) == 0
         return [json.loads(line)["people"] for line in out.read_text().splitlines()]
 
-    fixed, turned = run(), run("--box", "oriented")
-    assert turned == people(box="oriented", signals=False) and fixed == people(signals=False)
+    fixed, turned = run("--box", "fixed"), run()             # turned to the frame: the default
+    assert turned == people(signals=False) and fixed == people(box="fixed", signals=False)
+    backend, resolution, box = QUALITY["balanced"]
+    assert turned == run("--quality", "balanced") and (resolution, box) == ("320x240", "oriented")
+    backend, resolution, box = QUALITY["fast"]
+    assert run("--quality", "fast") == people(backend=backend, net_resolution=resolution, box=box, signals=False)
     assert turned != fixed                                   # a portrait frame: the turned box sees it larger
     backend, resolution, box = QUALITY["accurate"]
     assert run("--quality", "accurate") == people(backend=backend, net_resolution=resolution, box=box, signals=False)
-    assert main(["run", "--source", str(portrait_film_video), "--quality", "accurate", "--box", "oriented"]) == 2
+    assert main(["run", "--source", str(portrait_film_video), "--quality", "accurate", "--box", "fixed"]) == 2
     assert "--quality accurate sets the network" in capsys.readouterr().err
     with pytest.raises(SystemExit) as stop:   # argparse's choices: its one line, exit 2
         main(["run", "--source", str(portrait_film_video), "--quality", "best"])

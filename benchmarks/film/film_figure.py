@@ -1,6 +1,6 @@
 """The figures of docs/FILM.md: clear / 1 / 2 / 3 layers of the default film, the same
 photo through the simulator and through the second, independent film model side by side, and
-the three film families (the simulator, the second model, the third family).
+the four film families (the simulator, the second model, the third family, the randomised family).
 
 Usage:
     .venv/bin/python benchmarks/film/film_figure.py [--out docs/figures/film_layers.png]
@@ -25,23 +25,25 @@ from skimage import data
 from shadowpose.film import FILM_VERSION, simulate
 from shadowpose.film.dataset import film_figure
 from shadowpose.film.second import SECOND_FILM_VERSION, simulate_second
+from shadowpose.film.randomised import RANDOMISED_FILM_VERSION, simulate_randomised
 from shadowpose.film.third import THIRD_FILM_VERSION, simulate_third
 from shadowpose.io import atomic_path, to_rgb_uint8
 
 
 def models_figure(rgb: np.ndarray, out: Path, seed: int = 0, dpi: int = 60, third: bool = False) -> Path:
-    """Rows: the simulator (what the networks trained on), the second model (what they never
-    saw) and, with ``third``, the third family; columns: clear, 1, 2, 3 layers, each film drawn
-    with ``seed``."""
+    """Rows: the simulator (what the shipped networks learned), the second model (what they never
+    saw) and, with ``third``, the third and the randomised families; columns: clear, 1, 2, 3
+    layers, each film drawn with ``seed``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = [(f"simulator {FILM_VERSION} (training)", lambda n: simulate(rgb, layers=n, rng=seed)),
-            (f"second model {SECOND_FILM_VERSION} (evaluation only)", lambda n: simulate_second(rgb, n, seed)[0])]
+    rows = [(f"simulator {FILM_VERSION} (shipped networks)", lambda n: simulate(rgb, layers=n, rng=seed)),
+            (f"second model {SECOND_FILM_VERSION}", lambda n: simulate_second(rgb, n, seed)[0])]
     if third:
-        rows.append((f"third family {THIRD_FILM_VERSION} (evaluation only)", lambda n: simulate_third(rgb, n, seed)[0]))
+        rows.append((f"third family {THIRD_FILM_VERSION}", lambda n: simulate_third(rgb, n, seed)[0]))
+        rows.append((f"randomised {RANDOMISED_FILM_VERSION}", lambda n: simulate_randomised(rgb, n, seed)[0]))
     fig, axes = plt.subplots(len(rows), 4, figsize=(12, 3.3 * len(rows)), squeeze=False)
     for r, (label, film) in enumerate(rows):
         for c in range(4):
@@ -53,7 +55,7 @@ def models_figure(rgb: np.ndarray, out: Path, seed: int = 0, dpi: int = 60, thir
                 ax.set_title("clear" if c == 0 else f"{c} layer{'s' if c > 1 else ''}")
             if c == 0:
                 ax.set_ylabel(label)
-    fig.suptitle(f"{'three' if third else 'two'} film models, the same photo (seed {seed})", fontsize=10)
+    fig.suptitle(f"{'four' if third else 'two'} film families, the same photo (seed {seed})", fontsize=10)
     fig.tight_layout()
     with atomic_path(out) as tmp:
         fig.savefig(tmp, dpi=dpi)

@@ -27,7 +27,8 @@ evaluation photos:
   their joints as COCO keypoints — a stand-in for frames of their own camera a user labels;
 - ``FAMILY/pairs/``: the 40 test photos of coco_person through the same film at 1, 2, 3 layers
   (fresh noise per photo), with their ground truth; ``FAMILY/rooms/``: the 10 held-out SOTS
-  rooms through 2 layers of it.
+  rooms through 2 layers of it; ``FAMILY/empty/`` (made by ``adapt --recipe empty``): the other
+  40 SOTS rooms through 2 layers of it, the user's empty room for ``adapt --empty``.
 
 ``evaluate`` scores the shipped ``openpose-film`` and the weights adapt wrote, or, when it
 refused to write any, the two candidates the ship rules judged (:func:`rebuilt_candidates`:
@@ -71,10 +72,13 @@ RECIPES = {"adapt": {}, "film-only": {"footage_share": 0.0, "layer_spread": 0},
            "exact-layers": {"layer_spread": 0}, "mean-teacher": {"footage_teacher": "mean"},
            "long": {"layer_spread": 0},
            "all-layers": {"layer_spread": 0, "trainable": "all", "lr": 1.5e-5},
-           "labels": {}}
+           "labels": {}, "empty": {}}
 #: Recipes whose runs are judged on FAMILY/labelled/ (``shadowpose adapt ... --labels``): "labels"
 #: is adapt's recipe with the user's labelled frames.
 JUDGED_ON_LABELS = ("labels",)
+#: Recipes given the user's empty room (``adapt --empty FAMILY/empty``, issue 42): "empty" is adapt's
+#: recipe with it (its frames: hard negatives, every layer learning, and the empty-room rule's judge).
+WITH_EMPTY = ("empty",)
 LABELLED_LONG_SIDE, LABELLED_NOISE_SEED = 480, 40000
 FILM_SEED = 31
 FOOTAGE_LAYERS = 2
@@ -154,6 +158,19 @@ def make(family: str, out: Path) -> None:
     make_labelled(family, out)
     print(f"{root}: {len(list((root / 'footage').iterdir()))} footage frames, "
           f"{len(list((root / 'clear').iterdir()))} clear photos, {len(test)} test photos, {len(rooms)} rooms")
+
+
+def make_empty(family: str, out: Path) -> Path:
+    """FAMILY/empty/ (made once): the user's empty room, as ``adapt --empty`` takes it — the 40
+    train-split SOTS rooms (the evaluation's held-out rooms are the others) through the user's
+    film at 2 layers, fresh noise per frame: 40 frames of covered footage with nobody in view."""
+    root = out / family / "empty"
+    film = UserFilm(family)
+    for p in iter_image_paths([SHARED / "sots_indoor" / "clear"]):
+        target = root / f"{p.stem}.png"
+        if in_split(int(p.stem), "train") and not target.exists():
+            write_image(target, film(_fit(load_image(p)), FOOTAGE_LAYERS, 50000 + int(p.stem)))
+    return root
 
 
 def make_labelled(family: str, out: Path) -> Path:
@@ -272,9 +289,10 @@ def adapt(family: str, out: Path, recipe: str, minutes: float, same_fit_as: str 
     if snapshot_at:
         keep_snapshots(root, list(snapshot_at))
     labels = data / "labelled" / "labels.json" if recipe in JUDGED_ON_LABELS else None
+    empty = [str(make_empty(family, out))] if recipe in WITH_EMPTY else []
     job = Adapt([str(data / "footage")], root / "adapted.safetensors", minutes=minutes, clear=[str(data / "clear")],
                 resume=(root / "adapted.safetensors.adapt" / "budget.json").is_file(), labels=labels,
-                sizes=AdaptSizes(**RECIPES[recipe]))
+                empty=empty, sizes=AdaptSizes(**RECIPES[recipe]))
     job.check()
     result = job.run()
     print(f"{family} {recipe}: {result.written or 'refused: ' + '; '.join(result.reasons)} ({result.minutes} min)")

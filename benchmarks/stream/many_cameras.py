@@ -42,7 +42,7 @@ VIDEOS = ["indoor_walk_1person.mp4", "indoor_fitness_1person.mp4", "indoor_1pers
 SHADOWPOSE = [sys.executable, "-m", "shadowpose.cli", "run"]
 CAMERA = re.compile(r"camera (?P<name>[\w-]+): (?P<frames>\d+) frames, dropped (?P<dropped>\d+)"
                     r"(, p95 (?P<p95>[\d.]+) ms)?")
-SINGLE = re.compile(r"(?P<frames>\d+) frames in [\d.]+ s \([\d.]+ frames/s\); dropped (?P<dropped>\d+) .*?"
+SINGLE = re.compile(r"(?P<frames>\d+) frames in [\d.]+ s \([\d.]+ frames/s[^)]*\); dropped (?P<dropped>\d+) .*?"
                     r"latency p50 [\d.]+ ms, p95 (?P<p95>[\d.]+) ms")
 
 

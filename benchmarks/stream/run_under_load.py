@@ -50,8 +50,11 @@ CONFIGS = {
     "--quality balanced --realtime": ["--quality", "balanced", "--realtime"],
     "--quality balanced --realtime --pose-workers 2": ["--quality", "balanced", "--realtime", "--pose-workers", "2"],
     "defaults --realtime --pose-workers 2": ["--realtime", "--pose-workers", "2"],
+    # one frame at a time whatever happens (a live source's rule before the second frame joined when behind)
+    "defaults --realtime --pose-workers 1": ["--realtime", "--pose-workers", "1"],
+    "--quality balanced --realtime --pose-workers 1": ["--quality", "balanced", "--realtime", "--pose-workers", "1"],
 }
-SUMMARY = re.compile(r"(?P<frames>\d+) frames in (?P<wall>[\d.]+) s \((?P<fps>[\d.]+) frames/s\); dropped (?P<dropped>\d+) "
+SUMMARY = re.compile(r"(?P<frames>\d+) frames in (?P<wall>[\d.]+) s \((?P<fps>[\d.]+) frames/s[^)]*\); dropped (?P<dropped>\d+) "
                      r"\((?P<drop_pct>[\d.]+) %\).*?(latency p50 (?P<p50>[\d.]+) ms, p95 (?P<p95>[\d.]+) ms)?"
                      r"(; first record after (?P<first>[\d.]+) s)?; per frame: .*?pose (?P<pose>[\d.]+) ms")
 

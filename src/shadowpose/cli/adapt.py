@@ -16,7 +16,7 @@ def cmd_adapt(args: argparse.Namespace) -> int:
     job = Adapt(footage=args.footage, out=Path(args.out), minutes=args.minutes, clear=args.clear or [],
                 base=args.base, resume=args.resume, data=Path(args.data),
                 figure=Path(args.figure) if args.figure else None, labels=Path(args.labels) if args.labels else None,
-                progress=not args.quiet)
+                empty=args.empty or [], progress=not args.quiet)
     job.check()   # every bad input before any work
     try:
         result = job.run()
@@ -32,7 +32,7 @@ def cmd_adapt(args: argparse.Namespace) -> int:
             agreement += f", {v['footage_keypoints']:.1f} keypoints per frame"
         labelled = f"labelled-frames PCK {v['labelled_pck']:.3f}  " if "labelled_pck" in v else ""
         print(f"{name:16s} {labelled}fitted-film PCK {v['film_pck']:.3f}  clear PCK {v['clear_pck']:.3f}  "
-              f"{v['false_people']:.2f} people per empty {'frame' if v.get('rooms_seen') == 'labels' else 'room'}"
+              f"{v['false_people']:.2f} people per empty {'frame' if v.get('rooms_seen') in ('labels', 'empty footage') else 'room'}"
               f"{agreement}")
     spec = result.spec_path if result.spec_path is not None else "not fitted"
     print(f"film spec: {spec} ({result.minutes:.1f} of --minutes {args.minutes:g} used)")
@@ -83,6 +83,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                         "file, or under images/ beside it; not among FOOTAGE): adapt then judges on them — the "
                         "real film — instead of the fitted film. At least 10 frames with a person; 50 recommended. "
                         "Frames listed with no annotation (no one in view; 5 or more) are judged as your empty room")
+    p.add_argument("--empty", nargs="+", metavar="EMPTY_FOOTAGE",
+                   help="a few seconds of your covered camera with nobody in view (images, folders or videos; not "
+                        "among FOOTAGE): half become hard negatives of the run (and every layer learns), half judge "
+                        "the empty-room rule on your room through your film. Frames in which the shipped network "
+                        "finds people are named (its false people, kept; take them out if someone was in view)")
     p.add_argument("--figure", metavar="PNG", help="also draw footage frames beside the fitted film (shows your frames)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_adapt, outputs=[("out", "safetensors"), ("figure", "figure")])

@@ -59,12 +59,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_pose, outputs=lambda a: [("out", "json" if a.format == "coco" else "images-dir"),
                                                          ("draw", "images-dir")])
 
-    from ..stream.pipeline import RUN_BACKEND, RUN_NET_RESOLUTION
+    from ..stream.pipeline import RUN_BACKEND, RUN_BOX, RUN_NET_RESOLUTION
 
     p = sub.add_parser("demo", help="what shadowpose does: a packaged photo through film, and a covered clip through run",
                        description="Show shadowpose on a packaged photo (scikit-image's astronaut) through 1-3 layers "
                                    "of simulated film beside the paper's pipeline, and a generated covered clip "
                                    "through run's pipeline; write the figures, the records and the keypoints.")
     p.add_argument("--out", default="demo_output", metavar="DIR", help="output folder (default: demo_output)")
-    add_backend_args(p, default=RUN_BACKEND, net_resolution=RUN_NET_RESOLUTION)
+    add_backend_args(p, default=RUN_BACKEND, net_resolution=RUN_NET_RESOLUTION, box=RUN_BOX)
     p.set_defaults(func=cmd_demo, outputs=[("out", "dir")])

@@ -375,12 +375,12 @@ def _add_pipeline_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quality", choices=tuple(QUALITY), default=None,
                    help="a point of the accuracy/speed frontier in place of --backend/--net-resolution/--box: "
                         + "; ".join(f"{q}: {b} {r} {x}" for q, (b, r, x) in QUALITY.items())
-                        + " (default: fast; docs/STREAM.md)")
+                        + " (default: balanced; docs/STREAM.md)")
     p.add_argument("--pose-workers", type=POSITIVE_INT, default=None, metavar="N",
                    help="frames whose pose network runs at once, one thread each with the default --threads "
                         "(default: on ≤ 2 cores one per core when no enhancer runs and the network runs on ONNX "
-                        "Runtime, else 1; a live source: 1). Above the machine's core count: a warning, and the "
-                        "core count is used")
+                        "Runtime, else 1; a live source: one while it keeps up, a second for 10 s after each dropped frame). "
+                        "Above the machine's core count: a warning, and the core count is used")
 
 
 def _add_signal_args(p: argparse.ArgumentParser) -> None:

@@ -69,16 +69,23 @@ def read_frames(inputs: Sequence[str | os.PathLike], max_frames: int = MAX_FRAME
         InputError: as :func:`footage_index`, an image that cannot be decoded, or fewer than
             ``min_frames`` frames in all.
     """
+    return [frame for _, frame in read_named_frames(inputs, max_frames, long_side, min_frames)]
+
+
+def read_named_frames(inputs: Sequence[str | os.PathLike], max_frames: int = MAX_FRAMES,
+                      long_side: int = FIT_LONG_SIDE, min_frames: int = MIN_FRAMES) -> list[tuple[str, np.ndarray]]:
+    """:func:`read_frames`' frames, in its order, each with its name for a message: the image's
+    path, or the video's path and ``frame K`` (from 0)."""
     refs = footage_index(inputs)
     if len(refs) < min_frames:
         raise InputError(f"{', '.join(map(str, inputs))}: {len(refs)} frame{'s' if len(refs) != 1 else ''}; "
                          f"adapt needs at least {min_frames} frames of covered footage")
     picked = [refs[i] for i in np.unique(np.linspace(0, len(refs) - 1, min(max_frames, len(refs))).round().astype(int))]
-    frames: list[np.ndarray] = []
+    frames: list[tuple[str, np.ndarray]] = []
     by_video: dict[Path, list[int]] = {}
     for path, k in picked:
         if k is None:
-            frames.append(fit_size(load_image(path), long_side))
+            frames.append((str(path), fit_size(load_image(path), long_side)))
         else:
             by_video.setdefault(path, []).append(k)
     for path, wanted in by_video.items():
@@ -89,7 +96,7 @@ def read_frames(inputs: Sequence[str | os.PathLike], max_frames: int = MAX_FRAME
                 if k in want:
                     ok, bgr = cap.retrieve()
                     if ok:
-                        frames.append(fit_size(np.ascontiguousarray(bgr[:, :, ::-1]), long_side))
+                        frames.append((f"{path} frame {k}", fit_size(np.ascontiguousarray(bgr[:, :, ::-1]), long_side)))
                     want.discard(k)
                 k += 1
         finally:

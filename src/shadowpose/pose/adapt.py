@@ -45,7 +45,14 @@ protocol, the fitted-film judgement ranked networks by their real-film KR gain w
 ρ +0.26, 48 labelled photos through the real film with +0.42, and the 95 % rule on those 48
 passed 4 candidates, none worse on the test split, the best network measured among them
 (docs/benchmarks/your-own-film.md "Your own film") — hence ``labels``; the frames it lists with no one in
-view (at least ``MIN_EMPTY_FRAMES``) are then the empty rooms, on the real film too. No footage
+view (at least ``MIN_EMPTY_FRAMES``) are then the empty rooms, on the real film too.
+
+``empty`` (``--empty EMPTY_FOOTAGE``): a few seconds of the covered camera with nobody in view —
+what every user can record. Frames in which the shipped network finds people are named in a
+warning and kept — its false people on the real film (:func:`~.adapt_checks.check_empty_footage`);
+half the frames are hard negatives of the run (covered frames whose target is no person: :func:`~.pseudo.empty_samples`) and half the
+empty rooms of the empty-room rule (the user's room through the real film); with them every
+layer learns (``AdaptSizes.empty_share``, ``all_layers_lr``). No footage
 frame is written anywhere (not into the weights, the state or a cache) unless ``figure`` names
 a file for that purpose.
 """
@@ -64,8 +71,9 @@ from ..errors import InputError
 from ..assets import bundled_photos
 from ..io import check_output_file, iter_image_paths, load_image, read_json, write_json
 from ..io.files import resolved
-from .adapt_checks import (LABEL_SCORE, MIN_EMPTY_FRAMES, MIN_JUDGED_PHOTOS, MIN_LABELLED_FRAMES,
-                           RECOMMENDED_LABELLED, LabelsGlance, check_minutes, glance_footage, glance_labels)
+from .adapt_checks import (LABEL_SCORE, MAX_EMPTY_FRAMES, MIN_EMPTY_FRAMES, MIN_JUDGED_PHOTOS, MIN_LABELLED_FRAMES,
+                           RECOMMENDED_LABELLED, LabelsGlance, check_empty_footage, check_minutes, glance_footage,
+                           glance_labels)
 from .adapt_state import STAGES, Budget, OutOfTime, overrun_allowance, with_deadline
 
 #: The bases adapt starts from: backend name → its number of stages.
@@ -118,6 +126,10 @@ class AdaptSizes:
     # four runs, docs/benchmarks/your-own-film.md "Your own film"), and the count it picks is a draw
     layer_spread: int = 1
     fit_seconds: tuple[float, float] = FIT_SECONDS   # bounds of the identification's time
+    # With --empty: the share of training images that are its frames, and the rate when every
+    # layer learns (the unknown-film protocol's "all-layers" recipe)
+    empty_share: float = 0.1
+    all_layers_lr: float = 1.5e-5
     # The identification's methods (shadowpose.film.fit.METHODS; by default not the adversarial
     # fit: it won the held-out distance on one family of three, where the real film's renders
     # said it was the furthest — docs/benchmarks/your-own-film.md "Which fit finds the film")
@@ -153,6 +165,7 @@ class Adapt:
     data: Path = Path("../shared/data")
     figure: Path | None = None
     labels: Path | None = None   # COCO keypoints of covered frames of the user's camera (judged on)
+    empty: list[str] = field(default_factory=list)   # covered footage of the room with nobody in view
     progress: bool = True
     seed: int = 0
     sizes: AdaptSizes = field(default_factory=AdaptSizes)
@@ -167,6 +180,7 @@ class Adapt:
         self.empty_scenes = None                  # without SOTS: photos in which the original finds no one
         self.labelled = None                      # with labels: the user's labelled covered frames
         self.empty_frames = None                  # … and those with no one in view (their empty rooms)
+        self.empty_footage = None                 # --empty: its frames and the people found in each
         self.labels = Path(self.labels) if self.labels is not None else None
         self.budget: Budget | None = None         # --minutes, counted over resumptions (check() opens it)
         self.warnings: list[str] = []             # said once every check has passed
@@ -214,6 +228,9 @@ class Adapt:
         self.frames = read_frames(self.footage, self.sizes.max_frames, min_frames=self.sizes.min_frames)
         if self.labels is not None:
             self.labelled, self.empty_frames = self._check_labels(glanced)
+        if self.empty:
+            self.empty_footage = check_empty_footage(self.empty, self.footage, self.base, max(self.sizes.long_side))
+            self.warnings += self.empty_footage.warnings
         for text in self.warnings:
             print(f"shadowpose: warning: {text}", file=sys.stderr, flush=True)
         self.warnings = []
@@ -221,7 +238,8 @@ class Adapt:
     def _inputs(self) -> dict:
         """What a resumed run must be given again (budget.json's ``inputs``)."""
         return {"footage": [str(resolved(p)) for p in self.footage], "clear": [str(resolved(p)) for p in self.clear],
-                "labels": str(resolved(self.labels)) if self.labels else None, "base": self.base, "seed": self.seed}
+                "labels": str(resolved(self.labels)) if self.labels else None, "base": self.base, "seed": self.seed,
+                **({"empty": [str(resolved(p)) for p in self.empty]} if self.empty else {})}
 
     def _judged_clear_photos(self) -> None:
         """Without LSPET: every other --clear photo held out and labelled by the original
@@ -277,6 +295,7 @@ class Adapt:
                   + (f"; resumed after {', '.join(kept)}" if kept else ""))
         budget.save()
         spec_path, judged = None, {}
+        self._write_empty_frames()
         try:
             spec_path = self._identify()
             labels = self._pseudo_label() if self.sizes.footage_share > 0 else None
@@ -296,6 +315,20 @@ class Adapt:
         budget.save()
         result.minutes = round(budget.used() / 60.0, 2)
         return result
+
+    def _write_empty_frames(self) -> None:
+        """``--empty``'s frames as a file of checksums and the people found in each (no frame):
+        what the trainer reads them again by, and the judge's held-out half."""
+        from .pseudo import write_empty_frames
+
+        if self.empty_footage is not None and not self.empty_path.is_file():
+            write_empty_frames(self.empty_path, [str(Path(p).resolve()) for p in self.empty], MAX_EMPTY_FRAMES,
+                               max(self.sizes.long_side), self.empty_footage.frames, self.empty_footage.found,
+                               base=self.base)
+
+    @property
+    def empty_path(self) -> Path:
+        return self.state / "empty_frames.json"
 
     def _stage(self, name: str) -> float:
         """Say that stage ``name`` starts and what is left of the budget; returns ``budget.used()``."""
@@ -405,8 +438,13 @@ class Adapt:
             footage = footage_samples(labels, part="held_out")
         net, meta = load_weights(shipped_weights(self.base))
         grouping = meta.get("grouping")
+        empty, seen = self.empty_frames or (), "labels"
+        if self.empty:   # the held-out half of --empty: the user's room through the real film
+            from .pseudo import empty_samples
+
+            empty, seen = empty_samples(self.empty_path, part="held_out"), "empty footage"
         return (Judge(val, rooms, spec, PafConfig.from_metadata(grouping), self.seed, footage, self.labelled or (),
-                      self.empty_frames or ()), net, grouping)
+                      empty, seen), net, grouping)
 
     def _judge_shipped(self, judge: "Judge", net) -> dict:
         """The shipped network's judgement (kept in ``judged_shipped.json``); not started when the
@@ -502,7 +540,7 @@ class Adapt:
         seconds -= TRAINER_START_S + self.sizes.load_s_per_photo * photos + validation * (1 if resume else 2)
         if seconds < MIN_TRAIN_S:
             return None
-        for key, value in self._footage_settings(photos).items():
+        for key, value in {**self._footage_settings(photos), **self._empty_settings(photos)}.items():
             setattr(cfg, key, value)
         done = float(read_json(run / "ckpt" / "latest.json").get("elapsed_s", 0.0)) if resume else 0.0
         cfg.max_minutes = max(0.05, (done + seconds) / 60.0)   # the trainer counts its time over resumptions
@@ -525,6 +563,22 @@ class Adapt:
         others, share = max(1, photos), self.sizes.footage_share
         return {"footage_labels": str(path), "footage_repeat": max(1, round(share / (1 - share) * others / n)),
                 "footage_teacher": self.sizes.footage_teacher}
+
+    def _empty_settings(self, photos: int) -> dict:
+        """With ``--empty``: its training half as hard negatives on the real film (about
+        ``AdaptSizes.empty_share`` of the images), and every layer learning (with those negatives
+        against false people; the all-layer recipe gained the most KR in two of three unseen
+        families, docs/benchmarks/your-own-film.md)."""
+        from .pseudo import empty_samples
+
+        if not self.empty or not self.empty_path.is_file():
+            return {}
+        n = len(empty_samples(self.empty_path))
+        if not n:
+            return {}
+        share = self.sizes.empty_share
+        return {"empty_labels": str(self.empty_path), "empty_repeat": max(1, round(share / (1 - share) * photos / n)),
+                "trainable": "all", "lr": self.sizes.all_layers_lr}
 
     def _ship(self, judge: "Judge", shipped: dict, shipped_net, grouping, final: Path | None, spec_path: Path,
               t_judge: float) -> AdaptResult:
@@ -672,7 +726,7 @@ def ship_rules(candidate: dict, shipped: dict) -> list[str]:
         failed.append(f"loses more than {MAX_CLEAR_LOSS} PCK on clear photos ({candidate['clear_pck']:.3f} against "
                       f"{shipped['clear_pck']:.3f})")
     if candidate["false_people"] > shipped["false_people"]:
-        where = "your empty frames" if candidate.get("rooms_seen") == "labels" else "empty rooms"
+        where = "your empty frames" if candidate.get("rooms_seen") in ("labels", "empty footage") else "empty rooms"
         failed.append(f"more false people in {where} ({candidate['false_people']:.2f} per room against "
                       f"{shipped['false_people']:.2f})")
     return failed
@@ -685,13 +739,14 @@ class Judge:
     their frames of no one in view (``empty``), the people it reports on those instead of the
     fitted-film rooms."""
 
-    def __init__(self, val, rooms, spec, paf, seed: int = 0, footage=(), labelled=(), empty=()) -> None:
+    def __init__(self, val, rooms, spec, paf, seed: int = 0, footage=(), labelled=(), empty=(),
+                 empty_seen: str = "labels") -> None:
         from ..film import simulate
         from ..metrics.groundtruth import PckGroundTruth
         from .train import Validation
 
         self.validation = Validation(val, seed=seed + 1, ranges=spec.ranges, layers=spec.layers)
-        self.rooms_seen = "labels" if empty else "fitted film"
+        self.rooms_seen = empty_seen if empty else "fitted film"
         self.rooms = ([s.image for s in empty] if empty else
                       [simulate(r.image, spec.layers, np.random.default_rng([seed, 5, i]), ranges=spec.ranges)
                        for i, r in enumerate(rooms)])

@@ -14,7 +14,11 @@ cores), read no more of the footage than :data:`GLANCE_FRAMES` frames, and run b
   (when counting them is cheap), frames under :data:`MIN_FRAME_SIDE` pixels, and footage
   that looks unfiltered — the test the labels' frames get
   (:func:`shadowpose.film.unfiltered.unfiltered_share`, numpy) — refused, or warned
-  of from :data:`UNFILTERED_WARN_SHARE`.
+  of from :data:`UNFILTERED_WARN_SHARE`;
+- :func:`check_empty_footage` (after the cheap ones: it runs the network): ``--empty`` footage,
+  covered frames with nobody in view — frames in which the base network finds people are named
+  in a warning (false people on the real film, or someone who walked in: the user looks);
+  footage with people in every frame, or of fewer than two frames, is refused.
 """
 
 from __future__ import annotations
@@ -61,6 +65,9 @@ MIN_LABELLED_FRAMES, RECOMMENDED_LABELLED = 10, 50
 #: With --labels: frames listed with no person (no one in view) replace the fitted-film rooms
 #: in the empty-room rule when there are at least this many (the user's room, the real film).
 MIN_EMPTY_FRAMES = 5
+#: ``--empty``: at most this many frames are read (spread evenly over the footage); half are held out
+#: to judge the empty-room rule on, and fewer than MIN_EMPTY_FRAMES held out are warned of.
+MAX_EMPTY_FRAMES = 60
 #: PCK's count of a labelled person, as :func:`shadowpose.pose.train.prediction_counts` judges.
 PCK_MIN_KEYPOINTS, PCK_MIN_BOX_HEIGHT = 6, 60
 
@@ -234,4 +241,55 @@ def _first_frames(path: Path, k: int) -> list[tuple[tuple[int, int], np.ndarray]
         cap.release()
     if not out:
         raise InputError(f"{path}: no decodable frame")
+    return out
+
+
+@dataclass
+class EmptyFootage:
+    """``--empty``'s frames (at the trainer's size), their names, and the people the base network found in each."""
+
+    names: list[str]
+    frames: list[np.ndarray]
+    found: list[int]
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def clean(self) -> int:
+        return sum(1 for n in self.found if not n)
+
+
+def check_empty_footage(empty: Sequence[str], footage: Sequence[str], base: str, long_side: int) -> EmptyFootage:
+    """Read ``--empty`` (covered footage of the room with nobody in view) and find the frames in
+    which the shipped ``base`` network sees people: named in a warning, and kept — in an empty
+    room they are its false people, what the negatives are for and what the empty-room rule must
+    count (leaving them out would judge the shipped network on the frames it gets right); all of
+    them, or fewer than two frames, an :class:`InputError`. Footage given both as ``FOOTAGE`` and
+    ``--empty`` is refused."""
+    from ..film.footage import read_named_frames
+    from . import create_estimator
+
+    mine = {resolved(p) for p in footage}
+    both = [str(p) for p in empty if resolved(p) in mine]
+    if both:
+        raise InputError(f"{both[0]}: given as FOOTAGE and as --empty; --empty is footage of the room with nobody "
+                         "in view, apart from the footage adapt learns the film from")
+    named = read_named_frames(empty, MAX_EMPTY_FRAMES, long_side=long_side, min_frames=1)
+    estimator = create_estimator(base)
+    found = [len(estimator.predict(frame)) for _, frame in named]
+    out = EmptyFootage([n for n, _ in named], [f for _, f in named], found)
+    with_people = [name for name, n in zip(out.names, found) if n]
+    where = ", ".join(map(str, empty))
+    if len(found) < 2:
+        raise InputError(f"{where}: {len(found)} frame; --empty needs at least 2 (half train, half judge)")
+    if out.clean == 0:
+        raise InputError(f"{where}: the shipped {base} finds people in {len(with_people)} of its {len(found)} frames; "
+                         "--empty takes covered footage of the room with nobody in view")
+    if with_people:
+        shown = ", ".join(with_people[:5]) + (f" and {len(with_people) - 5} more" if len(with_people) > 5 else "")
+        out.warnings.append(f"--empty: the shipped {base} finds people in {len(with_people)} of {len(found)} frames "
+                            f"({shown}): used as empty all the same (its false people); if someone is in view there, "
+                            "take those frames out")
+    if len(found) // 2 < MIN_EMPTY_FRAMES:
+        out.warnings.append(f"--empty: {len(found)} frames, half of them judged: fewer than {MIN_EMPTY_FRAMES} judged "
+                            "make the empty-room rule noisy (a few seconds more footage)")
     return out

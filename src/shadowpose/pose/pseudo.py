@@ -97,6 +97,40 @@ def footage_samples(labels_path: str | Path, part: str = "train") -> list[Sample
     Raises:
         InputError: the labels file is not one, or the footage changed since it was labelled.
     """
+    doc, frames, people = _checked_frames(labels_path)
+    return [Sample(frames[i], people[i], f"footage{i}", covered=True) for i in labelled_frames(doc, part)]
+
+
+#: ``adapt --empty``: every this-many-th empty frame is held out of training, to judge the
+#: empty-room rule on (the real film, frames no candidate learned).
+EMPTY_HELD_OUT_EVERY = 2
+
+
+def write_empty_frames(path: Path, footage: Sequence[str], max_frames: int, long_side: int,
+                       frames: Sequence[np.ndarray], found: Sequence[int], **about) -> None:
+    """The file of ``adapt --empty``'s frames (checksums and the people the base network found
+    in each), in the labels file's format: no frame is written."""
+    write_json(path, {"footage": [str(p) for p in footage], "max_frames": int(max_frames), "long_side": int(long_side),
+                      "held_out_every": EMPTY_HELD_OUT_EVERY, "empty": True,
+                      "frames": [{"sha256": frame_digest(f), "people": [], "found": int(n)}
+                                 for f, n in zip(frames, found)], **about}, indent=None)
+
+
+def empty_samples(path: str | Path, part: str = "train") -> list[Sample]:
+    """The frames of an empty-frames file (:func:`write_empty_frames`) as covered samples with
+    nobody in view (their target: no person; the frames in which the base network found people
+    too — in an empty room those are its false people): ``part="train"`` all but every
+    ``held_out_every``-th of them, ``"held_out"`` those."""
+    doc, frames, _ = _checked_frames(path)
+    every = int(doc["held_out_every"])
+    chosen = [i for i in range(len(frames)) if (i % every == every - 1) == (part == "held_out")]
+    return [Sample(frames[i], np.zeros((0, NUM_COCO18, 3), np.float32), f"empty{i}", covered=True, empty=True)
+            for i in chosen]
+
+
+def _checked_frames(labels_path: str | Path) -> tuple[dict, list[np.ndarray], list[np.ndarray]]:
+    """A labels file, its footage's frames read again (checked against the file's checksums)
+    and each frame's people."""
     from ..film.footage import read_frames
 
     path = Path(labels_path)
@@ -118,4 +152,4 @@ def footage_samples(labels_path: str | Path, part: str = "train") -> list[Sample
             raise InputError(f"{path}: frame entry {i} is malformed ({exc})") from None
         if frame_digest(frame) != digest:
             raise InputError(f"{path}: frame {i} of {', '.join(footage)} changed since it was labelled; label it again")
-    return [Sample(frames[i], people[i], f"footage{i}", covered=True) for i in labelled_frames(doc, part)]
+    return doc, frames, people

@@ -32,6 +32,12 @@ AdvMix, CVPR 2021):
   (``teacher_decay`` per step) on the frame and its mirror image, maps averaged — a teacher
   that adapts with the student and sees more than it. A resumed run's mean teacher restarts
   from the resumed weights (it is not checkpointed).
+- **the user's empty room** (``empty_labels``, :func:`.pseudo.empty_samples`): covered frames
+  with nobody in view (``adapt --empty``): hard negatives on the real film, their target no
+  person anywhere (zero heatmaps and PAFs).
+- **film families** (``film_families``, ``film_options``; :mod:`shadowpose.film.families`): the
+  film of each photo is drawn from a family picked with these weights (domain randomisation
+  across simulators; the default family alone is what every shipped network learned).
 - **watching**: every ``val_every`` steps the student's PCK@0.1 on held-out LSPET photos,
   clear and through 2-layer film, is logged beside the loss (the loss alone hides a
   collapse), and the best validated weights are kept as ``best.safetensors`` (``best.json``).
@@ -57,11 +63,15 @@ Run folder, resume, SIGTERM and torchrun as :mod:`shadowpose.enhance.train`. The
     footage_repeat = 1                           # … each labelled frame drawn this many times per epoch
     footage_teacher = "start"                    # … their teacher: the starting network, or "mean"
     teacher_decay = 0.99                         # … the mean teacher's average per step
+    empty_labels = ""                            # covered frames with nobody in view (adapt --empty's file) …
+    empty_repeat = 1                             # … each drawn this many times per epoch (target: no person)
     long_side = [320, 480]
     crop = 224
     layers = [0, 1, 2, 3]
-    severity = [1.0, 1.6]         # film severity scale (shadowpose.film.severity_ranges)
+    severity = [1.0, 1.6]         # the default family's severity scale (shadowpose.film.severity_ranges)
     film = ""                     # or a film spec file (shadowpose adapt): films drawn from its ranges
+    film_families = {default = 1.0}   # film families drawn per image with these weights (shadowpose.film.families)
+    film_options = {}             # … and their options, e.g. {randomised = {glare = 0}}
     small_person_prob = 0.25
     camera_degrade = 0.0          # share of film images also put through a generic camera (trainset.degrade_camera)
     [train]
@@ -137,8 +147,9 @@ SECTIONS = {
     "model": ("arch", "num_stages", "init", "trainable"),
     "data": ("coco_dirs", "lspet_dirs", "clear_dirs", "exclude_test_split", "negative_dirs",
              "negative_repeat", "videos", "video_every", "footage_labels", "footage_repeat", "footage_teacher",
-             "teacher_decay", "long_side",
-             "crop", "layers", "severity", "film", "small_person_prob", "camera_degrade"),
+             "teacher_decay", "empty_labels", "empty_repeat", "long_side",
+             "crop", "layers", "severity", "film", "film_families", "film_options", "small_person_prob",
+             "camera_degrade"),
     "train": ("batch_size", "lr", "max_steps", "max_minutes", "checkpoint_every", "log_every", "val_every",
               "val_photos", "seed", "num_workers", "threads", "device"),
     "loss": ("foreground", "intermediate", "ground_truth", "anchor", "symmetric", "false_peaks"),
@@ -166,6 +177,8 @@ class PoseTrainConfig:
     footage_repeat: PositiveInt = 1
     footage_teacher: Literal["start", "mean"] = "start"
     teacher_decay: Annotated[float, Field(gt=0, lt=1)] = 0.99
+    empty_labels: str = ""
+    empty_repeat: PositiveInt = 1
     long_side: Annotated[list[PositiveInt], Field(min_length=2, max_length=2)] = field(default_factory=lambda: [320, 480])
     crop: Annotated[int, Field(ge=16, multiple_of=16)] = 224
     layers: Annotated[list[Annotated[int, Field(ge=0, le=3)]], Field(min_length=1)] = \
@@ -173,6 +186,8 @@ class PoseTrainConfig:
     severity: Annotated[list[Annotated[float, Field(gt=0, le=MAX_SEVERITY)]], Field(min_length=2, max_length=2)] = \
         field(default_factory=lambda: [1.0, 1.6])
     film: str = ""
+    film_families: dict[str, float] = field(default_factory=lambda: {"default": 1.0})
+    film_options: dict[str, dict[str, float | list[float]]] = field(default_factory=dict)
     small_person_prob: Annotated[float, Field(ge=0, le=1)] = 0.25
     camera_degrade: Annotated[float, Field(ge=0, le=1)] = 0.0
     batch_size: PositiveInt = 8
@@ -205,10 +220,32 @@ class PoseTrainConfig:
             raise ValueError(f"crop: larger than the photos' long side ({self.long_side[1]})")
         if (trunk_blocks(self.trainable) or 0) > len(TRUNK) - 1:
             raise ValueError(f"trainable: the trunk has {len(TRUNK) - 1} blocks, got {self.trainable!r}")
-        if not (self.coco_dirs or self.lspet_dirs or self.clear_dirs or self.videos or self.footage_labels):
+        if not (self.coco_dirs or self.lspet_dirs or self.clear_dirs or self.videos or self.footage_labels
+                or self.empty_labels):
             raise ValueError("coco_dirs: no training photos (give coco_dirs, lspet_dirs, clear_dirs, videos or "
                              "footage_labels)")
+        if self.film and set(self.film_families) != {"default"}:
+            raise ValueError("film: a film spec draws its own films; film_families must then be the default alone")
+        if "severity" in self.film_options.get("default", {}):
+            raise ValueError("film_options: the default family's severity is [data] severity")
+        from ..film.families import check_family_options, check_family_weights
+
+        for where, check in (("film_families", lambda: check_family_weights(self.film_families)),
+                             ("film_options", lambda: [check_family_options(name, options)
+                                                       for name, options in self.film_options.items()])):
+            try:
+                check()
+            except ValueError as exc:
+                raise ValueError(f"{where}: {exc}") from None
         check_device(self.device)
+
+    def families(self):
+        """The run's :class:`~shadowpose.film.families.FamilySampler` (the default family at ``severity``)."""
+        from ..film.families import FamilySampler
+
+        options = {**self.film_options, "default": {**self.film_options.get("default", {}),
+                                                    "severity": list(self.severity)}}
+        return FamilySampler(self.film_families, options)
 
     @classmethod
     def from_dict(cls, doc: dict, source: str) -> "PoseTrainConfig":
@@ -305,19 +342,25 @@ class MeanTeacher:
 
 def batch_targets(teacher: MobilenetThin, self_teacher, film: torch.Tensor,
                   clear: torch.Tensor, gt: torch.Tensor, has_gt: torch.Tensor, covered: torch.Tensor,
-                  use_gt: bool) -> torch.Tensor:
+                  use_gt: bool, empty: torch.Tensor | None = None) -> torch.Tensor:
     """:func:`targets` of a batch: the teacher on the clear twins, and for the covered footage
     frames (``covered``, (B,) bool) ``self_teacher`` (anything with ``forward_rgb``: the
     starting network, or a :class:`MeanTeacher`) on the frames themselves — the original
-    network cannot read film, and the frames have no clear twin."""
+    network cannot read film, and the frames have no clear twin. The covered frames with nobody
+    in view (``empty``, (B,) bool) get no person anywhere: zero part heatmaps and PAFs (the
+    background channel, which no loss reads, is left as the teacher gave it)."""
     if self_teacher is None or not bool(covered.any()):
-        return targets(teacher, clear, gt, has_gt, use_gt)
-    target = None
-    for who, net, image in ((~covered, teacher, clear), (covered, self_teacher, film)):
-        if bool(who.any()):
-            part = targets(net, image[who], gt[who], has_gt[who], use_gt)
-            target = part.new_zeros((len(film), *part.shape[1:])) if target is None else target
-            target[who] = part
+        target = targets(teacher, clear, gt, has_gt, use_gt)
+    else:
+        target = None
+        for who, net, image in ((~covered, teacher, clear), (covered, self_teacher, film)):
+            if bool(who.any()):
+                part = targets(net, image[who], gt[who], has_gt[who], use_gt)
+                target = part.new_zeros((len(film), *part.shape[1:])) if target is None else target
+                target[who] = part
+    if empty is not None and bool(empty.any()):
+        target[empty, :NUM_COCO18] = 0.0
+        target[empty, NUM_COCO18 + 1:] = 0.0
     return target
 
 
@@ -416,6 +459,10 @@ def _samples(cfg: PoseTrainConfig, progress: bool) -> tuple[list[Sample], list[S
         from .pseudo import footage_samples
 
         loaders.append(lambda: footage_samples(cfg.footage_labels) * cfg.footage_repeat)
+    if cfg.empty_labels:
+        from .pseudo import empty_samples
+
+        loaders.append(lambda: empty_samples(cfg.empty_labels) * cfg.empty_repeat)
     train_set = load_samples("loading photos", loaders, progress)
     val = [s for d in cfg.lspet_dirs for s in lspet_samples(d, hi, part="val")][: cfg.val_photos]
     return train_set, val
@@ -503,7 +550,8 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
         spec = read_film_spec(cfg.film)
     train_samples, val_samples = _samples(cfg, progress and rank == 0)
     data = PoseFilmSamples(train_samples, cfg.crop, tuple(cfg.long_side), cfg.layers, tuple(cfg.severity),
-                           cfg.small_person_prob, cfg.seed, cfg.camera_degrade, spec.ranges if spec else None)
+                           cfg.small_person_prob, cfg.seed, cfg.camera_degrade, spec.ranges if spec else None,
+                           cfg.families())
     validation = None
     if val_samples and rank == 0 and cfg.val_every:
         validation = Validation(val_samples, cfg.seed, **({"ranges": spec.ranges, "layers": spec.layers} if spec else {}))
@@ -532,10 +580,10 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
                disable=not progress or rank != 0 or None, file=sys.stderr)
 
     def compute_loss(batch):
-        film, clear, gt, has_gt, covered = (t.to(device) for t in batch)
+        film, clear, gt, has_gt, covered, empty = (t.to(device) for t in batch)
         if mean_teacher is not None:
             mean_teacher.update()   # the average of the student's weights up to the last step
-        target = batch_targets(teacher, self_teacher, film, clear, gt, has_gt, covered, cfg.ground_truth)
+        target = batch_targets(teacher, self_teacher, film, clear, gt, has_gt, covered, cfg.ground_truth, empty)
         stages = net(film.flip(1) * 255.0, all_stages=True)   # RGB [0, 1] → BGR 0..255
         loss, parts = criterion(stages, target, student)
         return loss, parts, len(film)

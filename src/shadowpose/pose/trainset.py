@@ -8,8 +8,10 @@ resumption, as in :mod:`shadowpose.enhance.trainset`:
    probability ``small_person_prob`` shrunk a further 2–3 times (the paper's 4 m case: far
    people) onto a canvas of the photo's mean colour;
 2. a random horizontal flip (labelled keypoints flipped and their left/right swapped);
-3. a film of ``layers`` (0 = the camera alone) at a severity drawn from ``severity``
-   (:func:`shadowpose.film.severity_ranges`), or drawn from ``ranges`` (a fitted film spec's),
+3. a film of ``layers`` (0 = the camera alone) of a family drawn with ``families``' weights
+   (:class:`shadowpose.film.families.FamilySampler`; by default the default simulator alone at
+   a severity drawn from ``severity``, :func:`shadowpose.film.severity_ranges`), or drawn from
+   ``ranges`` (a fitted film spec's),
    rendered on the whole canvas, as a camera would see it (none on a covered footage frame:
    it has the user's real film already);
 4. with probability ``camera_degrade``, the film image once more through a generic camera
@@ -35,7 +37,8 @@ from tqdm import tqdm
 from ..checks import check_image
 from ..data import coco_id_from_name, in_split
 from ..errors import InputError
-from ..film import FilmRanges, simulate, severity_ranges
+from ..film import FilmRanges, simulate
+from ..film.families import FamilySampler
 from ..io import iter_image_paths, load_image, read_json
 from ..io.files import resolved
 from .formats import CocoGroundTruth
@@ -85,11 +88,13 @@ def degrade_camera(rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return np.ascontiguousarray(cv2.imdecode(buf, cv2.IMREAD_COLOR)[..., ::-1])
 
 
-#: tags of a sample's two random streams ([seed, tag, epoch, index]): the sample itself, and
-#: the generic camera, which has its own so that runs without it draw what they always drew.
+#: tags of a sample's random streams ([seed, tag, epoch, index]): the sample itself, the
+#: generic camera and the film family, which have their own so that runs without them draw what
+#: they always drew.
 #: (The epoch sampler's [seed, 7919, epoch] is a different stream: its seed has 3 entries.)
 SAMPLE_STREAM = 104729
 CAMERA_STREAM = 7919
+FAMILY_STREAM = 6007
 
 
 @dataclass
@@ -99,13 +104,15 @@ class Sample:
     ``people`` is (P, 18, 3) COCO-18 keypoints (v > 0: labelled) in the photo's pixels, or
     None when the photo has no labels (the teacher alone supervises it). ``covered``: the
     image is a frame of covered footage already (the user's film): no film is simulated on
-    it, and its dense targets come from the network being adapted (:mod:`.pseudo`).
+    it, and its dense targets come from the network being adapted (:mod:`.pseudo`). ``empty``: a
+    covered frame with nobody in view (``adapt --empty``): its target is no person anywhere.
     """
 
     image: np.ndarray
     people: np.ndarray | None
     name: str
     covered: bool = False
+    empty: bool = False
 
 
 def _fit(img: np.ndarray, long_side: int) -> tuple[np.ndarray, float]:
@@ -264,9 +271,10 @@ def gt_heatmaps(people: np.ndarray, height: int, width: int, sigma: float = GT_S
 
 
 class PoseFilmSamples(torch.utils.data.Dataset):
-    """Items ``(film, clear, gt_maps, has_gt, covered)``: (3, crop, crop) float RGB in [0, 1]
+    """Items ``(film, clear, gt_maps, has_gt, covered, empty)``: (3, crop, crop) float RGB in [0, 1]
     twice, (18, crop/8, crop/8) ground-truth part maps, whether the photo is labelled, and
-    whether it is a covered footage frame (then film and clear are the same crop of it).
+    whether it is a covered footage frame (then film and clear are the same crop of it), and
+    whether that frame is one with nobody in view (its target: no person).
 
     Index with ``(epoch, i)`` (:class:`shadowpose.runs.EpochBatchSampler`).
     See the module docstring for what an item is.
@@ -275,14 +283,16 @@ class PoseFilmSamples(torch.utils.data.Dataset):
     def __init__(self, samples: Sequence[Sample], crop: int = 224, long_side: tuple[int, int] = (320, 480),
                  layers: Sequence[int] = (0, 1, 2, 3), severity: tuple[float, float] = (1.0, 1.0),
                  small_person_prob: float = 0.25, seed: int = 0, camera_degrade: float = 0.0,
-                 ranges: FilmRanges | None = None) -> None:
+                 ranges: FilmRanges | None = None, families: FamilySampler | None = None) -> None:
         if crop % 16:
             raise ValueError(f"crop must be a multiple of 16, got {crop}")
         self.samples = list(samples)
         self.crop, self.long_side, self.layers = int(crop), tuple(long_side), tuple(layers)
         self.severity, self.small_person_prob, self.seed = tuple(severity), float(small_person_prob), int(seed)
         self.camera_degrade = float(camera_degrade)
-        self.ranges = ranges   # a fitted film's ranges (film spec) instead of the severity scale's
+        self.ranges = ranges   # a fitted film's ranges (film spec) instead of the families'
+        # the film families (default: the default simulator alone, at the severities given)
+        self.families = families or FamilySampler({"default": 1.0}, {"default": {"severity": list(self.severity)}})
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -315,11 +325,15 @@ class PoseFilmSamples(torch.utils.data.Dataset):
             canvas = np.ascontiguousarray(canvas[:, ::-1])
             people[..., 0] = canvas.shape[1] - 1 - people[..., 0]
             people = people[:, list(FLIP_COCO18_INDEX)]
-        # 3. film
+        # 3. film: a family drawn from a stream of its own (a run on one family draws what runs
+        # drew before families existed), rendered from the sample's stream
         n_layers = int(rng.choice(self.layers))
-        severity = float(rng.uniform(*self.severity))
-        film = canvas if sample.covered else simulate(canvas, n_layers, rng,
-                                                      ranges=self.ranges or severity_ranges(severity))
+        if sample.covered or self.ranges is not None:
+            rng.uniform(*self.severity)   # drawn as it always was: the rest of the sample's stream stays
+            film = canvas if sample.covered else simulate(canvas, n_layers, rng, ranges=self.ranges)
+        else:
+            family = self.families.pick(np.random.default_rng([self.seed, FAMILY_STREAM, int(epoch), int(i)]))
+            film = self.families.render(family, canvas, n_layers, rng)
         # 4. a generic camera on top, from a generator of its own: the other draws (and the
         # samples of runs without it) stay as they were
         camera = np.random.default_rng([self.seed, CAMERA_STREAM, int(epoch), int(i)])
@@ -340,7 +354,7 @@ class PoseFilmSamples(torch.utils.data.Dataset):
             return torch.from_numpy(np.ascontiguousarray(window)).float() / 255.0
 
         return (tensor(film), tensor(canvas), torch.from_numpy(maps), torch.tensor(sample.people is not None),
-                torch.tensor(sample.covered))
+                torch.tensor(sample.covered), torch.tensor(sample.empty))
 
 
 def load_samples(desc: str, loaders: Sequence, progress: bool = False) -> list[Sample]:

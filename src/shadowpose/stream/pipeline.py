@@ -45,26 +45,33 @@ from .tracking import KeypointSmoother, Tracker, prefetch_imports
 #: 3: the record's ``camera`` (several cameras in one run)
 STREAM_SCHEMA = 3
 SCHEMA_PATH = Path(__file__).with_name("schema.json")
-#: default pose network input box of the pipeline (see docs/STREAM.md for its cost in accuracy)
-RUN_NET_RESOLUTION = "256x192"
+#: default pose network input box of the pipeline, ``--quality balanced`` (docs/STREAM.md "Quality":
+#: twice the keypoints of 256x192 on a portrait camera, the right count of people in 0.94 of 2-layer
+#: frames against 0.74, 37.8 frames/s end to end idle, 19.6 beside a busy process)
+RUN_NET_RESOLUTION = "320x240"
 #: the pipeline's default pose backend and enhancer (`shadowpose run` and `shadowpose ros` too): the
 #: 2-stage film-adapted network on the film image itself — no enhanced image ever exists. On covered
 #: indoor videos it reports the right number of people in 74 % of 2-layer frames where the paper's
 #: pipeline (`--backend openpose --enhancer default`) does in 31 % (docs/benchmarks/pose.md, benchmarks/stream/video_people.py).
 RUN_BACKEND = "openpose-film-fast"
 RUN_ENHANCER = "none"
-#: the pipeline's network box as given; "oriented" turns it to each frame's orientation (a portrait
-#: camera gets a portrait box of the same pixels: :data:`shadowpose.pose.openpose.BOXES`). Not the
-#: default yet: on portrait covered video it found more keypoints (KR +0.06 / +0.08 at 2 / 3 layers)
-#: but the right count of people less often (0.739 → 0.611 at 2 layers): docs/benchmarks/pose.md
-RUN_BOX = "fixed"
+#: the pipeline's network box turned to each frame's orientation (a portrait camera gets a portrait
+#: box of the same pixels: :data:`shadowpose.pose.openpose.BOXES`); "fixed" keeps it as given
+RUN_BOX = "oriented"
 #: ``--quality``: named points of `run`'s accuracy/speed frontier, (backend, net resolution, box)
-#: (benchmarks/stream/quality_frontier.py; docs/STREAM.md "Quality"). ``fast`` is the default.
+#: (benchmarks/stream/quality_frontier.py; docs/STREAM.md "Quality"). ``balanced`` is the default:
+#: the most accurate point that meets the speed targets (issue 40), a live camera included since a
+#: second frame goes in flight when the pipeline falls behind (``fast``: the default until then)
 QUALITY = {
-    "fast": (RUN_BACKEND, RUN_NET_RESOLUTION, RUN_BOX),
-    "balanced": ("openpose-film-fast", "320x240", "oriented"),
+    "fast": ("openpose-film-fast", "256x192", "fixed"),
+    "balanced": (RUN_BACKEND, RUN_NET_RESOLUTION, RUN_BOX),
     "accurate": ("openpose-film", "432x368", "oriented"),
 }
+DEFAULT_QUALITY = "balanced"
+#: a live source with several pose workers: the second takes frames for this many seconds after
+#: a dropped frame (one frame at a time while the pipeline keeps up; a hold long enough that
+#: falling behind costs a frame every few seconds, not one each time the second worker rests)
+BEHIND_HOLD_S = 10.0
 STAGES = ("decode", "enhance", "pose", "track")
 #: parts of a stage timed on their own (``signals``: the signals layer's share of ``track``)
 PARTS = ("signals",)
@@ -157,6 +164,10 @@ class StreamStats:
     #: (:meth:`~shadowpose.stream.cameras.MultiSource.per_camera`); empty for one camera
     camera_latency_ms: dict[str, list[float]] = field(default_factory=dict)
     camera_counts: dict[str, dict] = field(default_factory=dict)
+    #: a live source (the summary says the camera's rate beside the processed one), and the
+    #: frames a second pose worker took because the pipeline had fallen behind
+    live: bool = False
+    extra_frames: int = 0
 
     def count_drop(self) -> None:
         """One frame dropped (the stages' threads call it under their lock)."""
@@ -182,6 +193,9 @@ class StreamStats:
                "fps": round(self.frames / self.wall_s, 2) if self.wall_s > 0 else 0.0,
                "drop_rate": round(self.dropped / (self.frames + self.dropped), 4) if self.frames else 0.0,
                "startup_s": None if self.startup_s is None else round(self.startup_s, 2)}
+        if self.live and self.wall_s > 0:   # what the camera sent, processed or dropped
+            out["camera_fps"] = round((self.frames + self.dropped) / self.wall_s, 2)
+            out["two_in_flight_frames"] = self.extra_frames
         for s, v in self.stage_ms.items():
             if v:
                 m = float(np.mean(v))
@@ -212,7 +226,10 @@ class StreamStats:
                           + (f", reconnects {c['reconnects']}" if c["reconnects"] else "")
                           + (f", stopped: {c['error']}" if c["error"] else "")
                           for name, c in s.get("cameras", {}).items())
-        return (f"{s['frames']} frames in {s['wall_s']:.1f} s ({s['fps']:.1f} frames/s); dropped {s['dropped']} "
+        rate = f"{s['fps']:.1f} frames/s" + (f" of the camera's {s['camera_fps']:.1f}" if "camera_fps" in s else "")
+        behind = (f", {s['two_in_flight_frames']} with two in flight"
+                  if s.get("two_in_flight_frames") else "")
+        return (f"{s['frames']} frames in {s['wall_s']:.1f} s ({rate}{behind}); dropped {s['dropped']} "
                 f"({100 * s['drop_rate']:.1f} %), corrupt {s['corrupt']}, reconnects {s['reconnects']}{latency}{start}; "
                 f"per frame: {stages}{cameras}")
 
@@ -279,7 +296,8 @@ class Pipeline:
             with ``enhance(rgb)``.
         backend: a pose backend name (:data:`shadowpose.pose.BACKENDS`), or a ready
             estimator (``predict(rgb)``).
-        net_resolution: the openpose network's input box (default 256x192: real time on 2 cores; docs/STREAM.md).
+        net_resolution: the openpose network's input box (default 320x240, turned to the frame's
+            orientation by ``box``: real time on 2 cores; docs/STREAM.md).
         box: ``"fixed"`` (default: as given) or ``"oriented"`` (the box — and the work box —
             turned to each frame's orientation, so a portrait camera gets 192x256).
         work_size: (w, h) box frames are fitted into before enhancement (default: the
@@ -300,9 +318,10 @@ class Pipeline:
             estimator allows concurrent calls (ONNX Runtime: :attr:`OpenPoseEstimator.concurrent`),
             else 1. One single-threaded pass per core does more frames per second than one pass
             on all cores, idle and beside other work (docs/benchmarks/speed.md). A live source (camera,
-            URL, real-time replay) runs one frame at a time unless ``pose_workers`` is given: a
-            second frame in flight would double each frame's latency. Above the core count: a
-            warning on standard error, and the core count.
+            URL, real-time replay) runs one frame at a time while it keeps up — a second frame in
+            flight makes each frame wait for the cores — and, unless ``pose_workers`` is given, a
+            second once it falls behind, for :data:`BEHIND_HOLD_S` after each dropped frame. Above
+            the core count: a warning on standard error, and the core count.
         save_enhanced, save_annotated: folders that receive each enhanced frame, or it
             with the skeletons drawn, as ``<stem>_<frame:012d>.png`` — images of people,
             written only when asked.
@@ -446,14 +465,17 @@ class Pipeline:
         first_stream, self._streamed = not self._streamed, True
         t_called = self._created if first_stream else time.perf_counter()
         self.stats = stats = StreamStats()
-        # a live source runs one frame at a time unless told otherwise: with a second frame in
-        # flight each frame takes twice as long on a busy CPU, and a camera wants its latency low
-        # more than every frame (docs/STREAM.md); a file wants every frame, fast. Several cameras
-        # want every core: their frames are independent
-        workers = 1 if src.live and not self._workers_asked else self.pose_workers
+        # a live source runs one frame at a time while it keeps up (a second frame in flight makes
+        # each frame wait for the cores) and a second once it falls behind, for BEHIND_HOLD_S
+        # after the last dropped frame (docs/STREAM.md); a file wants every frame, fast. Several
+        # cameras want every core: their frames are independent
+        workers, extra_when_behind = self.pose_workers, 0.0
+        if src.live and not multi and not self._workers_asked and workers > 1:
+            extra_when_behind = BEHIND_HOLD_S
         # several live cameras: one frame waiting per stage, so a frame is never older than the queues allow
         queue_size = 1 if multi and src.any_live else self.queue_size
-        stages = StageThreads(src, self._enhance, self._pose, workers, queue_size, on_drop=stats.count_drop)
+        stages = StageThreads(src, self._enhance, self._pose, workers, queue_size, on_drop=stats.count_drop,
+                              extra_when_behind=extra_when_behind)
         default_name = camera or safe_camera_name(src.stem)
         options = {spec.name: spec.signals for spec, _ in src.cameras} if multi else {}
         self._estimator_of = {spec.name: self._network(spec.backend) for spec, _ in src.cameras
@@ -498,6 +520,7 @@ class Pipeline:
             src.close()
             stats.wall_s = time.perf_counter() - t_start
             stats.corrupt, stats.reconnects = src.corrupt, src.reconnects
+            stats.live, stats.extra_frames = bool(src.live), stages.extra_frames
             if multi:
                 stats.dropped, stats.camera_counts = src.dropped, src.per_camera()
         stages.raise_error()

@@ -6,7 +6,10 @@ own, so that decoding, enhancement and the pose network overlap; :meth:`StageThr
 gives the pose stage's results back in frame order. A file source is never dropped from (the
 queues make the reader wait); from a live one (camera, URL, real-time replay) a waiting frame
 gives way to a newer one and counts as dropped. Several pose workers run frames at once (the
-estimator must allow concurrent calls); their results are put back in order.
+estimator must allow concurrent calls); their results are put back in order. With
+``extra_when_behind`` (a live source), the workers beyond the first take a frame only within that
+many seconds of the last dropped one: one frame at a time while the pipeline keeps up (each frame
+as soon as possible), two in flight once it falls behind (every frame the CPU allows).
 
 A thread that fails stops the others and its error is raised by :meth:`StageThreads.raise_error`
 in the consumer; :meth:`StageThreads.close` stops and joins every started thread (also after a
@@ -17,6 +20,7 @@ from __future__ import annotations
 
 import queue
 import threading
+import time
 from collections.abc import Callable, Iterator
 
 from .sources import FrameSource, put_newest
@@ -44,11 +48,16 @@ class StageThreads:
         workers: pose workers (1: one frame at a time).
         queue_size: frames buffered between the stages (a live source: 1, no stale frame waits).
         on_drop: called (from the reader or the enhancer thread, under a lock) for each dropped frame.
+        extra_when_behind: seconds; if above 0, workers beyond the first take frames only within
+            that long of the last dropped frame (``extra_frames`` counts the frames they took).
     """
 
     def __init__(self, src: FrameSource, enhance: Callable, pose: Callable, workers: int, queue_size: int,
-                 on_drop: Callable[[], None]) -> None:
+                 on_drop: Callable[[], None], extra_when_behind: float = 0.0) -> None:
         self.src, self.workers = src, int(workers)
+        self.extra_when_behind, self.extra_frames = float(extra_when_behind), 0
+        self._last_drop = -float("inf")
+        self._ended = threading.Event()   # a worker saw the end: the gated ones take it too
         self.stop = threading.Event()
         self.errors: list[BaseException] = []
         self._on_drop, self._drop_lock = on_drop, threading.Lock()
@@ -62,8 +71,8 @@ class StageThreads:
         self.threads = [threading.Thread(target=self._guarded(self._reader), name="shadowpose-reader", daemon=True),
                         threading.Thread(target=self._guarded(self._stage), args=(self.q_in, self.q_enh, enhance),
                                          name="shadowpose-enhance", daemon=True)]
-        self.threads += [threading.Thread(target=self._guarded(self._pose_worker), name=f"shadowpose-pose-{k}",
-                                          daemon=True) for k in range(self.workers)]
+        self.threads += [threading.Thread(target=self._guarded(self._pose_worker), args=(k,),
+                                          name=f"shadowpose-pose-{k}", daemon=True) for k in range(self.workers)]
 
     # -- the consumer's side ------------------------------------------------------------------
 
@@ -137,6 +146,7 @@ class StageThreads:
         """Two threads drop frames (the reader and the enhancer stage): one counter, no lost update."""
         if lost:
             with self._drop_lock:
+                self._last_drop = time.perf_counter()
                 self._on_drop()
 
     def _reader(self) -> None:
@@ -164,17 +174,28 @@ class StageThreads:
             else:
                 self._put(q_dst, work(item))
 
-    def _pose_worker(self) -> None:
+    def _behind(self) -> bool:
+        return time.perf_counter() - self._last_drop <= self.extra_when_behind
+
+    def _pose_worker(self, k: int = 0) -> None:
         """One of the pose workers: items in, results out (in any order, numbered in the order
         the workers took them: the frames' order); the end marker goes back for the next worker,
-        and each worker's end is counted downstream."""
+        and each worker's end is counted downstream. A gated worker (``k`` ≥ 1 with
+        ``extra_when_behind``) waits while the pipeline keeps up."""
+        gated = k > 0 and self.extra_when_behind > 0
         while True:
+            if gated and not self._behind() and not self._ended.is_set():
+                if self.stop.wait(POLL_S / 5):
+                    raise _Stop
+                continue
             with self._taking:
                 item = self._get(self.q_enh)
                 if item is _END:
+                    self._ended.set()
                     self._put(self.q_enh, _END)
                 else:
                     seq = next(self._counter)
+                    self.extra_frames += gated
             if item is _END:
                 self._put(self.q_out, _END)
                 return
