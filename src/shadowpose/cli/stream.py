@@ -367,7 +367,7 @@ def camera_specs(args: argparse.Namespace) -> list:
 
 def _add_pipeline_args(p: argparse.ArgumentParser) -> None:
     """The pipeline's options that `run` and `ros` share: enhancer, pose backend, pose workers."""
-    from ..stream.pipeline import QUALITY, RUN_BACKEND, RUN_BOX, RUN_ENHANCER, RUN_NET_RESOLUTION
+    from ..stream.pipeline import DEFAULT_QUALITY, QUALITY, RUN_BACKEND, RUN_BOX, RUN_ENHANCER, RUN_NET_RESOLUTION
 
     p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER))
     p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
@@ -375,7 +375,7 @@ def _add_pipeline_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quality", choices=tuple(QUALITY), default=None,
                    help="a point of the accuracy/speed frontier in place of --backend/--net-resolution/--box: "
                         + "; ".join(f"{q}: {b} {r} {x}" for q, (b, r, x) in QUALITY.items())
-                        + " (default: balanced; docs/STREAM.md)")
+                        + f" (default: {DEFAULT_QUALITY}; docs/STREAM.md)")
     p.add_argument("--pose-workers", type=POSITIVE_INT, default=None, metavar="N",
                    help="frames whose pose network runs at once, one thread each with the default --threads "
                         "(default: on ≤ 2 cores one per core when no enhancer runs and the network runs on ONNX "
