@@ -31,7 +31,7 @@ import numpy as np
 
 from ..registry import Registry
 from .params import MAX_SEVERITY
-from .randomised import RandomisedOptions
+from .randomised import MAX_STRENGTH, RandomisedOptions
 
 #: A family's renderer: (clear HxWx3 uint8 RGB, layers 0..3, generator, options) → film image.
 Render = Callable[[np.ndarray, int, np.random.Generator, Mapping], np.ndarray]
@@ -49,7 +49,7 @@ class FamilyInfo:
 def _default(rgb, layers, rng, options):
     from . import simulate, severity_ranges
 
-    severity = float(rng.uniform(*options.get("severity", (1.0, 1.6))))
+    severity = float(rng.uniform(*options["severity"]))   # (filled in by check_family_options)
     return simulate(rgb, layers, rng, ranges=severity_ranges(severity))
 
 
@@ -76,8 +76,12 @@ FILM_FAMILIES.add("default", FamilyInfo(_default, {"severity": ((1.0, 1.6), 0.0,
                   "the simulator every shipped network learned (film/forward.py), severity drawn from [low, high]")
 FILM_FAMILIES.add("second", FamilyInfo(_second, {}), "the second film model (film/second.py): Moffat glow, disk blur")
 FILM_FAMILIES.add("third", FamilyInfo(_third, {}), "the third family (film/third.py): creases, refraction, glare")
-FILM_FAMILIES.add("randomised", FamilyInfo(_randomised, {f.name: (f.default, 0.0, 2.0) for f in fields(RandomisedOptions)}),
+FILM_FAMILIES.add("randomised", FamilyInfo(_randomised, {f.name: (f.default, 0.0, MAX_STRENGTH) for f in fields(RandomisedOptions)}),
                   "domain randomisation component by component (film/randomised.py)")
+
+
+def _unknown(name: str) -> ValueError:
+    return ValueError(f"{name}: unknown film family (known: {', '.join(FILM_FAMILIES.names())})")
 
 
 def family(name: str) -> FamilyInfo:
@@ -89,7 +93,7 @@ def check_family_options(name: str, options: Mapping) -> dict:
     """``options`` of family ``name`` checked against its ranges; returns them with the
     defaults filled in. ``ValueError("name.option: …")`` on an unknown option or a value out of range."""
     if name not in FILM_FAMILIES:
-        raise ValueError(f"{name}: unknown film family (known: {', '.join(FILM_FAMILIES.names())})")
+        raise _unknown(name)
     known = family(name).options
     out = {}
     for key in options:
@@ -118,7 +122,7 @@ def check_family_weights(weights: Mapping[str, float]) -> dict[str, float]:
         raise ValueError("no film family named (e.g. {default = 1})")
     for name, w in weights.items():
         if name not in FILM_FAMILIES:
-            raise ValueError(f"{name}: unknown film family (known: {', '.join(FILM_FAMILIES.names())})")
+            raise _unknown(name)
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w) or w < 0:
             raise ValueError(f"{name}: a family's weight must be a number >= 0, got {w!r}")
     total = float(sum(weights.values()))
@@ -144,7 +148,7 @@ class FamilySampler:
         options = dict(options or {})
         for name in options:
             if name not in FILM_FAMILIES:
-                raise ValueError(f"{name}: unknown film family (known: {', '.join(FILM_FAMILIES.names())})")
+                raise _unknown(name)
         self.options = {name: check_family_options(name, options.get(name, {})) for name in self.weights}
         self.names = list(self.weights)
         self.p = np.array([self.weights[n] for n in self.names])
