@@ -485,3 +485,14 @@ def test_a_training_step_on_the_gpu(tmp_path, coco_person, openpose_model_path):
     cfg = PoseTrainConfig(num_stages=2, coco_dirs=[str(coco_person)], crop=64, long_side=[96, 128], batch_size=2,
                           max_steps=2, checkpoint_every=2, val_every=0, num_workers=0, device="cuda")
     assert train_pose(cfg, tmp_path / "run", progress=False).is_file()
+
+
+def test_a_missing_photo_folder_is_one_line_and_leaves_no_run_folder(tmp_path, coco_person, openpose_model_path, capsys):
+    from shadowpose.cli import main
+
+    config = tiny_pose_config(tmp_path / "tiny.toml", tmp_path / "no_such_photos", max_steps=2)
+    run = tmp_path / "run"
+    assert main(["train", "--config", str(config), "--out", str(run), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no_such_photos" in err, err
+    assert not run.exists(), "nothing written before the photos load"

@@ -504,3 +504,29 @@ def test_box_and_quality_reach_the_pipeline(portrait_film_video, tmp_path, capsy
     with pytest.raises(SystemExit) as stop:   # argparse's choices: its one line, exit 2
         main(["run", "--source", str(portrait_film_video), "--quality", "best"])
     assert stop.value.code == 2 and "invalid choice: 'best'" in capsys.readouterr().err
+
+
+class SizeRecorder(FakeEstimator):
+    """An openpose-like network (it has a box and fits frames itself) that records what it is given."""
+
+    net_resolution = (160, 120)
+
+    def __init__(self):
+        super().__init__()
+        self.shapes = []
+
+    def predict(self, rgb):
+        self.shapes.append(rgb.shape)
+        return []
+
+
+def test_with_no_enhancer_an_openpose_network_fits_the_frame_as_decoded():
+    """One resampling, not two (benchmarks/stream/run_losses.py): the frame reaches the network
+    as decoded; an enhancer or a work_size asked for still gets the fitted frame."""
+    for enhancer, work_size, expected in (("none", None, (240, 320, 3)), ("clahe", None, (120, 160, 3)),
+                                          ("none", (160, 120), (120, 160, 3))):
+        est = SizeRecorder()
+        results = list(Pipeline(enhancer=enhancer, backend=est, work_size=work_size, box="fixed")
+                       .stream(ListSource(3, size=(240, 320))))
+        assert len(results) == 3 and set(est.shapes[-3:]) == {expected}, (enhancer, work_size, est.shapes)   # (after the warm-up)
+        assert results[0].work_scale == 320 / expected[1]

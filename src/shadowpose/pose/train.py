@@ -534,11 +534,6 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
             raise InputError(f"{cfg.init}: has {student.num_stages} stages, the config asks for {cfg.num_stages}")
     if resume:
         _best_score(run)   # a damaged best.json is refused now, not at the first validation
-    if rank == 0:
-        run.mkdir(parents=True, exist_ok=True)
-        if config_path is not None and not (run / "config.toml").exists():
-            shutil.copyfile(config_path, run / "config.toml")
-        write_json(run / "config.json", effective, indent=1)
     torch.set_num_threads(max(1, cfg.threads))
     torch.manual_seed(cfg.seed)
     device = torch.device(cfg.device)
@@ -548,7 +543,13 @@ def train_pose(cfg: PoseTrainConfig, run_dir: str | os.PathLike, resume: bool = 
         from ..film.spec import read_film_spec
 
         spec = read_film_spec(cfg.film)
+    # the photos load (and a missing or damaged folder is refused) before the run folder exists
     train_samples, val_samples = _samples(cfg, progress and rank == 0)
+    if rank == 0:
+        run.mkdir(parents=True, exist_ok=True)
+        if config_path is not None and not (run / "config.toml").exists():
+            shutil.copyfile(config_path, run / "config.toml")
+        write_json(run / "config.json", effective, indent=1)
     data = PoseFilmSamples(train_samples, cfg.crop, tuple(cfg.long_side), cfg.layers, tuple(cfg.severity),
                            cfg.small_person_prob, cfg.seed, cfg.camera_degrade, spec.ranges if spec else None,
                            cfg.families())

@@ -10,9 +10,10 @@ they compute). A live source (camera, URL) that outpaces the pipeline is dropped
 the reader keeps only the newest frame and counts the ones it discards, so latency does
 not grow. A file or folder is processed completely, one result per decodable frame.
 
-Each frame is fitted into the ``work_size`` box (the pose network's input box by default)
-before enhancement: the pose network would shrink it to that anyway, and the enhancer's
-cost grows with the area. Keypoints are returned in pixels of the source frame.
+With an enhancer, each frame is fitted into the ``work_size`` box (the pose network's input
+box by default) before enhancement: the pose network would shrink it to that anyway, and the
+enhancer's cost grows with the area. With none (the default), the network fits the frame as
+decoded (one resampling, not two). Keypoints are returned in pixels of the source frame.
 
 Privacy: nothing here writes a frame anywhere unless ``save_enhanced`` or
 ``save_annotated`` names a folder. The results are keypoints.
@@ -301,7 +302,8 @@ class Pipeline:
         box: ``"fixed"`` (default: as given) or ``"oriented"`` (the box — and the work box —
             turned to each frame's orientation, so a portrait camera gets 192x256).
         work_size: (w, h) box frames are fitted into before enhancement (default: the
-            openpose box; 480x360 for mediapipe). Never enlarges.
+            openpose box; 480x360 for mediapipe; with no enhancer and an openpose network, none:
+            the network fits the decoded frame itself). Never enlarges.
         track: give people persistent ids (:class:`~shadowpose.stream.tracking.Tracker`).
         smooth: One-Euro smoothing of tracked keypoints (needs ``track``).
         max_age_s: seconds a lost person keeps the id.
@@ -413,6 +415,11 @@ class Pipeline:
         # 480x360 frames leave it detail enough
         box = work_size or getattr(self.estimator, "net_resolution", (480, 360))
         self.work_size = (box[0] if box[0] > 0 else 10**6, box[1] if box[1] > 0 else 10**6)
+        # with no enhancer an openpose network fits each frame into its box itself: fitting it
+        # first resampled it twice (a 362x640 frame to 181x320, then to the network's 176x320),
+        # which cost 0.004 KR and 3.5 times the jitter of a still person through 3 layers
+        # (benchmarks/stream/run_losses.py); an enhancer's cost grows with the area, so it gets the work box
+        self.prefit = work_size is not None or not (pose_only and hasattr(self.estimator, "net_resolution"))
         self.track, self.smooth = bool(track), bool(smooth) and bool(track)
         if not max_age_s > 0:
             raise ValueError(f"max_age_s must be above 0, got {max_age_s}")
@@ -435,6 +442,8 @@ class Pipeline:
     def _fit(self, rgb: np.ndarray) -> tuple[np.ndarray, float]:
         """The frame fitted into the work box (turned to the frame's orientation with
         ``box="oriented"``, as the network's box is), and the factor back to frame pixels."""
+        if not self.prefit:
+            return rgb, 1.0
         h, w = rgb.shape[:2]
         bw, bh = self.work_size
         if self.box == "oriented" and max(bw, bh) < 10**6:   # (a -1 side of the box is never turned)
