@@ -530,3 +530,19 @@ def test_with_no_enhancer_an_openpose_network_fits_the_frame_as_decoded():
                        .stream(ListSource(3, size=(240, 320))))
         assert len(results) == 3 and set(est.shapes[-3:]) == {expected}, (enhancer, work_size, est.shapes)   # (after the warm-up)
         assert results[0].work_scale == 320 / expected[1]
+
+
+def test_show_draws_a_frame_handed_over_as_decoded_at_most_its_long_side():
+    from test_tracking import person_at
+
+    from shadowpose.stream.pipeline import SHOW_LONG_SIDE
+
+    class Boxed(SizeRecorder):
+        def predict(self, rgb):
+            return [person_at(600, 300)]
+
+    r = list(Pipeline(enhancer="none", backend=Boxed(), box="fixed", keep_images=True)
+             .stream(ListSource(2, size=(720, 1280))))[-1]
+    assert r.work_scale == 1.0
+    assert show_canvas(r).shape == (SHOW_LONG_SIDE * 720 // 1280, SHOW_LONG_SIDE, 3)
+    assert show_canvas(r, show_image=True).shape == (SHOW_LONG_SIDE * 720 // 1280, SHOW_LONG_SIDE, 3)

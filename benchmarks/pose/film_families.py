@@ -5,6 +5,8 @@ Usage:
     .venv/bin/python benchmarks/pose/film_families.py [--runs training/families] [--out bench_out/film_families]
         [--alpha 0.5] [--raw] [--families default second third randomised] [--add-to-shipped all default-only]
         [--only RUN ...]   # a run resumed for longer: score it (and the control) into another --out
+        [--steps 450]   # each run's weights at that budget (stepN.safetensors beside a run resumed for longer)
+        [--curve OUT:STEPS ...]   # only the figure of KR against steps (docs/figures/film_families_curve.png)
 
 Each run of ``training/families/`` is one recipe and one budget (configs/families/base.toml: the
 2-stage student from the original network, 450 steps) on other film families
@@ -72,11 +74,26 @@ def family_pairs(family: str, photos, gt: CocoGroundTruth, out: Path) -> Path:
     return pairs
 
 
+#: ``--steps``: score each run's weights at this budget (``stepN.safetensors`` kept beside a run
+#: resumed for longer, or its final weights if they are that budget's); None: the final weights
+STEPS: int | None = None
+
+
+def run_weights_file(run: Path) -> Path:
+    """The weights of ``run`` that are scored (see :data:`STEPS`)."""
+    if STEPS is not None and (run / f"step{STEPS}.safetensors").is_file():
+        return run / f"step{STEPS}.safetensors"
+    return run / "model.safetensors"
+
+
 def run_steps(run: Path) -> int:
-    """The steps of a run's final weights (its metadata): a run resumed for longer is another network."""
+    """The steps of a run's scored weights (their metadata): a run resumed for longer is another network."""
     from shadowpose.pose.torch_openpose import load_weights
 
-    return int(load_weights(run / "model.safetensors")[1]["steps"])
+    steps = int(load_weights(run_weights_file(run))[1]["steps"])
+    if STEPS is not None and steps != STEPS:
+        raise SystemExit(f"{run}: no weights at {STEPS} steps (step{STEPS}.safetensors; its final weights: {steps})")
+    return steps
 
 
 def soup(run: Path, alpha: float, out: Path) -> Path:
@@ -85,7 +102,7 @@ def soup(run: Path, alpha: float, out: Path) -> Path:
 
     target = out / f"{run.name}-step{run_steps(run)}-a{alpha:g}.safetensors"
     if not target.is_file():
-        net, meta = load_weights(run / "model.safetensors")
+        net, meta = load_weights(run_weights_file(run))
         mixed = net if alpha == 1 else weight_soup([net], [alpha])
         save_weights(target, mixed, half=False, **{k: meta[k] for k in ("film_version", "severity_version") if k in meta},
                      run=str(run), alpha=alpha)
@@ -103,7 +120,7 @@ def added_to_shipped(run: Path, out: Path) -> Path:
 
     target = out / f"shipped+{run.name}-step{run_steps(run)}.safetensors"
     if not target.is_file():
-        paths = [run_weights(Path(r), latest=True)[0] for r in SHIPPED_RUNS] + [run / "model.safetensors"]
+        paths = [run_weights(Path(r), latest=True)[0] for r in SHIPPED_RUNS] + [run_weights_file(run)]
         nets = [load_weights(p)[0] for p in paths]
         save_weights(target, weight_soup(nets, [0.125] * 4), half=False, run=" + ".join(map(str, paths)))
     return target
@@ -160,6 +177,57 @@ def figure(path: Path, rows: list[dict], families: list[str]) -> Path:
     return path
 
 
+def curve_figure(path: Path, points: list[tuple[Path, int]], families: list[str]) -> Path:
+    """KR on each held-out family against training steps: the control and the run that left the
+    family out, one point per (OUT folder, steps) of ``points`` (``--curve``), beside the shipped network."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    kr: dict[tuple[str, str, int], dict[int, float]] = {}
+    for out, steps in points:   # each evaluation's own metrics (a later --only run rewrites results.json)
+        for fam in families:
+            for role, name in ((CONTROL, CONTROL), ("diverse", f"all-but-{fam}"), (SHIPPED, SHIPPED)):
+                metrics = out / fam / name.replace(" ", "_") / "metrics.json"
+                if metrics.is_file():
+                    for n in (2, 3):
+                        kr.setdefault((role, fam, n), {})[steps] = read_json(metrics)["by_layers"][str(n)]["kr"]
+    families = [f for f in families if (CONTROL, f, 2) in kr and ("diverse", f, 2) in kr]
+    fig, axes = plt.subplots(1, len(families), figsize=(3.4 * len(families) + 0.4, 3.6), sharey=True, squeeze=False)
+    for ax, fam in zip(axes[0], families):
+        for n, colour in ((2, "tab:blue"), (3, "tab:orange")):
+            for role, style, label in ((CONTROL, "o--", "the default family only"),
+                                       ("diverse", "o-", "every other family")):
+                curve = kr.get((role, fam, n), {})
+                xs = sorted(s for s in curve if (CONTROL, fam, n) in kr and s in kr[(CONTROL, fam, n)])
+                ax.plot(xs, [curve[x] for x in xs], style, color=colour, label=f"{label}, {n} layers")
+            shipped = kr.get((SHIPPED, fam, n), {})
+            if shipped:
+                ax.axhline(next(iter(shipped.values())), color=colour, ls=":", lw=1,
+                           label=f"shipped openpose-film-fast (5,482 steps), {n} layers")
+        ax.set_xlabel("training steps (batch 8)")
+        ax.set_title(f"held out: {fam}", fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("KR on the family left out")
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=6.5, frameon=False)
+    fig.suptitle("Film families left out of training: the gain over training steps", fontsize=9)
+    fig.tight_layout(rect=(0, 0.16, 1, 1))
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return path
+
+
+def curve_point(text: str) -> tuple[Path, int]:
+    """An argparse type: ``OUT:STEPS`` → (Path(OUT), STEPS)."""
+    out, _, steps = text.rpartition(":")
+    if not out or not steps.isdigit():
+        raise argparse.ArgumentTypeError(f"{text!r}: give OUT:STEPS, e.g. bench_out/film_families_900:900")
+    return Path(out), int(steps)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", default="../shared/data/coco_person")
@@ -170,6 +238,13 @@ def main() -> int:
     ap.add_argument("--raw", action="store_true", help="also score the runs' own weights (alpha 1)")
     ap.add_argument("--families", nargs="+", default=FILM_FAMILIES.names(), choices=FILM_FAMILIES.names())
     ap.add_argument("--report", action="store_true", help="only the table and the figure of OUT/results.json")
+    ap.add_argument("--steps", type=int, default=None, metavar="N",
+                    help="score every run's weights at N steps (stepN.safetensors of a run resumed for longer; "
+                         "default: the final weights). The 450-step table: --steps 450")
+    ap.add_argument("--curve", nargs="+", type=curve_point, default=None, metavar="OUT:STEPS",
+                    help="only the figure of KR against training steps from these scored folders, into FIGURE "
+                         "(--curve-figure)")
+    ap.add_argument("--curve-figure", default="docs/figures/film_families_curve.png", metavar="FIGURE")
     ap.add_argument("--only", nargs="+", default=None, metavar="RUN",
                     help="score only these runs (folder names under --runs; the control always)")
     ap.add_argument("--add-to-shipped", nargs="*", default=[], metavar="RUN",
@@ -177,9 +252,14 @@ def main() -> int:
     args = ap.parse_args()
     if not 0 < args.alpha <= 1:
         ap.error(f"--alpha must be in (0, 1], got {args.alpha}")
+    global STEPS
+    STEPS = args.steps
     data, out, runs = Path(args.data), Path(args.out), Path(args.runs)
     if args.report:
         report(out)
+        return 0
+    if args.curve:
+        print(curve_figure(Path(args.curve_figure), args.curve, args.families))
         return 0
     gt = CocoGroundTruth(data / "person_keypoints.json")
     photos = iter_image_paths([data / "images"])

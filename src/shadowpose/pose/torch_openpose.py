@@ -119,17 +119,22 @@ class MobilenetThin(nn.Module):
                 branches[branch] = nn.Sequential(*layers)
             self.stages.append(branches)
 
-    def forward(self, bgr255: torch.Tensor, all_stages: bool = False) -> torch.Tensor | list[torch.Tensor]:
-        """(B, 3, H, W) BGR in 0..255 (H, W multiples of 16) → (B, 57, H/8, W/8); with
-        ``all_stages`` every stage's maps, first stage first (the intermediate supervision
-        of OpenPose's training)."""
+    def features(self, bgr255: torch.Tensor) -> torch.Tensor:
+        """The trunk's features every stage reads: (B, 3, H, W) BGR 0..255 → (B, 864, H/8, W/8)
+        (three taps of the trunk, the first pooled to the others' stride)."""
         x = F.relu(self.conv0(bgr255))
         taps = {}
         for i, block in enumerate(self.trunk, start=1):
             x = block(x)
             if i in (3, 7, 11):
                 taps[i] = x
-        feat = torch.cat([F.max_pool2d(taps[3], 2, 2), taps[7], taps[11]], 1)
+        return torch.cat([F.max_pool2d(taps[3], 2, 2), taps[7], taps[11]], 1)
+
+    def forward(self, bgr255: torch.Tensor, all_stages: bool = False) -> torch.Tensor | list[torch.Tensor]:
+        """(B, 3, H, W) BGR in 0..255 (H, W multiples of 16) → (B, 57, H/8, W/8); with
+        ``all_stages`` every stage's maps, first stage first (the intermediate supervision
+        of OpenPose's training)."""
+        feat = self.features(bgr255)
         x, outputs = feat, []
         for st in self.stages:
             l1, l2 = st["L1"](x), st["L2"](x)

@@ -73,6 +73,8 @@ DEFAULT_QUALITY = "balanced"
 #: a dropped frame (one frame at a time while the pipeline keeps up; a hold long enough that
 #: falling behind costs a frame every few seconds, not one each time the second worker rests)
 BEHIND_HOLD_S = 10.0
+#: the longer side (px) of ``--show``'s window for frames the network is handed as decoded
+SHOW_LONG_SIDE = 640
 STAGES = ("decode", "enhance", "pose", "track")
 #: parts of a stage timed on their own (``signals``: the signals layer's share of ``track``)
 PARTS = ("signals",)
@@ -596,11 +598,14 @@ class Pipeline:
 
 
 def show_canvas(result: FrameResult, show_image: bool = False) -> np.ndarray:
-    """What ``--show`` displays, at work size: the skeletons on a blank canvas, or on the
-    enhanced frame with ``show_image`` (``--show-image``; needs ``keep_images``)."""
+    """What ``--show`` displays, at work size (a frame handed to the network as decoded: at most
+    :data:`SHOW_LONG_SIDE` px): the skeletons on a blank canvas, or on the enhanced frame with
+    ``show_image`` (``--show-image``; needs ``keep_images``)."""
     from ..pose.draw import blank_canvas, draw_people
 
     s = result.work_scale
+    if s <= 1.0:
+        s = max(1.0, max(result.width, result.height) / SHOW_LONG_SIDE)
     people = []
     for p in result.people:
         kp = p.keypoints.copy()
@@ -608,6 +613,9 @@ def show_canvas(result: FrameResult, show_image: bool = False) -> np.ndarray:
         people.append(Person(kp, p.score))
     if show_image and result.image is not None:
         base = result.image
+        size = (max(1, round(result.width / s)), max(1, round(result.height / s)))
+        if base.shape[1::-1] != size:
+            base = cv2.resize(base, size, interpolation=cv2.INTER_AREA)
     else:
         base = blank_canvas(max(1, round(result.height / s)), max(1, round(result.width / s)))
     canvas = draw_people(base, people)
