@@ -45,8 +45,8 @@ from unknown_film import paired_interval, per_photo_counts
 from shadowpose.data import coco_id_from_name, in_split
 from shadowpose.film.dataset import rekey_annotations
 from shadowpose.film.families import FILM_FAMILIES, render_family
-from shadowpose.io import atomic_path, iter_image_paths, load_image, read_json, write_image, write_json
-from shadowpose.io.reports import fmt, layer_labels
+from shadowpose.io import iter_image_paths, load_image, read_json, write_image, write_json
+from shadowpose.io.reports import fmt, layer_labels, save_figure
 from shadowpose.pose.formats import CocoGroundTruth
 
 LAYERS = (1, 2, 3)
@@ -169,12 +169,8 @@ def figure(path: Path, rows: list[dict], families: list[str]) -> Path:
     # the legend in an axis row of its own under the panels: inside one it hides the curves
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=7, frameon=False)
-    fig.suptitle("Film families left out of training: keypoints recovered on the family left out", fontsize=9)
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, "Film families left out of training: keypoints recovered on the family left out",
+                       rect=(0, 0.07, 1, 1))
 
 
 def curve_figure(path: Path, points: list[tuple[Path, int]], families: list[str]) -> Path:
@@ -212,12 +208,7 @@ def curve_figure(path: Path, points: list[tuple[Path, int]], families: list[str]
     axes[0][0].set_ylabel("KR on the family left out")
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=6.5, frameon=False)
-    fig.suptitle("Film families left out of training: the gain over training steps", fontsize=9)
-    fig.tight_layout(rect=(0, 0.16, 1, 1))
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, "Film families left out of training: the gain over training steps", rect=(0, 0.16, 1, 1))
 
 
 def curve_point(text: str) -> tuple[Path, int]:

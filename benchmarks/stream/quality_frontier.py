@@ -39,20 +39,30 @@ CONFIGS = [  # (backend, net_resolution, box)
 ]
 
 
-def main() -> int:
+def covered_clips(args: argparse.Namespace, size: tuple[int, int]) -> tuple[dict, dict, float, dict]:
+    """The measured frames (shared with run_losses.py): the first 100 frames of each of
+    ``args.videos`` at ``size``, the reference's people on them (the original network at 432x368
+    turned), the keypoint match threshold (px), and the frames through one ``VideoFilm`` per
+    layer count of ``args.layers`` (seed 0) — ``(clips, clear_people, threshold, covered)``."""
     from shadowpose.film.video import VideoFilm
-    from shadowpose.metrics.pose import keypoint_threshold, twin_counts
+    from shadowpose.metrics.pose import keypoint_threshold
     from shadowpose.pose import create_estimator
+
+    clips = {v.stem: read_frames(v, size)[:100] for v in args.videos}
+    reference = create_estimator("openpose", net_resolution="432x368", box="oriented")
+    clear_people = {name: [reference.predict(f) for f in frames] for name, frames in clips.items()}
+    covered = {layers: {name: [VideoFilm(layers, seed=0)(f, n, 30.0) for n, f in enumerate(frames)]
+                        for name, frames in clips.items()} for layers in args.layers}
+    return clips, clear_people, keypoint_threshold((size[1], size[0])), covered
+
+
+def main() -> int:
+    from shadowpose.metrics.pose import twin_counts
     from shadowpose.stream.pipeline import QUALITY, Pipeline
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     args, size, out = portrait_args(ap, "bench_out/quality_frontier")
-    clips = {v.stem: read_frames(v, size)[:100] for v in args.videos}
-    reference = create_estimator("openpose", net_resolution="432x368", box="oriented")
-    clear_people = {name: [reference.predict(f) for f in frames] for name, frames in clips.items()}
-    threshold = keypoint_threshold((size[1], size[0]))
-    covered = {layers: {name: [VideoFilm(layers, seed=0)(f, n, 30.0) for n, f in enumerate(frames)]
-                        for name, frames in clips.items()} for layers in args.layers}
+    _, clear_people, threshold, covered = covered_clips(args, size)
     rows = []
     for backend, resolution, box in CONFIGS:
         pipe = Pipeline(backend=backend, net_resolution=resolution, box=box)

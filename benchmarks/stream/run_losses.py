@@ -33,7 +33,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from box_orientation import portrait_args, read_frames  # noqa: E402  (the same frames and options)
+from box_orientation import portrait_args  # noqa: E402  (the same frames and options)
+from quality_frontier import covered_clips  # noqa: E402
 
 
 def smoother_spec(text: str) -> tuple[float, float]:
@@ -69,7 +70,7 @@ def main_person(people) -> np.ndarray | None:
 
 def main() -> int:
     from shadowpose.film.video import VideoFilm
-    from shadowpose.metrics.pose import keypoint_threshold, twin_counts
+    from shadowpose.metrics.pose import twin_counts
     from shadowpose.pose import create_estimator
     from shadowpose.stream.pipeline import QUALITY, Pipeline
 
@@ -80,12 +81,7 @@ def main() -> int:
     ap.add_argument("--still-frames", type=int, default=90)
     args, size, out = portrait_args(ap, "bench_out/run_losses")
     backend, resolution, box = QUALITY[args.quality]
-    clips = {v.stem: read_frames(v, size)[:100] for v in args.videos}
-    reference = create_estimator("openpose", net_resolution="432x368", box="oriented")
-    clear_people = {name: [reference.predict(f) for f in frames] for name, frames in clips.items()}
-    threshold = keypoint_threshold((size[1], size[0]))
-    covered = {layers: {name: [VideoFilm(layers, seed=0)(f, n, 30.0) for n, f in enumerate(frames)]
-                        for name, frames in clips.items()} for layers in args.layers}
+    clips, clear_people, threshold, covered = covered_clips(args, size)
     still = clips[args.videos[-1].stem][0]
     still_covered = {layers: [VideoFilm(layers, seed=1)(still, n, 30.0) for n in range(args.still_frames)]
                      for layers in args.layers}

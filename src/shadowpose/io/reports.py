@@ -37,13 +37,15 @@ def layer_labels(layers) -> list[str]:
     return [f"{n} layer{'s' if int(n) > 1 else ''}" for n in layers]
 
 
-def save_figure(fig, path: Path, title: str | None = None) -> Path:
-    """Lay out, write atomically as PNG and close a matplotlib figure."""
+def save_figure(fig, path: Path, title: str | None = None, rect: tuple[float, float, float, float] | None = None) -> Path:
+    """Lay out, write atomically as PNG and close a matplotlib figure. ``rect``: the part of the
+    figure the panels are laid out in (left, bottom, right, top in 0..1; e.g. room below them for
+    a figure-wide legend)."""
     import matplotlib.pyplot as plt
 
     if title:
         fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
+    fig.tight_layout(**({"rect": rect} if rect else {}))
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110)
     plt.close(fig)
