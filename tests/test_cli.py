@@ -125,6 +125,9 @@ def test_pose_with_test_time_augmentation(photos, tmp_path, openpose_model_path,
 def test_models_list():
     proc = run_cli("models", "list")
     assert proc.returncode == 0 and "openpose-mobilenet-thin" in proc.stdout
+    # a backend that runs another's weights cut short is named beside them, not as an alias
+    assert "openpose-film (also openpose-film-4: its first 4 stages)" in proc.stdout
+    assert "(= openpose-film-4" not in proc.stdout
 
 
 def test_console_script_is_installed():

@@ -106,3 +106,30 @@ def test_a_cache_that_cannot_be_written_exports_for_the_process_only(cache, monk
     path = cached_export(weights, _export_counting(calls)(weights))
     assert path.is_file() and path.parent != cache and len(calls) == 1
     assert OnnxNetwork(path)(np.zeros((1, 3, 192, 256), np.float32)).shape == (1, 57, 24, 32)
+
+
+def test_a_network_cut_to_its_first_stages_is_the_full_networks_stage_and_has_its_own_entry(cache, astronaut):
+    import torch
+
+    from shadowpose.errors import ModelError
+    from shadowpose.pose import create_estimator
+    from shadowpose.pose.torch_openpose import load_weights
+
+    cut = create_estimator("openpose-film-4", net_resolution="256x192")
+    assert cut.engine == "onnx" and cut.stages == 4 and cut.model_path == shipped_weights("openpose-film")
+    assert cut.paf.min_mean_score == pytest.approx(0.55)   # the 6-stage file's grouping
+    whole = create_estimator("openpose-film", net_resolution="256x192")
+    assert len(list(cache.glob("openpose-film-*-s4-v*.onnx"))) == 1 and len(list(cache.glob("openpose-film-*.onnx"))) == 2
+    blob, _ = cut._network_input(astronaut)
+    net, _ = load_weights(shipped_weights("openpose-film"))
+    with torch.no_grad():
+        stage4 = net(torch.from_numpy(blob), all_stages=True)[3].numpy()
+    np.testing.assert_allclose(cut._forward(blob), stage4, atol=2e-4)
+    assert np.abs(whole._forward(blob) - stage4).max() > 1e-2   # the cut is another network's output
+    torch_cut = create_estimator("openpose-film-4", net_resolution="256x192", engine="torch")
+    np.testing.assert_allclose(torch_cut._forward(blob), stage4, atol=1e-5)
+    with pytest.raises(ModelError, match=r"openpose-film-fast\.safetensors: has 2 refinement stages, fewer than the 4"):
+        create_estimator(f"openpose-film-4:{shipped_weights('openpose-film-fast')}")
+    assert not list(cache.glob("openpose-film-fast-*"))     # nothing cached for a file that does not fit
+    with pytest.raises(ModelError, match=r"s4-v1\.onnx: an exported network runs as it was exported"):
+        create_estimator(f"openpose-film-4:{next(cache.glob('openpose-film-*-s4-v*.onnx'))}")

@@ -121,3 +121,19 @@ def test_torch_engine_finds_the_same_people_in_batches(openpose, openpose_model_
     assert found >= 20
     with pytest.raises(ValueError, match="engine"):
         OpenPoseEstimator(model_path=openpose_model_path, engine="tensorrt")   # cv2, torch and onnx are the engines
+
+
+def test_first_stages_is_the_networks_own_stage_and_refuses_stages_it_does_not_have(port, astronaut):
+    import cv2
+
+    from shadowpose.pose.torch_openpose import first_stages
+
+    rgb = cv2.resize(astronaut, (128, 96), interpolation=cv2.INTER_AREA)
+    bgr = torch.from_numpy(np.ascontiguousarray(rgb[:, :, ::-1].transpose(2, 0, 1)).astype(np.float32))[None]
+    cut = first_stages(port, 3)
+    assert cut.num_stages == 3 and not any(p.requires_grad for p in cut.parameters())
+    with torch.no_grad():
+        torch.testing.assert_close(cut(bgr), port(bgr, all_stages=True)[2])
+    for bad in (0, 7, 2.0, True):
+        with pytest.raises(ValueError, match="keeps 1..6 of them"):
+            first_stages(port, bad)

@@ -2,7 +2,7 @@
 
 Usage (nothing else running; about 5 minutes):
     .venv/bin/python benchmarks/stream/quality_frontier.py [--videos ../shared/data/videos/lab_1person_cam2.mp4 ...]
-        [--layers 2 3] [--size 362x640] [--out bench_out/quality_frontier]
+        [--layers 2 3] [--size 362x640] [--out bench_out/quality_frontier] [--only BACKEND:WxH ...]
 
 The portrait lab views no pose training run saw (``cam2`` with a researcher in the background,
 ``cam4``; 100 frames each at ``--size``), covered by one film per layer count as in
@@ -32,7 +32,13 @@ CONFIGS = [  # (backend, net_resolution, box)
     ("openpose-film-fast", "256x192", "fixed"),
     ("openpose-film-fast", "256x192", "oriented"),
     ("openpose-film-fast", "320x240", "oriented"),
+    ("openpose-film-fast", "352x272", "oriented"),
+    ("openpose-film-fast", "384x288", "oriented"),
     ("openpose-film-fast", "432x368", "oriented"),
+    ("openpose-film-4", "256x192", "oriented"),
+    ("openpose-film-4", "288x224", "oriented"),
+    ("openpose-film-4", "320x240", "oriented"),
+    ("openpose-film-4", "432x368", "oriented"),
     ("openpose-film", "256x192", "oriented"),
     ("openpose-film", "320x240", "oriented"),
     ("openpose-film", "432x368", "oriented"),
@@ -61,10 +67,16 @@ def main() -> int:
     from shadowpose.stream.pipeline import QUALITY, Pipeline
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--only", nargs="+", default=None, metavar="BACKEND:WxH",
+                    help="only these configurations, side by side (e.g. openpose-film-4:320x240; give another --out)")
     args, size, out = portrait_args(ap, "bench_out/quality_frontier")
+    configs = [c for c in CONFIGS if args.only is None or f"{c[0]}:{c[1]}" in args.only]
+    if not configs:
+        ap.error(f"--only: none of {args.only} is a configuration here "
+                 f"({', '.join(sorted({f'{b}:{r}' for b, r, _ in CONFIGS}))})")
     _, clear_people, threshold, covered = covered_clips(args, size)
     rows = []
-    for backend, resolution, box in CONFIGS:
+    for backend, resolution, box in configs:
         pipe = Pipeline(backend=backend, net_resolution=resolution, box=box)
         row = {"backend": backend, "net_resolution": resolution, "box": box, "kr": {}, "frames": 0, "seconds": 0.0}
         for layers in args.layers:

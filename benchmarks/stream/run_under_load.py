@@ -53,6 +53,13 @@ CONFIGS = {
     # one frame at a time whatever happens (a live source's rule before the second frame joined when behind)
     "defaults --realtime --pose-workers 1": ["--realtime", "--pose-workers", "1"],
     "--quality balanced --realtime --pose-workers 1": ["--quality", "balanced", "--realtime", "--pose-workers", "1"],
+    # larger boxes for the 2-stage network, and the 6-stage network's first 4 stages (issue 40's candidates)
+    **{f"fast {box}{live}": ["--backend", "openpose-film-fast", "--net-resolution", box, "--box", "oriented",
+                             *(["--realtime"] if live else [])]
+       for box in ("352x272", "384x288") for live in ("", " --realtime")},
+    "film-4 320x240": ["--backend", "openpose-film-4", "--net-resolution", "320x240", "--box", "oriented"],
+    "film-4 320x240 --realtime": ["--backend", "openpose-film-4", "--net-resolution", "320x240", "--box", "oriented",
+                                  "--realtime"],
 }
 SUMMARY = re.compile(r"(?P<frames>\d+) frames in (?P<wall>[\d.]+) s \((?P<fps>[\d.]+) frames/s[^)]*\); dropped (?P<dropped>\d+) "
                      r"\((?P<drop_pct>[\d.]+) %\).*?(latency p50 (?P<p50>[\d.]+) ms, p95 (?P<p95>[\d.]+) ms)?"

@@ -96,7 +96,7 @@ def model_list() -> list[str]:
     run that made it and whether the installed file's checksum verifies."""
     from ..assets import ASSETS, find_model
     from ..enhance import ENHANCERS
-    from ..pose import BACKENDS
+    from ..pose import BACKENDS, FIRST_STAGES
 
     lines = ["downloadable (`shadowpose models fetch`):"]
     for a in ASSETS.values():
@@ -116,8 +116,10 @@ def model_list() -> list[str]:
                 continue
             listed.add(w)
             size = _size(w.file.stat().st_size) if w.file.is_file() else "size unknown"
-            same = [e.name for e in registry if e.weights == w and e.name != entry.name]
-            alias = f" (= {', '.join(same)})" if same else ""
+            same = [e.name for e in registry if e.weights == w and e.name != entry.name and e.name not in FIRST_STAGES]
+            cuts = [f"{e.name}: its first {FIRST_STAGES[e.name][1]} stages" for e in registry
+                    if e.weights == w and e.name in FIRST_STAGES]
+            alias = (f" (= {', '.join(same)})" if same else "") + (f" (also {'; '.join(cuts)})" if cuts else "")
             lines.append(f"  {entry.name}{alias}  [{w.licence}; {size}; trained in {w.run}]  {w.state()}: {w.file}")
     return lines
 

@@ -88,6 +88,12 @@ SHIPPED = {
 }
 
 
+#: Backends that run a shipped network's first refinement stages only (no weights of their own):
+#: name → (the shipped network, the stages kept). Each of OpenPose's stages is trained to output
+#: the final maps, so the first 4 of ``openpose-film``'s 6 are within 0.01 KR of all 6 on covered
+#: video and above them on the test photos, for 17 % fewer multiply-adds (docs/STREAM.md "Cut short").
+FIRST_STAGES = {"openpose-film-4": ("openpose-film", 4)}
+
 #: The training configuration of each shipped network (named when its weights are missing).
 TRAIN_CONFIGS = {"openpose-film": "configs/openpose-film.toml", "openpose-film-fast": "configs/openpose-film-2stage.toml"}
 
@@ -106,16 +112,20 @@ def shipped_weights(backend: str) -> Path:
 
 
 def _film_backend(backend: str):
-    """The factory of a film-adapted backend whose shipped weights are ``SHIPPED[backend]``."""
+    """The factory of a film-adapted backend: the shipped weights ``SHIPPED[backend]``, or the
+    first stages of another shipped network's (:data:`FIRST_STAGES`; of the NAME:WEIGHTS file too)."""
+    shipped, stages = FIRST_STAGES.get(backend, (backend, None))
 
     def factory(net_resolution=None, threads=None, multi_person=False, video_mode=False, engine=None,
                 weights=None, **kwargs):
         if weights is None:
-            weights = shipped_weights(backend)
+            weights = shipped_weights(shipped)
         if engine is None:
             from .onnx_runtime import onnx_available
 
             engine = "onnx" if onnx_available() else "torch"
+        if stages is not None:
+            kwargs["stages"] = stages
         return _openpose(net_resolution, threads, engine=engine, weights=weights, name=backend, **kwargs)
 
     return factory
@@ -125,6 +135,10 @@ BACKENDS.add("openpose", _openpose, "mobilenet_thin OpenPose (the paper's estima
 BACKENDS.add("openpose-film", _film_backend("openpose-film"),
              "mobilenet_thin OpenPose trained on film images, distilled from the original on the clear twin "
              "(docs/POSE.md); NAME:WEIGHTS for other weights", weights=SHIPPED["openpose-film"])
+BACKENDS.add("openpose-film-4", _film_backend("openpose-film-4"),
+             "the film-adapted network's first 4 stages of 6 (its weights, no training): 17 % fewer "
+             "multiply-adds, within 0.01 KR of all 6 on covered video (docs/STREAM.md)",
+             weights=SHIPPED["openpose-film"])
 BACKENDS.add("openpose-film-fast", _film_backend("openpose-film-fast"),
              "the film-adapted network with 2 stages instead of 6: 2x faster, `shadowpose run`'s default "
              "(docs/POSE.md)", weights=SHIPPED["openpose-film-fast"])
@@ -189,5 +203,5 @@ def create_estimator(backend: str = "openpose", *, net_resolution: str | tuple[i
                            video_mode=video_mode, engine=engine, **kwargs)
 
 
-__all__ = ["BACKENDS", "COCO17_NAMES", "COCO18_NAMES", "SHIPPED", "Person", "PoseEstimator", "create_estimator",
-           "augmentation_options", "backend_weights", "parse_backend", "shipped_weights"]
+__all__ = ["BACKENDS", "COCO17_NAMES", "COCO18_NAMES", "FIRST_STAGES", "SHIPPED", "Person", "PoseEstimator",
+           "create_estimator", "augmentation_options", "backend_weights", "parse_backend", "shipped_weights"]

@@ -13,9 +13,9 @@ threads) that the network waits for. The 2-stage film network at 256x192 on this
 
 Exports (:func:`cached_export`): a pose weights file (safetensors) is exported to ONNX once per
 machine into the user cache (``$SHADOWPOSE_CACHE/onnx``), named by the SHA-256 of the weights
-file and :data:`EXPORT_VERSION`; a changed weights file gets a new export, and an entry whose
-own checksum (kept beside it) does not match is rebuilt, never trusted. Weights only: no
-image is ever written there.
+file, what is made of it (a network cut to its first stages) and :data:`EXPORT_VERSION`; a
+changed weights file gets a new export, and an entry whose own checksum (kept beside it) does
+not match is rebuilt, never trusted. Weights only: no image is ever written there.
 """
 
 from __future__ import annotations
@@ -106,7 +106,7 @@ def export_cache_dir() -> Path:
     return cache_dir() / "onnx"
 
 
-def cached_export(weights: str | Path, export: Callable[[Path], Path]) -> Path:
+def cached_export(weights: str | Path, export: Callable[[Path], Path], variant: str = "") -> Path:
     """The ONNX export of the network in the file ``weights``, from the cache or made now.
 
     Args:
@@ -114,13 +114,16 @@ def cached_export(weights: str | Path, export: Callable[[Path], Path]) -> Path:
             its SHA-256 names the entry.
         export: writes the ONNX file to the path it is given (called only on a miss, with a
             temporary path that is renamed into the cache when it returns).
+        variant: what ``export`` makes of the file beyond exporting it (e.g. ``"s4"``: its first
+            4 stages), part of the entry's name; "" for the network as the file holds it.
 
     Returns:
         the cached ``.onnx`` file, whose checksum was checked against the one recorded beside it
         (where the cache cannot be written — read-only, full — a temporary export, removed at exit).
     """
     weights = Path(weights)
-    entry = export_cache_dir() / f"{weights.stem}-{sha256_of(weights)[:16]}-v{EXPORT_VERSION}.onnx"
+    tag = f"-{variant}" if variant else ""
+    entry = export_cache_dir() / f"{weights.stem}-{sha256_of(weights)[:16]}{tag}-v{EXPORT_VERSION}.onnx"
     recorded = entry.with_name(entry.name + ".sha256")
     try:
         if recorded.read_text(encoding="ascii").strip() == sha256_of(entry):

@@ -184,6 +184,9 @@ class OpenPoseEstimator:
             network), an exported ``.onnx`` file, or a built network (a ``MobilenetThin``).
             Runs with the torch or onnx engine (cv2 becomes torch).
         name: the estimator's name in reports (default ``openpose``).
+        stages: run the network's first ``stages`` refinement stages only (None: all of them;
+            :func:`~shadowpose.pose.torch_openpose.first_stages`) — with the torch or onnx engine
+            (cv2 becomes torch); an exported ``.onnx`` file runs as it was exported.
 
     ``predict(rgb)`` takes an HxWx3 uint8 RGB array and returns a list of
     :class:`~shadowpose.pose.keypoints.Person`, most confident first. ``concurrent`` is True
@@ -206,8 +209,12 @@ class OpenPoseEstimator:
         scales: tuple[float, ...] = (1.0,),
         flip: bool = False,
         box: str = "fixed",
+        stages: int | None = None,
     ) -> None:
         self.net_resolution = parse_resolution(net_resolution)
+        if stages is not None and (isinstance(stages, bool) or not isinstance(stages, int) or stages < 1):
+            raise ValueError(f"stages must be a positive number of refinement stages, got {stages!r}")
+        self.stages = stages
         if box not in BOXES:
             raise ValueError(f"box must be one of {', '.join(BOXES)}, got {box!r}")
         self.box = box
@@ -223,8 +230,8 @@ class OpenPoseEstimator:
             cv2.setNumThreads(int(threads))
         if engine not in ENGINES:
             raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
-        if weights is not None and engine == "cv2":
-            engine = "torch"   # cv2.dnn runs only the graph's own weights
+        if (weights is not None or stages is not None) and engine == "cv2":
+            engine = "torch"   # cv2.dnn runs only the graph's own weights, all its stages
         if weights is not None and str(weights).endswith(".onnx"):
             engine = "onnx"
         if name:
@@ -233,7 +240,7 @@ class OpenPoseEstimator:
         self._torch = self._onnx = None
         meta: dict = {}   # a pose weights file's metadata: the grouping it recommends
         if engine == "onnx":
-            self._onnx, self.model_path, meta = _onnx_network(weights, model_path, threads)
+            self._onnx, self.model_path, meta = _onnx_network(weights, model_path, threads, stages)
         elif engine == "torch":
             import torch
 
@@ -251,6 +258,8 @@ class OpenPoseEstimator:
             else:
                 self.model_path = Path(model_path) if model_path else ensure_model(OPENPOSE_MOBILENET_THIN)
                 net = MobilenetThin.from_graph(self.model_path)
+            if stages is not None:
+                net = _first_stages(net, stages, self.model_path)
             self._torch = net.to(self._device)
         else:
             path = Path(model_path) if model_path else ensure_model(OPENPOSE_MOBILENET_THIN)
@@ -366,22 +375,39 @@ class OpenPoseEstimator:
     __call__ = predict
 
 
-def _onnx_network(weights, model_path, threads):
+def _first_stages(net, stages: int, source):
+    """:func:`~shadowpose.pose.torch_openpose.first_stages`, a network with too few stages a
+    ModelError naming the file it came from."""
+    from ..errors import ModelError
+    from .torch_openpose import first_stages
+
+    if stages > net.num_stages:
+        raise ModelError(f"{source or 'the network'}: has {net.num_stages} refinement stages, "
+                         f"fewer than the {stages} asked for")
+    return first_stages(net, stages)
+
+
+def _onnx_network(weights, model_path, threads, stages=None):
     """The ONNX Runtime network of ``weights`` (an .onnx file, a pose weights file or a built
-    network; None: the graph's weights), the file it came from and the grouping metadata its
-    weights recommend. A weights file or the graph is exported once per machine into the user
-    cache (:func:`~shadowpose.pose.onnx_runtime.cached_export`: keyed by its checksum, weights,
-    never images; PyTorch is imported only to export); a built network is exported to a
-    temporary file, removed at exit."""
+    network; None: the graph's weights), cut to its first ``stages`` stages if given, the file it
+    came from and the grouping metadata its weights recommend. A weights file or the graph is
+    exported once per machine into the user cache (:func:`~shadowpose.pose.onnx_runtime.cached_export`:
+    keyed by its checksum and the stages kept, weights, never images; PyTorch is imported only to
+    export); a built network is exported to a temporary file, removed at exit."""
+    from ..errors import ModelError
     from .onnx_runtime import OnnxNetwork, cached_export, temporary_export
 
     if weights is not None and str(weights).endswith(".onnx"):
+        if stages is not None:
+            raise ModelError(f"{weights}: an exported network runs as it was exported (its stages cannot "
+                             f"be cut); give its weights file (.safetensors) instead")
         network = OnnxNetwork(weights, threads)
         return network, Path(weights), network.metadata
     if weights is not None and not isinstance(weights, (str, Path)):   # a built network: nothing to key a cache by
         from .torch_openpose import export_onnx
 
-        return OnnxNetwork(temporary_export(lambda dest: export_onnx(weights, dest)), threads), None, {}
+        built = weights if stages is None else _first_stages(weights, stages, None)
+        return OnnxNetwork(temporary_export(lambda dest: export_onnx(built, dest)), threads), None, {}
     if weights is not None:
         source = Path(weights)
 
@@ -389,6 +415,8 @@ def _onnx_network(weights, model_path, threads):
             from .torch_openpose import export_onnx, load_weights
 
             net, meta = load_weights(source)   # checks the file: a bad one is never cached
+            if stages is not None:
+                net = _first_stages(net, stages, source)
             return export_onnx(net, dest, grouping=meta.get("grouping"))
     else:
         source = Path(model_path) if model_path else ensure_model(OPENPOSE_MOBILENET_THIN)
@@ -396,12 +424,12 @@ def _onnx_network(weights, model_path, threads):
         def export(dest: Path) -> Path:
             from .torch_openpose import MobilenetThin, export_onnx
 
-            return export_onnx(MobilenetThin.from_graph(source), dest)
+            net = MobilenetThin.from_graph(source)
+            return export_onnx(net if stages is None else _first_stages(net, stages, source), dest)
     if not source.is_file():
-        from ..errors import ModelError
-
         raise ModelError(f"{source}: no such pose weights file")
-    network = OnnxNetwork(cached_export(source, export), threads)
+    variant = "" if stages is None else f"s{stages}"
+    network = OnnxNetwork(cached_export(source, export, variant), threads)
     return network, source, network.metadata
 
 

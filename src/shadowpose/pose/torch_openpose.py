@@ -228,6 +228,25 @@ def _copy(param: torch.Tensor, value: torch.Tensor) -> None:
         param.copy_(value)
 
 
+def first_stages(model: MobilenetThin, stages: int) -> MobilenetThin:
+    """``model`` stopped after its first ``stages`` refinement stages: a new network with a copy of
+    the trunk's and those stages' weights (frozen, eval mode), whose output is stage ``stages``'s maps.
+
+    Each of OpenPose's stages is trained to output the final maps (intermediate supervision), so a
+    network cut short is a network, not a fragment: the shipped 6-stage film network's first 4 stages
+    score within 0.01 KR of all 6 on covered video for 17 % fewer multiply-adds (docs/STREAM.md).
+
+    Raises:
+        ValueError: ``stages`` not in 1..``model.num_stages``.
+    """
+    if isinstance(stages, bool) or not isinstance(stages, int) or not 1 <= stages <= model.num_stages:
+        raise ValueError(f"a network of {model.num_stages} stages keeps 1..{model.num_stages} of them, got {stages!r}")
+    cut = MobilenetThin(stages)
+    cut.load_state_dict({k: v for k, v in model.state_dict().items()
+                         if not k.startswith("stages.") or int(k.split(".")[1]) < stages})
+    return frozen(cut.to(next(model.parameters()).device))
+
+
 #: ``format`` of a pose-network weights file's safetensors metadata.
 WEIGHTS_FORMAT = "shadowpose-pose-1"
 ARCH = "mobilenet-thin"

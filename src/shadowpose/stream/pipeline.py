@@ -62,7 +62,9 @@ RUN_BOX = "oriented"
 #: ``--quality``: named points of `run`'s accuracy/speed frontier, (backend, net resolution, box)
 #: (benchmarks/stream/quality_frontier.py; docs/STREAM.md "Quality"). ``balanced`` is the default:
 #: the most accurate point that meets the speed targets (issue 40), a live camera included since a
-#: second frame goes in flight when the pipeline falls behind (``fast``: the default until then)
+#: second frame goes in flight when the pipeline falls behind (``fast``: the default until then).
+#: The next box up (352x272: +0.05 KR) and the 4-stage cut (``openpose-film-4``) meet the file
+#: targets but drop 1.8-5 % of a live 30 frames/s camera's frames (docs/STREAM.md "The frontier with the cut")
 QUALITY = {
     "fast": ("openpose-film-fast", "256x192", "fixed"),
     "balanced": (RUN_BACKEND, RUN_NET_RESOLUTION, RUN_BOX),
