@@ -170,7 +170,7 @@ def test_an_exported_onnx_file_keeps_its_weights_grouping(teacher, tmp_path, ast
 
     from shadowpose.cli import main
     from shadowpose.io import write_image
-    from shadowpose.pose import create_estimator
+    from shadowpose.pose import create_estimator, shipped_weights
     from shadowpose.pose.openpose import OpenPoseEstimator
     from shadowpose.pose.paf import PafConfig
     from shadowpose.pose.onnx_runtime import OnnxNetwork
@@ -187,6 +187,16 @@ def test_an_exported_onnx_file_keeps_its_weights_grouping(teacher, tmp_path, ast
     # the shipped network's export groups as the shipped network does
     assert main(["export", "--backend", "openpose-film", "--onnx", str(tmp_path / "film.onnx")]) == 0
     assert create_estimator(f"openpose-film:{tmp_path / 'film.onnx'}").paf.min_mean_score == 0.55
+    # the cut backend exports its first stages: the same maps as it runs; a file with fewer stages refused
+    assert main(["export", "--backend", "openpose-film-4", "--onnx", str(tmp_path / "film4.onnx")]) == 0
+    exported4, cut = create_estimator(f"openpose-film:{tmp_path / 'film4.onnx'}"), create_estimator("openpose-film-4")
+    blob, _ = cut._network_input(astronaut)
+    np.testing.assert_allclose(exported4._forward(blob), cut._forward(blob), atol=1e-4)
+    capsys.readouterr()
+    assert main(["export", "--backend", f"openpose-film-4:{shipped_weights('openpose-film-fast')}", "--onnx",
+                 str(tmp_path / "x4.onnx")]) == 2
+    assert "has 2 refinement stages, fewer than the 4 asked for" in capsys.readouterr().err
+    assert not (tmp_path / "x4.onnx").exists()
     # a pose backend with no trained weights, and an ONNX file whose grouping is bad: one line, exit 2
     capsys.readouterr()
     assert main(["export", "--backend", "openpose", "--onnx", str(tmp_path / "x.onnx")]) == 2

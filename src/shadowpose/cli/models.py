@@ -130,16 +130,20 @@ def _size(n: int) -> str:
 
 def _export_pose(backend: str, onnx: str) -> int:
     """Export a film-adapted pose network with the grouping its weights file recommends."""
-    from ..pose import SHIPPED, parse_backend, shipped_weights
+    from ..pose import FIRST_STAGES, SHIPPED, parse_backend, shipped_weights
+    from ..pose.openpose import first_stages_of
     from ..pose.torch_openpose import export_onnx, load_weights
 
     name, weights = parse_backend(backend)
-    if weights is None and name in SHIPPED:
-        weights = shipped_weights(name)   # checksum checked, as when it runs
+    shipped, stages = FIRST_STAGES.get(name, (name, None))
+    if weights is None and shipped in SHIPPED:
+        weights = shipped_weights(shipped)   # checksum checked, as when it runs
     if weights is None:
         raise InputError(f"pose backend {backend!r} has no trained weights to export (only the film-adapted "
-                         f"networks do: {', '.join(SHIPPED)}, or NAME:WEIGHTS)")
+                         f"networks do: {', '.join([*SHIPPED, *FIRST_STAGES])}, or NAME:WEIGHTS)")
     model, meta = load_weights(weights)
+    if stages is not None:
+        model = first_stages_of(model, stages, weights)
     print(f"exported {export_onnx(model, onnx, grouping=meta.get('grouping'))}")
     return 0
 

@@ -259,7 +259,7 @@ class OpenPoseEstimator:
                 self.model_path = Path(model_path) if model_path else ensure_model(OPENPOSE_MOBILENET_THIN)
                 net = MobilenetThin.from_graph(self.model_path)
             if stages is not None:
-                net = _first_stages(net, stages, self.model_path)
+                net = first_stages_of(net, stages, self.model_path)
             self._torch = net.to(self._device)
         else:
             path = Path(model_path) if model_path else ensure_model(OPENPOSE_MOBILENET_THIN)
@@ -375,9 +375,9 @@ class OpenPoseEstimator:
     __call__ = predict
 
 
-def _first_stages(net, stages: int, source):
-    """:func:`~shadowpose.pose.torch_openpose.first_stages`, a network with too few stages a
-    ModelError naming the file it came from."""
+def first_stages_of(net, stages: int, source):
+    """:func:`~shadowpose.pose.torch_openpose.first_stages` of a network read from ``source`` (a
+    path, or None for a built network): one with too few stages a ModelError naming the file."""
     from ..errors import ModelError
     from .torch_openpose import first_stages
 
@@ -399,14 +399,14 @@ def _onnx_network(weights, model_path, threads, stages=None):
 
     if weights is not None and str(weights).endswith(".onnx"):
         if stages is not None:
-            raise ModelError(f"{weights}: an exported network runs as it was exported (its stages cannot "
-                             f"be cut); give its weights file (.safetensors) instead")
+            raise ModelError(f"{weights}: an exported network runs as it was exported (its stages cannot be "
+                             f"cut here): run it as openpose-film:FILE.onnx, or give its weights file (.safetensors)")
         network = OnnxNetwork(weights, threads)
         return network, Path(weights), network.metadata
     if weights is not None and not isinstance(weights, (str, Path)):   # a built network: nothing to key a cache by
         from .torch_openpose import export_onnx
 
-        built = weights if stages is None else _first_stages(weights, stages, None)
+        built = weights if stages is None else first_stages_of(weights, stages, None)
         return OnnxNetwork(temporary_export(lambda dest: export_onnx(built, dest)), threads), None, {}
     if weights is not None:
         source = Path(weights)
@@ -416,7 +416,7 @@ def _onnx_network(weights, model_path, threads, stages=None):
 
             net, meta = load_weights(source)   # checks the file: a bad one is never cached
             if stages is not None:
-                net = _first_stages(net, stages, source)
+                net = first_stages_of(net, stages, source)
             return export_onnx(net, dest, grouping=meta.get("grouping"))
     else:
         source = Path(model_path) if model_path else ensure_model(OPENPOSE_MOBILENET_THIN)
@@ -425,7 +425,7 @@ def _onnx_network(weights, model_path, threads, stages=None):
             from .torch_openpose import MobilenetThin, export_onnx
 
             net = MobilenetThin.from_graph(source)
-            return export_onnx(net if stages is None else _first_stages(net, stages, source), dest)
+            return export_onnx(net if stages is None else first_stages_of(net, stages, source), dest)
     if not source.is_file():
         raise ModelError(f"{source}: no such pose weights file")
     variant = "" if stages is None else f"s{stages}"
