@@ -162,3 +162,19 @@ def test_a_signal_swallowed_on_its_way_is_raised_again_at_the_next_check(ctrl_c)
         finally:
             signals.restore(previous)
     assert signal.getsignal(signal.SIGTERM) is previous[signal.SIGTERM]
+
+
+def test_every_commands_help_is_shown():
+    """argparse formats each help text with ``%``: a registry description's "17 % fewer" once
+    broke `run --help` with a traceback. Every command's --help, formatted as it is shown."""
+    import argparse
+
+    from shadowpose.cli import build_parser
+
+    parser = build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
+    assert {"run", "pose", "evaluate", "demo", "ros"} <= set(commands)
+    for name, sub in commands.items():
+        text = sub.format_help()
+        assert text.startswith("usage:"), name
+    assert "17 % fewer" in " ".join(commands["run"].format_help().split())   # shown as written

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from shadowpose.pose import shipped_weights
-from shadowpose.pose.onnx_runtime import OnnxNetwork, cached_export, export_cache_dir
+from shadowpose.pose.onnx_runtime import EXPORT_VERSION, OnnxNetwork, cached_export, export_cache_dir
 
 import procs
 
@@ -131,5 +131,5 @@ def test_a_network_cut_to_its_first_stages_is_the_full_networks_stage_and_has_it
     with pytest.raises(ModelError, match=r"openpose-film-fast\.safetensors: has 2 refinement stages, fewer than the 4"):
         create_estimator(f"openpose-film-4:{shipped_weights('openpose-film-fast')}")
     assert not list(cache.glob("openpose-film-fast-*"))     # nothing cached for a file that does not fit
-    with pytest.raises(ModelError, match=r"s4-v1\.onnx: an exported network runs as it was exported"):
+    with pytest.raises(ModelError, match=rf"s4-v{EXPORT_VERSION}\.onnx: an exported network runs as it was exported"):
         create_estimator(f"openpose-film-4:{next(cache.glob('openpose-film-*-s4-v*.onnx'))}")

@@ -231,6 +231,10 @@ def test_missing_shipped_pose_weights_are_one_line_naming_the_training_config(mo
         create_estimator("openpose-film")
     assert main(["export", "--backend", "openpose-film", "--onnx", str(tmp_path / "film.onnx")]) == 2
     assert "has no weights installed" in capsys.readouterr().err and not (tmp_path / "film.onnx").exists()
+    # the cut backend names itself: the way out is its own NAME:PATH, not the whole network's
+    with pytest.raises(ModelError, match=r"'openpose-film-4' has no weights installed with the package "
+                                         r"\(openpose-film's\): --backend openpose-film-4:PATH"):
+        create_estimator("openpose-film-4")
 
 
 def test_weight_space_ensemble_runs_from_the_original_to_the_tuned_network(teacher):

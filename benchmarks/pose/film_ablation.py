@@ -10,7 +10,8 @@ Each run of ``training/families/ablation/`` is film_families.py's recipe and bud
 (configs/families/base.toml: the 2-stage student from the original network, 450 steps) on the
 randomised family alone (:mod:`shadowpose.film.randomised`): ``randomised-only`` with every
 component at strength 1 (the control), ``randomised-no-C`` with component C at 0 (blur, haze,
-colour, tone, noise: ``[data] film_options``). Every run is scored as film_families.py scores
+colour, tone, noise: ``[data] film_options``; the issue's five — texture, vignette, glare and the
+camera's lost resolution and JPEG stay on in every run). Every run is scored as film_families.py scores
 its runs — a weight soup with the original network, (1 − α)·original + α·run, α = 0.5 — on the
 40 COCO test photos through the default, second and third families at 1–3 layers (the pair
 folders film_families.py made, ``--pairs``): KR against the original network on the clear photo,
@@ -90,6 +91,8 @@ def main() -> int:
     ap.add_argument("--figure", default="docs/figures/film_ablation.png")
     ap.add_argument("--report", action="store_true", help="only the table and the figure of OUT/results.json")
     args = ap.parse_args()
+    if not 0 < args.alpha <= 1:
+        ap.error(f"--alpha must be in (0, 1], got {args.alpha}")
     out = Path(args.out)
     if args.report:
         report(out, Path(args.figure))

@@ -2,7 +2,7 @@
 
 Usage (nothing else running; about 5 minutes):
     .venv/bin/python benchmarks/stream/quality_frontier.py [--videos ../shared/data/videos/lab_1person_cam2.mp4 ...]
-        [--layers 2 3] [--size 362x640] [--out bench_out/quality_frontier] [--only BACKEND:WxH ...]
+        [--layers 2 3] [--size 362x640] [--out bench_out/quality_frontier] [--only BACKEND/WxH[/BOX] ...]
 
 The portrait lab views no pose training run saw (``cam2`` with a researcher in the background,
 ``cam4``; 100 frames each at ``--size``), covered by one film per layer count as in
@@ -67,13 +67,15 @@ def main() -> int:
     from shadowpose.stream.pipeline import QUALITY, Pipeline
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--only", nargs="+", default=None, metavar="BACKEND:WxH",
-                    help="only these configurations, side by side (e.g. openpose-film-4:320x240; give another --out)")
+    ap.add_argument("--only", nargs="+", default=None, metavar="BACKEND/WxH[/BOX]",
+                    help="only these configurations, side by side (e.g. openpose-film-4/320x240, the box oriented "
+                         "unless /fixed is given; give another --out)")
     args, size, out = portrait_args(ap, "bench_out/quality_frontier")
-    configs = [c for c in CONFIGS if args.only is None or f"{c[0]}:{c[1]}" in args.only]
-    if not configs:
-        ap.error(f"--only: none of {args.only} is a configuration here "
-                 f"({', '.join(sorted({f'{b}:{r}' for b, r, _ in CONFIGS}))})")
+    named = {f"{b}/{r}/{x}" for b, r, x in CONFIGS}
+    asked = {o if o.count("/") == 2 else f"{o}/oriented" for o in args.only or ()}
+    if asked - named:
+        ap.error(f"--only: {', '.join(sorted(asked - named))} is not a configuration here ({', '.join(sorted(named))})")
+    configs = [c for c in CONFIGS if args.only is None or "/".join(c) in asked]
     _, clear_people, threshold, covered = covered_clips(args, size)
     rows = []
     for backend, resolution, box in configs:

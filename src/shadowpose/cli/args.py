@@ -58,10 +58,16 @@ def scale(text: str) -> float:
     return number(float, *SCALE_RANGE)(text)
 
 
+def registry_help(registry) -> str:
+    """A registry's entries for an argparse help text: its ``%`` escaped (argparse formats every
+    help with ``%``, so a description's "17 % fewer" would break ``--help``)."""
+    return registry.help().replace("%", "%%")
+
+
 def enhancer_help(default: str) -> str:
     from ..enhance import ENHANCERS
 
-    return f"enhancer NAME[:WEIGHTS] (default: {default}) — {ENHANCERS.help()}"
+    return f"enhancer NAME[:WEIGHTS] (default: {default}) — {registry_help(ENHANCERS)}"
 
 
 def backend_spec(text: str) -> str:
@@ -77,7 +83,7 @@ def backend_spec(text: str) -> str:
 def attack_help() -> str:
     from ..privacy.attacks import ATTACKS
 
-    return (f"a privacy attack: {ATTACKS.help()}; or any enhancer spec, e.g. attacker (the shipped learned "
+    return (f"a privacy attack: {registry_help(ATTACKS)}; or any enhancer spec, e.g. attacker (the shipped learned "
             "reconstruction attacker) or NAME:WEIGHTS; repeat for several (default: wiener and attacker)")
 
 
@@ -107,7 +113,7 @@ def add_backend_args(p: argparse.ArgumentParser, default: str = "openpose",
 
     net_resolution = net_resolution or format_resolution(DEFAULT_NET_RESOLUTION)
     p.add_argument("--backend", type=backend_spec, default=default, metavar="NAME[:WEIGHTS]",
-                   help=f"pose estimator (default: {default}) — {BACKENDS.help()}")
+                   help=f"pose estimator (default: {default}) — {registry_help(BACKENDS)}")
     p.add_argument("--net-resolution", type=resolution, default=net_resolution, metavar="WxH",
                    help="openpose networks: box the network input is fitted into, keeping the aspect "
                         f"ratio; -1 for one side (default: {net_resolution})")

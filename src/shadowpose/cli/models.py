@@ -137,7 +137,7 @@ def _export_pose(backend: str, onnx: str) -> int:
     name, weights = parse_backend(backend)
     shipped, stages = FIRST_STAGES.get(name, (name, None))
     if weights is None and shipped in SHIPPED:
-        weights = shipped_weights(shipped)   # checksum checked, as when it runs
+        weights = shipped_weights(shipped, name)   # checksum checked, as when it runs
     if weights is None:
         raise InputError(f"pose backend {backend!r} has no trained weights to export (only the film-adapted "
                          f"networks do: {', '.join([*SHIPPED, *FIRST_STAGES])}, or NAME:WEIGHTS)")
@@ -170,7 +170,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     what = p.add_mutually_exclusive_group()
     what.add_argument("--enhancer", default=None, metavar="SPEC", help="an enhancer NAME[:WEIGHTS] (default: default)")
     what.add_argument("--backend", type=backend_spec, default=None, metavar="NAME[:WEIGHTS]",
-                      help="a film-adapted pose network instead (openpose-film, openpose-film-fast, or NAME:WEIGHTS)")
+                      help="a film-adapted pose network instead (openpose-film, openpose-film-4, openpose-film-fast, or NAME:WEIGHTS)")
     p.add_argument("--onnx", required=True, metavar="PATH")
     p.set_defaults(func=cmd_export, outputs=[("onnx", "onnx")])   # NAME:FILE.onnx runs on ONNX Runtime by its suffix
 

@@ -90,24 +90,25 @@ SHIPPED = {
 
 #: Backends that run a shipped network's first refinement stages only (no weights of their own):
 #: name → (the shipped network, the stages kept). Each of OpenPose's stages is trained to output
-#: the final maps, so the first 4 of ``openpose-film``'s 6 are within 0.01 KR of all 6 on covered
-#: video and above them on the test photos, for 17 % fewer multiply-adds (docs/STREAM.md "Cut short").
+#: the final maps, so the first 4 of ``openpose-film``'s 6 are within 0.01 KR of all 6 on the test
+#: photos and on covered video, for 17 % fewer multiply-adds (docs/STREAM.md "Cut short").
 FIRST_STAGES = {"openpose-film-4": ("openpose-film", 4)}
 
 #: The training configuration of each shipped network (named when its weights are missing).
 TRAIN_CONFIGS = {"openpose-film": "configs/openpose-film.toml", "openpose-film-fast": "configs/openpose-film-2stage.toml"}
 
 
-def shipped_weights(backend: str) -> Path:
-    """The checksum-verified shipped weights of a film-adapted backend (one of :data:`SHIPPED`).
+def shipped_weights(backend: str, asked: str | None = None) -> Path:
+    """The checksum-verified shipped weights of a film-adapted backend (one of :data:`SHIPPED`);
+    ``asked``: the backend the user named, if it runs ``backend``'s weights (:data:`FIRST_STAGES`).
 
     Raises:
         ModelError: not installed with the package, or damaged.
     """
-    shipped = SHIPPED[backend]
+    shipped, asked = SHIPPED[backend], asked or backend
     if not shipped.file.is_file():
-        raise ModelError(f"pose backend {backend!r} has no weights installed with the package: --backend "
-                         f"{backend}:PATH (train them with `shadowpose train --config {TRAIN_CONFIGS[backend]}`)")
+        raise ModelError(f"pose backend {asked!r} has no weights installed with the package ({backend}'s): --backend "
+                         f"{asked}:PATH (train them with `shadowpose train --config {TRAIN_CONFIGS[backend]}`)")
     return shipped.verified()
 
 
@@ -119,7 +120,7 @@ def _film_backend(backend: str):
     def factory(net_resolution=None, threads=None, multi_person=False, video_mode=False, engine=None,
                 weights=None, **kwargs):
         if weights is None:
-            weights = shipped_weights(shipped)
+            weights = shipped_weights(shipped, backend)
         if engine is None:
             from .onnx_runtime import onnx_available
 

@@ -186,7 +186,8 @@ class OpenPoseEstimator:
         name: the estimator's name in reports (default ``openpose``).
         stages: run the network's first ``stages`` refinement stages only (None: all of them;
             :func:`~shadowpose.pose.torch_openpose.first_stages`) — with the torch or onnx engine
-            (cv2 becomes torch); an exported ``.onnx`` file runs as it was exported.
+            (cv2 becomes torch); an exported ``.onnx`` file runs as it was exported. The cut is a
+            frozen copy: a network still in training (``weights`` a module) is not followed.
 
     ``predict(rgb)`` takes an HxWx3 uint8 RGB array and returns a list of
     :class:`~shadowpose.pose.keypoints.Person`, most confident first. ``concurrent`` is True
