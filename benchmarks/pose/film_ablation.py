@@ -16,7 +16,9 @@ its runs — a weight soup with the original network, (1 − α)·original + α�
 40 COCO test photos through the default, second and third families at 1–3 layers (the pair
 folders film_families.py made, ``--pairs``): KR against the original network on the clear photo,
 with paired-bootstrap 95 % intervals photo by photo against the control, PCK@0.1 on the clear
-photos, people per held-out empty room (2 layers). A component whose removal lowers KR on a
+photos, people per held-out empty room (2 layers); and the control beside film_families.py's arms at
+the same budget (the one-family control, every family but the one scored, all four), from the
+evaluations that script left in ``--pairs``. A component whose removal lowers KR on a
 family the runs never saw is one that carries to films the simulators do not make.
 
 Prints the Markdown table of docs/benchmarks/pose.md, writes OUT/results.json and the figure
@@ -38,6 +40,9 @@ from shadowpose.io.reports import fmt, save_figure
 from shadowpose.pose.formats import CocoGroundTruth
 
 CONTROL = "randomised-only"
+#: film_families.py's arms at the same budget (its --out, 450 steps) that the control is set beside:
+#: the one-family control, every family but the one scored, all four, the shipped network
+PROTOCOL_ARMS = ("default-only", "all-but-{family}", "all", "shipped_openpose-film-fast")
 #: the model families every ablation run left out (the randomised family is their training family)
 HELD_OUT = ("default", "second", "third")
 
@@ -132,7 +137,18 @@ def main() -> int:
             rows.append({"name": run.name, "component_off": component(run.name), "family": fam, "layers": cells,
                          "false_people": results[run.name][fam]["false_people"],
                          "clear_pck": clear[METHODS[run.name][0]].pck})
-    write_json(out / "results.json", {"alpha": args.alpha, "rows": rows}, indent=1)
+    beside = []
+    for fam in args.families:   # the randomised family alone against the leave-one-out protocol's arms
+        pair_gt = CocoGroundTruth(family_pairs(fam, photos, gt, Path(args.pairs)) / "annotations.json")
+        for arm in PROTOCOL_ARMS:
+            eval_dir = Path(args.pairs) / fam / arm.format(family=fam)
+            if (eval_dir / "per_image.csv").is_file():
+                theirs = per_photo_counts(eval_dir, pair_gt)
+                beside.append({"family": fam, "arm": arm.format(family=fam), "layers": {
+                    str(n): {"kr": float(theirs[n]["kr"][:, 0].sum() / max(theirs[n]["kr"][:, 1].sum(), 1)),
+                             "control_vs_arm": paired_interval(counts[CONTROL][fam][n]["kr"], theirs[n]["kr"])}
+                    for n in LAYERS}})
+    write_json(out / "results.json", {"alpha": args.alpha, "rows": rows, "beside_protocol": beside}, indent=1)
     report(out, Path(args.figure))
     print(f"\n{time.time() - t0:.0f} s", file=sys.stderr)
     return 0
@@ -140,7 +156,8 @@ def main() -> int:
 
 def report(out: Path, figure_path: Path) -> None:
     """The Markdown table and the figure of OUT/results.json."""
-    rows = read_json(out / "results.json")["rows"]
+    results = read_json(out / "results.json")
+    rows = results["rows"]
     print("| component off | held-out family | KR 1 / 2 / 3 layers | KR change, 2 / 3 layers [95 %] | "
           "false people per empty room | clear PCK |")
     print("|---|---|---|---|---|---|")
@@ -150,6 +167,14 @@ def report(out: Path, figure_path: Path) -> None:
                             f"{c[n]['kr_vs_control'][2]:+.3f}]" for n in ("2", "3")) if "kr_vs_control" in c["2"] else "–"
         print(f"| {r['component_off']} | {r['family']} | {' / '.join(fmt(c[str(n)]['kr']) for n in LAYERS)} | "
               f"{change} | {fmt(r['false_people'], 2)} | {fmt(r['clear_pck'])} |")
+    print("\n| held-out family | film_families.py's arm (450 steps) | its KR 2 / 3 layers | "
+          "the randomised family alone, minus the arm, 2 / 3 layers [95 %] |")
+    print("|---|---|---|---|")
+    for b in results.get("beside_protocol", []):
+        c = b["layers"]
+        print(f"| {b['family']} | {b['arm']} | {fmt(c['2']['kr'])} / {fmt(c['3']['kr'])} | "
+              + " / ".join(f"{c[n]['control_vs_arm'][0]:+.3f} [{c[n]['control_vs_arm'][1]:+.3f}, "
+                           f"{c[n]['control_vs_arm'][2]:+.3f}]" for n in ("2", "3")) + " |")
     print(figure(figure_path, rows, list(dict.fromkeys(r["family"] for r in rows))), file=sys.stderr)
 
 
