@@ -32,8 +32,8 @@ import sys
 import time
 from pathlib import Path
 
-from film_families import LAYERS, false_people, family_pairs, soup   # sibling scripts (on sys.path)
-from pose_film import METHODS, clear_pck, evaluate
+from film_families import LAYERS, family_pairs, score, soup   # sibling scripts (on sys.path)
+from pose_film import METHODS, clear_pck
 from unknown_film import paired_interval, per_photo_counts
 from shadowpose.io import iter_image_paths, read_json, write_json
 from shadowpose.io.reports import fmt, save_figure
@@ -117,11 +117,8 @@ def main() -> int:
         pairs = family_pairs(fam, photos, gt, Path(args.pairs))
         pair_gt = CocoGroundTruth(pairs / "annotations.json")
         for run in runs:
-            eval_dir = out / fam / run.name
-            results.setdefault(run.name, {})[fam] = evaluate(run.name, pairs, eval_dir)
-            counts.setdefault(run.name, {})[fam] = per_photo_counts(eval_dir, pair_gt)
-            results[run.name][fam]["false_people"] = false_people(fam, run.name, Path(args.rooms)) \
-                if Path(args.rooms).is_dir() else None
+            results.setdefault(run.name, {})[fam], counts.setdefault(run.name, {})[fam] = score(
+                run.name, fam, pairs, pair_gt, out / fam / run.name, Path(args.rooms))
             print(f"{fam} {run.name}: {time.time() - t0:.0f} s", file=sys.stderr, flush=True)
     clear = clear_pck(gt, photos, backends=[METHODS[r.name][0] for r in runs])
     rows = []

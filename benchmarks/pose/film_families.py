@@ -141,6 +141,14 @@ def false_people(family: str, method: str, rooms: Path, films_per_room: int = 5,
     return n / (len(held_out) * films_per_room)
 
 
+def score(method: str, family: str, pairs: Path, pair_gt: CocoGroundTruth, eval_dir: Path, rooms: Path) -> tuple[dict, dict]:
+    """One method on one family's test pairs: its evaluation (with ``false_people`` per empty
+    room, None without ``rooms``) and its per-photo counts for the paired intervals."""
+    metrics = evaluate(method, pairs, eval_dir)
+    metrics["false_people"] = false_people(family, method, rooms) if rooms.is_dir() else None
+    return metrics, per_photo_counts(eval_dir, pair_gt)
+
+
 #: the figure's curves: (run, line style, legend)
 CURVES = ((CONTROL, "o--", "the control: the default family only, 450 steps"),
           (None, "o-", "every other family, 450 steps"),
@@ -282,11 +290,8 @@ def main() -> int:
         pairs = family_pairs(fam, photos, gt, out)
         pair_gt = CocoGroundTruth(pairs / "annotations.json")
         for name in names:
-            eval_dir = out / fam / name.replace(" ", "_")
-            results.setdefault(name, {})[fam] = evaluate(name, pairs, eval_dir)
-            counts.setdefault(name, {})[fam] = per_photo_counts(eval_dir, pair_gt)
-            results[name][fam]["false_people"] = false_people(fam, name, Path(args.rooms)) \
-                if Path(args.rooms).is_dir() else None
+            results.setdefault(name, {})[fam], counts.setdefault(name, {})[fam] = score(
+                name, fam, pairs, pair_gt, out / fam / name.replace(" ", "_"), Path(args.rooms))
             print(f"{fam} {name}: {time.time() - t0:.0f} s", file=sys.stderr)
     from pose_film import clear_pck
 

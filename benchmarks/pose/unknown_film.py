@@ -1,7 +1,7 @@
 """The "unknown film" protocol of `shadowpose adapt`: a user's film no network was trained on.
 
 Usage (each step is one command, so that each can run under the CPU lock by itself):
-    .venv/bin/python benchmarks/pose/unknown_film.py make --family second|third|sim16 [--out bench_out/unknown_film]
+    .venv/bin/python benchmarks/pose/unknown_film.py make --family second|third|sim16|randomised [--out bench_out/unknown_film]
     .venv/bin/shadowpose adapt OUT/FAMILY/footage --clear OUT/FAMILY/clear --out OUT/FAMILY/adapted.safetensors --minutes 15
     .venv/bin/python benchmarks/pose/unknown_film.py evaluate --family FAMILY [--out ...]
     .venv/bin/python benchmarks/pose/unknown_film.py rejudge --family FAMILY [--recipe R] [--labels]   # today's ship rules on that run
@@ -60,7 +60,8 @@ from shadowpose.pose.formats import CocoGroundTruth
 
 SHARED = Path("../shared/data")
 VIDEOS = ["lab_1person_cam1.mp4", "lab_1person_cam3.mp4", "indoor_walk_1person.mp4", "indoor_fitness_1person.mp4"]
-FAMILIES = {"second": "the second film model", "third": "the third family", "sim16": "the simulator at severity 1.6"}
+FAMILIES = {"second": "the second film model", "third": "the third family", "sim16": "the simulator at severity 1.6",
+            "randomised": "one draw of the randomised family"}
 #: Recipes beside adapt's own (``AdaptSizes`` changes): "film-only" is adapt without
 #: self-training on the footage and at the fitted layer count alone (the recipe before both),
 #: "exact-layers" with the footage, at the fitted layer count alone; "mean-teacher": adapt's
@@ -101,6 +102,10 @@ class UserFilm:
             from shadowpose.film.third import render_third, sample_third
 
             return render_third(rgb, sample_third(np.random.default_rng(self.seed), layers), g)
+        if self.family == "randomised":
+            from shadowpose.film.randomised import render_randomised, sample_randomised
+
+            return render_randomised(rgb, sample_randomised(np.random.default_rng(self.seed), layers), g)
         from shadowpose.film import render, sample_fields, sample_params, severity_ranges
 
         params = sample_params(np.random.default_rng(self.seed), layers, severity_ranges(1.6))
