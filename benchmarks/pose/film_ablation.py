@@ -113,12 +113,13 @@ def main() -> int:
     t0 = time.time()
     results: dict = {}
     counts: dict = {}
+    pair_gts: dict = {}
     for fam in args.families:
         pairs = family_pairs(fam, photos, gt, Path(args.pairs))
-        pair_gt = CocoGroundTruth(pairs / "annotations.json")
+        pair_gts[fam] = CocoGroundTruth(pairs / "annotations.json")
         for run in runs:
             results.setdefault(run.name, {})[fam], counts.setdefault(run.name, {})[fam] = score(
-                run.name, fam, pairs, pair_gt, out / fam / run.name, Path(args.rooms))
+                run.name, fam, pairs, pair_gts[fam], out / fam / run.name, Path(args.rooms))
             print(f"{fam} {run.name}: {time.time() - t0:.0f} s", file=sys.stderr, flush=True)
     clear = clear_pck(gt, photos, backends=[METHODS[r.name][0] for r in runs])
     rows = []
@@ -136,11 +137,10 @@ def main() -> int:
                          "clear_pck": clear[METHODS[run.name][0]].pck})
     beside = []
     for fam in args.families:   # the randomised family alone against the leave-one-out protocol's arms
-        pair_gt = CocoGroundTruth(family_pairs(fam, photos, gt, Path(args.pairs)) / "annotations.json")
         for arm in PROTOCOL_ARMS:
             eval_dir = Path(args.pairs) / fam / arm.format(family=fam)
             if (eval_dir / "per_image.csv").is_file():
-                theirs = per_photo_counts(eval_dir, pair_gt)
+                theirs = per_photo_counts(eval_dir, pair_gts[fam])
                 beside.append({"family": fam, "arm": arm.format(family=fam), "layers": {
                     str(n): {"kr": float(theirs[n]["kr"][:, 0].sum() / max(theirs[n]["kr"][:, 1].sum(), 1)),
                              "control_vs_arm": paired_interval(counts[CONTROL][fam][n]["kr"], theirs[n]["kr"])}

@@ -64,7 +64,8 @@ RUN_BOX = "oriented"
 #: the most accurate point that meets the speed targets (issue 40), a live camera included since a
 #: second frame goes in flight when the pipeline falls behind (``fast``: the default until then).
 #: The next box up (352x272: +0.05 KR) and the 4-stage cut (``openpose-film-4``) meet the file
-#: targets but drop 1.8-5 % of a live 30 frames/s camera's frames (docs/STREAM.md "The frontier with the cut")
+#: targets but not the live one beside a busy process: p95 170-196 ms against balanced's 135-138
+#: (≤ 150 wanted; docs/STREAM.md "The frontier with the cut")
 QUALITY = {
     "fast": ("openpose-film-fast", "256x192", "fixed"),
     "balanced": (RUN_BACKEND, RUN_NET_RESOLUTION, RUN_BOX),
