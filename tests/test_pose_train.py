@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 
 import cv2
@@ -430,10 +431,18 @@ def test_a_run_from_init_resumes_to_the_weights_of_an_uninterrupted_run(tmp_path
 
 
 def test_onnx_export_equals_pytorch_at_any_input_size(teacher, tmp_path):
+    import onnx as onnx_format
+
     from shadowpose.pose.onnx_runtime import OnnxNetwork
     from shadowpose.pose.torch_openpose import export_onnx
 
-    onnx = OnnxNetwork(export_onnx(teacher, tmp_path / "pose.onnx"))
+    path = export_onnx(teacher, tmp_path / "pose.onnx")
+    ops = [n.op_type for n in onnx_format.load(str(path)).graph.node]
+    convs = sum(isinstance(m, torch.nn.Conv2d) for m in teacher.modules())
+    # each "SAME" padding is its convolution's pads attribute: a Pad node would be run apart
+    # from the convolution and out of ONNX Runtime's blocked layout (EXPORT_VERSION 2)
+    assert "Pad" not in ops and ops.count("Conv") == convs
+    onnx = OnnxNetwork(path)
     for shape in ((1, 3, 192, 256), (2, 3, 240, 320)):
         x = torch.rand(*shape) * 255
         with torch.no_grad():
@@ -442,6 +451,25 @@ def test_onnx_export_equals_pytorch_at_any_input_size(teacher, tmp_path):
     (tmp_path / "bad.onnx").write_bytes(b"garbage")
     with pytest.raises(ModelError, match="bad.onnx: not an ONNX model"):
         OnnxNetwork(tmp_path / "bad.onnx")
+
+
+def test_same_padding_pads_as_tensorflow_at_every_stride_and_size():
+    import torch.nn.functional as F
+
+    from shadowpose.pose.torch_openpose import SameConv
+
+    torch.manual_seed(0)
+    for k, stride in ((3, 1), (3, 2), (1, 1), (1, 2)):
+        conv = SameConv(4, 5, k, stride)
+        for h, w in ((16, 16), (17, 15), (9, 12)):
+            x = torch.rand(1, 4, h, w)
+            pads = []
+            for size in (w, h):   # TensorFlow's SAME: out = ceil(size / stride), the extra pixel at the end
+                total = max((math.ceil(size / stride) - 1) * stride + k - size, 0)
+                pads += [total // 2, total - total // 2]
+            expected = F.conv2d(F.pad(x, pads), conv.weight, conv.bias, stride)
+            with torch.no_grad():
+                assert torch.allclose(conv(x), expected, atol=1e-6), (k, stride, h, w)
 
 
 def test_the_shipped_film_network_loads_through_every_entry_point(tmp_path, astronaut, capsys):

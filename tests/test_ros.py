@@ -273,7 +273,7 @@ def test_the_node_publishes_ros4hri_bodies_from_a_covered_camera_topic(roscore, 
     result = next(iter(Pipeline(smooth=False).stream([frame])))
     expected = ros.skeleton_points(result.people[0].keypoints, frame.shape[1], frame.shape[0])
     np.testing.assert_allclose(np.array(first["points"]), expected, atol=2e-3)
-    assert (expected[:, 2] > 0).sum() >= 8   # a person, not a stray part (9 of 18 at run's 320x240 box)
+    assert (expected[:, 2] > 0).sum() >= 8   # a person, not a stray part (at run's default box)
     roi = got["rois"][0]
     assert roi["topic"] == ros.ROI_TOPIC.format(id=ids[0][0])
     np.testing.assert_allclose(roi["box"], ros.body_box(result.people[0].keypoints, frame.shape[1], frame.shape[0]),

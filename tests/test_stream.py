@@ -492,15 +492,15 @@ def test_box_and_quality_reach_the_pipeline(portrait_film_video, tmp_path, capsy
 
     fixed, turned = run("--box", "fixed"), run()             # turned to the frame: the default
     assert turned == people(signals=False) and fixed == people(box="fixed", signals=False)
-    backend, resolution, box = QUALITY["balanced"]
-    assert turned == run("--quality", "balanced") and (resolution, box) == ("320x240", "oriented")
-    backend, resolution, box = QUALITY["fast"]
-    assert run("--quality", "fast") == people(backend=backend, net_resolution=resolution, box=box, signals=False)
+    balanced = QUALITY["balanced"]
+    assert turned == run("--quality", "balanced") and (balanced.net_resolution, balanced.box) == ("352x272", "oriented")
+    assert run("--quality", "fast") == people(**QUALITY["fast"].options(), signals=False)
     assert turned != fixed                                   # a portrait frame: the turned box sees it larger
-    backend, resolution, box = QUALITY["accurate"]
-    assert run("--quality", "accurate") == people(backend=backend, net_resolution=resolution, box=box, signals=False)
-    assert main(["run", "--source", str(portrait_film_video), "--quality", "accurate", "--box", "fixed"]) == 2
-    assert "--quality accurate sets the network" in capsys.readouterr().err
+    assert run("--quality", "accurate") == people(**QUALITY["accurate"].options(), signals=False)
+    for flag in (["--box", "fixed"], ["--zoom", "2"], ["--zoom-resolution", "256x192"]):
+        assert main(["run", "--source", str(portrait_film_video), "--quality", "accurate", *flag]) == 2
+        assert f"--quality accurate sets the network, --net-resolution, --box and --zoom: drop {flag[0]}" \
+            in capsys.readouterr().err
     with pytest.raises(SystemExit) as stop:   # argparse's choices: its one line, exit 2
         main(["run", "--source", str(portrait_film_video), "--quality", "best"])
     assert stop.value.code == 2 and "invalid choice: 'best'" in capsys.readouterr().err

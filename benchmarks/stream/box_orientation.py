@@ -85,7 +85,7 @@ def main() -> int:
             film = VideoFilm(layers, seed=0)
             covered[name] = [film(f, n, 30.0) for n, f in enumerate(frames)]
         for label, backend, resolution, box in CONFIGS:
-            pipe = Pipeline(backend=backend, net_resolution=resolution, box=box)
+            pipe = Pipeline(backend=backend, net_resolution=resolution, box=box, zoom=1.0)   # the box alone
             n_c = n_te = frames_done = 0
             seconds = 0.0
             for name, frames in covered.items():

@@ -28,7 +28,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from box_orientation import portrait_args, read_frames  # noqa: E402  (the same frames and options)
 
-CONFIGS = [  # (backend, net_resolution, box)
+CONFIGS = [  # (backend, net_resolution, box[, zoom, zoom_resolution]: shadowpose.stream.zoom)
     ("openpose-film-fast", "256x192", "fixed"),
     ("openpose-film-fast", "256x192", "oriented"),
     ("openpose-film-fast", "320x240", "oriented"),
@@ -42,7 +42,27 @@ CONFIGS = [  # (backend, net_resolution, box)
     ("openpose-film", "256x192", "oriented"),
     ("openpose-film", "320x240", "oriented"),
     ("openpose-film", "432x368", "oriented"),
+    # the whole frame at the box, then each frame cropped to where its people were (issue 40's zoomed pass)
+    ("openpose-film-fast", "352x272", "oriented", "1.25", "352x272"),
+    ("openpose-film-fast", "352x272", "oriented", "1.75", "256x192"),
+    ("openpose-film-fast", "352x272", "oriented", "2", "256x192"),
+    ("openpose-film-fast", "352x272", "oriented", "1.75", "288x224"),
+    ("openpose-film-4", "352x272", "oriented", "1.75", "256x192"),
+    ("openpose-film-4", "352x272", "oriented", "1.75", "288x224"),
+    ("openpose-film", "352x272", "oriented", "1.75", "256x192"),
+    ("openpose-film", "352x272", "oriented", "1.75", "288x224"),
+    ("openpose-film-4", "352x272", "oriented", "1.5", "256x192"),
+    ("openpose-film-4", "352x272", "oriented", "1.5", "288x224"),
+    ("openpose-film-4", "352x272", "oriented", "1.75", "320x240"),
+    ("openpose-film-4", "320x240", "oriented", "1.75", "256x192"),
+    ("openpose-film-fast", "320x240", "oriented", "1.75", "256x192"),
 ]
+
+
+def config_name(config: tuple) -> str:
+    """BACKEND/WxH/BOX, and /zoomZ@WxH for a zoomed configuration (what --only names)."""
+    name = "/".join(config[:3])
+    return name + (f"/zoom{config[3]}@{config[4]}" if len(config) > 3 else "")
 
 
 def covered_clips(args: argparse.Namespace, size: tuple[int, int]) -> tuple[dict, dict, float, dict]:
@@ -64,23 +84,28 @@ def covered_clips(args: argparse.Namespace, size: tuple[int, int]) -> tuple[dict
 
 def main() -> int:
     from shadowpose.metrics.pose import twin_counts
-    from shadowpose.stream.pipeline import QUALITY, Pipeline
+    from shadowpose.stream.pipeline import QUALITY, Pipeline, Quality
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--only", nargs="+", default=None, metavar="BACKEND/WxH[/BOX]",
+    ap.add_argument("--only", nargs="+", default=None, metavar="BACKEND/WxH[/BOX[/zoomZ@WxH]]",
                     help="only these configurations, side by side (e.g. openpose-film-4/320x240, the box oriented "
-                         "unless /fixed is given; give another --out)")
+                         "unless /fixed is given; openpose-film-fast/352x272/oriented/zoom1.75@256x192; "
+                         "give another --out)")
     args, size, out = portrait_args(ap, "bench_out/quality_frontier")
-    named = {f"{b}/{r}/{x}" for b, r, x in CONFIGS}
-    asked = {o if o.count("/") == 2 else f"{o}/oriented" for o in args.only or ()}
+    named = {config_name(c) for c in CONFIGS}
+    asked = {o if o.count("/") >= 2 else f"{o}/oriented" for o in args.only or ()}
     if asked - named:
         ap.error(f"--only: {', '.join(sorted(asked - named))} is not a configuration here ({', '.join(sorted(named))})")
-    configs = [c for c in CONFIGS if args.only is None or "/".join(c) in asked]
+    configs = [c for c in CONFIGS if args.only is None or config_name(c) in asked]
     _, clear_people, threshold, covered = covered_clips(args, size)
     rows = []
-    for backend, resolution, box in configs:
-        pipe = Pipeline(backend=backend, net_resolution=resolution, box=box)
-        row = {"backend": backend, "net_resolution": resolution, "box": box, "kr": {}, "frames": 0, "seconds": 0.0}
+    for backend, resolution, box, *zoom in configs:
+        pipe = Pipeline(backend=backend, net_resolution=resolution, box=box,
+                        **({"zoom": float(zoom[0]), "zoom_resolution": zoom[1]} if zoom else {"zoom": 1.0}))
+        row = {"backend": backend, "net_resolution": resolution, "box": box + (f", zoom {zoom[0]} at {zoom[1]}"
+                                                                                if zoom else ""),
+               "description": Quality(backend, resolution, box, *((float(zoom[0]), zoom[1]) if zoom else ())).describe(),
+               "kr": {}, "frames": 0, "seconds": 0.0}
         for layers in args.layers:
             n_c = n_te = 0
             for name, frames in covered[layers].items():
@@ -99,8 +124,7 @@ def main() -> int:
         mean = np.mean(list(r["kr"].values()))
         r["frontier"] = not any(np.mean(list(o["kr"].values())) >= mean and o["frames_per_s"] >= r["frames_per_s"]
                                 and o is not r for o in rows)
-        r["quality"] = [q for q, (b, res, bx) in QUALITY.items() if (b, res, bx) == (r["backend"], r["net_resolution"],
-                                                                                       r["box"])]
+        r["quality"] = [q for q, point in QUALITY.items() if point.describe() == r["description"]]
     (out / "quality_frontier.json").write_text(json.dumps({"videos": [str(v) for v in args.videos], "size": size,
                                                            "rows": rows}, indent=1))
     print("| network | box | " + " | ".join(f"KR {n} layers" for n in args.layers)

@@ -80,22 +80,21 @@ def main() -> int:
                     metavar="MIN_CUTOFF,BETA", help="other One-Euro settings to measure (default: 1,0.3 1,1 2,0.3)")
     ap.add_argument("--still-frames", type=int, default=90)
     args, size, out = portrait_args(ap, "bench_out/run_losses")
-    backend, resolution, box = QUALITY[args.quality]
+    point = QUALITY[args.quality]
+    backend, resolution, box = point.backend, point.net_resolution, point.box
     clips, clear_people, threshold, covered = covered_clips(args, size)
     still = clips[args.videos[-1].stem][0]
     still_covered = {layers: [VideoFilm(layers, seed=1)(still, n, 30.0) for n in range(args.still_frames)]
                      for layers in args.layers}
 
     network = create_estimator(backend, net_resolution=resolution, box=box)
+    # every arm sees each frame whole (zoom 1): what tracking and smoothing cost, not what a crop gains
+    same = {"backend": backend, "net_resolution": resolution, "box": box, "zoom": 1.0}
     arms = [("1. the network, frame by frame", lambda frames: [network.predict(f) for f in frames]),
-            ("2. run without tracking", Pipeline(backend=backend, net_resolution=resolution,
-                                                                     box=box, track=False)),
-            ("3. run, tracking, no smoothing", Pipeline(backend=backend, net_resolution=resolution, box=box,
-                                                        smooth=False)),
-            ("4. run as shipped (One-Euro 1 Hz, beta 0.05)", Pipeline(backend=backend, net_resolution=resolution,
-                                                                      box=box))]
-    arms += [(f"5. smoothing min_cutoff {c:g} Hz, beta {b:g}", Pipeline(backend=backend, net_resolution=resolution,
-                                                                       box=box, min_cutoff=c, beta=b))
+            ("2. run without tracking", Pipeline(**same, track=False)),
+            ("3. run, tracking, no smoothing", Pipeline(**same, smooth=False)),
+            ("4. run as shipped (One-Euro 1 Hz, beta 0.05)", Pipeline(**same))]
+    arms += [(f"5. smoothing min_cutoff {c:g} Hz, beta {b:g}", Pipeline(**same, min_cutoff=c, beta=b))
              for c, b in args.smoothers]
 
     def people_of(arm, frames):

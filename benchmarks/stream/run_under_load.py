@@ -55,11 +55,21 @@ CONFIGS = {
     "--quality balanced --realtime --pose-workers 1": ["--quality", "balanced", "--realtime", "--pose-workers", "1"],
     # larger boxes for the 2-stage network, and the 6-stage network's first 4 stages (issue 40's candidates)
     **{f"fast {box}{live}": ["--backend", "openpose-film-fast", "--net-resolution", box, "--box", "oriented",
-                             *(["--realtime"] if live else [])]
+                             "--zoom", "1", *(["--realtime"] if live else [])]
        for box in ("352x272", "384x288") for live in ("", " --realtime")},
-    "film-4 320x240": ["--backend", "openpose-film-4", "--net-resolution", "320x240", "--box", "oriented"],
+    "film-4 320x240": ["--backend", "openpose-film-4", "--net-resolution", "320x240", "--box", "oriented", "--zoom", "1"],
     "film-4 320x240 --realtime": ["--backend", "openpose-film-4", "--net-resolution", "320x240", "--box", "oriented",
-                                  "--realtime"],
+                                  "--zoom", "1", "--realtime"],
+    # the whole frame at a box, then each frame cropped to where its people were, at 256x192 (shadowpose.stream.zoom)
+    **{f"{name} {whole} zoom{live}": ["--backend", backend, "--net-resolution", whole, "--box", "oriented",
+                                      "--zoom", "1.75", "--zoom-resolution", "256x192", *(["--realtime"] if live else [])]
+       for name, backend, whole in (("fast", "openpose-film-fast", "352x272"), ("film-4", "openpose-film-4", "320x240"),
+                                    ("film-4", "openpose-film-4", "352x272"), ("film", "openpose-film", "352x272"))
+       for live in ("", " --realtime")},
+    **{f"fast 352x272 zoom every {n}{live}": ["--backend", "openpose-film-fast", "--net-resolution", "352x272",
+                                              "--zoom", "1.75", "--zoom-resolution", "256x192", "--zoom-whole-every",
+                                              str(n), *(["--realtime"] if live else [])]
+       for n in (10, 20, 30) for live in ("", " --realtime")},
 }
 SUMMARY = re.compile(r"(?P<frames>\d+) frames in (?P<wall>[\d.]+) s \((?P<fps>[\d.]+) frames/s[^)]*\); dropped (?P<dropped>\d+) "
                      r"\((?P<drop_pct>[\d.]+) %\).*?(latency p50 (?P<p50>[\d.]+) ms, p95 (?P<p95>[\d.]+) ms)?"

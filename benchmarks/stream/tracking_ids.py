@@ -55,7 +55,7 @@ def record(film: Path, backend: str, cache: Path) -> tuple[list[list[np.ndarray]
             frames.append([kps[at + i] for i in range(c)])
             at += c
         return frames, data["times"].tolist(), int(data["width"])
-    pipe = Pipeline(enhancer="none", backend=backend, track=False, smooth=False)
+    pipe = Pipeline(enhancer="none", backend=backend, track=False, smooth=False, zoom=1.0)   # every frame whole
     frames, times, width = [], [], 0
     for r in pipe.stream(str(film)):
         frames.append([p.keypoints for p in r.people])

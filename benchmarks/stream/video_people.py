@@ -140,6 +140,8 @@ def main() -> int:
     ap.add_argument("--layers", type=int, nargs="+", default=[0, 1, 2, 3], help="0: the camera alone (once)")
     ap.add_argument("--severities", type=float, nargs="+", default=[1.0, 1.6])
     ap.add_argument("--net-resolution", default="256x192", help="the network box (default 256x192, as `run`)")
+    ap.add_argument("--zoom", type=float, default=1.0, help="the pipeline's zoom (default 1: off; shadowpose.stream.zoom)")
+    ap.add_argument("--zoom-resolution", default=None, help="the zoomed passes' box (default: --net-resolution)")
     ap.add_argument("--box", choices=["oriented", "fixed"], default="fixed",
                     help="the network box: as given (default, as `run`), or turned to each frame (`run --box oriented`)")
     ap.add_argument("--methods", nargs="*", default=list(METHODS), choices=list(METHODS),
@@ -181,7 +183,8 @@ def main() -> int:
         for name, (backend, enhancer) in methods.items():
             ids, kept, truth, per_person = [], [], [], []   # per frame; confirmation runs within each video
             for path, people in films[(sev, n)]:
-                pipe = Pipeline(enhancer=enhancer, backend=backend, box=args.box, net_resolution=args.net_resolution)
+                pipe = Pipeline(enhancer=enhancer, backend=backend, box=args.box, net_resolution=args.net_resolution,
+                                zoom=args.zoom, zoom_resolution=args.zoom_resolution)
                 video_ids = [list(r.ids) for r in pipe.stream(str(path))]
                 ids += video_ids
                 kept += confirmed(video_ids)

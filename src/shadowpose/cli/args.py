@@ -41,12 +41,16 @@ MAX_NET_SIDE = 2048
 
 
 def resolution(text: str) -> tuple[int, int]:
-    from ..pose.openpose import parse_resolution
+    from ..pose.openpose import NET_MULTIPLE, parse_resolution
 
     try:
         w, h = parse_resolution(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+    if any(side != -1 and side % NET_MULTIPLE for side in (w, h)):
+        near = "x".join(str(side if side == -1 else max(NET_MULTIPLE, round(side / NET_MULTIPLE) * NET_MULTIPLE))
+                        for side in (w, h))
+        raise argparse.ArgumentTypeError(f"{text}: each side must be a multiple of {NET_MULTIPLE} (e.g. {near})")
     if max(w, h) > MAX_NET_SIDE:
         raise argparse.ArgumentTypeError(f"{text}: a side above {MAX_NET_SIDE} needs more memory than a frame is worth")
     return w, h

@@ -8,7 +8,8 @@ import sys
 
 from ..errors import InputError
 from . import signals
-from .args import FINITE, NON_NEGATIVE_INT, POSITIVE, POSITIVE_INT, add_backend_args, add_min_hits, augmentation, enhancer_help
+from .args import (FINITE, NON_NEGATIVE_INT, POSITIVE, POSITIVE_INT, add_backend_args, add_min_hits, augmentation,
+                   enhancer_help, number, resolution)
 
 
 def _mqtt_publisher(args: argparse.Namespace, camera: str):
@@ -32,22 +33,35 @@ def _mqtt_publisher(args: argparse.Namespace, camera: str):
 
 
 def apply_quality(args: argparse.Namespace) -> None:
-    """``--quality NAME``: the network, its input box and the box's orientation of that point of
-    the accuracy/speed frontier (:data:`~shadowpose.stream.pipeline.QUALITY`); with any of
-    ``--backend``, ``--net-resolution``, ``--box`` changed too: one line, exit 2."""
-    from ..stream.pipeline import QUALITY, RUN_BACKEND, RUN_BOX, RUN_NET_RESOLUTION
+    """``--quality NAME``: the network, its input box, the box's orientation and the zoom of that
+    point of the accuracy/speed frontier (:data:`~shadowpose.stream.pipeline.QUALITY`); with any
+    of ``--backend``, ``--net-resolution``, ``--box``, ``--zoom``, ``--zoom-resolution`` changed
+    too: one line, exit 2."""
+    from ..stream.pipeline import QUALITY, RUN_BACKEND, RUN_BOX, RUN_NET_RESOLUTION, RUN_ZOOM
 
     if args.quality is None:
         return
+    zoom_box = "x".join(map(str, args.zoom_resolution)) if args.zoom_resolution else None
     given = [flag for flag, value, default in (("--backend", args.backend, RUN_BACKEND),
                                                ("--net-resolution", "x".join(map(str, args.net_resolution)),
-                                                RUN_NET_RESOLUTION), ("--box", args.box, RUN_BOX))
+                                                RUN_NET_RESOLUTION), ("--box", args.box, RUN_BOX),
+                                               ("--zoom", args.zoom, RUN_ZOOM),
+                                               ("--zoom-resolution", zoom_box, None))
              if value != default]
     if given:
-        raise InputError(f"--quality {args.quality} sets the network, --net-resolution and --box: drop {given[0]} "
-                         "or --quality")
-    backend, resolution, box = QUALITY[args.quality]
-    args.backend, args.net_resolution, args.box = backend, tuple(int(v) for v in resolution.split("x")), box
+        raise InputError(f"--quality {args.quality} sets the network, --net-resolution, --box and --zoom: drop "
+                         f"{given[0]} or --quality")
+    point = QUALITY[args.quality]
+    args.backend, args.box, args.zoom = point.backend, point.box, point.zoom
+    args.net_resolution = tuple(int(v) for v in point.net_resolution.split("x"))
+    args.zoom_resolution = point.zoom_resolution
+
+
+def zoom_options(args: argparse.Namespace) -> dict:
+    """The pipeline's ``zoom`` and ``zoom_resolution`` from ``--zoom`` and ``--zoom-resolution``."""
+    box = args.zoom_resolution
+    return {"zoom": args.zoom, "zoom_resolution": "x".join(map(str, box)) if isinstance(box, tuple) else box,
+            "zoom_whole_every": args.zoom_whole_every}
 
 
 def cameras_of(args: argparse.Namespace) -> list | None:
@@ -230,7 +244,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                         save_enhanced=args.save_enhanced, save_annotated=args.save_annotated,
                         keep_images=args.show_image, onnx=not args.no_onnx, multi_person=args.multi_person,
                         pose_options=augmentation(args), pose_workers=args.pose_workers,
-                        signals=signals_wanted)
+                        signals=signals_wanted, **zoom_options(args))
         say_signals(pipe, "run")
         if specs:
             print(f"shadowpose run: {len(names)} cameras ({', '.join(names)}), one network", file=sys.stderr)
@@ -305,7 +319,7 @@ def cmd_ros(args: argparse.Namespace) -> int:
     pipe = Pipeline(enhancer=args.enhancer, backend=args.backend, net_resolution="x".join(map(str, args.net_resolution)),
                     box=args.box, smooth=not args.no_smooth, min_hits=args.min_hits, threads=args.threads,
                     onnx=not args.no_onnx, multi_person=args.multi_person, pose_options=augmentation(args),
-                    pose_workers=args.pose_workers, signals=signals_wanted)
+                    pose_workers=args.pose_workers, signals=signals_wanted, **zoom_options(args))
     say_signals(pipe, "ros")
     ros.init_node(args.node_name)
     publisher = results = None
@@ -367,15 +381,30 @@ def camera_specs(args: argparse.Namespace) -> list:
 
 def _add_pipeline_args(p: argparse.ArgumentParser) -> None:
     """The pipeline's options that `run` and `ros` share: enhancer, pose backend, pose workers."""
-    from ..stream.pipeline import DEFAULT_QUALITY, QUALITY, RUN_BACKEND, RUN_BOX, RUN_ENHANCER, RUN_NET_RESOLUTION
+    from ..stream.pipeline import (DEFAULT_QUALITY, QUALITY, RUN_BACKEND, RUN_BOX, RUN_ENHANCER, RUN_NET_RESOLUTION,
+                                   RUN_ZOOM)
+    from ..pose.openpose import format_resolution, parse_resolution
+    from ..stream.zoom import WHOLE_EVERY, ZOOM_BOX_SCALE, ZOOM_RANGE, zoomed_box
 
     p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER))
     p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
     add_backend_args(p, default=RUN_BACKEND, net_resolution=RUN_NET_RESOLUTION, box=RUN_BOX)
     p.add_argument("--quality", choices=tuple(QUALITY), default=None,
-                   help="a point of the accuracy/speed frontier in place of --backend/--net-resolution/--box: "
-                        + "; ".join(f"{q}: {b} {r} {x}" for q, (b, r, x) in QUALITY.items())
+                   help="a point of the accuracy/speed frontier in place of --backend/--net-resolution/--box/--zoom: "
+                        + "; ".join(f"{q}: {point.describe()}" for q, point in QUALITY.items())
                         + f" (default: {DEFAULT_QUALITY}; docs/STREAM.md)")
+    p.add_argument("--zoom", type=number(float, *ZOOM_RANGE), default=RUN_ZOOM, metavar="Z",
+                   help=f"crop each frame's network pass to where its camera's people were in an earlier frame, "
+                        f"to at least 1/Z of the frame ({ZOOM_RANGE[0]:g}..{ZOOM_RANGE[1]:g}; default {RUN_ZOOM:g}"
+                        f"{': off' if RUN_ZOOM == 1 else ''}; whole-frame passes find people who enter: "
+                        "--zoom-whole-every; docs/STREAM.md \"Zoom\")")
+    p.add_argument("--zoom-whole-every", type=POSITIVE_INT, default=WHOLE_EVERY, metavar="N",
+                   help=f"with --zoom, one frame in N goes through whole (default {WHOLE_EVERY}): a person who "
+                        "enters is found within about 2N frames")
+    p.add_argument("--zoom-resolution", type=resolution, default=None, metavar="WxH",
+                   help=f"the network's box for the cropped passes (default: the --net-resolution box scaled by "
+                        f"{ZOOM_BOX_SCALE:g}, {RUN_NET_RESOLUTION} → "
+                        f"{format_resolution(zoomed_box(parse_resolution(RUN_NET_RESOLUTION)))})")
     p.add_argument("--pose-workers", type=POSITIVE_INT, default=None, metavar="N",
                    help="frames whose pose network runs at once, one thread each with the default --threads "
                         "(default: on ≤ 2 cores one per core when no enhancer runs and the network runs on ONNX "

@@ -30,7 +30,7 @@ from ..io.files import atomic_path, sha256_of
 #: The key of an exported ONNX file's metadata that holds its recommended grouping (JSON), as in a weights file.
 ONNX_GROUPING_KEY = "grouping"
 #: Bumped whenever the export changes (opset, graph, metadata): cached exports of another version are not used.
-EXPORT_VERSION = 1
+EXPORT_VERSION = 2
 
 
 def onnx_available() -> bool:

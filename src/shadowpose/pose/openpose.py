@@ -39,6 +39,8 @@ if TYPE_CHECKING:   # torch is imported where the torch engine or training needs
     import torch
 
 NET_STRIDE = 8
+#: the network input's sides are multiples of this (the trunk's stride-2 layers pad as TensorFlow's SAME for even sizes)
+NET_MULTIPLE = 16
 DEFAULT_NET_RESOLUTION = (432, 368)
 #: How the network runs (see :class:`OpenPoseEstimator`).
 ENGINES = ("cv2", "torch", "onnx")
@@ -131,7 +133,7 @@ def oriented_box(image_wh: tuple[int, int], box: tuple[int, int]) -> tuple[int, 
     return bh, bw
 
 
-def network_input_size(image_wh: tuple[int, int], net_resolution: tuple[int, int], multiple: int = 16,
+def network_input_size(image_wh: tuple[int, int], net_resolution: tuple[int, int], multiple: int = NET_MULTIPLE,
                        box: str = "fixed") -> tuple[int, int]:
     """The (w, h) the network sees for an image of size ``image_wh``.
 

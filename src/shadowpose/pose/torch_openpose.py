@@ -46,6 +46,25 @@ NUM_STAGES = 6
 HEATMAP_CHANNELS, PAF_CHANNELS = 19, 38
 
 
+class _PaddedConv(torch.autograd.Function):
+    """A convolution after zero padding (F.pad order: left, right, top, bottom), exported to ONNX
+    as one ``Conv`` whose ``pads`` attribute holds the padding. The exporter's own translation of
+    F.pad is a separate ``Pad`` node that ONNX Runtime neither fuses into the convolution nor runs
+    in its blocked (NCHWc) layout: 30 ``Pad`` nodes and the layout changes around each took 28 %
+    of the 2-stage network's time at 352x272 (docs/benchmarks/speed.md, "One Conv per layer")."""
+
+    @staticmethod
+    def forward(ctx, x, weight, bias, stride, dilation, groups, pads):
+        return F.conv2d(F.pad(x, pads), weight, bias, stride, 0, dilation, groups)
+
+    @staticmethod
+    def symbolic(g, x, weight, bias, stride, dilation, groups, pads):
+        left, right, top, bottom = pads
+        inputs = [x, weight] if bias is None else [x, weight, bias]
+        return g.op("Conv", *inputs, strides_i=list(stride), dilations_i=list(dilation), group_i=groups,
+                    pads_i=[top, left, bottom, right])
+
+
 class SameConv(nn.Conv2d):
     """nn.Conv2d with TensorFlow "SAME" padding (extra row/column at the bottom/right)."""
 
@@ -59,6 +78,10 @@ class SameConv(nn.Conv2d):
             else:
                 total = max((math.ceil(size / s) - 1) * s + (k - 1) * d + 1 - size, 0)
             pads += [total // 2, total - total // 2]
+        if torch.onnx.is_in_onnx_export():
+            return _PaddedConv.apply(x, self.weight, self.bias, self.stride, self.dilation, self.groups, tuple(pads))
+        if pads[0] == pads[1] and pads[2] == pads[3]:   # symmetric: the convolution pads (no copy of x)
+            return F.conv2d(x, self.weight, self.bias, self.stride, (pads[2], pads[0]), self.dilation, self.groups)
         return F.conv2d(F.pad(x, pads), self.weight, self.bias, self.stride, 0, self.dilation, self.groups)
 
 

@@ -33,23 +33,25 @@ import numpy as np
 from ..errors import InputError
 from ..io import write_image
 from ..pose.keypoints import Person
-from ..pose.openpose import BOXES, oriented_box
+from ..pose.openpose import BOXES, format_resolution, oriented_box, parse_resolution
 from ..signals import SignalTracker
 from .camera_names import safe_camera_name
 from .cameras import MultiSource, camera_signal_options
 from .sources import ArraySource, Frame, FrameSource, open_source
 from .stages import StageThreads
 from .tracking import KeypointSmoother, Tracker, prefetch_imports
+from .zoom import WHOLE_EVERY, ZoomRegions, check_zoom, zoomed_box
 
 #: JSON-lines schema version (docs/STREAM.md; the JSON Schema is :data:`SCHEMA_PATH`). 2: each
 #: person's signals (position, zone, yaw, engagement, posture, gestures …) and the record's events;
 #: 3: the record's ``camera`` (several cameras in one run)
 STREAM_SCHEMA = 3
 SCHEMA_PATH = Path(__file__).with_name("schema.json")
-#: default pose network input box of the pipeline, ``--quality balanced`` (docs/STREAM.md "Quality":
-#: twice the keypoints of 256x192 on a portrait camera, the right count of people in 0.94 of 2-layer
-#: frames against 0.74, 37.8 frames/s end to end idle, 19.6 beside a busy process)
-RUN_NET_RESOLUTION = "320x240"
+#: default pose network input box of the pipeline, ``--quality balanced`` (docs/STREAM.md "Quality"):
+#: since the one-Conv export (EXPORT_VERSION 2) 352x272, +0.05 / +0.06 KR at 2 / 3 layers over
+#: 320x240 on the portrait lab views, 45.6 frames/s end to end idle and 21.3 beside a busy process
+#: (docs/STREAM.md "352x272, the new default")
+RUN_NET_RESOLUTION = "352x272"
 #: the pipeline's default pose backend and enhancer (`shadowpose run` and `shadowpose ros` too): the
 #: 2-stage film-adapted network on the film image itself — no enhanced image ever exists. On covered
 #: indoor videos it reports the right number of people in 74 % of 2-layer frames where the paper's
@@ -59,17 +61,45 @@ RUN_ENHANCER = "none"
 #: the pipeline's network box turned to each frame's orientation (a portrait camera gets a portrait
 #: box of the same pixels: :data:`shadowpose.pose.openpose.BOXES`); "fixed" keeps it as given
 RUN_BOX = "oriented"
+#: the pipeline's zoom: 1 = off, Z = each frame's network pass cropped to where its camera's
+#: people were, to at least 1/Z of the frame (:mod:`shadowpose.stream.zoom`)
+#: Off by default: zoomed (1.75, at 256x192) the 2-stage network finds +0.04 KR at 2 layers on the
+#: portrait lab views, but none at 3, and people are counted a little less often when two are in
+#: the frame (0.82 against 0.85 of the frames; docs/STREAM.md "Zoom")
+RUN_ZOOM = 1.0
 #: ``--quality``: named points of `run`'s accuracy/speed frontier, (backend, net resolution, box)
 #: (benchmarks/stream/quality_frontier.py; docs/STREAM.md "Quality"). ``balanced`` is the default:
 #: the most accurate point that meets the speed targets (issue 40), a live camera included since a
 #: second frame goes in flight when the pipeline falls behind (``fast``: the default until then).
-#: The next box up (352x272: +0.05 KR) and the 4-stage cut (``openpose-film-4``) meet the file
-#: targets but not the live one beside a busy process: p95 170-196 ms against balanced's 135-138
-#: (≤ 150 wanted; docs/STREAM.md "The frontier with the cut")
+#: The next box up (384x288: +0.04 KR) and the 4-stage cut (``openpose-film-4`` 320x240) meet
+#: the file targets but not the live one beside a busy process: p95 158-167 ms against
+#: balanced's 135-148 (≤ 150 wanted; docs/STREAM.md "352x272, the new default")
+@dataclass(frozen=True)
+class Quality:
+    """A named point of `run`'s accuracy/speed frontier: the pipeline options it sets."""
+
+    backend: str
+    net_resolution: str
+    box: str
+    zoom: float = 1.0
+    zoom_resolution: str | None = None
+
+    def options(self) -> dict:
+        """The :class:`Pipeline` keywords of this point."""
+        return {"backend": self.backend, "net_resolution": self.net_resolution, "box": self.box, "zoom": self.zoom,
+                "zoom_resolution": self.zoom_resolution}
+
+    def describe(self) -> str:
+        """One phrase, as ``--help`` and the docs name it: network, box, orientation, zoom."""
+        box = self.zoom_resolution or format_resolution(zoomed_box(parse_resolution(self.net_resolution)))
+        zoom = f", zoom {self.zoom:g} at {box}" if self.zoom > 1 else ""
+        return f"{self.backend} {self.net_resolution} {self.box}{zoom}"
+
+
 QUALITY = {
-    "fast": ("openpose-film-fast", "256x192", "fixed"),
-    "balanced": (RUN_BACKEND, RUN_NET_RESOLUTION, RUN_BOX),
-    "accurate": ("openpose-film", "432x368", "oriented"),
+    "fast": Quality("openpose-film-fast", "256x192", "fixed"),
+    "balanced": Quality(RUN_BACKEND, RUN_NET_RESOLUTION, RUN_BOX, RUN_ZOOM),
+    "accurate": Quality("openpose-film", "432x368", "oriented"),
 }
 DEFAULT_QUALITY = "balanced"
 #: a live source with several pose workers: the second takes frames for this many seconds after
@@ -174,6 +204,8 @@ class StreamStats:
     #: frames a second pose worker took because the pipeline had fallen behind
     live: bool = False
     extra_frames: int = 0
+    #: frames whose network pass was cropped to where their people were (``zoom``)
+    zoomed: int = 0
 
     def count_drop(self) -> None:
         """One frame dropped (the stages' threads call it under their lock)."""
@@ -199,6 +231,8 @@ class StreamStats:
                "fps": round(self.frames / self.wall_s, 2) if self.wall_s > 0 else 0.0,
                "drop_rate": round(self.dropped / (self.frames + self.dropped), 4) if self.frames else 0.0,
                "startup_s": None if self.startup_s is None else round(self.startup_s, 2)}
+        if self.zoomed:
+            out["zoomed"] = self.zoomed
         if self.live and self.wall_s > 0:   # what the camera sent, processed or dropped
             out["camera_fps"] = round((self.frames + self.dropped) / self.wall_s, 2)
             out["two_in_flight_frames"] = self.extra_frames
@@ -234,7 +268,7 @@ class StreamStats:
                           for name, c in s.get("cameras", {}).items())
         rate = f"{s['fps']:.1f} frames/s" + (f" of the camera's {s['camera_fps']:.1f}" if "camera_fps" in s else "")
         behind = (f", {s['two_in_flight_frames']} with two in flight"
-                  if s.get("two_in_flight_frames") else "")
+                  if s.get("two_in_flight_frames") else "") + (f", {s['zoomed']} zoomed" if s.get("zoomed") else "")
         return (f"{s['frames']} frames in {s['wall_s']:.1f} s ({rate}{behind}); dropped {s['dropped']} "
                 f"({100 * s['drop_rate']:.1f} %), corrupt {s['corrupt']}, reconnects {s['reconnects']}{latency}{start}; "
                 f"per frame: {stages}{cameras}")
@@ -302,10 +336,10 @@ class Pipeline:
             with ``enhance(rgb)``.
         backend: a pose backend name (:data:`shadowpose.pose.BACKENDS`), or a ready
             estimator (``predict(rgb)``).
-        net_resolution: the openpose network's input box (default 320x240, turned to the frame's
+        net_resolution: the openpose network's input box (default 352x272, turned to the frame's
             orientation by ``box``: real time on 2 cores; docs/STREAM.md).
-        box: ``"fixed"`` (default: as given) or ``"oriented"`` (the box — and the work box —
-            turned to each frame's orientation, so a portrait camera gets 192x256).
+        box: ``"oriented"`` (default: the box — and the work box — turned to each frame's
+            orientation, so a portrait camera gets 272x352) or ``"fixed"`` (as given).
         work_size: (w, h) box frames are fitted into before enhancement (default: the
             openpose box; 480x360 for mediapipe; with no enhancer and an openpose network, none:
             the network fits the decoded frame itself). Never enlarges.
@@ -343,6 +377,12 @@ class Pipeline:
             needs ``track``): True (default: no camera intrinsics, so no metric fields), a dict
             of its options (``camera_fov``, ``camera_info``, ``camera_height``, ``camera_tilt``,
             ``long_lie_s``), or False. Bad options raise :class:`~shadowpose.errors.InputError` here.
+        zoom: 1 (off) to 3: each frame's network pass cropped to where its camera's people were
+            in an earlier frame, to at least 1/zoom of the frame each way; the same records in
+            every run (:mod:`shadowpose.stream.zoom`). Out of range: InputError.
+        zoom_resolution: the network's box for the cropped passes (None: ``net_resolution``
+            scaled by :data:`~shadowpose.stream.zoom.ZOOM_BOX_SCALE`, 352x272 → 256x192).
+        zoom_whole_every: with zoom, one frame in this many goes through whole (new people).
     """
 
     def __init__(self, enhancer=RUN_ENHANCER, backend=RUN_BACKEND, net_resolution: str = RUN_NET_RESOLUTION,
@@ -351,7 +391,9 @@ class Pipeline:
                  threads: int | None = None, save_enhanced: str | Path | None = None,
                  save_annotated: str | Path | None = None, keep_images: bool = False, onnx: bool = True,
                  multi_person: bool = False, pose_options: dict | None = None,
-                 pose_workers: int | None = None, box: str = RUN_BOX, signals: bool | dict = True) -> None:
+                 pose_workers: int | None = None, box: str = RUN_BOX, signals: bool | dict = True,
+                 zoom: float = RUN_ZOOM, zoom_resolution: str | None = None,
+                 zoom_whole_every: int = WHOLE_EVERY) -> None:
         import os
 
         self._created, self._streamed = time.perf_counter(), False
@@ -389,6 +431,16 @@ class Pipeline:
         if box not in BOXES:
             raise InputError(f"--box must be one of {', '.join(BOXES)}, got {box!r}")
         self.box = box
+        try:
+            self.zoom = check_zoom(zoom)
+        except ValueError as exc:
+            raise InputError(f"--{exc}") from None
+        self.zoom_resolution = zoom_resolution
+        if int(zoom_whole_every) < 1:
+            raise InputError(f"--zoom-whole-every must be at least 1, got {zoom_whole_every!r}")
+        self.zoom_whole_every = int(zoom_whole_every)
+        self._zoom: ZoomRegions | None = None   # one per stream
+        self._zoomed_of: dict[int, object] = {}  # id(a network) → the same network at zoom_resolution
         # (kept for the networks a camera of several may name for itself: made with the same options)
         self._estimator_options = {"net_resolution": net_resolution, "multi_person": multi_person, "video_mode": True,
                                    "box": box, **(pose_options or {})}
@@ -441,6 +493,8 @@ class Pipeline:
         if self.track:
             prefetch_imports()
         warm_up(self.estimator)
+        if self.zoom > 1:   # (before any source opens: a bad zoom box is an error here)
+            self._add_zoomed(self.estimator, backend)
 
     # -- stages ---------------------------------------------------------------------------
 
@@ -494,6 +548,7 @@ class Pipeline:
         options = {spec.name: spec.signals for spec, _ in src.cameras} if multi else {}
         self._estimator_of = {spec.name: self._network(spec.backend) for spec, _ in src.cameras
                               if spec.backend} if multi else {}
+        self._zoom = self._zoom_regions(src.cameras if multi else (), workers, stages.stop.is_set)
         tracks: dict[str | None, _Tracks] = {}
         ids = _IdSpace() if multi else None
         t_start = time.perf_counter()
@@ -535,6 +590,7 @@ class Pipeline:
             stats.wall_s = time.perf_counter() - t_start
             stats.corrupt, stats.reconnects = src.corrupt, src.reconnects
             stats.live, stats.extra_frames = bool(src.live), stages.extra_frames
+            stats.zoomed = self._zoom.zoomed if self._zoom is not None else 0
             if multi:
                 stats.dropped, stats.camera_counts = src.dropped, src.per_camera()
         stages.raise_error()
@@ -564,11 +620,50 @@ class Pipeline:
             self._camera_estimators[backend] = est if getattr(est, "concurrent", False) else _OneAtATime(est)
         return self._camera_estimators[backend]
 
-    def _pose(self, item: tuple) -> tuple:
-        """The pose stage: the people of the enhanced frame (by its camera's network), with its timing."""
+    def _zoom_regions(self, cameras, workers: int, stopped) -> ZoomRegions | None:
+        """One stream's :class:`ZoomRegions` (None without zoom), each camera network's zoomed pass
+        made first (the pose workers only read them)."""
+        if self.zoom <= 1:
+            return None
+        for spec, _ in cameras:
+            if spec.backend:
+                self._add_zoomed(self._network(spec.backend), spec.backend)
+        return ZoomRegions(self.zoom, workers, stopped, self.zoom_whole_every)
+
+    def _add_zoomed(self, estimator, backend) -> None:
+        """Make ``estimator``'s zoomed pass: the same network (``backend``, a spec) at
+        ``zoom_resolution``; itself when no other box is asked for (or it was given ready-made).
+        None — no zoom — for a network without a box (BlazePose finds its own person) and when
+        an enhancer runs (the frame is fitted into the box before it: a crop holds no more detail)."""
+        if id(estimator) in self._zoomed_of:
+            return
+        if self.prefit or not hasattr(getattr(estimator, "estimator", estimator), "net_resolution"):
+            self._zoomed_of[id(estimator)] = None
+            return
+        inner = getattr(estimator, "estimator", estimator)   # (an estimator shared one call at a time)
+        box = (parse_resolution(self.zoom_resolution) if self.zoom_resolution is not None
+               else zoomed_box(inner.net_resolution))
+        same = box == tuple(inner.net_resolution) or not isinstance(backend, str)
+        if not same:
+            from ..pose import create_estimator
+
+            options = {**self._estimator_options, "net_resolution": format_resolution(box)}
+            zoomed = warm_up(create_estimator(backend, threads=self.threads, **options))
+            if not getattr(zoomed, "concurrent", False):
+                zoomed = _OneAtATime(zoomed)
+        self._zoomed_of[id(estimator)] = estimator if same else zoomed
+
+    def _pose(self, item: tuple, seq: int) -> tuple:
+        """The pose stage: the people of the enhanced frame (by its camera's network; cropped to
+        where its people were with ``zoom``), with its timing. ``seq``: the order it was taken in."""
         frame, enhanced, scale, enhance_ms = item
         t0 = time.perf_counter()
-        people = self._estimator_of.get(frame.camera, self.estimator).predict(enhanced)
+        estimator = self._estimator_of.get(frame.camera, self.estimator)
+        zoomed = self._zoomed_of.get(id(estimator)) if self._zoom is not None else None
+        if zoomed is None:
+            people = estimator.predict(enhanced)
+        else:
+            people = self._zoom.predict(estimator, zoomed, seq, frame.camera, enhanced)
         return frame, enhanced, scale, enhance_ms, people, (time.perf_counter() - t0) * 1e3
 
     def _finish(self, frame: Frame, enhanced: np.ndarray, scale: float, people: list[Person],

@@ -44,7 +44,8 @@ class StageThreads:
     Args:
         src: the frames (``src.live`` decides dropping).
         enhance: frame → item, in one thread.
-        pose: item → result, in ``workers`` threads.
+        pose: (item, seq) → result, in ``workers`` threads; ``seq`` numbers the items in the
+            order the workers took them (the frames' order), from 0.
         workers: pose workers (1: one frame at a time).
         queue_size: frames buffered between the stages (a live source: 1, no stale frame waits).
         on_drop: called (from the reader or the enhancer thread, under a lock) for each dropped frame.
@@ -199,7 +200,7 @@ class StageThreads:
             if item is _END:
                 self._put(self.q_out, _END)
                 return
-            self._put(self.q_out, (seq, self._pose(item)))
+            self._put(self.q_out, (seq, self._pose(item, seq)))
 
 
 __all__ = ["JOIN_S", "POLL_S", "StageThreads"]
