@@ -499,7 +499,7 @@ def test_box_and_quality_reach_the_pipeline(portrait_film_video, tmp_path, capsy
     assert run("--quality", "accurate") == people(**QUALITY["accurate"].options(), signals=False)
     for flag in (["--box", "fixed"], ["--zoom", "2"], ["--zoom-resolution", "256x192"]):
         assert main(["run", "--source", str(portrait_film_video), "--quality", "accurate", *flag]) == 2
-        assert f"--quality accurate sets the network, --net-resolution, --box and --zoom: drop {flag[0]}" \
+        assert f"--quality accurate sets --backend, --net-resolution, --box, --zoom and --zoom-resolution: drop {flag[0]}" \
             in capsys.readouterr().err
     with pytest.raises(SystemExit) as stop:   # argparse's choices: its one line, exit 2
         main(["run", "--source", str(portrait_film_video), "--quality", "best"])

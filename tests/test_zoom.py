@@ -126,8 +126,9 @@ def test_a_bad_zoom_is_one_line_and_exit_2_before_the_source_opens(tmp_path, cap
     from shadowpose.stream.pipeline import Pipeline
 
     missing = str(tmp_path / "never.mp4")
-    for flags, expected in ((["--zoom", "4"], "--zoom: 4 must be at most 3"),
-                            (["--zoom", "0.5"], "--zoom: 0.5 must be at least 1"),
+    for flags, expected in ((["--zoom", "4"], "--zoom: zoom must be in 1..3 (1: off), got '4'"),
+                            (["--zoom", "0.5"], "--zoom: zoom must be in 1..3 (1: off), got '0.5'"),
+                            (["--zoom", "1.05"], "below 1.12 no region is smaller than 80% of the frame"),
                             (["--zoom", "2", "--zoom-resolution", "250x190"], "250x190: each side must be a multiple of 16"),
                             (["--net-resolution", "250x190"], "250x190: each side must be a multiple of 16 (e.g. 256x192)")):
         with pytest.raises(SystemExit) as stop:
@@ -137,6 +138,25 @@ def test_a_bad_zoom_is_one_line_and_exit_2_before_the_source_opens(tmp_path, cap
         assert expected in err and "Traceback" not in err and "never.mp4" not in err, flags
     with pytest.raises(InputError, match="zoom must be in 1..3"):
         Pipeline(zoom=5)
+    with pytest.raises(InputError, match="--zoom-resolution: resolution must look like"):
+        Pipeline(zoom=2, zoom_resolution="big")
+    with pytest.raises(InputError, match="--zoom-whole-every must be a whole number of at least 1"):
+        Pipeline(zoom=2, zoom_whole_every=0)
+
+
+def test_a_camera_never_zoomed_does_not_stall_the_others():
+    """Every frame taken is recorded, zoomed or not: a later frame waits for the earlier ones."""
+    frame = np.zeros((640, 360, 3), np.uint8)
+    zoom = ZoomRegions(2.0, lag=1)
+    for seq in range(6):   # camera "blaze" has no zoomed network (BlazePose): its frames go whole
+        camera = "blaze" if seq % 2 else "cam"
+        done = threading.Event()
+        t = threading.Thread(target=lambda: (zoom.predict(SizeEcho(), None if camera == "blaze" else SizeEcho(),
+                                                           seq, camera, frame), done.set()))
+        t.start()
+        t.join(5)
+        assert done.is_set(), f"frame {seq} waited for ever"
+    assert zoom.zoomed == 2   # cam's frames 2 and 4, from its own earlier frames
 
 
 class Boxed:
@@ -166,3 +186,12 @@ def test_people_far_apart_go_through_whole_and_a_missed_person_stays_in_the_crop
     for seq in range(4):   # the crops find nobody (the fake finds people only in whole frames) ...
         zoom.predict(whole, zoomed, seq, "cam", frame)
     assert calls == ["whole", "zoomed", "zoomed", "zoomed"]   # ... and the person stays in the region
+
+
+def test_zoom_that_cannot_apply_says_so(capsys):
+    from shadowpose.stream.pipeline import Pipeline
+
+    pipe = Pipeline(zoom=2, backend="mediapipe")   # BlazePose finds its own person: never zoomed
+    assert "--zoom is off: backend 'mediapipe' finds its own person" in capsys.readouterr().err
+    frames = [np.zeros((240, 320, 3), np.uint8)] * 3
+    assert len(list(pipe.stream(frames))) == 3 and pipe.stats.zoomed == 0

@@ -139,11 +139,12 @@ def main() -> int:
     ap.add_argument("--out", default="bench_out/video_people")
     ap.add_argument("--layers", type=int, nargs="+", default=[0, 1, 2, 3], help="0: the camera alone (once)")
     ap.add_argument("--severities", type=float, nargs="+", default=[1.0, 1.6])
-    ap.add_argument("--net-resolution", default="256x192", help="the network box (default 256x192, as `run`)")
+    ap.add_argument("--net-resolution", default="256x192", help="the network box (default 256x192: `run --quality fast`)")
     ap.add_argument("--zoom", type=float, default=1.0, help="the pipeline's zoom (default 1: off; shadowpose.stream.zoom)")
-    ap.add_argument("--zoom-resolution", default=None, help="the zoomed passes' box (default: --net-resolution)")
+    ap.add_argument("--zoom-resolution", default=None,
+                    help="the zoomed passes' box (default: --net-resolution scaled by 0.73, as `run`)")
     ap.add_argument("--box", choices=["oriented", "fixed"], default="fixed",
-                    help="the network box: as given (default, as `run`), or turned to each frame (`run --box oriented`)")
+                    help="the network box: as given (default, as `run --quality fast`), or turned to each frame (`run`'s default)")
     ap.add_argument("--methods", nargs="*", default=list(METHODS), choices=list(METHODS),
                     help="which of the built-in methods run (none: only --method's)")
     ap.add_argument("--method", action="append", default=[], type=method_spec, metavar="NAME=BACKEND,ENHANCER",

@@ -9,7 +9,7 @@ import sys
 from ..errors import InputError
 from . import signals
 from .args import (FINITE, NON_NEGATIVE_INT, POSITIVE, POSITIVE_INT, add_backend_args, add_min_hits, augmentation,
-                   enhancer_help, number, resolution)
+                   enhancer_help, resolution)
 
 
 def _mqtt_publisher(args: argparse.Namespace, camera: str):
@@ -49,12 +49,22 @@ def apply_quality(args: argparse.Namespace) -> None:
                                                ("--zoom-resolution", zoom_box, None))
              if value != default]
     if given:
-        raise InputError(f"--quality {args.quality} sets the network, --net-resolution, --box and --zoom: drop "
-                         f"{given[0]} or --quality")
+        raise InputError(f"--quality {args.quality} sets --backend, --net-resolution, --box, --zoom and "
+                         f"--zoom-resolution: drop {given[0]} or --quality")
     point = QUALITY[args.quality]
     args.backend, args.box, args.zoom = point.backend, point.box, point.zoom
     args.net_resolution = tuple(int(v) for v in point.net_resolution.split("x"))
     args.zoom_resolution = point.zoom_resolution
+
+
+def zoom_value(text: str) -> float:
+    """``--zoom``'s type: 1 (off) or a zoom that can crop (:func:`~shadowpose.stream.zoom.check_zoom`)."""
+    from ..stream.zoom import check_zoom
+
+    try:
+        return check_zoom(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def zoom_options(args: argparse.Namespace) -> dict:
@@ -384,7 +394,7 @@ def _add_pipeline_args(p: argparse.ArgumentParser) -> None:
     from ..stream.pipeline import (DEFAULT_QUALITY, QUALITY, RUN_BACKEND, RUN_BOX, RUN_ENHANCER, RUN_NET_RESOLUTION,
                                    RUN_ZOOM)
     from ..pose.openpose import format_resolution, parse_resolution
-    from ..stream.zoom import WHOLE_EVERY, ZOOM_BOX_SCALE, ZOOM_RANGE, zoomed_box
+    from ..stream.zoom import WHOLE_EVERY, ZOOM_BOX_SCALE, ZOOM_RANGE, least_zoom, zoomed_box
 
     p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER))
     p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
@@ -393,14 +403,14 @@ def _add_pipeline_args(p: argparse.ArgumentParser) -> None:
                    help="a point of the accuracy/speed frontier in place of --backend/--net-resolution/--box/--zoom: "
                         + "; ".join(f"{q}: {point.describe()}" for q, point in QUALITY.items())
                         + f" (default: {DEFAULT_QUALITY}; docs/STREAM.md)")
-    p.add_argument("--zoom", type=number(float, *ZOOM_RANGE), default=RUN_ZOOM, metavar="Z",
+    p.add_argument("--zoom", type=zoom_value, default=RUN_ZOOM, metavar="Z",
                    help=f"crop each frame's network pass to where its camera's people were in an earlier frame, "
-                        f"to at least 1/Z of the frame ({ZOOM_RANGE[0]:g}..{ZOOM_RANGE[1]:g}; default {RUN_ZOOM:g}"
+                        f"to at least 1/Z of the frame (1: off, or {least_zoom():g}..{ZOOM_RANGE[1]:g}; default {RUN_ZOOM:g}"
                         f"{': off' if RUN_ZOOM == 1 else ''}; whole-frame passes find people who enter: "
                         "--zoom-whole-every; docs/STREAM.md \"Zoom\")")
     p.add_argument("--zoom-whole-every", type=POSITIVE_INT, default=WHOLE_EVERY, metavar="N",
                    help=f"with --zoom, one frame in N goes through whole (default {WHOLE_EVERY}): a person who "
-                        "enters is found within about 2N frames")
+                        "enters is found within about N x the pose workers frames")
     p.add_argument("--zoom-resolution", type=resolution, default=None, metavar="WxH",
                    help=f"the network's box for the cropped passes (default: the --net-resolution box scaled by "
                         f"{ZOOM_BOX_SCALE:g}, {RUN_NET_RESOLUTION} → "

@@ -67,13 +67,6 @@ RUN_BOX = "oriented"
 #: portrait lab views, but none at 3, and people are counted a little less often when two are in
 #: the frame (0.82 against 0.85 of the frames; docs/STREAM.md "Zoom")
 RUN_ZOOM = 1.0
-#: ``--quality``: named points of `run`'s accuracy/speed frontier, (backend, net resolution, box)
-#: (benchmarks/stream/quality_frontier.py; docs/STREAM.md "Quality"). ``balanced`` is the default:
-#: the most accurate point that meets the speed targets (issue 40), a live camera included since a
-#: second frame goes in flight when the pipeline falls behind (``fast``: the default until then).
-#: The next box up (384x288: +0.04 KR) and the 4-stage cut (``openpose-film-4`` 320x240) meet
-#: the file targets but not the live one beside a busy process: p95 158-167 ms against
-#: balanced's 135-148 (≤ 150 wanted; docs/STREAM.md "352x272, the new default")
 @dataclass(frozen=True)
 class Quality:
     """A named point of `run`'s accuracy/speed frontier: the pipeline options it sets."""
@@ -96,6 +89,14 @@ class Quality:
         return f"{self.backend} {self.net_resolution} {self.box}{zoom}"
 
 
+#: ``--quality``: named points of `run`'s accuracy/speed frontier (:class:`Quality`)
+#: (benchmarks/stream/quality_frontier.py; docs/STREAM.md "Quality"). ``balanced`` is the default:
+#: the most accurate point that meets the speed targets (issue 40), a live camera included since a
+#: second frame goes in flight when the pipeline falls behind (``fast``: the default until then).
+#: The next box up (384x288: +0.04 KR) and the 4-stage cut (``openpose-film-4`` 320x240) meet
+#: the file targets but not the live one beside a busy process: p95 158-167 ms against
+#: balanced's 135-148 (≤ 150 wanted; 149 and 166 in later runs: at the bound; docs/STREAM.md
+#: "352x272, the new default")
 QUALITY = {
     "fast": Quality("openpose-film-fast", "256x192", "fixed"),
     "balanced": Quality(RUN_BACKEND, RUN_NET_RESOLUTION, RUN_BOX, RUN_ZOOM),
@@ -435,9 +436,15 @@ class Pipeline:
             self.zoom = check_zoom(zoom)
         except ValueError as exc:
             raise InputError(f"--{exc}") from None
+        try:
+            if zoom_resolution is not None:
+                parse_resolution(zoom_resolution)
+            if int(zoom_whole_every) < 1:
+                raise ValueError
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"--zoom-resolution: {exc}" if str(exc) else
+                             f"--zoom-whole-every must be a whole number of at least 1, got {zoom_whole_every!r}") from None
         self.zoom_resolution = zoom_resolution
-        if int(zoom_whole_every) < 1:
-            raise InputError(f"--zoom-whole-every must be at least 1, got {zoom_whole_every!r}")
         self.zoom_whole_every = int(zoom_whole_every)
         self._zoom: ZoomRegions | None = None   # one per stream
         self._zoomed_of: dict[int, object] = {}  # id(a network) → the same network at zoom_resolution
@@ -495,6 +502,11 @@ class Pipeline:
         warm_up(self.estimator)
         if self.zoom > 1:   # (before any source opens: a bad zoom box is an error here)
             self._add_zoomed(self.estimator, backend)
+            if self._zoomed_of[id(self.estimator)] is None:
+                boxed = hasattr(getattr(self.estimator, "estimator", self.estimator), "net_resolution")
+                why = ("an enhancer runs (the frame is fitted into the box before it)" if boxed else
+                       f"backend {getattr(self.estimator, 'name', backend)!r} finds its own person")
+                print(f"shadowpose: warning: --zoom is off: {why}", file=sys.stderr)
 
     # -- stages ---------------------------------------------------------------------------
 
@@ -659,11 +671,10 @@ class Pipeline:
         frame, enhanced, scale, enhance_ms = item
         t0 = time.perf_counter()
         estimator = self._estimator_of.get(frame.camera, self.estimator)
-        zoomed = self._zoomed_of.get(id(estimator)) if self._zoom is not None else None
-        if zoomed is None:
+        if self._zoom is None:
             people = estimator.predict(enhanced)
-        else:
-            people = self._zoom.predict(estimator, zoomed, seq, frame.camera, enhanced)
+        else:   # (every frame through it, zoomed or not: later frames wait for the earlier ones' records)
+            people = self._zoom.predict(estimator, self._zoomed_of.get(id(estimator)), seq, frame.camera, enhanced)
         return frame, enhanced, scale, enhance_ms, people, (time.perf_counter() - t0) * 1e3
 
     def _finish(self, frame: Frame, enhanced: np.ndarray, scale: float, people: list[Person],

@@ -42,7 +42,7 @@ MEMORY = 5
 #: one frame in this many goes through whole (new people are found there): each chain of
 #: frames (see :class:`ZoomRegions`) has a whole-frame pass every this many of its frames
 WHOLE_EVERY = 10
-#: the largest zoom asked for (the region at least 1/ZOOM_RANGE[1] of the frame each way)
+#: the zooms that can be asked for (the region at least 1/zoom of the frame each way); 1 is off
 ZOOM_RANGE = (1.0, 3.0)
 #: seconds between looks at ``stopped`` while a frame waits for an earlier one
 POLL_S = 0.05
@@ -50,6 +50,12 @@ POLL_S = 0.05
 #: region at zoom 1.75 in that box shows its people at about 1.27x their size in the whole frame
 #: at the full box — near the size the networks read best — and costs about half a whole pass
 ZOOM_BOX_SCALE = 0.73
+
+
+def least_zoom() -> float:
+    """The smallest zoom above 1 that can crop: below it a region of at least 1/zoom of the
+    frame each way covers more than :data:`MAX_REGION_SHARE` of it, so every frame goes whole."""
+    return float(np.ceil(100 / np.sqrt(MAX_REGION_SHARE)) / 100)
 
 
 def check_zoom(zoom: float) -> float:
@@ -61,6 +67,9 @@ def check_zoom(zoom: float) -> float:
         raise ValueError(f"zoom must be a number in {lo:g}..{hi:g}, got {zoom!r}") from None
     if not lo <= value <= hi:
         raise ValueError(f"zoom must be in {lo:g}..{hi:g} (1: off), got {zoom!r}")
+    if lo < value < least_zoom():
+        raise ValueError(f"zoom must be 1 (off) or {least_zoom():g}..{hi:g}: below {least_zoom():g} no region is "
+                         f"smaller than {MAX_REGION_SHARE:.0%} of the frame, got {zoom!r}")
     return value
 
 
@@ -169,12 +178,13 @@ class ZoomRegions:
     def predict(self, whole, zoomed, seq: int, camera, rgb: np.ndarray) -> list[Person]:
         """The people of the frame taken ``seq``-th (of ``camera``): its region through the
         estimator ``zoomed``, or the whole frame through ``whole`` (see the module docstring);
-        recorded for the frames after it."""
+        recorded for the frames after it. ``zoomed`` None: always whole (a camera whose network
+        is never zoomed) — every frame taken must come through here, or later ones wait for it."""
         h, w = rgb.shape[:2]
         reference = self._reference(seq, camera)
         region = None
         history = reference[1] if reference is not None else ()
-        if reference is not None and reference[2] + 1 < self.whole_every:
+        if zoomed is not None and reference is not None and reference[2] + 1 < self.whole_every:
             region = region_of(union_of(history), w, h, self.zoom)
         if region is not None and input_scale(zoomed, region[2] - region[0], region[3] - region[1]) < \
                 input_scale(whole, w, h):
@@ -213,5 +223,5 @@ class ZoomRegions:
             self._changed.notify_all()
 
 
-__all__ = ["MARGIN", "MEMORY", "WHOLE_EVERY", "ZOOM_BOX_SCALE", "ZOOM_RANGE", "ZoomRegions", "check_zoom", "keypoint_extent",
+__all__ = ["MARGIN", "MEMORY", "least_zoom", "WHOLE_EVERY", "ZOOM_BOX_SCALE", "ZOOM_RANGE", "ZoomRegions", "check_zoom", "keypoint_extent",
            "input_scale", "people_region", "predict_region", "region_of", "union_of", "zoomed_box"]
