@@ -26,7 +26,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import torch.nn.functional as F
 
 from shadowpose.demo import demo_image
 from shadowpose.film import simulate
@@ -43,10 +42,8 @@ def export_version_1(model, path: Path) -> Path:
     """``model`` exported as EXPORT_VERSION 1 did: F.pad then an unpadded convolution."""
     padded = torch_openpose._PaddedConv
 
-    class Unfused:
-        @staticmethod
-        def apply(x, weight, bias, stride, dilation, groups, pads):
-            return F.conv2d(F.pad(x, pads), weight, bias, stride, 0, dilation, groups)
+    class Unfused:   # traced as it runs: F.pad's own export, a Pad node
+        apply = staticmethod(torch_openpose.pad_then_conv)
 
     torch_openpose._PaddedConv = Unfused
     try:

@@ -37,11 +37,12 @@ def apply_quality(args: argparse.Namespace) -> None:
     point of the accuracy/speed frontier (:data:`~shadowpose.stream.pipeline.QUALITY`); with any
     of ``--backend``, ``--net-resolution``, ``--box``, ``--zoom``, ``--zoom-resolution`` changed
     too: one line, exit 2."""
+    from ..pose.openpose import format_resolution, parse_resolution
     from ..stream.pipeline import QUALITY, RUN_BACKEND, RUN_BOX, RUN_NET_RESOLUTION, RUN_ZOOM
 
     if args.quality is None:
         return
-    zoom_box = "x".join(map(str, args.zoom_resolution)) if args.zoom_resolution else None
+    zoom_box = format_resolution(args.zoom_resolution) if args.zoom_resolution else None
     given = [flag for flag, value, default in (("--backend", args.backend, RUN_BACKEND),
                                                ("--net-resolution", "x".join(map(str, args.net_resolution)),
                                                 RUN_NET_RESOLUTION), ("--box", args.box, RUN_BOX),
@@ -53,8 +54,8 @@ def apply_quality(args: argparse.Namespace) -> None:
                          f"--zoom-resolution: drop {given[0]} or --quality")
     point = QUALITY[args.quality]
     args.backend, args.box, args.zoom = point.backend, point.box, point.zoom
-    args.net_resolution = tuple(int(v) for v in point.net_resolution.split("x"))
-    args.zoom_resolution = point.zoom_resolution
+    args.net_resolution = parse_resolution(point.net_resolution)
+    args.zoom_resolution = parse_resolution(point.zoom_resolution) if point.zoom_resolution else None
 
 
 def zoom_value(text: str) -> float:
@@ -68,9 +69,11 @@ def zoom_value(text: str) -> float:
 
 
 def zoom_options(args: argparse.Namespace) -> dict:
-    """The pipeline's ``zoom`` and ``zoom_resolution`` from ``--zoom`` and ``--zoom-resolution``."""
+    """The pipeline's ``zoom`` options from ``--zoom``, ``--zoom-resolution`` and ``--zoom-whole-every``."""
+    from ..pose.openpose import format_resolution
+
     box = args.zoom_resolution
-    return {"zoom": args.zoom, "zoom_resolution": "x".join(map(str, box)) if isinstance(box, tuple) else box,
+    return {"zoom": args.zoom, "zoom_resolution": format_resolution(box) if box else None,
             "zoom_whole_every": args.zoom_whole_every}
 
 
@@ -393,8 +396,8 @@ def _add_pipeline_args(p: argparse.ArgumentParser) -> None:
     """The pipeline's options that `run` and `ros` share: enhancer, pose backend, pose workers."""
     from ..stream.pipeline import (DEFAULT_QUALITY, QUALITY, RUN_BACKEND, RUN_BOX, RUN_ENHANCER, RUN_NET_RESOLUTION,
                                    RUN_ZOOM)
-    from ..pose.openpose import format_resolution, parse_resolution
-    from ..stream.zoom import WHOLE_EVERY, ZOOM_BOX_SCALE, ZOOM_RANGE, least_zoom, zoomed_box
+    from ..pose.openpose import format_resolution
+    from ..stream.zoom import LEAST_ZOOM, WHOLE_EVERY, ZOOM_BOX_SCALE, ZOOM_RANGE, zoomed_box
 
     p.add_argument("--enhancer", default=RUN_ENHANCER, metavar="SPEC", help=enhancer_help(RUN_ENHANCER))
     p.add_argument("--no-onnx", action="store_true", help="run the enhancer with PyTorch even if ONNX Runtime is installed")
@@ -405,7 +408,7 @@ def _add_pipeline_args(p: argparse.ArgumentParser) -> None:
                         + f" (default: {DEFAULT_QUALITY}; docs/STREAM.md)")
     p.add_argument("--zoom", type=zoom_value, default=RUN_ZOOM, metavar="Z",
                    help=f"crop each frame's network pass to where its camera's people were in an earlier frame, "
-                        f"to at least 1/Z of the frame (1: off, or {least_zoom():g}..{ZOOM_RANGE[1]:g}; default {RUN_ZOOM:g}"
+                        f"to at least 1/Z of the frame (1: off, or {LEAST_ZOOM:g}..{ZOOM_RANGE[1]:g}; default {RUN_ZOOM:g}"
                         f"{': off' if RUN_ZOOM == 1 else ''}; whole-frame passes find people who enter: "
                         "--zoom-whole-every; docs/STREAM.md \"Zoom\")")
     p.add_argument("--zoom-whole-every", type=POSITIVE_INT, default=WHOLE_EVERY, metavar="N",
@@ -414,7 +417,7 @@ def _add_pipeline_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--zoom-resolution", type=resolution, default=None, metavar="WxH",
                    help=f"the network's box for the cropped passes (default: the --net-resolution box scaled by "
                         f"{ZOOM_BOX_SCALE:g}, {RUN_NET_RESOLUTION} → "
-                        f"{format_resolution(zoomed_box(parse_resolution(RUN_NET_RESOLUTION)))})")
+                        f"{format_resolution(zoomed_box(RUN_NET_RESOLUTION))})")
     p.add_argument("--pose-workers", type=POSITIVE_INT, default=None, metavar="N",
                    help="frames whose pose network runs at once, one thread each with the default --threads "
                         "(default: on ≤ 2 cores one per core when no enhancer runs and the network runs on ONNX "

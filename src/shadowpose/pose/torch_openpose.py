@@ -46,6 +46,11 @@ NUM_STAGES = 6
 HEATMAP_CHANNELS, PAF_CHANNELS = 19, 38
 
 
+def pad_then_conv(x, weight, bias, stride, dilation, groups, pads) -> torch.Tensor:
+    """Zero padding (F.pad order: left, right, top, bottom), then an unpadded convolution."""
+    return F.conv2d(F.pad(x, pads), weight, bias, stride, 0, dilation, groups)
+
+
 class _PaddedConv(torch.autograd.Function):
     """A convolution after zero padding (F.pad order: left, right, top, bottom), exported to ONNX
     as one ``Conv`` whose ``pads`` attribute holds the padding. The exporter's own translation of
@@ -55,7 +60,7 @@ class _PaddedConv(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, x, weight, bias, stride, dilation, groups, pads):
-        return F.conv2d(F.pad(x, pads), weight, bias, stride, 0, dilation, groups)
+        return pad_then_conv(x, weight, bias, stride, dilation, groups, pads)
 
     @staticmethod
     def symbolic(g, x, weight, bias, stride, dilation, groups, pads):
@@ -82,7 +87,7 @@ class SameConv(nn.Conv2d):
             return _PaddedConv.apply(x, self.weight, self.bias, self.stride, self.dilation, self.groups, tuple(pads))
         if pads[0] == pads[1] and pads[2] == pads[3]:   # symmetric: the convolution pads (no copy of x)
             return F.conv2d(x, self.weight, self.bias, self.stride, (pads[2], pads[0]), self.dilation, self.groups)
-        return F.conv2d(F.pad(x, pads), self.weight, self.bias, self.stride, 0, self.dilation, self.groups)
+        return pad_then_conv(x, self.weight, self.bias, self.stride, self.dilation, self.groups, pads)
 
 
 class Separable(nn.Module):

@@ -62,11 +62,13 @@ RUN_ENHANCER = "none"
 #: box of the same pixels: :data:`shadowpose.pose.openpose.BOXES`); "fixed" keeps it as given
 RUN_BOX = "oriented"
 #: the pipeline's zoom: 1 = off, Z = each frame's network pass cropped to where its camera's
-#: people were, to at least 1/Z of the frame (:mod:`shadowpose.stream.zoom`)
-#: Off by default: zoomed (1.75, at 256x192) the 2-stage network finds +0.04 KR at 2 layers on the
-#: portrait lab views, but none at 3, and people are counted a little less often when two are in
-#: the frame (0.82 against 0.85 of the frames; docs/STREAM.md "Zoom")
+#: people were, to at least 1/Z of the frame (:mod:`shadowpose.stream.zoom`). Off by default:
+#: zoomed (1.75, at 256x192) the 2-stage network finds +0.04 KR at 2 layers on the portrait lab
+#: views, but none at 3, and people are counted a little less often when two are in the frame
+#: (0.82 against 0.85 of the frames; docs/STREAM.md "Zoom")
 RUN_ZOOM = 1.0
+
+
 @dataclass(frozen=True)
 class Quality:
     """A named point of `run`'s accuracy/speed frontier: the pipeline options it sets."""
@@ -84,7 +86,7 @@ class Quality:
 
     def describe(self) -> str:
         """One phrase, as ``--help`` and the docs name it: network, box, orientation, zoom."""
-        box = self.zoom_resolution or format_resolution(zoomed_box(parse_resolution(self.net_resolution)))
+        box = format_resolution(zoomed_box(self.net_resolution, self.zoom_resolution))
         zoom = f", zoom {self.zoom:g} at {box}" if self.zoom > 1 else ""
         return f"{self.backend} {self.net_resolution} {self.box}{zoom}"
 
@@ -436,16 +438,16 @@ class Pipeline:
             self.zoom = check_zoom(zoom)
         except ValueError as exc:
             raise InputError(f"--{exc}") from None
+        try:   # (parsed once: the zoomed networks are made with it, per camera network)
+            self.zoom_resolution = None if zoom_resolution is None else parse_resolution(zoom_resolution)
+        except ValueError as exc:
+            raise InputError(f"--zoom-resolution: {exc}") from None
         try:
-            if zoom_resolution is not None:
-                parse_resolution(zoom_resolution)
-            if int(zoom_whole_every) < 1:
-                raise ValueError
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"--zoom-resolution: {exc}" if str(exc) else
-                             f"--zoom-whole-every must be a whole number of at least 1, got {zoom_whole_every!r}") from None
-        self.zoom_resolution = zoom_resolution
-        self.zoom_whole_every = int(zoom_whole_every)
+            self.zoom_whole_every = int(zoom_whole_every)
+        except (TypeError, ValueError):
+            self.zoom_whole_every = 0
+        if self.zoom_whole_every < 1:
+            raise InputError(f"--zoom-whole-every must be a whole number of at least 1, got {zoom_whole_every!r}")
         self._zoom: ZoomRegions | None = None   # one per stream
         self._zoomed_of: dict[int, object] = {}  # id(a network) → the same network at zoom_resolution
         # (kept for the networks a camera of several may name for itself: made with the same options)
@@ -501,12 +503,9 @@ class Pipeline:
             prefetch_imports()
         warm_up(self.estimator)
         if self.zoom > 1:   # (before any source opens: a bad zoom box is an error here)
-            self._add_zoomed(self.estimator, backend)
-            if self._zoomed_of[id(self.estimator)] is None:
-                boxed = hasattr(getattr(self.estimator, "estimator", self.estimator), "net_resolution")
-                why = ("an enhancer runs (the frame is fitted into the box before it)" if boxed else
-                       f"backend {getattr(self.estimator, 'name', backend)!r} finds its own person")
-                print(f"shadowpose: warning: --zoom is off: {why}", file=sys.stderr)
+            why_not = self._add_zoomed(self.estimator, backend)
+            if why_not:
+                print(f"shadowpose: warning: --zoom is off: {why_not}", file=sys.stderr)
 
     # -- stages ---------------------------------------------------------------------------
 
@@ -642,19 +641,20 @@ class Pipeline:
                 self._add_zoomed(self._network(spec.backend), spec.backend)
         return ZoomRegions(self.zoom, workers, stopped, self.zoom_whole_every)
 
-    def _add_zoomed(self, estimator, backend) -> None:
+    def _add_zoomed(self, estimator, backend) -> str | None:
         """Make ``estimator``'s zoomed pass: the same network (``backend``, a spec) at
         ``zoom_resolution``; itself when no other box is asked for (or it was given ready-made).
         None — no zoom — for a network without a box (BlazePose finds its own person) and when
-        an enhancer runs (the frame is fitted into the box before it: a crop holds no more detail)."""
+        an enhancer runs (the frame is fitted into the box before it: a crop holds no more
+        detail); then returns why, for a warning."""
         if id(estimator) in self._zoomed_of:
-            return
-        if self.prefit or not hasattr(getattr(estimator, "estimator", estimator), "net_resolution"):
-            self._zoomed_of[id(estimator)] = None
-            return
+            return None
         inner = getattr(estimator, "estimator", estimator)   # (an estimator shared one call at a time)
-        box = (parse_resolution(self.zoom_resolution) if self.zoom_resolution is not None
-               else zoomed_box(inner.net_resolution))
+        if not hasattr(inner, "net_resolution") or self.prefit:
+            self._zoomed_of[id(estimator)] = None
+            return ("an enhancer runs (the frame is fitted into the box before it)" if hasattr(inner, "net_resolution")
+                    else f"backend {getattr(inner, 'name', backend)!r} finds its own person")
+        box = zoomed_box(inner.net_resolution, self.zoom_resolution)
         same = box == tuple(inner.net_resolution) or not isinstance(backend, str)
         if not same:
             from ..pose import create_estimator
@@ -664,6 +664,7 @@ class Pipeline:
             if not getattr(zoomed, "concurrent", False):
                 zoomed = _OneAtATime(zoomed)
         self._zoomed_of[id(estimator)] = estimator if same else zoomed
+        return None
 
     def _pose(self, item: tuple, seq: int) -> tuple:
         """The pose stage: the people of the enhanced frame (by its camera's network; cropped to

@@ -28,6 +28,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from ..pose.keypoints import Person
+from ..pose.openpose import NET_MULTIPLE, network_input_size, parse_resolution
 
 #: the region's margin around the keypoints, as a share of the keypoints' longer extent (limbs
 #: a frame's network missed, and the motion between the frames: a person at 30 frames/s moves
@@ -52,10 +53,9 @@ POLL_S = 0.05
 ZOOM_BOX_SCALE = 0.73
 
 
-def least_zoom() -> float:
-    """The smallest zoom above 1 that can crop: below it a region of at least 1/zoom of the
-    frame each way covers more than :data:`MAX_REGION_SHARE` of it, so every frame goes whole."""
-    return float(np.ceil(100 / np.sqrt(MAX_REGION_SHARE)) / 100)
+#: the smallest zoom above 1 that can crop: below it a region of at least 1/zoom of the frame
+#: each way covers more than MAX_REGION_SHARE of it, so every frame would go whole (1.12)
+LEAST_ZOOM = float(np.ceil(100 / np.sqrt(MAX_REGION_SHARE)) / 100)
 
 
 def check_zoom(zoom: float) -> float:
@@ -67,17 +67,20 @@ def check_zoom(zoom: float) -> float:
         raise ValueError(f"zoom must be a number in {lo:g}..{hi:g}, got {zoom!r}") from None
     if not lo <= value <= hi:
         raise ValueError(f"zoom must be in {lo:g}..{hi:g} (1: off), got {zoom!r}")
-    if lo < value < least_zoom():
-        raise ValueError(f"zoom must be 1 (off) or {least_zoom():g}..{hi:g}: below {least_zoom():g} no region is "
+    if lo < value < LEAST_ZOOM:
+        raise ValueError(f"zoom must be 1 (off) or {LEAST_ZOOM:g}..{hi:g}: below {LEAST_ZOOM:g} no region is "
                          f"smaller than {MAX_REGION_SHARE:.0%} of the frame, got {zoom!r}")
     return value
 
 
-def zoomed_box(net_resolution: tuple[int, int], multiple: int = 16) -> tuple[int, int]:
-    """The default box (w, h) of the zoomed passes for a network box ``net_resolution``: each
-    side scaled by :data:`ZOOM_BOX_SCALE` and rounded to ``multiple`` (a -1 side stays -1)."""
-    return tuple(side if side == -1 else max(multiple, round(side * ZOOM_BOX_SCALE / multiple) * multiple)
-                 for side in net_resolution)
+def zoomed_box(net_resolution, zoom_resolution=None) -> tuple[int, int]:
+    """The box (w, h) of the zoomed passes of a network whose box is ``net_resolution`` ("WxH"
+    or (w, h)): ``zoom_resolution`` if given, else each side scaled by :data:`ZOOM_BOX_SCALE`
+    and rounded to a multiple of 16 (a -1 side stays -1)."""
+    if zoom_resolution is not None:
+        return parse_resolution(zoom_resolution)
+    return tuple(side if side == -1 else max(NET_MULTIPLE, round(side * ZOOM_BOX_SCALE / NET_MULTIPLE) * NET_MULTIPLE)
+                 for side in parse_resolution(net_resolution))
 
 
 def keypoint_extent(people: Sequence[Person]) -> tuple[float, float, float, float] | None:
@@ -128,8 +131,6 @@ def people_region(people: Sequence[Person], w: int, h: int, zoom: float,
 def input_scale(estimator, w: int, h: int) -> float:
     """How much larger (>1) or smaller a ``w`` x ``h`` image is in ``estimator``'s network input
     (its box, turned as it turns it); 1 for an estimator without a box."""
-    from ..pose.openpose import network_input_size
-
     inner = getattr(estimator, "estimator", estimator)   # (one shared a call at a time)
     if not hasattr(inner, "net_resolution"):
         return 1.0
@@ -223,5 +224,5 @@ class ZoomRegions:
             self._changed.notify_all()
 
 
-__all__ = ["MARGIN", "MEMORY", "least_zoom", "WHOLE_EVERY", "ZOOM_BOX_SCALE", "ZOOM_RANGE", "ZoomRegions", "check_zoom", "keypoint_extent",
+__all__ = ["LEAST_ZOOM", "MARGIN", "MEMORY", "WHOLE_EVERY", "ZOOM_BOX_SCALE", "ZOOM_RANGE", "ZoomRegions", "check_zoom", "keypoint_extent",
            "input_scale", "people_region", "predict_region", "region_of", "union_of", "zoomed_box"]
